@@ -1,0 +1,1 @@
+"""PAD executor package."""

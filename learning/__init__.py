@@ -1,0 +1,1 @@
+"""PAD learning package."""

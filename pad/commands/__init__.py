@@ -1,0 +1,1 @@
+"""Command modules of the ``pad`` CLI; each has ``register(app)``."""

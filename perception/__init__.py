@@ -1,0 +1,1 @@
+"""PAD perception package."""

@@ -1,0 +1,1 @@
+"""Simulated PAD rig: RGB-D camera, turntable, scenes, human demonstrator (development aid)."""

@@ -1,0 +1,1 @@
+"""PAD planner package."""

@@ -1,0 +1,1 @@
+"""The Rethink Baxter: MJCF model, scene, MuJoCo and Pinocchio loaders."""
