@@ -5,7 +5,16 @@ from __future__ import annotations
 import typer
 
 from pad import __version__
-from pad.commands import _common, execution, learning, perception, pipeline, planning
+from pad.commands import (
+    _common,
+    actions,
+    execution,
+    learning,
+    perception,
+    pipeline,
+    planning,
+    scanning,
+)
 
 app = typer.Typer(
     name="pad",
@@ -33,7 +42,7 @@ def _root(
     _common.verbosity.level = -1 if quiet else verbose
 
 
-for _module in (planning, perception, learning, execution, pipeline):
+for _module in (planning, scanning, perception, actions, learning, execution, pipeline):
     _module.register(app)
 
 
