@@ -1,0 +1,82 @@
+"""Run independent trials of a paper-table protocol, locally in processes or on a Ray cluster.
+
+Results come back in trial order, so a seed gives the same table whatever the number of workers.
+"""
+
+from __future__ import annotations
+
+import importlib
+import multiprocessing
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+from domains.errors import BackendMissing, InputError
+from domains.reproduce import Table
+
+#: Table name -> "module:attribute" of its protocol (imported only when asked for).
+TABLES: dict[str, str] = {
+    "table1": "perception.reproduce:TABLE1",
+    "table2": "learning.reproduce:TABLE2",
+    "table3": "learning.reproduce:TABLE3",
+    "table5": "perception.reproduce:TABLE5",
+    "table6": "executor.reproduce:TABLE6",
+    "states": "perception.reproduce:STATES",
+}
+
+
+def load_table(name: str) -> Table:
+    """The protocol of table ``name``; an InputError lists the known names."""
+    try:
+        target = TABLES[name]
+    except KeyError:
+        raise InputError(f"unknown table {name!r}; known: {', '.join([*TABLES, 'all'])}") from None
+    module_name, attr = target.split(":")
+    try:
+        module = importlib.import_module(module_name)
+        table: Table = getattr(module, attr)
+    except (ImportError, AttributeError) as err:
+        raise BackendMissing(f"{name}: protocol {target} is not available ({err})") from err
+    return table
+
+
+def run_trials(
+    run: Callable[[Any], Any],
+    specs: Sequence[Any],
+    *,
+    workers: int = 1,
+    ray_address: str | None = None,
+) -> Iterator[tuple[int, Any]]:
+    """Yield ``(index, result)`` as trials finish; callers order by index."""
+    if ray_address is not None:
+        yield from _run_ray(run, specs, ray_address)
+        return
+    if workers <= 1 or len(specs) <= 1:
+        for i, spec in enumerate(specs):
+            yield i, run(spec)
+        return
+    # spawn: open3d and MuJoCo keep threads that do not survive fork.
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futures = {pool.submit(run, spec): i for i, spec in enumerate(specs)}
+        from concurrent.futures import as_completed
+
+        for fut in as_completed(futures):
+            yield futures[fut], fut.result()
+
+
+def _run_ray(run: Callable[[Any], Any], specs: Sequence[Any], address: str) -> Iterator[tuple[int, Any]]:
+    try:
+        import ray
+    except ImportError as err:
+        raise BackendMissing("--ray needs the ray extra: pip install 'pad-assembly[ray]'") from err
+    if not ray.is_initialized():
+        ray.init(address=None if address == "local" else address, ignore_reinit_error=True, log_to_driver=False)
+    remote = ray.remote(run)
+    refs = [remote.remote(spec) for spec in specs]
+    index = {ref: i for i, ref in enumerate(refs)}
+    pending = list(refs)
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        for ref in done:
+            yield index[ref], ray.get(ref)

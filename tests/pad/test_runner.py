@@ -1,0 +1,25 @@
+from __future__ import annotations
+
+import zlib
+
+import pytest
+
+from domains.errors import InputError
+from pad import runner
+
+
+def _ordered(pairs) -> list:
+    out: dict[int, object] = dict(pairs)
+    return [out[i] for i in range(len(out))]
+
+
+def test_results_identical_whatever_the_number_of_workers() -> None:
+    specs = [f"trial-{i}".encode() for i in range(12)]
+    serial = _ordered(runner.run_trials(zlib.crc32, specs, workers=1))
+    parallel = _ordered(runner.run_trials(zlib.crc32, specs, workers=2))
+    assert serial == parallel == [zlib.crc32(s) for s in specs]
+
+
+def test_unknown_table_lists_known_ones() -> None:
+    with pytest.raises(InputError, match="known: table1"):
+        runner.load_table("table9")
