@@ -1,0 +1,356 @@
+"""Global point cloud registration without an initial guess (paper 3.4).
+
+Pipeline: voxel downsampling -> normals -> local descriptors (FPFH, or colour-aware FPFH) ->
+feature correspondences (both directions) -> sample consensus on 3-point samples with an
+edge-length prefilter (SAC-IA/RANSAC, vectorised, seeded numpy Generator) -> best hypotheses
+scored on the clouds -> multi-scale point-to-plane ICP. Deterministic for a seed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import open3d as o3d
+from scipy.spatial import cKDTree
+
+from domains.errors import CloudError, RegistrationError
+from perception import features
+
+#: Clouds larger than this are refused (CONTRACTS.md §6).
+MAX_POINTS = 5_000_000
+#: Fewest finite points a cloud must have to be registered.
+MIN_POINTS = 10
+#: A registration counts as a confident alignment from this fitness on (and rmse < voxel).
+CONFIDENT_FITNESS = 0.3
+
+
+@dataclass(frozen=True)
+class Registration:
+    """Result of registering a source cloud onto a target cloud."""
+
+    #: (4, 4) homogeneous transform mapping source points into the target frame.
+    transform: np.ndarray
+    #: Share of source points with a target point within `voxel` after alignment, in [0, 1].
+    fitness: float
+    #: RMS distance (m) of those inlier pairs.
+    inlier_rmse: float
+    #: Voxel size (m) the registration worked at (given or chosen from the data).
+    voxel: float = 0.0
+    #: Alternative solutions (transform, fitness), best first, distinct from `transform` and
+    #: each other: symmetric parts have several equally good ones.
+    candidates: tuple[tuple[np.ndarray, float], ...] = field(default=())
+
+    @property
+    def confident(self) -> bool:
+        """Whether this is a trustworthy alignment (fitness and rmse thresholds)."""
+        return self.fitness >= CONFIDENT_FITNESS and self.inlier_rmse < max(self.voxel, 1e-9)
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """A cloud ready for registration: downsampled points with normals and descriptors."""
+
+    down: o3d.geometry.PointCloud
+    #: (N, D) descriptors of `down`'s points.
+    feats: np.ndarray
+    #: Full-resolution cloud (cleaned), used for scoring.
+    full: o3d.geometry.PointCloud
+    voxel: float
+
+
+# ----------------------------------------------------------------------------- cloud input
+
+
+def points_colours(cloud: object) -> tuple[np.ndarray, np.ndarray | None]:
+    """(N,3) finite xyz (m) and (N,3) rgb in [0,1] or None, from any cloud of CONTRACTS.md §6."""
+    if isinstance(cloud, o3d.geometry.PointCloud):
+        pts = np.asarray(cloud.points, dtype=np.float64)
+        rgb = np.asarray(cloud.colors, dtype=np.float64) if cloud.has_colors() else None
+    else:
+        try:
+            arr = np.asarray(cloud, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise CloudError(f"not a point cloud: {type(cloud).__name__}") from err
+        if arr.ndim == 3:
+            arr = arr.reshape(-1, arr.shape[-1])
+        if arr.ndim != 2 or arr.shape[1] not in (3, 6):
+            raise CloudError(
+                f"a cloud must be (N,3), (N,6), (H,W,3) or (H,W,6); got shape {np.shape(cloud)}"
+            )
+        pts, rgb = arr[:, :3], (arr[:, 3:6] if arr.shape[1] == 6 else None)
+    if len(pts) > MAX_POINTS:
+        raise CloudError(f"cloud has {len(pts)} points; at most {MAX_POINTS} are accepted")
+    ok = np.isfinite(pts).all(axis=1)
+    pts = pts[ok]
+    if rgb is not None:
+        rgb = np.clip(np.nan_to_num(rgb[ok]), 0.0, 1.0)
+    return pts, rgb
+
+
+def to_pcd(pts: np.ndarray, rgb: np.ndarray | None = None) -> o3d.geometry.PointCloud:
+    """An open3d cloud from (N,3) points and optional (N,3) colours."""
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(pts)))
+    if rgb is not None and len(rgb) == len(pts):
+        pcd.colors = o3d.utility.Vector3dVector(np.ascontiguousarray(rgb))
+    return pcd
+
+
+def clean_pcd(cloud: object, what: str = "cloud") -> o3d.geometry.PointCloud:
+    """A finite open3d copy of `cloud`; CloudError when it has fewer than MIN_POINTS points."""
+    pts, rgb = points_colours(cloud)
+    if len(pts) < MIN_POINTS:
+        raise CloudError(
+            f"{what} has {len(pts)} finite points; at least {MIN_POINTS} are needed to register"
+        )
+    return to_pcd(pts, rgb)
+
+
+def point_spacing(pts: np.ndarray, sample: int = 2000) -> float:
+    """Median nearest-neighbour distance (m) of (a deterministic subsample of) the points."""
+    idx = np.linspace(0, len(pts) - 1, min(sample, len(pts))).astype(int)
+    d, _ = cKDTree(pts).query(pts[idx], k=2)
+    return float(np.median(d[:, 1]))
+
+
+def choose_voxel(source: np.ndarray, target: np.ndarray) -> float:
+    """A voxel size (m) from the data: 1/30 of the smaller cloud's diagonal, >= 1.5x spacing."""
+    diag = min(_diagonal(source), _diagonal(target))
+    spacing = max(point_spacing(source), point_spacing(target))
+    if diag <= 0:
+        raise CloudError("cloud has no extent (all points coincide)")
+    return float(max(diag / 30.0, 1.5 * spacing, 1e-5)) if spacing < diag / 4 else diag / 8.0
+
+
+def _diagonal(pts: np.ndarray) -> float:
+    return float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
+
+
+# ----------------------------------------------------------------------------- preparation
+
+
+def prepare(
+    cloud: o3d.geometry.PointCloud, voxel: float, descriptor: str = "fpfh"
+) -> Prepared:
+    """Downsample `cloud` at `voxel` (m), estimate normals, compute descriptors."""
+    down = cloud.voxel_down_sample(voxel)
+    if len(down.points) < 3:
+        raise CloudError(f"cloud has fewer than 3 points at voxel {voxel * 1000:.2f} mm")
+    down.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
+    _orient_outward(down)
+    feats = features.get(descriptor)(down, 5.0 * voxel)
+    if not cloud.has_normals():
+        full = o3d.geometry.PointCloud(cloud)
+        full.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(knn=10))
+        _orient_outward(full)
+    else:
+        full = cloud
+    return Prepared(down=down, feats=feats, full=full, voxel=voxel)
+
+
+def _orient_outward(pcd: o3d.geometry.PointCloud) -> None:
+    """Point normals away from the centroid: consistent signs make FPFH comparable."""
+    pts = np.asarray(pcd.points)
+    n = np.asarray(pcd.normals)
+    flip = np.einsum("ij,ij->i", n, pts - pts.mean(axis=0)) < 0
+    n[flip] *= -1.0
+    pcd.normals = o3d.utility.Vector3dVector(n)
+
+
+# ----------------------------------------------------------------------------- consensus
+
+
+def match_features(src_f: np.ndarray, tgt_f: np.ndarray) -> np.ndarray:
+    """(M, 2) index pairs: nearest descriptor source->target and target->source, de-duplicated."""
+    _, s2t = cKDTree(tgt_f).query(src_f, k=1)
+    _, t2s = cKDTree(src_f).query(tgt_f, k=1)
+    a = np.stack([np.arange(len(src_f)), s2t], axis=1)
+    b = np.stack([t2s, np.arange(len(tgt_f))], axis=1)
+    return np.unique(np.vstack([a, b]), axis=0)
+
+
+def kabsch_batch(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Best rigid transforms (B, 4, 4) mapping point sets p (B, K, 3) onto q (B, K, 3)."""
+    pc, qc = p.mean(axis=1, keepdims=True), q.mean(axis=1, keepdims=True)
+    h = np.einsum("bki,bkj->bij", p - pc, q - qc)
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(np.einsum("bji,bkj->bik", vt, u)))
+    d[d == 0] = 1.0
+    dm = np.tile(np.eye(3), (len(p), 1, 1))
+    dm[:, 2, 2] = d
+    r = np.einsum("bji,bjk,blk->bil", vt, dm, u)
+    t = qc[:, 0] - np.einsum("bij,bj->bi", r, pc[:, 0])
+    out = np.tile(np.eye(4), (len(p), 1, 1))
+    out[:, :3, :3] = r
+    out[:, :3, 3] = t
+    return out
+
+
+def sample_consensus(
+    src: np.ndarray,
+    tgt: np.ndarray,
+    corr: np.ndarray,
+    dist: float,
+    rng: np.random.Generator,
+    *,
+    max_iter: int = 100_000,
+    confidence: float = 0.999,
+    batch: int = 4000,
+    keep: int = 8,
+) -> list[tuple[np.ndarray, int]]:
+    """RANSAC over correspondences: up to `keep` distinct (transform, inlier count), best first.
+
+    src, tgt: (N,3), (M,3) points (m); corr: (K,2) index pairs; dist: inlier distance (m).
+    """
+    if len(corr) < 3:
+        return []
+    ps, pt = src[corr[:, 0]], tgt[corr[:, 1]]
+    hyps: list[tuple[np.ndarray, int]] = []
+    best, done, needed = 0, 0, max_iter
+    while done < min(needed, max_iter):
+        idx = rng.integers(0, len(corr), size=(batch, 3))
+        a, b = ps[idx], pt[idx]
+        # Edge-length prefilter (PCL's/ open3d's CorrespondenceCheckerBasedOnEdgeLength, 0.9).
+        ea = np.linalg.norm(a - np.roll(a, 1, axis=1), axis=2)
+        eb = np.linalg.norm(b - np.roll(b, 1, axis=1), axis=2)
+        ok = (np.minimum(ea, eb) >= 0.9 * np.maximum(ea, eb)).all(axis=1) & (ea > dist).all(axis=1)
+        done += batch
+        if not ok.any():
+            continue
+        ts = kabsch_batch(a[ok], b[ok])
+        counts = _count_inliers(ts, ps, pt, dist)
+        order = np.argsort(-counts, kind="stable")[:keep]
+        hyps.extend((ts[i], int(counts[i])) for i in order)
+        best = max(best, int(counts[order[0]]))
+        w = best / len(corr)
+        if w > 0:
+            denom = math.log(max(1e-12, 1.0 - w**3))
+            needed = int(math.ceil(math.log(1.0 - confidence) / denom)) if denom < 0 else max_iter
+    hyps.sort(key=lambda h: -h[1])
+    return _distinct(hyps, dist, keep)
+
+
+def _count_inliers(ts: np.ndarray, ps: np.ndarray, pt: np.ndarray, dist: float) -> np.ndarray:
+    """Inlier correspondences per hypothesis, in chunks bounding memory to ~2M pairs."""
+    step = max(1, 2_000_000 // max(1, len(ps)))
+    out = np.empty(len(ts), dtype=np.int64)
+    for i in range(0, len(ts), step):
+        t = ts[i : i + step]
+        moved = np.einsum("bij,kj->bki", t[:, :3, :3], ps) + t[:, None, :3, 3]
+        out[i : i + step] = (np.sum((moved - pt[None]) ** 2, axis=2) < dist * dist).sum(axis=1)
+    return out
+
+
+def _distinct(
+    hyps: list[tuple[np.ndarray, int]], dist: float, keep: int
+) -> list[tuple[np.ndarray, int]]:
+    out: list[tuple[np.ndarray, int]] = []
+    for t, c in hyps:
+        if all(not _same_pose(t, u, dist) for u, _ in out):
+            out.append((t, c))
+        if len(out) >= keep:
+            break
+    return out
+
+
+def _same_pose(a: np.ndarray, b: np.ndarray, dist: float, angle: float = 0.2) -> bool:
+    r = a[:3, :3].T @ b[:3, :3]
+    ang = math.acos(max(-1.0, min(1.0, (np.trace(r) - 1.0) / 2.0)))
+    return ang < angle and float(np.linalg.norm(a[:3, 3] - b[:3, 3])) < 2 * dist
+
+
+# ----------------------------------------------------------------------------- refinement
+
+
+def refine_icp(
+    src: Prepared, tgt: Prepared, init: np.ndarray, voxel: float
+) -> np.ndarray:
+    """Multi-scale point-to-plane ICP from `init`: coarse (downsampled) then fine (full)."""
+    reg = o3d.pipelines.registration
+    est = reg.TransformationEstimationPointToPlane()
+    t = np.array(init, dtype=np.float64)
+    for cloud_s, cloud_t, max_d, iters in (
+        (src.down, tgt.down, 2.0 * voxel, 30),
+        (src.down, tgt.down, 1.0 * voxel, 30),
+        (_fine(src), _fine(tgt), 0.6 * voxel, 30),
+    ):
+        res = reg.registration_icp(
+            cloud_s, cloud_t, max_d, t, est, reg.ICPConvergenceCriteria(max_iteration=iters)
+        )
+        if len(res.correspondence_set) >= 3:
+            t = np.asarray(res.transformation)
+    return t
+
+
+def _fine(p: Prepared) -> o3d.geometry.PointCloud:
+    # Half-voxel copy of the full cloud: fine enough for mm accuracy, bounded in size.
+    if len(p.full.points) > 4 * len(p.down.points):
+        return p.full.voxel_down_sample(p.voxel / 2.0)
+    return p.full
+
+
+def evaluate(
+    src: o3d.geometry.PointCloud, tgt_tree: cKDTree, transform: np.ndarray, dist: float
+) -> tuple[float, float]:
+    """(fitness, inlier rmse in m) of `src` moved by `transform` against a target k-d tree."""
+    pts = np.asarray(src.points) @ transform[:3, :3].T + transform[:3, 3]
+    d, _ = tgt_tree.query(pts, k=1, distance_upper_bound=dist)
+    inl = np.isfinite(d)
+    if not inl.any():
+        return 0.0, float("inf")
+    return float(inl.mean()), float(np.sqrt(np.mean(d[inl] ** 2)))
+
+
+# ----------------------------------------------------------------------------- public entry
+
+
+def register(
+    source: object,
+    target: object,
+    *,
+    voxel: float | None = None,
+    seed: int = 0,
+    descriptor: str = "fpfh",
+    max_iter: int = 100_000,
+) -> Registration:
+    """Register `source` onto `target` (clouds of CONTRACTS.md §6) with no initial guess.
+
+    voxel: working resolution in metres (chosen from the data when None).
+    """
+    src_c = clean_pcd(source, "source")
+    tgt_c = clean_pcd(target, "target")
+    if voxel is None:
+        voxel = choose_voxel(np.asarray(src_c.points), np.asarray(tgt_c.points))
+    if not (voxel > 0 and math.isfinite(voxel)):
+        raise RegistrationError(f"voxel must be a positive length in metres; got {voxel}")
+    src, tgt = prepare(src_c, voxel, descriptor), prepare(tgt_c, voxel, descriptor)
+    return register_prepared(src, tgt, seed=seed, max_iter=max_iter)
+
+
+def register_prepared(
+    src: Prepared, tgt: Prepared, *, seed: int = 0, max_iter: int = 100_000, keep: int = 6
+) -> Registration:
+    """Register two already prepared clouds (same voxel); see `register`."""
+    voxel = src.voxel
+    rng = np.random.default_rng(seed)
+    src_pts, tgt_pts = np.asarray(src.down.points), np.asarray(tgt.down.points)
+    corr = match_features(src.feats, tgt.feats)
+    hyps = sample_consensus(src_pts, tgt_pts, corr, 1.5 * voxel, rng, max_iter=max_iter, keep=keep)
+    fine_t = _fine(tgt)
+    tree = cKDTree(np.asarray(fine_t.points))
+    scored: list[tuple[np.ndarray, float, float]] = []
+    for t0, _ in hyps:
+        t = refine_icp(src, tgt, t0, voxel)
+        fit, rmse = evaluate(_fine(src), tree, t, voxel)
+        scored.append((t, fit, rmse))
+    if not scored:
+        return Registration(np.eye(4), 0.0, float("inf"), voxel)
+    # Best fitness; among near-ties prefer the lower rmse.
+    scored.sort(key=lambda s: (-round(s[1], 2), s[2]))
+    best = scored[0]
+    alts: list[tuple[np.ndarray, float]] = []
+    for t, fit, _ in scored[1:]:
+        if all(not _same_pose(t, u, voxel) for u in [best[0], *[a for a, _ in alts]]):
+            alts.append((t, fit))
+    return Registration(best[0], best[1], best[2], voxel, tuple(alts))
