@@ -17,9 +17,8 @@ from scipy.spatial import cKDTree
 
 from domains.errors import CloudError, RegistrationError
 from perception import features
+from perception.io import as_points
 
-#: Clouds larger than this are refused (CONTRACTS.md §6).
-MAX_POINTS = 5_000_000
 #: Fewest finite points a cloud must have to be registered.
 MIN_POINTS = 10
 #: A registration counts as a confident alignment from this fitness on (and rmse < voxel).
@@ -64,29 +63,14 @@ class Prepared:
 
 
 def points_colours(cloud: object) -> tuple[np.ndarray, np.ndarray | None]:
-    """(N,3) finite xyz (m) and (N,3) rgb in [0,1] or None, from any cloud of CONTRACTS.md §6."""
-    if isinstance(cloud, o3d.geometry.PointCloud):
-        pts = np.asarray(cloud.points, dtype=np.float64)
-        rgb = np.asarray(cloud.colors, dtype=np.float64) if cloud.has_colors() else None
-    else:
-        try:
-            arr = np.asarray(cloud, dtype=np.float64)
-        except (TypeError, ValueError) as err:
-            raise CloudError(f"not a point cloud: {type(cloud).__name__}") from err
-        if arr.ndim == 3:
-            arr = arr.reshape(-1, arr.shape[-1])
-        if arr.ndim != 2 or arr.shape[1] not in (3, 6):
-            raise CloudError(
-                f"a cloud must be (N,3), (N,6), (H,W,3) or (H,W,6); got shape {np.shape(cloud)}"
-            )
-        pts, rgb = arr[:, :3], (arr[:, 3:6] if arr.shape[1] == 6 else None)
-    if len(pts) > MAX_POINTS:
-        raise CloudError(f"cloud has {len(pts)} points; at most {MAX_POINTS} are accepted")
-    ok = np.isfinite(pts).all(axis=1)
-    pts = pts[ok]
-    if rgb is not None:
-        rgb = np.clip(np.nan_to_num(rgb[ok]), 0.0, 1.0)
-    return pts, rgb
+    """(N,3) finite xyz (m) and (N,3) rgb in [0,1] or None; empty clouds give (0,3) points."""
+    try:
+        return as_points(cloud)  # type: ignore[arg-type]
+    except CloudError as err:
+        # Empty and all-NaN clouds are reported by `clean_pcd` with the count it needs.
+        if "empty" in str(err) or "no finite" in str(err):
+            return np.empty((0, 3)), None
+        raise
 
 
 def to_pcd(pts: np.ndarray, rgb: np.ndarray | None = None) -> o3d.geometry.PointCloud:
@@ -142,7 +126,8 @@ def prepare(
     feats = features.get(descriptor)(down, 5.0 * voxel)
     if not cloud.has_normals():
         full = o3d.geometry.PointCloud(cloud)
-        full.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(knn=10))
+        # A radius (not 10 neighbours) so normals average over the sensor noise.
+        full.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=1.5 * voxel, max_nn=40))
         _orient_outward(full)
     else:
         full = cloud
@@ -273,7 +258,7 @@ def refine_icp(
     for cloud_s, cloud_t, max_d, iters in (
         (src.down, tgt.down, 2.0 * voxel, 30),
         (src.down, tgt.down, 1.0 * voxel, 30),
-        (_fine(src), _fine(tgt), 0.6 * voxel, 30),
+        (_fine(src), _fine(tgt), 1.0 * voxel, 50),
     ):
         res = reg.registration_icp(
             cloud_s, cloud_t, max_d, t, est, reg.ICPConvergenceCriteria(max_iteration=iters)

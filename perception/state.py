@@ -1,0 +1,181 @@
+"""Assembly state estimation (paper 3.4, Eq. 14-16).
+
+Each part model and the reference model are registered, with no initial guess, onto the model
+of the assembled part (FPFH + sample consensus + ICP, `perception.registration`). The state is
+the pose of the non-reference part in the reference part's frame. For a part with rotational
+symmetry the registration cannot tell the symmetry-equivalent poses apart; the one nearest the
+previous state is kept (the paper keeps "the one that reflects the actual rotation").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from domains.errors import CloudError, InputError
+from perception.registration import Registration, choose_voxel, points_colours, register
+
+
+@dataclass(frozen=True)
+class Symmetry:
+    """Rotational symmetry of a part: `order`-fold about `axis` through `point` (model frame, m)."""
+
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    order: int = 1
+    point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def rotations(self) -> list[np.ndarray]:
+        """The `order` 4x4 rigid motions (model frame) mapping the part onto itself."""
+        a = np.asarray(self.axis, dtype=np.float64)
+        n = np.linalg.norm(a)
+        if n == 0 or self.order < 1:
+            raise InputError(f"symmetry needs a non-zero axis and order >= 1; got {self}")
+        a = a / n
+        p = np.asarray(self.point, dtype=np.float64)
+        out = []
+        for k in range(self.order):
+            r = _axis_angle(a, 2.0 * math.pi * k / self.order)
+            t = np.eye(4)
+            t[:3, :3] = r
+            t[:3, 3] = p - r @ p
+            out.append(t)
+        return out
+
+
+@dataclass(frozen=True)
+class StateEstimate:
+    """The estimated assembly state with the registrations it came from."""
+
+    #: (4, 4) pose of the part in the reference part's frame (m): T_reference_part (Eq. 16).
+    matrix: np.ndarray
+    #: RMS (m) of the inlier distances of both registrations (Table 5's figure).
+    rms_m: float
+    #: The lower of the two registrations' fitness, in [0, 1].
+    fitness: float
+    part_registration: Registration
+    reference_registration: Registration
+    #: Every symmetry-equivalent state considered (4x4 each); `matrix` is one of them.
+    alternatives: tuple[np.ndarray, ...] = field(default=())
+
+    @property
+    def translation_mm(self) -> tuple[float, float, float]:
+        """D_x, D_y, D_z of Eq. 14 in millimetres."""
+        t = self.matrix[:3, 3] * 1000.0
+        return (float(t[0]), float(t[1]), float(t[2]))
+
+    @property
+    def euler_deg(self) -> tuple[float, float, float]:
+        """(psi, theta, phi) of Eq. 15 in degrees."""
+        return euler_deg(self.matrix)
+
+    @property
+    def state(self) -> Any:
+        """The state as `domains.state.AssemblyState` (the skill-script type)."""
+        from domains.state import AssemblyState  # the skill-script type lives in domains
+
+        return AssemblyState(self.matrix)
+
+
+def euler_deg(t: np.ndarray) -> tuple[float, float, float]:
+    """Euler angles (psi about X, theta about Y, phi about Z) of Eq. 15, in degrees."""
+    r = np.asarray(t, dtype=np.float64)[:3, :3]
+    psi = math.atan2(r[2, 1], r[2, 2])
+    theta = -math.asin(max(-1.0, min(1.0, r[2, 0])))
+    phi = math.atan2(r[1, 0], r[0, 0])
+    return (math.degrees(psi), math.degrees(theta), math.degrees(phi))
+
+
+def rotation_angle(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle (rad) of the rotation between two 4x4 poses."""
+    r = a[:3, :3].T @ b[:3, :3]
+    return math.acos(max(-1.0, min(1.0, (float(np.trace(r)) - 1.0) / 2.0)))
+
+
+def pose_distance(a: np.ndarray, b: np.ndarray, length: float = 0.05) -> float:
+    """Rotation angle (rad) plus translation offset over `length` (m): a scale-free pose gap."""
+    return rotation_angle(a, b) + float(np.linalg.norm(a[:3, 3] - b[:3, 3])) / length
+
+
+def estimate_state(
+    part_model: object,
+    reference_model: object,
+    assembled_model: object,
+    *,
+    previous: np.ndarray | None = None,
+    symmetry: Symmetry | None = None,
+    part_frame: np.ndarray | None = None,
+    reference_frame: np.ndarray | None = None,
+    voxel: float | None = None,
+    seed: int = 0,
+) -> StateEstimate:
+    """Estimate the pose of a part in its reference part's frame after an action.
+
+    part_model, reference_model: clouds of each part alone; assembled_model: cloud of the
+    assembled part. part_frame / reference_frame: (4,4) pose of each part's own frame in its
+    model's coordinates (identity when the models are in the parts' frames). previous: (4,4)
+    state before the action (S_{i-1}; identity when None), used to pick among the
+    symmetry-equivalent solutions. symmetry: the part's rotational symmetry (model frame).
+    """
+    f_p = np.eye(4) if part_frame is None else np.asarray(part_frame, dtype=np.float64)
+    f_r = np.eye(4) if reference_frame is None else np.asarray(reference_frame, dtype=np.float64)
+    prev = np.eye(4) if previous is None else np.asarray(previous, dtype=np.float64)
+    for name, m in (("part_frame", f_p), ("reference_frame", f_r), ("previous", prev)):
+        if m.shape != (4, 4) or not np.isfinite(m).all():
+            raise InputError(f"{name} must be a finite 4x4 pose; got shape {m.shape}")
+    reg_r = register(reference_model, assembled_model, voxel=voxel, seed=seed)
+    # The part is searched for among the assembled points the reference does not explain:
+    # a small part is otherwise easily matched onto the large reference's surface.
+    residual = _unexplained(assembled_model, reference_model, reg_r)
+    # The part's own size sets its resolution (the residual may be a small visible patch).
+    v_p = voxel if voxel is not None else _part_voxel(part_model)
+    try:
+        reg_p = register(part_model, residual, voxel=v_p, seed=seed)
+    except CloudError:  # the reference explains (almost) everything: search the whole model
+        reg_p = register(part_model, assembled_model, voxel=v_p, seed=seed)
+    t_c_ref = reg_r.transform @ f_r
+    # A symmetric part's registration may land on any equivalent pose: consider them all.
+    options = [reg_p.transform]
+    sym = [np.eye(4)]
+    if symmetry is not None:
+        options += [t for t, fit in reg_p.candidates if fit >= 0.9 * reg_p.fitness]
+        sym = symmetry.rotations()
+    # g acts in the part model's frame: the part looks the same after t_p @ g.
+    states = [np.linalg.inv(t_c_ref) @ t_p @ g @ f_p for t_p in options for g in sym]
+    best = min(states, key=lambda s: pose_distance(s, prev))
+    rms = math.sqrt((reg_r.inlier_rmse**2 + reg_p.inlier_rmse**2) / 2.0)
+    return StateEstimate(
+        matrix=best,
+        rms_m=rms,
+        fitness=min(reg_r.fitness, reg_p.fitness),
+        part_registration=reg_p,
+        reference_registration=reg_r,
+        alternatives=tuple(states),
+    )
+
+
+def _part_voxel(part: object) -> float:
+    pts, _ = points_colours(part)
+    if len(pts) < 2:
+        raise CloudError(f"part model has {len(pts)} finite points; at least 10 are needed")
+    return choose_voxel(pts, pts)
+
+
+def _unexplained(assembled: object, reference: object, reg: Registration) -> np.ndarray:
+    """Points (N,3|6) of `assembled` the registered reference does not explain (> 3 rmse away)."""
+    a_pts, a_rgb = points_colours(assembled)
+    r_pts, _ = points_colours(reference)
+    moved = r_pts @ reg.transform[:3, :3].T + reg.transform[:3, 3]
+    d, _ = cKDTree(moved).query(a_pts, k=1)
+    # 3x the registration's own residual: beyond the sensor noise, yet below a small part's size.
+    keep = d > max(3.0 * reg.inlier_rmse, 0.25 * reg.voxel)
+    out = a_pts[keep]
+    return out if a_rgb is None else np.hstack([out, a_rgb[keep]])
+
+
+def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * (k @ k)
