@@ -1,0 +1,140 @@
+"""The motor-driven turntable of the PAD rig with the 6-marker frame of the paper's Fig. 8.
+
+The turntable's top-surface frame ("top", z up, origin on the rotation axis) is the model
+frame of every scanned object. The Kinect looks 45 degrees down at the top-surface centre.
+World frame: the desk surface, z up; the turntable stands on the desk.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import open3d as o3d
+
+from perception.sim.camera import Body, RGBDCamera, RGBDFrame, look_at
+
+
+def rot_z(angle: float) -> np.ndarray:
+    """4x4 rotation about z by ``angle`` (rad)."""
+    c, s = np.cos(angle), np.sin(angle)
+    T = np.eye(4)
+    T[:2, :2] = [[c, -s], [s, c]]
+    return T
+
+
+def _box(size: Sequence[float], center: Sequence[float], color: Sequence[float]) -> o3d.geometry.TriangleMesh:
+    m = o3d.geometry.TriangleMesh.create_box(*size)
+    m.translate(np.asarray(center) - np.asarray(size) / 2.0)
+    m.paint_uniform_color(color)
+    return m
+
+
+@dataclass(frozen=True)
+class Turntable:
+    """Geometry of the rig; lengths in metres, angles in degrees only where named so."""
+
+    radius_m: float = 0.16
+    height_m: float = 0.04  # top surface above the desk
+    marker_size_m: float = 0.04
+    marker_ring_m: float = 0.135  # markers sit on this radius, 60 degrees apart
+    camera_distance_m: float = 0.7  # camera centre to top-surface centre
+    camera_elevation_deg: float = 45.0
+    camera_azimuth_deg: float = -90.0  # camera stands on the -y side of the turntable
+    color: tuple[float, float, float] = (0.55, 0.55, 0.52)
+    desk_color: tuple[float, float, float] = (0.62, 0.50, 0.36)
+    camera: RGBDCamera = field(default_factory=RGBDCamera)
+
+    @property
+    def T_world_top(self) -> np.ndarray:
+        """Pose of the top-surface frame at angle 0 in the world (desk) frame."""
+        T = np.eye(4)
+        T[2, 3] = self.height_m
+        return T
+
+    def T_world_cam(self) -> np.ndarray:
+        """Camera pose: 45 degrees down at the top-surface centre from ``camera_distance_m``."""
+        el, az = np.deg2rad(self.camera_elevation_deg), np.deg2rad(self.camera_azimuth_deg)
+        centre = self.T_world_top[:3, 3]
+        eye = centre + self.camera_distance_m * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        return look_at(eye, centre, up=(0.0, 0.0, 1.0))
+
+    def T_cam_top(self, angle: float = 0.0) -> np.ndarray:
+        """Pose of the top-surface frame rotated by ``angle`` (rad) in the camera frame."""
+        return np.linalg.inv(self.T_world_cam()) @ self.T_world_top @ rot_z(angle)
+
+    def marker_poses(self) -> list[np.ndarray]:
+        """The six marker frames in the top-surface frame (Fig. 8), 60 degrees apart on a ring."""
+        out = []
+        for k in range(6):
+            a = k * np.pi / 3.0
+            T = rot_z(a)
+            T[:3, 3] = [self.marker_ring_m * np.cos(a), self.marker_ring_m * np.sin(a), 0.0]
+            out.append(T)
+        return out
+
+    def disk_mesh(self) -> o3d.geometry.TriangleMesh:
+        """The rotating plate with its six black-and-white markers, in the top-surface frame."""
+        disk = o3d.geometry.TriangleMesh.create_cylinder(radius=self.radius_m, height=0.012, resolution=96)
+        disk.translate((0.0, 0.0, -0.006))
+        disk.paint_uniform_color(self.color)
+        mesh = disk
+        s = self.marker_size_m
+        for T in self.marker_poses():
+            # a white square with a black centre: printed marker, 0.5 mm proud of the plate
+            white = _box((s, s, 0.0005), (0.0, 0.0, 0.00025), (0.95, 0.95, 0.95))
+            black = _box((s * 0.6, s * 0.6, 0.0006), (0.0, 0.0, 0.0003), (0.03, 0.03, 0.03))
+            for part in (white, black):
+                part.transform(T)
+                mesh += part
+        return mesh
+
+    def static_bodies(self) -> list[Body]:
+        """Desk and turntable base (they do not rotate), in the world frame."""
+        desk = _box((2.0, 2.0, 0.02), (0.0, 0.0, -0.01), self.desk_color)
+        base = o3d.geometry.TriangleMesh.create_cylinder(radius=self.radius_m * 0.8, height=self.height_m - 0.012, resolution=64)
+        base.translate((0.0, 0.0, (self.height_m - 0.012) / 2.0))
+        base.paint_uniform_color((0.15, 0.15, 0.16))
+        return [Body(desk, name="desk"), Body(base, name="turntable-base")]
+
+    def bodies(self, objects: Sequence[Body], angle: float) -> list[Body]:
+        """The whole rig at ``angle`` (rad): objects given in the top-surface frame are rotated with the plate."""
+        T_world_top = self.T_world_top @ rot_z(angle)
+        placed = [Body(b.mesh, T_world_top @ b.T_world_body, b.name, b.shiny) for b in objects]
+        return [*placed, Body(self.disk_mesh(), T_world_top, name="turntable"), *self.static_bodies()]
+
+    def view(self, objects: Sequence[Body], angle: float, *, seed: int = 0, camera: RGBDCamera | None = None) -> RGBDFrame:
+        """One frame of ``objects`` (poses in the top-surface frame) at turntable ``angle`` (rad)."""
+        cam = camera or self.camera
+        return cam.render(self.bodies(objects, angle), self.T_world_cam(), seed=seed)
+
+    def scan(
+        self, objects: Sequence[Body], n_views: int, *, seed: int = 0, camera: RGBDCamera | None = None,
+        start: float = 0.0,
+    ) -> tuple[list[RGBDFrame], np.ndarray]:
+        """``n_views`` frames at equally spaced known angles (rad) over a full turn; returns (frames, angles)."""
+        angles = start + np.arange(n_views) * (2.0 * np.pi / max(n_views, 1))
+        rng = np.random.default_rng(seed)
+        seeds = rng.integers(0, 2**31 - 1, size=n_views)
+        return [self.view(objects, float(a), seed=int(s), camera=camera) for a, s in zip(angles, seeds, strict=True)], angles
+
+    def meta(self) -> dict[str, object]:
+        """Rig description for ``meta.json``: intrinsics, extrinsics, turntable marker frame."""
+        return {
+            "camera": {
+                "model": "kinect-v1-sim",
+                "intrinsics": self.camera.intrinsics.to_dict(),
+                "T_world_cam": self.T_world_cam().tolist(),
+                "T_cam_turntable": self.T_cam_top(0.0).tolist(),
+                "elevation_deg": self.camera_elevation_deg,
+                "distance_m": self.camera_distance_m,
+            },
+            "turntable": {
+                "T_world_turntable": self.T_world_top.tolist(),
+                "radius_m": self.radius_m,
+                "marker_size_m": self.marker_size_m,
+                "markers": [T.tolist() for T in self.marker_poses()],
+                "rotation_axis": "z of the turntable frame; angle positive counter-clockwise seen from above",
+            },
+        }
