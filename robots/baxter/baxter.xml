@@ -176,7 +176,6 @@
                           <geom class="finger_pad" contype="2" conaffinity="5"/>
                         </body>
                         <body name="left_tool_mount" pos="0 0 0.06">
-                          <site name="left_tool_mount" class="endpoint"/>
                         </body>
                       </body>
                     </body>
@@ -251,7 +250,6 @@
                           <geom class="finger_pad" contype="4" conaffinity="3"/>
                         </body>
                         <body name="right_tool_mount" pos="0 0 0.06">
-                          <site name="right_tool_mount" class="endpoint"/>
                         </body>
                       </body>
                     </body>
