@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import open3d as o3d
+from numpy.typing import ArrayLike
 from scipy import ndimage
 
 from domains.errors import InputError
@@ -80,7 +81,7 @@ class RGBDFrame:
         return np.concatenate([xyz, c[..., 3:]], axis=-1)
 
 
-def look_at(eye: Sequence[float], target: Sequence[float], up: Sequence[float] = (0.0, 0.0, 1.0)) -> np.ndarray:
+def look_at(eye: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 0.0, 1.0)) -> np.ndarray:
     """T_world_cam of a camera at ``eye`` looking at ``target`` (OpenCV axes, image up ~ ``up``)."""
     e, t, u = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
     z = t - e
@@ -136,7 +137,7 @@ class RGBDCamera:
         T_world_cam = np.asarray(T_world_cam, dtype=np.float64)
         scene, tables = _scene(bodies)
         rays = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
-            o3d.core.Tensor(k.matrix()), o3d.core.Tensor(np.linalg.inv(T_world_cam)), k.width, k.height
+            o3d.core.Tensor.from_numpy(k.matrix()), o3d.core.Tensor.from_numpy(np.linalg.inv(T_world_cam)), k.width, k.height
         )
         hit = scene.cast_rays(rays)
         z = hit["t_hit"].numpy().astype(np.float64)  # ray directions have unit z in the camera: t = depth

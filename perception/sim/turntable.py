@@ -25,7 +25,7 @@ def rot_z(angle: float) -> np.ndarray:
 
 
 def _box(size: Sequence[float], center: Sequence[float], color: Sequence[float]) -> o3d.geometry.TriangleMesh:
-    m = o3d.geometry.TriangleMesh.create_box(*size)
+    m = o3d.geometry.TriangleMesh.create_box(width=size[0], height=size[1], depth=size[2])
     m.translate(np.asarray(center) - np.asarray(size) / 2.0)
     m.paint_uniform_color(color)
     return m
