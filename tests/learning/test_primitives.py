@@ -163,3 +163,30 @@ def test_rejects_bad_part_pose_and_missing_files(tmp_path) -> None:
     (tmp_path / "p" / "primitive.json").write_text("{not json")
     with pytest.raises(InputError, match="not valid JSON"):
         Primitive.load(tmp_path / "p")
+
+
+def test_hammering_is_tight_in_position_and_loose_in_rotation_at_the_end() -> None:
+    from perception.sim.teacher import TeachGeometry, teach
+
+    g = TeachGeometry()
+    prim = Primitive.fit(teach("hammering", n_demos=8, seed=0, geometry=g), action="hammering")
+    traj = prim.generalize(np.eye(4))
+    std = traj.position_std
+    assert np.all(std[-1] < 0.002)  # within 2 mm of the head's top face centre
+    assert np.all(std[-1] < 0.1 * std[0])  # ten times tighter than at the start
+    assert np.linalg.norm(traj.positions[-1] - [0.0, 0.0, g.bolt_head_top]) < 0.002
+    rot_std = np.sqrt(np.diagonal(traj.covariances[-1, 3:, 3:]))
+    assert rot_std[2] > np.deg2rad(15)  # any direction about the bolt axis
+
+
+@pytest.mark.parametrize("action", ["inserting", "wrenching", "aligning", "screwing"])
+def test_generalised_end_pose_matches_the_demonstrations(action: str) -> None:
+    from perception.sim.teacher import teach
+
+    demos = teach(action, n_demos=8, seed=0)
+    traj = Primitive.fit(demos).generalize(np.eye(4))
+    ends = np.array([d[-1, 1:4] for d in demos])
+    assert np.linalg.norm(traj.positions[-1] - ends.mean(axis=0)) < 0.002
+    mean_end = Rotation.from_quat(np.array([d[-1, [5, 6, 7, 4]] for d in demos])).mean()
+    err = (mean_end.inv() * Rotation.from_matrix(traj.poses[-1, :3, :3])).magnitude()
+    assert np.rad2deg(err) < 3.0
