@@ -26,10 +26,18 @@ class Arm:
 class Robot(Protocol):
     """What the executor needs of a robot (CONTRACTS.md §9)."""
 
-    name: str
-    mjcf_path: Path  # the robot alone (MJCF)
-    scene_path: Path  # robot + workcell, includes mjcf_path
-    arms: Mapping[str, Arm]  # arm name ("left", "right") → Arm
+    # read-only properties so that frozen dataclasses satisfy the protocol
+    @property
+    def name(self) -> str: ...
+    @property
+    def mjcf_path(self) -> Path:  # the robot alone (MJCF)
+        ...
+    @property
+    def scene_path(self) -> Path:  # robot + workcell, includes mjcf_path
+        ...
+    @property
+    def arms(self) -> Mapping[str, Arm]:  # arm name ("left", "right") → Arm
+        ...
 
     def home(self) -> Mapping[str, float]:
         """Joint name → angle (rad) of the home pose."""

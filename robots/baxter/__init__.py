@@ -29,10 +29,20 @@ _RIGHT_HOME = (0.08, -1.0, 1.19, 1.94, -0.67, 1.03, 0.5)
 # Surfaces of the scene (scene.xml), base frame, metres.
 TABLE_TOP_Z = -0.15
 T_BASE_WORKSTATION = np.array(
-    [[1.0, 0.0, 0.0, 0.65], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, TABLE_TOP_Z], [0.0, 0.0, 0.0, 1.0]]
+    [
+        [1.0, 0.0, 0.0, 0.65],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, TABLE_TOP_Z],
+        [0.0, 0.0, 0.0, 1.0],
+    ]
 )
 T_BASE_TURNTABLE = np.array(
-    [[1.0, 0.0, 0.0, 0.60], [0.0, 1.0, 0.0, 0.45], [0.0, 0.0, 1.0, TABLE_TOP_Z + 0.02], [0.0, 0.0, 0.0, 1.0]]
+    [
+        [1.0, 0.0, 0.0, 0.60],
+        [0.0, 1.0, 0.0, 0.45],
+        [0.0, 0.0, 1.0, TABLE_TOP_Z + 0.02],
+        [0.0, 0.0, 0.0, 1.0],
+    ]
 )
 # Tool mount (body/site "<arm>_tool_mount", between the finger pads) in the gripper-site frame.
 T_GRIPPER_TOOLMOUNT = np.array(
@@ -60,7 +70,9 @@ class Baxter:
     mjcf_path: Path = MJCF_PATH
     scene_path: Path = SCENE_PATH
     arms: Mapping[str, Arm] = field(
-        default_factory=lambda: MappingProxyType({"left": _arm("left", _LEFT_HOME), "right": _arm("right", _RIGHT_HOME)})
+        default_factory=lambda: MappingProxyType(
+            {"left": _arm("left", _LEFT_HOME), "right": _arm("right", _RIGHT_HOME)}
+        )
     )
 
     def home(self) -> Mapping[str, float]:

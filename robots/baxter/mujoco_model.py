@@ -6,9 +6,11 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import mujoco
-import numpy as np
 
 from robots.baxter import MJCF_PATH, SCENE_PATH, load
+from robots.mjcf import velocity_limits
+
+__all__ = ["home_data", "model", "set_joints", "spec", "velocity_limits"]
 
 
 def spec(scene: bool = True) -> mujoco.MjSpec:
@@ -22,7 +24,9 @@ def model(scene: bool = True) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_path(str(path))
 
 
-def set_joints(m: mujoco.MjModel, d: mujoco.MjData, q: Mapping[str, float], *, ctrl: bool = True) -> None:
+def set_joints(
+    m: mujoco.MjModel, d: mujoco.MjData, q: Mapping[str, float], *, ctrl: bool = True
+) -> None:
     """Write joint angles (rad) into ``d.qpos`` and, with ``ctrl``, the matching position actuators' ``d.ctrl``."""
     for name, value in q.items():
         d.qpos[m.joint(name).qposadr[0]] = value
@@ -42,13 +46,3 @@ def home_data(m: mujoco.MjModel) -> mujoco.MjData:
             d.qpos[m.joint(f"{side}_{finger}_finger_joint").qposadr[0]] = 0.02
     mujoco.mj_forward(m, d)
     return d
-
-
-def velocity_limits(m: mujoco.MjModel) -> dict[str, float]:
-    """Joint name -> maximum speed (rad/s) from the model's ``max_velocity/<joint>`` custom numerics."""
-    out: dict[str, float] = {}
-    for i in range(m.nnumeric):
-        name = m.numeric(i).name
-        if name.startswith("max_velocity/"):
-            out[name.split("/", 1)[1]] = float(np.asarray(m.numeric(i).data)[0])
-    return out

@@ -38,7 +38,9 @@ def _mujoco_site_poses(m: mujoco.MjModel, q: dict[str, float]) -> dict[str, np.n
     return out
 
 
-def _pinocchio_frame_poses(model: pin.Model, q: dict[str, float], frames: tuple[str, ...]) -> dict[str, np.ndarray]:
+def _pinocchio_frame_poses(
+    model: pin.Model, q: dict[str, float], frames: tuple[str, ...]
+) -> dict[str, np.ndarray]:
     data = model.createData()
     qv = pin.neutral(model)
     for jid in range(1, model.njoints):
@@ -88,7 +90,9 @@ def test_model_matches_rethink_reference_urdf(reference_dir: Path) -> None:
             _assert_close(mj[site], ref[site])
 
 
-def test_reference_urdf_duplicate_frames_are_renamed_for_reduced_models(reference_dir: Path) -> None:
+def test_reference_urdf_duplicate_frames_are_renamed_for_reduced_models(
+    reference_dir: Path,
+) -> None:
     urdf = reference_dir / "baxter" / "baxter.urdf"
     if not urdf.is_file():
         pytest.skip(f"{urdf} not found")

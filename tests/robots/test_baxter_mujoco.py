@@ -56,7 +56,9 @@ def test_home_pose_is_held_without_contacts() -> None:
     mujoco.mj_step(m, d, 500)
     for name, q in home.items():
         assert d.qpos[m.joint(name).qposadr[0]] == pytest.approx(q, abs=2e-3)
-    robot_contacts = [c for c in d.contact[: d.ncon] if m.geom_bodyid[c.geom1] != 0 or m.geom_bodyid[c.geom2] != 0]
+    robot_contacts = [
+        c for c in d.contact[: d.ncon] if m.geom_bodyid[c.geom1] != 0 or m.geom_bodyid[c.geom2] != 0
+    ]
     assert robot_contacts == []
 
 
