@@ -1,0 +1,204 @@
+"""Plan validation with PDDL 3.0 semantics: preconditions, goal, trajectory constraints, preferences.
+
+Trajectory constraints are evaluated over the state sequence S0..Sn of a sequential plan, state
+S_i at time i (Gerevini & Long 2005, as VAL times a plan without timestamps). A preference is
+counted once per violated ground instance: a ``forall`` preference once per binding, a
+precondition preference once per action occurrence whose state violates it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+
+from domains.errors import InputError
+from planner.model import And, Domain, Formula, Preference, Problem, Quantified, Trajectory
+from planner.plans import Plan
+from planner.world import State, World
+
+
+@dataclass(frozen=True)
+class Failure:
+    """Why a plan is invalid: 1-based plan ``step`` (len(plan)+1 for the goal or the whole run)."""
+
+    step: int
+    reason: str
+
+
+@dataclass(frozen=True)
+class Validation:
+    """Outcome of validating a plan; ``metric`` is the metric value (plan cost when no metric)."""
+
+    valid: bool
+    metric: float | None
+    violated: tuple[str, ...]
+    violations: Mapping[str, int]
+    failure: Failure | None
+    cost: float
+    length: int
+
+    def to_json(self) -> dict[str, object]:
+        """The ``pad validate --json`` object (CONTRACTS.md §10)."""
+        return {
+            "valid": self.valid,
+            "metric": self.metric,
+            "violated": list(self.violated),
+            "failure": None if self.failure is None else {"step": self.failure.step, "reason": self.failure.reason},
+            "violations": dict(self.violations),
+            "cost": self.cost,
+            "length": self.length,
+        }
+
+
+Binding = Mapping[str, str]
+
+
+def _instances(f: Formula | None, b: Binding, world: World) -> Iterator[tuple[str | None, Formula, Binding]]:
+    """(preference name or None for hard, formula, binding) of a goal or constraint formula."""
+    if f is None:
+        return
+    if isinstance(f, And):
+        for g in f.args:
+            yield from _instances(g, b, world)
+    elif isinstance(f, Quantified) and f.kind == "forall" and _has_pref_or_traj(f.body):
+        for x in world.bindings(f.vars, b):
+            yield from _instances(f.body, x, world)
+    elif isinstance(f, Preference):
+        yield f.name, f.body, b
+    else:
+        yield None, f, b
+
+
+def _has_pref_or_traj(f: Formula) -> bool:
+    if isinstance(f, (Preference, Trajectory)):
+        return True
+    if isinstance(f, And):
+        return any(_has_pref_or_traj(g) for g in f.args)
+    if isinstance(f, Quantified):
+        return _has_pref_or_traj(f.body)
+    return False
+
+
+def trajectory_holds(world: World, f: Formula, states: list[State], b: Binding) -> tuple[bool, int]:
+    """Truth of a constraint over S0..Sn and the index of the state where it first fails."""
+    n = len(states) - 1
+    if not isinstance(f, Trajectory):  # a plain formula among the constraints must hold at the end
+        return world.holds(f, states[-1], b), n
+    h = [lambda i, g=g: world.holds(g, states[i], b) for g in f.args]  # noqa: B023
+    op = f.op
+    if op == "at-end":
+        return h[0](n), n
+    if op == "always":
+        for i in range(n + 1):
+            if not h[0](i):
+                return False, i
+        return True, -1
+    if op == "sometime":
+        return any(h[0](i) for i in range(n + 1)), n
+    if op == "within":
+        return any(h[0](i) for i in range(n + 1) if i <= f.times[0]), min(n, int(f.times[0]))
+    if op == "hold-after":
+        return any(h[0](i) for i in range(n + 1) if i > f.times[0]), n
+    if op == "hold-during":
+        for i in range(n + 1):
+            if f.times[0] <= i < f.times[1] and not h[0](i):
+                return False, i
+        return True, -1
+    if op == "at-most-once":
+        truth = [h[0](i) for i in range(n + 1)]
+        rises = [i for i in range(n + 1) if truth[i] and (i == 0 or not truth[i - 1])]
+        return (len(rises) <= 1), (rises[1] if len(rises) > 1 else -1)
+    if op == "sometime-after":
+        for i in range(n + 1):
+            if h[0](i) and not any(h[1](j) for j in range(i, n + 1)):
+                return False, n
+        return True, -1
+    if op == "sometime-before":
+        seen = False
+        for i in range(n + 1):
+            if h[0](i) and not seen:
+                return False, i
+            seen = seen or h[1](i)
+        return True, -1
+    if op == "always-within":
+        for i in range(n + 1):
+            if h[0](i) and not any(h[1](j) for j in range(i, n + 1) if j - i <= f.times[0]):
+                return False, i
+        return True, -1
+    raise InputError(f"unknown trajectory operator '{op}'")
+
+
+def _describe(f: Formula, b: Binding) -> str:
+    from planner.fmt import format_tree
+    from planner.world import _substitute
+    from planner.writer import formula_node
+
+    inner = f
+    if isinstance(f, Trajectory):
+        inner = Trajectory(f.op, f.times, tuple(_substitute(g, b) for g in f.args))
+    else:
+        inner = _substitute(f, b)
+    return " ".join(format_tree((formula_node(inner),)).split())
+
+
+def validate(domain: Domain, problem: Problem, plan: Plan) -> Validation:
+    """Execute ``plan`` from the initial state and check everything PDDL 3.0 asks of it."""
+    world = World(domain, problem)
+    state = world.initial_state()
+    states = [state]
+    violations: dict[str, int] = {}
+    failure: Failure | None = None
+
+    def count(name: str, broken: bool) -> None:
+        violations[name] = violations.get(name, 0) + (1 if broken else 0)
+
+    for index, step in enumerate(plan.steps, start=1):
+        action = world.actions.get(step.name)
+        if action is None:
+            known = ", ".join(sorted(world.actions))
+            failure = Failure(index, f"unknown action '{step.name}'; known: {known}")
+            break
+        shown = "(" + " ".join((step.name, *step.args)) + ")"
+        try:
+            binding = world.bind_action(action, step.args)
+        except InputError as err:
+            failure = Failure(index, f"{shown}: {err}")
+            break
+        if action.precondition is not None:
+            if not world.holds(action.precondition, state, binding):
+                why = world.first_false(action.precondition, state, binding)
+                failure = Failure(index, f"precondition of {shown} not satisfied: {why}")
+                break
+            for name, body, b in _instances(action.precondition, binding, world):
+                if name is not None:
+                    count(name, not world.holds(body, state, b))
+        try:
+            state = world.apply(action, binding, state)
+        except InputError as err:
+            failure = Failure(index, f"{shown}: {err}")
+            break
+        states.append(state)
+
+    n = len(plan.steps)
+    if failure is None:
+        goal = problem.goal
+        if goal is not None and not world.holds(goal, state, {}):
+            failure = Failure(n + 1, f"goal not satisfied: {world.first_false(goal, state, {})}")
+        for name, body, b in _instances(goal, {}, world):
+            if name is not None:
+                count(name, not world.holds(body, state, b))
+    if failure is None:
+        for source in (domain.constraints, problem.constraints):
+            for name, body, b in _instances(source, {}, world):
+                ok, where = trajectory_holds(world, body, states, b)
+                if name is not None:
+                    count(name, not ok)
+                elif not ok and failure is None:
+                    step = where if 0 < where <= n else n + 1
+                    failure = Failure(step, f"constraint violated: {_describe(body, b)}")
+    cost = float(state.values.get(("total-cost",), n))
+    metric: float | None = None
+    if failure is None:
+        metric = world.value(problem.metric.expr, state, {}, violations, n) if problem.metric else cost
+    violated = tuple(sorted(k for k, v in violations.items() if v > 0))
+    return Validation(failure is None, metric, violated, dict(violations), failure, cost, n)
