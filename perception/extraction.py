@@ -51,7 +51,7 @@ def fit_plane(
     norm = np.linalg.norm(n)
     if norm < 1e-12:
         raise CloudError("plane fit failed (degenerate points)")
-    n, d = n / norm, d / norm
+    n, d = n / norm, float(d / norm)
     mask = np.zeros(xyz.shape[0], dtype=bool)
     mask[np.asarray(inliers, dtype=np.int64)] = True
     # least-squares refinement on the inliers: RANSAC's 3-point model is noisy

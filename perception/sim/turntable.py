@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import open3d as o3d
 
+from domains.errors import InputError
 from perception.sim.camera import Body, RGBDCamera, RGBDFrame, look_at
 
 
@@ -138,3 +139,40 @@ class Turntable:
                 "rotation_axis": "z of the turntable frame; angle positive counter-clockwise seen from above",
             },
         }
+
+
+def object_views(
+    turntable: Turntable, frames: Sequence[RGBDFrame], angles: Sequence[float] | np.ndarray, *, min_points: int = 30
+) -> list[np.ndarray]:
+    """Points above the turntable in each frame (camera frame, (N,6)), all clusters merged.
+
+    Uses the rig's calibrated top-surface plane, as the paper does for a fixed camera pose.
+    """
+    from perception.extraction import Plane, extract_objects
+
+    out = []
+    for frame, angle in zip(frames, angles, strict=True):
+        T = turntable.T_cam_top(float(angle))
+        clusters = extract_objects(
+            frame.cloud(), plane=Plane.from_pose(T), region_center=T[:3, 3],
+            region_radius=turntable.radius_m, min_points=min_points, max_distance=2.0,
+        )
+        out.append(np.vstack(clusters) if clusters else np.zeros((0, 6)))
+    return out
+
+
+def scan_model(
+    turntable: Turntable, objects: Sequence[Body], n_views: int, *, seed: int = 0,
+    camera: RGBDCamera | None = None, refine_icp: bool = True, voxel: float = 0.0015,
+) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
+    """Scan ``objects`` over a full turn and fuse -> (model (N,6) in the turntable frame, views, angles)."""
+    from perception.modelling import fuse_views
+
+    frames, angles = turntable.scan(objects, n_views, seed=seed, camera=camera)
+    views = object_views(turntable, frames, angles)
+    keep = [i for i, v in enumerate(views) if len(v) > 0]
+    if not keep:
+        raise InputError("scan: no object points above the turntable in any view")
+    model = fuse_views([views[i] for i in keep], angles[keep], turntable.T_cam_top(0.0),
+                       refine_icp=refine_icp, voxel=voxel)
+    return model, views, angles
