@@ -1,0 +1,170 @@
+"""Assembly physics MuJoCo has no native model for: parts settling in holes, tools engaging heads.
+
+- A released part whose axis is within the hole's clearance (and not tilted) is *seated*: welded
+  to a carrier on the socket's slide + hinge joints, which have friction loss. A misaligned part
+  never gets there: the board's compound geometry stops it (real contacts).
+- Hammer strikes are real contacts on the seated part: an impact beats the slide friction and
+  drives it down a step; a steady push of the arm's servo does not (much).
+- A wrench or screwdriver *engages* (a weld to the part) only when its working frame is on the
+  part's head axis within a lateral tolerance, at the right height and, modulo the head's
+  symmetry, at the right angle. Turning the tool then turns the part against the hinge friction
+  (a screw's slide is tied to its hinge by the thread). Pulling the tool away disengages it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from executor.frames import FloatArray, inv, wrap
+from executor.world import World
+
+#: Largest tilt (rad) between a part's axis and the hole axis for the part to sit in the hole.
+SEAT_TILT = np.deg2rad(8.0)
+#: A part stands in/over a hole when its lowest point is between the hole bottom and this height (m).
+SEAT_ABOVE = 0.004
+#: An engaged tool slips off when pulled this far (m) from where it engaged.
+SLIP = 0.003
+
+
+@dataclass(frozen=True)
+class Engagement:
+    """When a tool's working frame engages a part's head (frames: part model, z along the axis)."""
+
+    lateral: float  # m: largest distance of the TCP from the part axis
+    height: float  # m: TCP height on the axis, measured down from the part's top
+    height_tol: float  # m
+    angle_tol: float  # rad, modulo the head's symmetry
+
+
+#: Engagement rule per tool id (a registry: add a tool by adding an entry).
+ENGAGEMENTS: dict[str, Engagement] = {
+    # the socket covers the hex head: generous laterally, the hex needs the angle (mod 60 deg)
+    "wrench": Engagement(lateral=0.0025, height=0.004, height_tol=0.004, angle_tol=np.deg2rad(10.0)),
+    # the blade must go into the slot: tight laterally (a compliant tip centres within ~1.5 mm)
+    "screwdriver": Engagement(lateral=0.0015, height=0.002, height_tol=0.0025, angle_tol=np.deg2rad(12.0)),
+}
+
+#: Head symmetry used for tool engagement (wrench on a hex head, blade in a slot).
+HEAD_ORDER = {"wrench": 6, "screwdriver": 2}
+
+
+def part_extent(world: World, part: str) -> tuple[float, float, float]:
+    """(bottom z, top z, radius at the bottom) of a part along its model z axis (m)."""
+    lo, hi, r_lo = np.inf, -np.inf, 0.0
+    for s in world.objects[part].solids:
+        if s.subtract:
+            continue
+        T = np.asarray(s.pose, dtype=float)
+        if s.kind == "cylinder":
+            half_z = abs(T[2, 2]) * s.size[1] + np.hypot(T[2, 0], T[2, 1]) * s.size[0]
+            radius = s.size[0]
+        else:
+            half_z = float(np.abs(T[2, :3]) @ np.asarray(s.size))
+            radius = float(min(s.size[0], s.size[1]))
+        if T[2, 3] - half_z < lo:
+            lo, r_lo = T[2, 3] - half_z, radius
+        hi = max(hi, T[2, 3] + half_z)
+    has_bore = any(s.subtract for s in world.objects[part].solids)
+    return float(lo), float(hi), 0.0 if has_bore else float(r_lo)
+
+
+class AssemblyPhysics:
+    """The rules above, applied to a World between simulation steps."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+        self.engaged_at: dict[str, FloatArray] = {}  # tool -> T_part_tcp when it engaged
+
+    def try_seat(self, part: str) -> int | None:
+        """Seat a just-released part in the socket it stands in, if aligned; the socket index or None."""
+        w = self.world
+        lo, _, r = part_extent(w, part)
+        best = None
+        for si, s in enumerate(w.sockets):
+            T = inv(w.socket_pose(si)) @ w.pose(part)
+            axis = T[:3, 2]
+            if np.arccos(np.clip(axis[2], -1.0, 1.0)) > SEAT_TILT:
+                continue
+            # where the part axis crosses the mouth plane
+            t = -T[2, 3] / axis[2]
+            cross = T[:3, 3] + t * axis
+            lateral = float(np.hypot(cross[0], cross[1]))
+            bottom = float(T[2, 3] + lo * axis[2])
+            if not (-s.depth - 1e-3 <= bottom <= SEAT_ABOVE):
+                continue
+            if lateral > s.radius - r + 5e-4:
+                continue
+            if best is None or lateral < best[1]:
+                best = (si, lateral)
+        if best is None:
+            return None
+        w.seat(part, best[0])
+        return best[0]
+
+    def update(self) -> None:
+        """Engage/disengage mounted tools with seated parts (call every few steps)."""
+        w = self.world
+        for arm, tool in w.mounted.items():
+            rule = ENGAGEMENTS.get(tool)
+            obj = w.objects[tool]
+            if rule is None or obj.tcp is None:
+                continue
+            T_tcp = w.pose(tool) @ obj.tcp
+            if tool in w.engaged:
+                part = w.engaged[tool]
+                T_now = inv(w.pose(part)) @ T_tcp
+                if np.linalg.norm(T_now[:3, 3] - self.engaged_at[tool][:3, 3]) > SLIP:
+                    self.disengage(tool)
+                continue
+            for part in w.seated:
+                if self._engages(tool, rule, part, T_tcp):
+                    w.weld(f"engage:{tool}:{part}", tool, part)
+                    w.engaged[tool] = part
+                    self.engaged_at[tool] = inv(w.pose(part)) @ T_tcp
+                    break
+        del arm
+
+    def _engages(self, tool: str, rule: Engagement, part: str, T_base_tcp: FloatArray) -> bool:
+        w = self.world
+        _, top, _ = part_extent(w, part)
+        T = inv(w.pose(part)) @ T_base_tcp
+        if np.hypot(T[0, 3], T[1, 3]) > rule.lateral:
+            return False
+        if abs((top - T[2, 3]) - rule.height) > rule.height_tol:
+            return False
+        # the TCP's z points down the part axis; its x sets the blade / jaw angle
+        if T[2, 2] > -np.cos(SEAT_TILT):
+            return False
+        order = HEAD_ORDER.get(tool, 1)
+        yaw = np.arctan2(T[1, 0], T[0, 0])
+        return abs(wrap(yaw * order)) / order <= rule.angle_tol
+
+    def disengage(self, tool: str | None = None) -> None:
+        """Free an engaged tool (all tools when None)."""
+        w = self.world
+        for t in [tool] if tool is not None else list(w.engaged):
+            part = w.engaged.pop(t, None)
+            if part is not None:
+                w.unweld(f"engage:{t}:{part}")
+            self.engaged_at.pop(t, None)
+
+
+def arm_contact_force(world: World, arm: str) -> float:
+    """Largest normal force (N) on an arm link other than the hand (a collision of the arm itself)."""
+    m, d = world.model, world.data
+    if world.robot is None:
+        return 0.0
+    hand = set(World._subtree_from(m, world._hand_root(arm)))
+    arm_geoms_bit = 2 if arm == "left" else 4
+    worst = 0.0
+    f = np.zeros(6)
+    for i in range(d.ncon):
+        c = d.contact[i]
+        for g in (c.geom1, c.geom2):
+            if m.geom_contype[g] == arm_geoms_bit and m.body(m.geom_bodyid[g]).name not in hand:
+                mujoco.mj_contactForce(m, d, i, f)
+                worst = max(worst, abs(float(f[0])))
+    return worst
