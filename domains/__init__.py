@@ -1,5 +1,41 @@
 """The centre of PAD: the PDDL 3.0 assembly domain, the parts catalogue, skill scripts."""
 
+from domains.catalogue import (
+    DEFAULT_CATALOGUE,
+    Catalogue,
+    ObjectSpec,
+    Primitive,
+    Symmetry,
+    load_catalogue,
+    read_catalogue,
+    symmetry_rotations,
+)
 from domains.errors import PadError
+from domains.vocabulary import (
+    ABILITY_FOR_ACTION,
+    ACTIONS,
+    OBJECT_IDS,
+    PART_IDS,
+    STATE_FOR_ACTION,
+    TOOL_FOR_ACTION,
+    TOOL_IDS,
+)
 
-__all__ = ["PadError"]
+__all__ = [
+    "ABILITY_FOR_ACTION",
+    "ACTIONS",
+    "DEFAULT_CATALOGUE",
+    "OBJECT_IDS",
+    "PART_IDS",
+    "STATE_FOR_ACTION",
+    "TOOL_FOR_ACTION",
+    "TOOL_IDS",
+    "Catalogue",
+    "ObjectSpec",
+    "PadError",
+    "Primitive",
+    "Symmetry",
+    "load_catalogue",
+    "read_catalogue",
+    "symmetry_rotations",
+]
