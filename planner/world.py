@@ -130,8 +130,8 @@ class World:
             return f"({' '.join(g)}) is false" if f.pred != "=" else f"{g[1]} = {g[2]} is false"
         if isinstance(f, Not) and isinstance(f.arg, Atom):
             return f"({' '.join(self.ground(f.arg, b))}) is true"
-        from planner.writer import formula_node
         from planner.fmt import format_tree
+        from planner.writer import formula_node
 
         return format_tree((formula_node(_substitute(f, b)),)).strip() + " is false"
 

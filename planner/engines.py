@@ -1,0 +1,238 @@
+"""Planning engines behind one registry (name -> factory), each a small stateful wrapper.
+
+``fast-downward`` and ``pyperplan`` run the bundled planners in a subprocess on PDDL text we
+write (so a time-out can always be enforced); every other unified-planning OneshotPlanner is
+reached through unified-planning.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import importlib.util
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from domains.errors import BackendMissing, EngineError, InputError
+
+STRIPS = (":strips", ":typing", ":action-costs")
+ADL = STRIPS + (
+    ":negative-preconditions", ":disjunctive-preconditions", ":equality", ":existential-preconditions",
+    ":universal-preconditions", ":conditional-effects", ":either",
+)
+
+
+@dataclass(frozen=True)
+class RawResult:
+    """What an engine returned: status ('solved'|'unsolvable'|'timeout'), ground steps, seconds."""
+
+    status: str
+    steps: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    time_s: float = 0.0
+    log: str = field(default="", repr=False)
+
+
+class Engine:
+    """A planner wrapper: ``features`` it takes, ``installed()``, ``solve(domain, problem, timeout)``."""
+
+    name = ""
+    features: tuple[str, ...] = ()
+    install_hint = ""
+
+    def installed(self) -> bool:
+        """Whether the engine can run here."""
+        raise NotImplementedError
+
+    def solve(self, domain_text: str, problem_text: str, timeout: float) -> RawResult:
+        """Solve a classical task given as PDDL text within ``timeout`` seconds."""
+        raise NotImplementedError
+
+
+_STEP = re.compile(r"^\s*\(([^()]*)\)")
+
+
+def _read_steps(text: str) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    out = []
+    for line in text.splitlines():
+        m = _STEP.match(line.split(";", 1)[0])
+        if m:
+            words = m.group(1).lower().split()
+            out.append((words[0], tuple(words[1:])))
+    return tuple(out)
+
+
+def _run(cmd: list[str], cwd: Path, timeout: float) -> tuple[int | None, str]:
+    """Run a command in its own process group; (exit code or None on time-out, output)."""
+    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+        return proc.returncode, out
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, _ = proc.communicate()
+        return None, out or ""
+
+
+class FastDownward(Engine):
+    """Fast Downward (bundled with up-fast-downward): lazy greedy search, FF with preferred operators."""
+
+    name = "fast-downward"
+    features = ADL
+    install_hint = "pip install up-fast-downward"
+    search = ["--evaluator", "h=ff()", "--search", "lazy_greedy([h], preferred=[h])"]
+
+    def _driver(self) -> Path | None:
+        spec = importlib.util.find_spec("up_fast_downward")
+        if spec is None:
+            return None
+        path = Path(str(importlib.resources.files("up_fast_downward").joinpath("downward/fast-downward.py")))
+        return path if path.is_file() else None
+
+    def installed(self) -> bool:
+        """Whether the Fast Downward driver is present."""
+        return self._driver() is not None
+
+    def solve(self, domain_text: str, problem_text: str, timeout: float) -> RawResult:
+        """Run translate + search; exit codes per fast-downward.org/ExitCodes."""
+        driver = self._driver()
+        if driver is None:
+            raise BackendMissing(f"planner 'fast-downward' is not installed; install it with: {self.install_hint}")
+        with tempfile.TemporaryDirectory(prefix="pad-fd-") as tmp:
+            d = Path(tmp)
+            (d / "domain.pddl").write_text(domain_text, encoding="utf-8")
+            (d / "problem.pddl").write_text(problem_text, encoding="utf-8")
+            t0 = time.perf_counter()
+            cmd = [sys.executable, str(driver), "--plan-file", "plan", "domain.pddl", "problem.pddl", *self.search]
+            code, log = _run(cmd, d, timeout)
+            elapsed = time.perf_counter() - t0
+            if code is None or code in (21, 23):
+                return RawResult("timeout", (), elapsed, log)
+            if code in (10, 11, 12):
+                return RawResult("unsolvable", (), elapsed, log)
+            plan = d / "plan"
+            if code in (0, 1, 2, 3) and plan.exists():
+                return RawResult("solved", _read_steps(plan.read_text(encoding="utf-8")), elapsed, log)
+            if code in (20, 22, 24):
+                raise EngineError("fast-downward ran out of memory")
+            if code in (30, 31, 32, 33, 34, 35, 36, 37):
+                last = [x for x in log.splitlines() if x.strip()][-3:]
+                raise EngineError(f"fast-downward failed (exit {code}): {' | '.join(last)}")
+            raise EngineError(f"fast-downward failed (exit {code})")
+
+
+class Pyperplan(Engine):
+    """pyperplan: pure-Python STRIPS planner, greedy best-first search with h_FF."""
+
+    name = "pyperplan"
+    features = STRIPS[:2]
+    install_hint = "pip install pyperplan"
+
+    def installed(self) -> bool:
+        """Whether pyperplan is importable."""
+        return importlib.util.find_spec("pyperplan") is not None
+
+    def solve(self, domain_text: str, problem_text: str, timeout: float) -> RawResult:
+        """Run ``python -m pyperplan -s gbf -H hff`` and read its ``.soln`` file."""
+        if not self.installed():
+            raise BackendMissing(f"planner 'pyperplan' is not installed; install it with: {self.install_hint}")
+        with tempfile.TemporaryDirectory(prefix="pad-pyperplan-") as tmp:
+            d = Path(tmp)
+            (d / "domain.pddl").write_text(domain_text, encoding="utf-8")
+            (d / "problem.pddl").write_text(problem_text, encoding="utf-8")
+            t0 = time.perf_counter()
+            cmd = [sys.executable, "-m", "pyperplan", "-s", "gbf", "-H", "hff", "domain.pddl", "problem.pddl"]
+            code, log = _run(cmd, d, timeout)
+            elapsed = time.perf_counter() - t0
+            if code is None:
+                return RawResult("timeout", (), elapsed, log)
+            soln = d / "problem.pddl.soln"
+            if code == 0 and soln.exists():
+                return RawResult("solved", _read_steps(soln.read_text(encoding="utf-8")), elapsed, log)
+            if code == 0 and "No solution" in log or "unsolvable" in log.lower():
+                return RawResult("unsolvable", (), elapsed, log)
+            last = [x for x in log.splitlines() if x.strip()][-2:]
+            raise EngineError(f"pyperplan failed (exit {code}): {' | '.join(last)}")
+
+
+class UPEngine(Engine):
+    """Any unified-planning OneshotPlanner, fed with our PDDL text through UP's PDDLReader."""
+
+    install_hint = "pip install unified-planning[engines]"
+
+    def __init__(self, up_name: str) -> None:
+        self.up_name = up_name
+        self.name = f"up:{up_name}"
+        self.features = ADL
+
+    def installed(self) -> bool:
+        """Whether unified-planning knows the engine."""
+        return self.up_name in up_oneshot_engines()
+
+    def solve(self, domain_text: str, problem_text: str, timeout: float) -> RawResult:
+        """Parse with UP's PDDLReader and solve with ``OneshotPlanner(name=...)``."""
+        from unified_planning.engines import PlanGenerationResultStatus as S
+        from unified_planning.io import PDDLReader
+        from unified_planning.shortcuts import OneshotPlanner
+
+        try:
+            problem = PDDLReader().parse_problem_string(domain_text, problem_text)
+        except Exception as err:  # UP's reader raises many types
+            raise EngineError(f"unified-planning could not read the compiled task: {err}") from None
+        t0 = time.perf_counter()
+        with OneshotPlanner(name=self.up_name) as planner:
+            res = planner.solve(problem, timeout=timeout)
+        elapsed = time.perf_counter() - t0
+        if res.status in (S.SOLVED_SATISFICING, S.SOLVED_OPTIMALLY) and res.plan is not None:
+            steps = tuple((ai.action.name.lower(), tuple(str(p).lower() for p in ai.actual_parameters))
+                          for ai in res.plan.actions)
+            return RawResult("solved", steps, elapsed)
+        if res.status == S.TIMEOUT:
+            return RawResult("timeout", (), elapsed)
+        if res.status in (S.UNSOLVABLE_PROVEN, S.UNSOLVABLE_INCOMPLETELY):
+            return RawResult("unsolvable", (), elapsed)
+        raise EngineError(f"{self.name} failed: {res.status.name}")
+
+
+def up_oneshot_engines() -> tuple[str, ...]:
+    """Names of unified-planning engines that are OneshotPlanners (empty if UP is missing)."""
+    try:
+        from unified_planning.shortcuts import get_environment
+    except ImportError:
+        return ()
+    factory = get_environment().factory
+    out = []
+    for name in factory.engines:
+        try:
+            cls = factory.engine(name)
+        except Exception:  # noqa: S112 - an engine whose import fails is simply not offered
+            continue
+        if getattr(cls, "is_oneshot_planner", lambda: False)() and not name.startswith(("oversubscription", "replanner")):
+            out.append(name)
+    return tuple(out)
+
+
+ENGINES: dict[str, Callable[[], Engine]] = {"fast-downward": FastDownward, "pyperplan": Pyperplan}
+
+
+def engine_names() -> list[str]:
+    """Registered engine names: ours first, then other unified-planning planners as ``up:NAME``."""
+    return list(ENGINES) + [f"up:{n}" for n in up_oneshot_engines()]
+
+
+def get_engine(name: str) -> Engine:
+    """The engine called ``name``; unknown names raise InputError listing the known ones."""
+    if name in ENGINES:
+        return ENGINES[name]()
+    if name.startswith("up:"):
+        engine = UPEngine(name[3:])
+        if engine.installed():
+            return engine
+    raise InputError(f"unknown planner '{name}'; known: {', '.join(engine_names())}")

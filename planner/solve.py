@@ -1,0 +1,187 @@
+"""Planning front end: check, drop preferences, compile constraints, run an engine, map back, validate."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from domains.errors import EngineError, UnsupportedFeature
+from planner.check import check
+from planner.compile import (
+    compile_constraints,
+    compile_disjunctions,
+    original_action,
+    compile_negative_preconditions,
+    features,
+    strip_preferences,
+)
+from planner.engines import RawResult, get_engine
+from planner.model import Domain, Problem, Typed
+from planner.plans import Plan, PlanStep
+from planner.reader import raise_errors
+from planner.validate import Validation, validate
+from planner.writer import write_domain, write_problem
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """Outcome of ``plan``: status 'solved' | 'unsolvable' | 'timeout', plan and its validation."""
+
+    status: str
+    planner: str
+    plan: Plan | None
+    time_s: float
+    validation: Validation | None = None
+    compilation: str = "direct"
+
+    @property
+    def cost(self) -> float | None:
+        """The plan's cost (metric value when the problem has one)."""
+        if self.plan is None:
+            return None
+        return self.validation.metric if self.validation and self.validation.metric is not None else self.plan.cost
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``pad plan --json`` object (CONTRACTS.md §10) plus violated preferences."""
+        return {
+            "status": self.status,
+            "planner": self.planner,
+            "plan": [str(s) for s in self.plan.steps] if self.plan else [],
+            "cost": self.cost,
+            "time_s": round(self.time_s, 4),
+            "violated": list(self.validation.violated) if self.validation else [],
+            "length": len(self.plan.steps) if self.plan else 0,
+            "compilation": self.compilation,
+        }
+
+
+def plan(domain: Domain, problem: Problem, *, planner: str = "fast-downward", timeout: float = 60.0,
+         domain_file: str = "<domain>", problem_file: str = "<problem>") -> PlanResult:
+    """Solve ``problem``: hard constraints are enforced, preferences are reported (not optimised)."""
+    t0 = time.perf_counter()
+    raise_errors(check(domain, problem, domain_file=domain_file, problem_file=problem_file))
+    engine = get_engine(planner)
+    if not engine.installed():
+        from domains.errors import BackendMissing
+
+        raise BackendMissing(f"planner '{planner}' is not installed; install it with: {engine.install_hint}")
+    hard_d, hard_p = strip_preferences(domain, problem)
+    compiled = compile_constraints(hard_d, hard_p)
+    if compiled.impossible:
+        return PlanResult("unsolvable", planner, None, time.perf_counter() - t0, None, "monitor")
+    if compiled.general:
+        raw, how = _solve_with_up_tcr(hard_d, hard_p, planner, timeout), "unified-planning TrajectoryConstraintsRemover"
+        arity: dict[str, int] = {}
+    else:
+        d, p = compiled.domain, compiled.problem
+        if ":disjunctive-preconditions" not in engine.features:
+            d = compile_disjunctions(d)
+        if ":negative-preconditions" not in engine.features:
+            d, p = compile_negative_preconditions(d, p)
+        used = features(d, p) - set(engine.features)
+        if used:
+            raise UnsupportedFeature(
+                f"planner '{planner}' does not support {', '.join(sorted(used))}; use --planner fast-downward"
+            )
+        d, p, back = avoid_name_clashes(d, p)
+        raw = engine.solve(write_domain(d), write_problem(p), timeout)
+        raw = dataclasses.replace(raw, steps=tuple((n, tuple(back.get(a, a) for a in args)) for n, args in raw.steps))
+        arity, how = compiled.arity, ("monitor" if compiled.domain is not hard_d else "direct")
+    elapsed = time.perf_counter() - t0
+    if raw.status != "solved":
+        return PlanResult(raw.status, planner, None, elapsed, None, how)
+    named = [(original_action(n), args) for n, args in raw.steps]
+    steps = tuple(PlanStep(n, args[: arity.get(n, len(args))], i) for i, (n, args) in enumerate(named, 1))
+    result_plan = Plan(steps, float(len(steps)))
+    validation = validate(domain, problem, result_plan)
+    if not validation.valid:
+        assert validation.failure is not None
+        raise EngineError(f"{planner} returned a plan that does not validate: step {validation.failure.step}: "
+                          f"{validation.failure.reason}")
+    result_plan = Plan(steps, validation.cost)
+    return PlanResult("solved", planner, result_plan, elapsed, validation, how)
+
+
+# ---------------------------------------------------------------- names unified-planning refuses
+def avoid_name_clashes(domain: Domain, problem: Problem) -> tuple[Domain, Problem, dict[str, str]]:
+    """Rename objects named like an action, type, predicate or function (UP refuses those).
+
+    Returns the renamed task and the map new name -> original name.
+    """
+    taken = {a.name for a in domain.actions} | {t.name for t in domain.types} | {p.name for p in domain.predicates}
+    taken |= {f.name for f in domain.functions}
+    names = {o.name for o in (*domain.constants, *problem.objects)}
+    clash = sorted(names & taken)
+    if not clash:
+        return domain, problem, {}
+    forward: dict[str, str] = {}
+    for c in clash:
+        new, k = f"{c}-obj", 1
+        while new in names or new in taken or new in forward.values():
+            k += 1
+            new = f"{c}-obj{k}"
+        forward[c] = new
+    return _rename(domain, forward), _rename(problem, forward), {v: k for k, v in forward.items()}
+
+
+def _rename(obj: Any, m: dict[str, str]) -> Any:
+    """Rename object names everywhere in a model tree (terms, typed object/constant names)."""
+    from planner import model as M
+
+    if isinstance(obj, tuple):
+        return tuple(_rename(x, m) for x in obj)
+    if isinstance(obj, (M.Atom, M.FExp)):
+        return dataclasses.replace(obj, args=tuple(m.get(a, a) for a in obj.args))
+    if isinstance(obj, Typed):
+        return dataclasses.replace(obj, name=m.get(obj.name, obj.name))
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        changes = {f.name: _rename(getattr(obj, f.name), m) for f in dataclasses.fields(obj)
+                   if f.name not in ("pos", "name", "types", "pred", "op", "kind", "direction", "domain")}
+        if isinstance(obj, (M.Domain, M.Predicate, M.Action, M.Function)):
+            changes.pop("params", None)  # parameter names are variables, never objects
+        return dataclasses.replace(obj, **changes)
+    return obj
+
+
+# ---------------------------------------------------------------- the generic route
+_UP_NAMES = {"fast-downward": "fast-downward", "pyperplan": "pyperplan"}
+
+
+def _solve_with_up_tcr(domain: Domain, problem: Problem, planner: str, timeout: float) -> RawResult:
+    """Constraints our monitors do not cover: unified-planning's TrajectoryConstraintsRemover + engine."""
+    from unified_planning.engines import CompilationKind
+    from unified_planning.engines import PlanGenerationResultStatus as S
+    from unified_planning.io import PDDLReader
+    from unified_planning.shortcuts import Compiler, OneshotPlanner
+
+    up_name = planner[3:] if planner.startswith("up:") else _UP_NAMES.get(planner, planner)
+    d, p, back = avoid_name_clashes(domain, problem)
+    try:
+        up_problem = PDDLReader().parse_problem_string(write_domain(d), write_problem(p))
+    except Exception as err:  # UP's reader raises many types
+        raise UnsupportedFeature(f"these constraints need unified-planning, which cannot read the task: {err}") from None
+    t0 = time.perf_counter()
+    try:
+        with Compiler(problem_kind=up_problem.kind, compilation_kind=CompilationKind.TRAJECTORY_CONSTRAINTS_REMOVING) as c:
+            compiled = c.compile(up_problem, CompilationKind.TRAJECTORY_CONSTRAINTS_REMOVING)
+    except Exception as err:
+        raise UnsupportedFeature(f"cannot compile these trajectory constraints: {err}") from None
+    remaining = max(1.0, timeout - (time.perf_counter() - t0))
+    try:
+        with OneshotPlanner(name=up_name, problem_kind=compiled.problem.kind) as engine:
+            res = engine.solve(compiled.problem, timeout=remaining)
+    except Exception as err:
+        raise UnsupportedFeature(f"planner '{planner}' cannot solve the compiled task: {err}") from None
+    elapsed = time.perf_counter() - t0
+    if res.status in (S.SOLVED_SATISFICING, S.SOLVED_OPTIMALLY) and res.plan is not None:
+        plan_back = res.plan.replace_action_instances(compiled.map_back_action_instance)
+        steps = tuple((ai.action.name.lower(), tuple(back.get(str(a).lower(), str(a).lower())
+                                                     for a in ai.actual_parameters)) for ai in plan_back.actions)
+        return RawResult("solved", steps, elapsed)
+    if res.status == S.TIMEOUT:
+        return RawResult("timeout", (), elapsed)
+    if res.status in (S.UNSOLVABLE_PROVEN, S.UNSOLVABLE_INCOMPLETELY):
+        return RawResult("unsolvable", (), elapsed)
+    raise EngineError(f"{planner} failed on the compiled task: {res.status.name}")
