@@ -54,9 +54,13 @@ class Prepared:
     down: o3d.geometry.PointCloud
     #: (N, D) descriptors of `down`'s points.
     feats: np.ndarray
-    #: Full-resolution cloud (cleaned), used for scoring.
+    #: Full-resolution cloud (cleaned), with normals.
     full: o3d.geometry.PointCloud
     voxel: float
+    #: Half-voxel copy of `full` (or `full` itself when small): fine ICP and scoring.
+    fine: o3d.geometry.PointCloud
+    down_tree: cKDTree = field(repr=False)
+    fine_tree: cKDTree = field(repr=False)
 
 
 # ----------------------------------------------------------------------------- cloud input
@@ -131,7 +135,13 @@ def prepare(
         _orient_outward(full)
     else:
         full = cloud
-    return Prepared(down=down, feats=feats, full=full, voxel=voxel)
+    fine = full.voxel_down_sample(voxel / 2.0) if len(full.points) > 4 * len(down.points) else full
+    if fine is not full:  # averaged normals: back to unit length
+        fine.normalize_normals()
+    return Prepared(
+        down=down, feats=feats, full=full, voxel=voxel, fine=fine,
+        down_tree=cKDTree(np.asarray(down.points)), fine_tree=cKDTree(np.asarray(fine.points)),
+    )
 
 
 def _orient_outward(pcd: o3d.geometry.PointCloud) -> None:
@@ -249,30 +259,68 @@ def _same_pose(a: np.ndarray, b: np.ndarray, dist: float, angle: float = 0.2) ->
 
 
 def refine_icp(
-    src: Prepared, tgt: Prepared, init: np.ndarray, voxel: float
+    src: Prepared, tgt: Prepared, init: np.ndarray, voxel: float, *, fine: bool = True
 ) -> np.ndarray:
-    """Multi-scale point-to-plane ICP from `init`: coarse (downsampled) then fine (full)."""
-    reg = o3d.pipelines.registration
-    est = reg.TransformationEstimationPointToPlane()
+    """Multi-scale point-to-plane ICP from `init`: coarse (downsampled), then fine (full)."""
     t = np.array(init, dtype=np.float64)
-    for cloud_s, cloud_t, max_d, iters in (
-        (src.down, tgt.down, 2.0 * voxel, 30),
-        (src.down, tgt.down, 1.0 * voxel, 30),
-        (_fine(src), _fine(tgt), 1.0 * voxel, 50),
-    ):
-        res = reg.registration_icp(
-            cloud_s, cloud_t, max_d, t, est, reg.ICPConvergenceCriteria(max_iteration=iters)
+    s_pts, t_pts, t_nrm = np.asarray(src.down.points), np.asarray(tgt.down.points), np.asarray(tgt.down.normals)
+    tree = tgt.down_tree
+    t = icp_point_to_plane(s_pts, t_pts, t_nrm, tree, t, 2.0 * voxel, 20)
+    t = icp_point_to_plane(s_pts, t_pts, t_nrm, tree, t, 1.0 * voxel, 20)
+    if fine:
+        fs, ft = src.fine, tgt.fine
+        t = icp_point_to_plane(
+            _subsample(np.asarray(fs.points), 6000), np.asarray(ft.points),
+            np.asarray(ft.normals), tgt.fine_tree, t, 1.0 * voxel, 30,
         )
-        if len(res.correspondence_set) >= 3:
-            t = np.asarray(res.transformation)
     return t
 
 
-def _fine(p: Prepared) -> o3d.geometry.PointCloud:
-    # Half-voxel copy of the full cloud: fine enough for mm accuracy, bounded in size.
-    if len(p.full.points) > 4 * len(p.down.points):
-        return p.full.voxel_down_sample(p.voxel / 2.0)
-    return p.full
+def _subsample(pts: np.ndarray, n: int) -> np.ndarray:
+    """At most n points, evenly strided (deterministic)."""
+    return pts if len(pts) <= n else pts[np.linspace(0, len(pts) - 1, n).astype(int)]
+
+
+def icp_point_to_plane(
+    src: np.ndarray,
+    tgt: np.ndarray,
+    normals: np.ndarray,
+    tree: cKDTree,
+    init: np.ndarray,
+    max_dist: float,
+    iters: int,
+) -> np.ndarray:
+    """Point-to-plane ICP (linearised, Low 2004) in numpy: bit-for-bit deterministic.
+
+    src (N,3), tgt (M,3) with unit normals (M,3), a k-d tree of tgt; returns the 4x4 pose.
+    """
+    t = np.array(init, dtype=np.float64)
+    for _ in range(iters):
+        moved = src @ t[:3, :3].T + t[:3, 3]
+        d, j = tree.query(moved, k=1, distance_upper_bound=max_dist)
+        m = np.isfinite(d)
+        if m.sum() < 6:
+            break
+        p, q, n = moved[m], tgt[j[m]], normals[j[m]]
+        a = np.hstack([np.cross(p, n), n])
+        b = np.einsum("ij,ij->i", q - p, n)
+        x, *_ = np.linalg.lstsq(a.T @ a + 1e-12 * np.eye(6), a.T @ b, rcond=None)
+        step = np.eye(4)
+        step[:3, :3] = _rotvec(x[:3])
+        step[:3, 3] = x[3:]
+        t = step @ t
+        if np.linalg.norm(x[:3]) < 1e-6 and np.linalg.norm(x[3:]) < 1e-7:
+            break
+    return t
+
+
+def _rotvec(w: np.ndarray) -> np.ndarray:
+    theta = float(np.linalg.norm(w))
+    if theta < 1e-12:
+        return np.eye(3)
+    k = w / theta
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(theta) * kx + (1 - math.cos(theta)) * (kx @ kx)
 
 
 def evaluate(
@@ -322,12 +370,19 @@ def register_prepared(
     src_pts, tgt_pts = np.asarray(src.down.points), np.asarray(tgt.down.points)
     corr = match_features(src.feats, tgt.feats)
     hyps = sample_consensus(src_pts, tgt_pts, corr, 1.5 * voxel, rng, max_iter=max_iter, keep=keep)
-    fine_t = _fine(tgt)
-    tree = cKDTree(np.asarray(fine_t.points))
-    scored: list[tuple[np.ndarray, float, float]] = []
+    # Coarse ICP for every hypothesis, fine ICP for the two that fit best.
+    coarse: list[tuple[float, np.ndarray]] = []
+    down_tree = tgt.down_tree
     for t0, _ in hyps:
-        t = refine_icp(src, tgt, t0, voxel)
-        fit, rmse = evaluate(_fine(src), tree, t, voxel)
+        t = refine_icp(src, tgt, t0, voxel, fine=False)
+        coarse.append((evaluate(src.down, down_tree, t, voxel)[0], t))
+    coarse.sort(key=lambda c: -c[0])
+    fine_tree, fine_src = tgt.fine_tree, src.fine
+    scored: list[tuple[np.ndarray, float, float]] = []
+    for k, (_, t) in enumerate(coarse):
+        if k < 2:
+            t = refine_icp(src, tgt, t, voxel)
+        fit, rmse = evaluate(fine_src, fine_tree, t, voxel)
         scored.append((t, fit, rmse))
     if not scored:
         return Registration(np.eye(4), 0.0, float("inf"), voxel)

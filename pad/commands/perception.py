@@ -1,9 +1,139 @@
-"""`pad` commands for perception."""
+"""`pad` commands for perception: `pad recognize`, `pad register`."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
 import typer
+
+from domains.errors import InputError
+from pad.commands._common import (
+    EXIT_NEGATIVE,
+    JsonOpt,
+    SeedOpt,
+    emit_json,
+    guard,
+    info,
+    stdout,
+)
+
+
+def _read(path: Path) -> np.ndarray:
+    from perception.io import read_cloud
+
+    return read_cloud(path)
+
+
+def _templates(folder: Path) -> dict[str, list[np.ndarray]]:
+    """`<id>.ply` / `<id>.pcd` files or `<id>/*.ply|pcd` folders -> id -> clouds."""
+    if not folder.is_dir():
+        raise InputError(f"{folder}: not a folder of templates (<id>.ply or <id>/*.ply)")
+    out: dict[str, list[np.ndarray]] = {}
+    for entry in sorted(folder.iterdir()):
+        if entry.is_file() and entry.suffix.lower() in (".ply", ".pcd"):
+            out.setdefault(entry.stem, []).append(_read(entry))
+        elif entry.is_dir():
+            files = sorted(p for p in entry.iterdir() if p.suffix.lower() in (".ply", ".pcd"))
+            if files:
+                out.setdefault(entry.name, []).extend(_read(p) for p in files)
+    if not out:
+        raise InputError(f"{folder}: no templates found (expected <id>.ply or <id>/*.ply)")
+    return out
 
 
 def register(app: typer.Typer) -> None:
     """Add this area's commands to `app`."""
+
+    @app.command("recognize")
+    @guard
+    def recognize(
+        scene: Path = typer.Argument(..., help="Scene cloud (PCD, PLY or depth-image folder)."),
+        templates: Path = typer.Option(..., "--templates", help="Folder: <id>.ply or <id>/*.ply."),
+        out: Path = typer.Option(None, "-o", "--out", help="Write the detections as JSON here."),
+        seed: int = SeedOpt,
+        as_json: bool = JsonOpt,
+    ) -> None:
+        """Find known objects in a scene; exit 1 when none is found."""
+        from domains.files import write_atomic
+        from perception.recognition import Recognizer
+
+        tpl = _templates(templates)
+        info(f"{sum(len(v) for v in tpl.values())} templates of {len(tpl)} objects")
+        dets = Recognizer(tpl, seed=seed).find(_read(scene))
+        rows = [
+            {
+                "name": d.name,
+                "score": round(d.score, 4),
+                "transform": np.round(d.transform, 6).tolist(),
+                "template": d.template,
+                "inlier_rmse_mm": round(d.inlier_rmse * 1000.0, 3),
+            }
+            for d in dets
+        ]
+        payload = {"scene": str(scene), "detections": rows}
+        if out is not None:
+            import json
+
+            write_atomic(out, json.dumps(payload, indent=2) + "\n")
+        if as_json:
+            emit_json(payload)
+        else:
+            if not rows:
+                stdout.print("no known object found", markup=False)
+            for r in rows:
+                t = np.asarray(r["transform"])[:3, 3] * 1000.0
+                stdout.print(
+                    f"{r['name']}\tscore {r['score']:.3f}\tat {t[0]:.1f} {t[1]:.1f} {t[2]:.1f} mm",
+                    markup=False,
+                )
+        if not rows:
+            raise typer.Exit(EXIT_NEGATIVE)
+
+    @app.command("register")
+    @guard
+    def register_cmd(
+        source: Path = typer.Argument(..., help="Source cloud (moved onto the target)."),
+        target: Path = typer.Argument(..., help="Target cloud."),
+        voxel: float = typer.Option(None, "--voxel", help="Working resolution in metres (default: from the data)."),
+        out: Path = typer.Option(None, "-o", "--out", help="Write the 4x4 transform here (JSON)."),
+        seed: int = SeedOpt,
+        as_json: bool = JsonOpt,
+    ) -> None:
+        """Register SOURCE onto TARGET with no initial guess; exit 1 without a confident alignment."""
+        from domains.files import write_atomic
+        from perception.registration import register as reg
+        from perception.state import euler_deg
+
+        if voxel is not None and not voxel > 0:
+            raise InputError(f"--voxel must be a positive length in metres; got {voxel}")
+        r = reg(_read(source), _read(target), voxel=voxel, seed=seed)
+        t = r.transform
+        payload = {
+            "transform": np.round(t, 9).tolist(),
+            "fitness": round(r.fitness, 6),
+            "inlier_rmse_mm": round(r.inlier_rmse * 1000.0, 4) if np.isfinite(r.inlier_rmse) else None,
+            "translation_mm": np.round(t[:3, 3] * 1000.0, 3).tolist(),
+            "euler_deg": [round(a, 3) for a in euler_deg(t)],
+            "voxel_mm": round(r.voxel * 1000.0, 3),
+            "confident": r.confident,
+        }
+        if out is not None:
+            import json
+
+            write_atomic(out, json.dumps(payload, indent=2) + "\n")
+        if as_json:
+            emit_json(payload)
+        else:
+            for row in t:
+                stdout.print("  ".join(f"{v: .6f}" for v in row), markup=False)
+            stdout.print(f"fitness {r.fitness:.4f}   inlier RMSE {r.inlier_rmse * 1000.0:.3f} mm", markup=False)
+            d, e = payload["translation_mm"], payload["euler_deg"]
+            stdout.print(
+                f"D = ({d[0]:.2f}, {d[1]:.2f}, {d[2]:.2f}) mm   psi theta phi = ({e[0]:.2f}, {e[1]:.2f}, {e[2]:.2f}) deg",
+                markup=False,
+            )
+            if not r.confident:
+                stdout.print("no confident alignment", markup=False)
+        if not r.confident:
+            raise typer.Exit(EXIT_NEGATIVE)

@@ -1,0 +1,125 @@
+"""perception.registration: global registration with no initial guess."""
+
+from __future__ import annotations
+
+import numpy as np
+import open3d as o3d
+import pytest
+
+from domains.errors import CloudError
+from perception.registration import Registration, register
+
+
+def _bolt_points(n: int = 4000, seed: int = 1) -> np.ndarray:
+    head = o3d.geometry.TriangleMesh.create_box(0.018, 0.018, 0.008)
+    head.translate((-0.009, -0.009, 0.0))
+    shaft = o3d.geometry.TriangleMesh.create_cylinder(0.004, 0.05, resolution=40)
+    shaft.translate((0.0, 0.0, -0.025))
+    rng = np.random.default_rng(seed)
+    mesh = head + shaft
+    pts = np.asarray(mesh.sample_points_uniformly(n).points)
+    return pts[rng.permutation(len(pts))]
+
+
+def _asym_points(n: int = 6000) -> np.ndarray:
+    """An L-shaped bracket with a peg: no symmetry."""
+    a = o3d.geometry.TriangleMesh.create_box(0.12, 0.03, 0.02)
+    b = o3d.geometry.TriangleMesh.create_box(0.03, 0.08, 0.02)
+    c = o3d.geometry.TriangleMesh.create_cylinder(0.006, 0.03, resolution=30)
+    c.translate((0.1, 0.015, 0.035))
+    return np.asarray((a + b + c).sample_points_uniformly(n).points)
+
+
+def _pose(seed: int) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    t = np.eye(4)
+    t[:3, :3] = Rotation.random(random_state=seed).as_matrix()
+    t[:3, 3] = np.random.default_rng(seed).normal(scale=0.1, size=3)
+    return t
+
+
+def _move(pts: np.ndarray, t: np.ndarray) -> np.ndarray:
+    return pts @ t[:3, :3].T + t[:3, 3]
+
+
+def _head_error(pts: np.ndarray, t_est: np.ndarray, t_true: np.ndarray) -> float:
+    head = pts[pts[:, 2] > 0.001].mean(axis=0)
+    return float(np.linalg.norm(_move(head[None], t_est) - _move(head[None], t_true)))
+
+
+def test_bolt_to_flipped_bolt_needs_initial_alignment() -> None:
+    """Fig. 16: plain ICP falls into a local minimum; initial alignment + ICP succeeds."""
+    pts = _bolt_points()
+    flip = np.eye(4)
+    flip[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    flip[:3, 3] = [0.01, 0.02, 0.0]
+    target = _move(pts, flip)
+    reg = o3d.pipelines.registration
+    icp = reg.registration_icp(
+        o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts)),
+        o3d.geometry.PointCloud(o3d.utility.Vector3dVector(target)),
+        0.005,
+        np.eye(4),
+    )
+    assert _head_error(pts, np.asarray(icp.transformation), flip) > 0.005  # plain ICP fails
+    ours = register(pts, target, seed=0)
+    assert _head_error(pts, ours.transform, flip) < 0.001
+    assert ours.fitness > 0.95 and ours.inlier_rmse < 0.001
+    assert ours.confident
+
+
+def test_partial_noisy_view_with_outliers_is_registered() -> None:
+    model = _asym_points()
+    rng = np.random.default_rng(3)
+    t = _pose(7)
+    keep = (model - model.mean(0)) @ np.array([0.6, 0.8, 0.0]) > -0.01  # a partial view
+    src = model[keep] + rng.normal(scale=0.0015, size=(int(keep.sum()), 3))
+    lo, hi = src.min(0), src.max(0)
+    src = np.vstack([src, lo + rng.random((150, 3)) * (hi - lo)])  # 150 outliers
+    res = register(src, _move(model, t), seed=0)
+    assert isinstance(res, Registration)
+    err_t = np.linalg.norm(res.transform[:3, 3] - t[:3, 3])
+    cos = (np.trace(res.transform[:3, :3].T @ t[:3, :3]) - 1) / 2
+    assert err_t < 0.003 and np.degrees(np.arccos(np.clip(cos, -1, 1))) < 2.0
+    assert 0.0 <= res.fitness <= 1.0 and res.fitness > 0.7
+
+
+def test_same_seed_gives_same_result() -> None:
+    model = _asym_points(3000)
+    target = _move(model, _pose(2))
+    a = register(model, target, seed=5)
+    b = register(model, target, seed=5)
+    assert np.array_equal(a.transform, b.transform) and a.fitness == b.fitness
+
+
+def test_unrelated_clouds_are_not_confident() -> None:
+    sphere = o3d.geometry.TriangleMesh.create_sphere(0.05).sample_points_uniformly(3000)
+    res = register(_asym_points(3000), np.asarray(sphere.points), seed=0)
+    assert not res.confident
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [np.empty((0, 3)), np.full((100, 3), np.nan), np.zeros((1, 3)), np.zeros((10, 4))],
+    ids=["empty", "all-nan", "single-point", "wrong-shape"],
+)
+def test_rejects_bad_clouds(bad: np.ndarray) -> None:
+    with pytest.raises(CloudError):
+        register(bad, _asym_points(500))
+
+
+def test_rejects_oversize_cloud_without_work() -> None:
+    big = np.broadcast_to(np.zeros(3), (5_000_001, 3))
+    with pytest.raises(CloudError, match="5,000,000|5000000"):
+        register(big, _asym_points(500))
+
+
+def test_accepts_open3d_and_organized_clouds() -> None:
+    model = _asym_points(3000)
+    t = _pose(4)
+    organized = np.full((60, 60, 3), np.nan)
+    organized.reshape(-1, 3)[: len(model)] = _move(model, t)
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(model))
+    res = register(pcd, organized, seed=0)
+    assert np.linalg.norm(res.transform[:3, 3] - t[:3, 3]) < 0.003
