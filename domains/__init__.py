@@ -11,6 +11,8 @@ from domains.catalogue import (
     symmetry_rotations,
 )
 from domains.errors import PadError
+from domains.skills import Skill, SkillScript, read_skill_script, write_skill_script
+from domains.state import AssemblyState
 from domains.vocabulary import (
     ABILITY_FOR_ACTION,
     ACTIONS,
@@ -30,12 +32,17 @@ __all__ = [
     "STATE_FOR_ACTION",
     "TOOL_FOR_ACTION",
     "TOOL_IDS",
+    "AssemblyState",
     "Catalogue",
     "ObjectSpec",
     "PadError",
     "Primitive",
+    "Skill",
+    "SkillScript",
     "Symmetry",
     "load_catalogue",
     "read_catalogue",
+    "read_skill_script",
     "symmetry_rotations",
+    "write_skill_script",
 ]
