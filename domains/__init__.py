@@ -11,6 +11,7 @@ from domains.catalogue import (
     symmetry_rotations,
 )
 from domains.errors import PadError
+from domains.problem import build_problem
 from domains.skills import Skill, SkillScript, read_skill_script, write_skill_script
 from domains.state import AssemblyState
 from domains.vocabulary import (
@@ -40,6 +41,7 @@ __all__ = [
     "Skill",
     "SkillScript",
     "Symmetry",
+    "build_problem",
     "load_catalogue",
     "read_catalogue",
     "read_skill_script",
