@@ -154,26 +154,35 @@ def _solve_with_up_tcr(domain: Domain, problem: Problem, planner: str, timeout: 
     from unified_planning.engines import CompilationKind
     from unified_planning.engines import PlanGenerationResultStatus as S
     from unified_planning.io import PDDLReader
-    from unified_planning.shortcuts import Compiler, OneshotPlanner
+    from unified_planning.engines.compilers.trajectory_constraints_remover import TrajectoryConstraintsRemover
+    from unified_planning.shortcuts import OneshotPlanner
 
     up_name = planner[3:] if planner.startswith("up:") else _UP_NAMES.get(planner, planner)
-    d, p, back = avoid_name_clashes(domain, problem)
+    d, p = compile_negative_preconditions(domain, problem)  # TCR takes positive conditions only
+    d, p, back = avoid_name_clashes(d, p)
     try:
         up_problem = PDDLReader().parse_problem_string(write_domain(d), write_problem(p))
     except Exception as err:  # UP's reader raises many types
-        raise UnsupportedFeature(f"these constraints need unified-planning, which cannot read the task: {err}") from None
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise UnsupportedFeature(f"these constraints need unified-planning, which cannot read the task: {first}") from None
     t0 = time.perf_counter()
     try:
-        with Compiler(problem_kind=up_problem.kind, compilation_kind=CompilationKind.TRAJECTORY_CONSTRAINTS_REMOVING) as c:
-            compiled = c.compile(up_problem, CompilationKind.TRAJECTORY_CONSTRAINTS_REMOVING)
+        # not in UP's default factory table: instantiate the compiler directly
+        compiled = TrajectoryConstraintsRemover().compile(up_problem, CompilationKind.TRAJECTORY_CONSTRAINTS_REMOVING)
     except Exception as err:
-        raise UnsupportedFeature(f"cannot compile these trajectory constraints: {err}") from None
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise UnsupportedFeature(
+            f"cannot compile these trajectory constraints with unified-planning: {first}; PAD compiles "
+            "'sometime-before' between atoms and 'at end' itself"
+        ) from None
     remaining = max(1.0, timeout - (time.perf_counter() - t0))
     try:
         with OneshotPlanner(name=up_name, problem_kind=compiled.problem.kind) as engine:
             res = engine.solve(compiled.problem, timeout=remaining)
     except Exception as err:
-        raise UnsupportedFeature(f"planner '{planner}' cannot solve the compiled task: {err}") from None
+        raise UnsupportedFeature(
+            f"planner '{planner}' cannot solve the compiled task ({err}); try --planner fast-downward"
+        ) from None
     elapsed = time.perf_counter() - t0
     if res.status in (S.SOLVED_SATISFICING, S.SOLVED_OPTIMALLY) and res.plan is not None:
         plan_back = res.plan.replace_action_instances(compiled.map_back_action_instance)

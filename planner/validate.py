@@ -181,21 +181,23 @@ def validate(domain: Domain, problem: Problem, plan: Plan) -> Validation:
 
     n = len(plan.steps)
     if failure is None:
+        found: list[Failure] = []
         goal = problem.goal
         if goal is not None and not world.holds(goal, state, {}):
-            failure = Failure(n + 1, f"goal not satisfied: {world.first_false(goal, state, {})}")
+            found.append(Failure(n + 1, f"goal not satisfied: {world.first_false(goal, state, {})}"))
         for name, body, b in _instances(goal, {}, world):
             if name is not None:
                 count(name, not world.holds(body, state, b))
-    if failure is None:
         for source in (domain.constraints, problem.constraints):
             for name, body, b in _instances(source, {}, world):
                 ok, where = trajectory_holds(world, body, states, b)
                 if name is not None:
                     count(name, not ok)
-                elif not ok and failure is None:
-                    step = where if 0 < where <= n else n + 1
-                    failure = Failure(step, f"constraint violated: {_describe(body, b)}")
+                elif not ok:
+                    found.append(Failure(where if 0 < where <= n else n + 1,
+                                         f"constraint violated: {_describe(body, b)}"))
+        # the earliest cause first: a step breaking an ordering comes before the unmet goal
+        failure = min(found, key=lambda f: f.step) if found else None
     cost = float(state.values.get(("total-cost",), n))
     metric: float | None = None
     if failure is None:
