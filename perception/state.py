@@ -16,34 +16,9 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
+from domains.catalogue import Symmetry
 from domains.errors import CloudError, InputError
 from perception.registration import Registration, choose_voxel, points_colours, register
-
-
-@dataclass(frozen=True)
-class Symmetry:
-    """Rotational symmetry of a part: `order`-fold about `axis` through `point` (model frame, m)."""
-
-    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    order: int = 1
-    point: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    def rotations(self) -> list[np.ndarray]:
-        """The `order` 4x4 rigid motions (model frame) mapping the part onto itself."""
-        a = np.asarray(self.axis, dtype=np.float64)
-        n = np.linalg.norm(a)
-        if n == 0 or self.order < 1:
-            raise InputError(f"symmetry needs a non-zero axis and order >= 1; got {self}")
-        a = a / n
-        p = np.asarray(self.point, dtype=np.float64)
-        out = []
-        for k in range(self.order):
-            r = _axis_angle(a, 2.0 * math.pi * k / self.order)
-            t = np.eye(4)
-            t[:3, :3] = r
-            t[:3, 3] = p - r @ p
-            out.append(t)
-        return out
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,327 @@
+"""Paper Tables 1 and 5 (and the states of Eq. 18-23) on the simulated PAD rig.
+
+TABLE1: object recognition accuracy, per object, over random poses and turntable viewpoints,
+plain / with minor occlusion / in clutter with look-alike red blocks. TABLE5: the six-step
+scenario of Table 4: turntable models of the parts and of each assembled part, state
+estimation per step, registration RMS and state errors vs ground truth. STATES: the
+estimated states next to the paper's Eq. 18-23.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from domains.reproduce import Table
+
+PAPER_TABLE1 = {
+    "saw": 0.92, "g-clamp": 0.93, "drill": 0.95, "wood-planer": 0.92, "hammer": 0.97,
+    "screwdriver": 0.87, "wrench": 0.88, "bolt": 0.85, "screw": 0.86, "nut": 0.87,
+    "baseboard": 0.89,
+}
+PAPER_TABLE5_RMS_MM = [1.280, 1.662, 1.862, 1.7014, 1.9014, 2.4624]
+#: Paper Eq. 18-23: estimated states (Dx, Dy, Dz mm, psi, theta, phi deg).
+PAPER_STATES = [
+    [43.2, 1.7, -2.8, 0.50, 0.12, 1.01],
+    [44.1, 3.5, -35.9, 0.95, -0.74, 1.41],
+    [43.5, -4.1, -33.2, 2.21, 1.36, 31.47],
+    [-42.7, 2.2, -2.8, 3.65, 2.74, 4.21],
+    [-46.2, -1.0, 0.9, 4.39, 4.26, 5.12],
+    [-45.2, 5.2, -51.2, 3.88, 3.54, 7.26],
+]
+#: Table 4: (reference, part, action); ground truth from the catalogue's comments (board frame).
+STEPS = [
+    ("baseboard", "bolt", "inserting", (0.043, 0.0, 0.0, 0.0)),
+    ("baseboard", "bolt", "hammering", (0.043, 0.0, -0.034, 0.0)),
+    ("baseboard", "bolt", "wrenching", (0.043, 0.0, -0.034, 30.0)),
+    ("cp3", "nut", "aligning", (-0.045, 0.0, 0.0, 0.0)),
+    ("cp4", "screw", "inserting", (-0.045, 0.0, 0.0, 0.0)),
+    ("cp4", "screw", "screwing", (-0.045, 0.0, -0.051, 0.0)),
+]
+N_VIEWS = 8
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One picklable trial: which table, its index and its own seed, plus parameters."""
+
+    table: str
+    index: int
+    seed: int
+    obj: str = ""
+    condition: str = "plain"
+
+
+def _pose(x: float, y: float, z: float, yaw_deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+    t = np.eye(4)
+    t[:2, :2] = [[c, -s], [s, c]]
+    t[:3, 3] = [x, y, z]
+    return t
+
+
+def _seeds(seed: int, n: int) -> list[int]:
+    return [int(s) for s in np.random.default_rng(seed).integers(0, 2**31 - 1, size=n)]
+
+
+# ----------------------------------------------------------------------------- Table 5 / states
+
+
+def _t5_trials(quick: bool, seed: int) -> list[Trial]:
+    n = 1 if quick else 10
+    return [Trial("table5", i, s) for i, s in enumerate(_seeds(seed, n))]
+
+
+def _scan(objects: list[tuple[str, np.ndarray]], seed: int) -> np.ndarray:
+    """Fused turntable model (N,6) in the turntable frame of objects placed at T_top_obj."""
+    from domains.catalogue import load_catalogue
+    from perception.meshes import object_mesh
+    from perception.sim.camera import Body
+    from perception.sim.turntable import Turntable, scan_model
+
+    cat = load_catalogue()
+    bodies = [Body(object_mesh(cat.get(o)), t, o) for o, t in objects]
+    model, _, _ = scan_model(Turntable(), bodies, N_VIEWS, seed=seed)
+    return model
+
+
+def run_table5(spec: Trial) -> dict[str, Any]:
+    """One repetition of the six-step scenario: state estimate, RMS and errors per step."""
+    from domains.catalogue import load_catalogue
+    from perception.meshes import resting_pose
+    from perception.state import estimate_state, euler_deg, rotation_angle
+
+    cat = load_catalogue()
+    rng = np.random.default_rng(spec.seed)
+    seeds = iter(_seeds(spec.seed, 32))
+    # Parts are scanned alone, each in its resting pose with a random turn about the axis.
+    rest = {o: resting_pose(cat.get(o)) @ _pose(0, 0, 0, float(rng.uniform(0, 360)))
+            for o in ("baseboard", "bolt", "nut", "screw")}
+    models = {o: _scan([(o, t)], next(seeds)) for o, t in rest.items()}
+    frames = dict(rest)
+    truth_in_board: dict[str, np.ndarray] = {}
+    previous: dict[str, np.ndarray] = {}
+    steps = []
+    board_rest = resting_pose(cat.get("baseboard")) @ _pose(0, 0, 0, float(rng.uniform(0, 360)))
+    for i, (ref, part, action, (x, y, z, yaw)) in enumerate(STEPS, start=1):
+        truth = _pose(x, y, z, yaw)
+        truth_in_board[part] = truth
+        scene = [("baseboard", board_rest)] + [(p, board_rest @ t) for p, t in truth_in_board.items()]
+        assembled = _scan(scene, next(seeds))
+        if ref == "baseboard":
+            ref_model, ref_frame = models["baseboard"], frames["baseboard"]
+        else:  # a composite: its model from the earlier step, its frame the board's
+            ref_model, ref_frame = models[ref], frames[ref]
+        sym = cat.get(part).symmetry
+        est = estimate_state(
+            models[part], ref_model, assembled,
+            previous=previous.get(part), symmetry=None if sym.is_none else sym,
+            part_frame=frames[part], reference_frame=ref_frame, seed=spec.seed + i,
+        )
+        previous[part] = est.matrix
+        models[f"cp{i}"], frames[f"cp{i}"] = assembled, board_rest
+        rot_err = min(rotation_angle(est.matrix @ g, truth) for g in sym.rotations())
+        steps.append({
+            "step": i, "action": action, "part": part, "reference": ref,
+            "rms_mm": est.rms_m * 1000.0, "fitness": est.fitness,
+            "translation_mm": list(est.translation_mm), "euler_deg": list(est.euler_deg),
+            "truth_translation_mm": [x * 1000.0, y * 1000.0, z * 1000.0],
+            "truth_euler_deg": list(euler_deg(truth)),
+            "translation_error_mm": float(np.linalg.norm(est.matrix[:3, 3] - truth[:3, 3]) * 1000.0),
+            "rotation_error_deg": math.degrees(rot_err),
+        })
+    return {"index": spec.index, "seed": spec.seed, "steps": steps}
+
+
+def _t5_summary(results: list[dict[str, Any]]) -> dict[str, Any]:
+    rows = []
+    lines = [
+        "| step | action | RMS (mm) ours | RMS (mm) paper | trans. err (mm) mean / max | rot. err (deg) mean / max | within 3 mm & 3 deg |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for k in range(len(STEPS)):
+        per = [r["steps"][k] for r in results]
+        rms = float(np.mean([p["rms_mm"] for p in per]))
+        te = [p["translation_error_mm"] for p in per]
+        re = [p["rotation_error_deg"] for p in per]
+        ok = sum(1 for a, b in zip(te, re, strict=True) if a <= 3.0 and b <= 3.0)
+        rows.append({"step": k + 1, "action": STEPS[k][2], "rms_mm": rms,
+                     "paper_rms_mm": PAPER_TABLE5_RMS_MM[k],
+                     "translation_error_mm_mean": float(np.mean(te)), "translation_error_mm_max": float(np.max(te)),
+                     "rotation_error_deg_mean": float(np.mean(re)), "rotation_error_deg_max": float(np.max(re)),
+                     "within_target": ok, "repetitions": len(per)})
+        lines.append(
+            f"| {k + 1} | {STEPS[k][2]} | {rms:.3f} | {PAPER_TABLE5_RMS_MM[k]:.4g} | "
+            f"{np.mean(te):.2f} / {np.max(te):.2f} | {np.mean(re):.2f} / {np.max(re):.2f} | {ok}/{len(per)} |"
+        )
+    return {"rows": rows, "markdown": "\n".join(lines)}
+
+
+def _states_summary(results: list[dict[str, Any]]) -> dict[str, Any]:
+    lines = [
+        "| state | truth (Dx Dy Dz mm, psi theta phi deg) | ours (mean over repetitions) | paper |",
+        "|---|---|---|---|",
+    ]
+    rows = []
+    for k in range(len(STEPS)):
+        per = [r["steps"][k] for r in results]
+        mean = np.mean([p["translation_mm"] + p["euler_deg"] for p in per], axis=0)
+        truth = per[0]["truth_translation_mm"] + per[0]["truth_euler_deg"]
+        rows.append({"state": f"S{k + 1}", "ours": mean.tolist(), "truth": truth, "paper": PAPER_STATES[k]})
+        fmt = lambda v: "{" + ", ".join(f"{a:.1f}" for a in v[:3]) + "; " + ", ".join(f"{a:.2f}" for a in v[3:]) + "}"  # noqa: E731
+        lines.append(f"| S{k + 1} | {fmt(truth)} | {fmt(mean)} | {fmt(PAPER_STATES[k])} |")
+    return {"rows": rows, "markdown": "\n".join(lines)}
+
+
+def _t5_plot(summary: dict[str, Any], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = summary["rows"]
+    x = np.arange(len(rows))
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.bar(x - 0.2, [r["rms_mm"] for r in rows], 0.4, label="ours")
+    ax.bar(x + 0.2, [r["paper_rms_mm"] for r in rows], 0.4, label="paper Table 5")
+    ax.set_xticks(x, [f"{r['step']} {r['action']}" for r in rows], rotation=20)
+    ax.set_ylabel("registration RMS (mm)")
+    ax.legend()
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "table5_rms.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return [path]
+
+
+def _states_plot(summary: dict[str, Any], out: Path) -> list[Path]:
+    return []
+
+
+# ----------------------------------------------------------------------------- Table 1
+
+CONDITIONS = ("plain", "occlusion", "clutter")
+
+
+def _t1_trials(quick: bool, seed: int) -> list[Trial]:
+    per = 1 if quick else 100
+    objs = list(PAPER_TABLE1)
+    specs = []
+    rng = np.random.default_rng(seed)
+    for o in objs:
+        for k in range(per):
+            cond = "plain" if quick else CONDITIONS[k % 3]
+            specs.append(Trial("table1", len(specs), int(rng.integers(0, 2**31 - 1)), o, cond))
+    if quick:  # one clutter trial with the look-alike red blocks
+        specs.append(Trial("table1", len(specs), int(rng.integers(0, 2**31 - 1)), "bolt", "clutter"))
+    return specs
+
+
+@functools.lru_cache(maxsize=2)
+def _templates(seed: int = 12345) -> dict[str, list[np.ndarray]]:
+    """Per object, its catalogue number of turntable views (camera frame) as templates."""
+    from domains.catalogue import load_catalogue
+    from perception.meshes import object_mesh, resting_pose
+    from perception.sim.camera import Body
+    from perception.sim.turntable import Turntable, object_views
+
+    cat = load_catalogue()
+    tt = Turntable()
+    out: dict[str, list[np.ndarray]] = {}
+    for o in PAPER_TABLE1:
+        spec = cat.get(o)
+        n = int(getattr(spec, "templates", 4) or 4)
+        frames, angles = tt.scan([Body(object_mesh(spec), resting_pose(spec), o)], n, seed=seed)
+        out[o] = [v for v in object_views(tt, frames, angles) if len(v) >= 30]
+    return out
+
+
+def _red_block(size: tuple[float, float, float]) -> Any:
+    import open3d as o3d
+
+    m = o3d.geometry.TriangleMesh.create_box(*size)
+    m.translate((-size[0] / 2, -size[1] / 2, 0.0))
+    m.paint_uniform_color((0.78, 0.10, 0.10))
+    return m
+
+
+def run_table1(spec: Trial) -> dict[str, Any]:
+    """One recognition trial: the object at a random pose and viewpoint; what was found."""
+    from domains.catalogue import load_catalogue
+    from perception.meshes import object_mesh, resting_pose
+    from perception.recognition import Recognizer
+    from perception.sim.camera import Body
+    from perception.sim.turntable import Turntable, object_views
+
+    cat = load_catalogue()
+    rng = np.random.default_rng(spec.seed)
+    tt = Turntable()
+    target = cat.get(spec.obj)
+    yaw = float(rng.uniform(0, 360))
+    off = rng.uniform(-0.03, 0.03, size=2)
+    bodies = [Body(object_mesh(target), _pose(off[0], off[1], 0, yaw) @ resting_pose(target), spec.obj)]
+    if spec.condition == "occlusion":  # another part partly in front of it
+        other = cat.get("nut" if spec.obj != "nut" else "bolt")
+        bodies.append(Body(object_mesh(other), _pose(0.0, -0.09, 0, float(rng.uniform(0, 360))) @ resting_pose(other), "occluder"))
+    if spec.condition == "clutter":  # the look-alike red blocks of Fig. 14
+        for k, size in enumerate(((0.08, 0.06, 0.045), (0.06, 0.06, 0.03))):
+            ang = math.radians(yaw + 120 + 120 * k)
+            bodies.append(Body(_red_block(size), _pose(0.11 * math.cos(ang), 0.11 * math.sin(ang), 0, float(rng.uniform(0, 360))), f"block{k}"))
+    angle = float(rng.uniform(0, 2 * math.pi))
+    frame = tt.view(bodies, angle, seed=spec.seed)
+    views = object_views(tt, [frame], [angle])
+    rec = Recognizer(_templates(), seed=0)
+    dets = rec.find(views[0]) if len(views[0]) >= 10 else []
+    names = [d.name for d in dets]
+    # A board reported in a scene whose only red things are the blocks is a misclassification.
+    board_fp = spec.obj != "baseboard" and "baseboard" in names
+    return {"index": spec.index, "object": spec.obj, "condition": spec.condition,
+            "found": names[:3], "scores": [round(d.score, 3) for d in dets[:3]],
+            "correct": bool(names) and names[0] == spec.obj, "board_false_positive": board_fp}
+
+
+def _t1_summary(results: list[dict[str, Any]]) -> dict[str, Any]:
+    lines = ["| object | trials | accuracy ours | accuracy paper |", "|---|---|---|---|"]
+    rows = []
+    for o, paper in PAPER_TABLE1.items():
+        rs = [r for r in results if r["object"] == o]
+        acc = float(np.mean([r["correct"] for r in rs])) if rs else float("nan")
+        rows.append({"object": o, "trials": len(rs), "accuracy": acc, "paper": paper})
+        lines.append(f"| {o} | {len(rs)} | {acc:.2f} | {paper:.2f} |")
+    fps = sum(r["board_false_positive"] for r in results)
+    lines.append(f"\nDistractors (red blocks or other parts) reported as the board: {fps}")
+    return {"rows": rows, "board_false_positives": fps, "markdown": "\n".join(lines)}
+
+
+def _t1_plot(summary: dict[str, Any], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = summary["rows"]
+    x = np.arange(len(rows))
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    ax.bar(x - 0.2, [r["accuracy"] for r in rows], 0.4, label="ours")
+    ax.bar(x + 0.2, [r["paper"] for r in rows], 0.4, label="paper Table 1")
+    ax.set_xticks(x, [r["object"] for r in rows], rotation=30)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("recognition accuracy")
+    ax.legend()
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "table1_accuracy.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return [path]
+
+
+TABLE1 = Table("table1", _t1_trials, run_table1, _t1_summary, _t1_plot)
+TABLE5 = Table("table5", _t5_trials, run_table5, _t5_summary, _t5_plot)
+STATES = Table("states", _t5_trials, run_table5, _states_summary, _states_plot)
