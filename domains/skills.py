@@ -224,21 +224,31 @@ def _where(path: Sequence[Any]) -> str:
 
 
 def _schema_message(err: jsonschema.ValidationError) -> str:
-    where = _where(list(err.absolute_path))
-    field_name = next((p for p in reversed(list(err.absolute_path)) if isinstance(p, str)), "value")
+    while err.parent is not None and err.parent.validator == "oneOf":
+        err = err.parent  # "null or ..." reads better than the branch that failed last
+    path = list(err.absolute_path)
+    where = _where(path)
+    field_name = next((p for p in reversed(path) if isinstance(p, str)), "value")
+    if len(path) >= 2 and path[-2] == "objects":
+        field_name = "kind"
     if err.validator == "enum" and isinstance(err.validator_value, list):
         known = ", ".join(str(v) for v in err.validator_value)
         return f"{where}: unknown {field_name} {err.instance!r}; known: {known}"
     if err.validator == "const":
         return f"{where}: expected {err.validator_value!r}; got {err.instance!r}"
-    if err.validator == "required":
-        return f"{where}: {err.message}"
-    if err.validator == "pattern":
-        return f"{where}: {err.instance!r} is not a valid name (lower-case letters, digits, '-', '_', starting with a letter; results are cp1, cp2, ...)"
-    if err.validator == "oneOf" and err.context:
-        # The most telling branch: the one that went deepest.
-        best = jsonschema.exceptions.best_match(err.context)
-        return f"{where}: {best.message}"
+    if "matrix" in path and err.validator in ("minItems", "maxItems"):
+        return f"{where}: expected a 4x4 matrix (4 rows of 4 numbers); got {err.instance!r}"
+    if err.validator == "pattern" or (err.validator == "propertyNames"):
+        hint = "assembled parts are named cp1, cp2, ... by step" if field_name == "result" else (
+            "lower-case letters, digits, '-', '_', starting with a letter")
+        return f"{where}: {err.instance!r} is not a valid name ({hint})"
+    if err.validator == "oneOf":
+        if field_name == "tool":
+            return f"{where}: expected null or a tool name; got {err.instance!r}"
+        if field_name in ("action", "part", "tool") and "confidence" in path:
+            return f"{where}: expected null or a number in [0, 1]; got {err.instance!r}"
+        if err.context:
+            return f"{where}: {jsonschema.exceptions.best_match(err.context).message}"
     return f"{where}: {err.message}"
 
 
