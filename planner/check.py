@@ -121,14 +121,8 @@ class _Checker:
             self.err(pos, f"{what} needs requirement '{req}' (add it to ':requirements')")
 
     # ---------------------------------------------------------------- declarations
-    def requirements(self, reqs: tuple[str, ...], pos: Pos | None) -> None:
-        for r in reqs:
-            if r not in REQUIREMENTS:
-                self.err(pos, f"unknown requirement '{r}'; known: {', '.join(sorted(REQUIREMENTS))}")
-
     def domain(self) -> None:
         d = self.d
-        self.requirements(d.requirements, d.pos)
         if d.types:
             self.need(":typing", d.types[0].pos, "':types'")
         for t in d.types:
@@ -143,11 +137,11 @@ class _Checker:
                     self.err(t.pos, f"type '{t.name}' is its own ancestor (cycle through '{p}')")
         self.declare_objects(d.constants, "constant")
         seen: dict[str, Pos | None] = {}
-        for p in d.predicates:
-            if p.name in seen:
-                self.err(p.pos, f"predicate '{p.name}' declared twice")
-            seen[p.name] = p.pos
-            self.params(p.params, f"predicate '{p.name}'")
+        for pred in d.predicates:
+            if pred.name in seen:
+                self.err(pred.pos, f"predicate '{pred.name}' declared twice")
+            seen[pred.name] = pred.pos
+            self.params(pred.params, f"predicate '{pred.name}'")
         for f in d.functions:
             self.need(":numeric-fluents", f.pos, "':functions'", ":action-costs")
             self.params(f.params, f"function '{f.name}'")
@@ -329,7 +323,6 @@ class _Checker:
     # ---------------------------------------------------------------- problem
     def problem(self, p: Problem, file: str) -> None:
         self.file = file
-        self.requirements(p.requirements, p.pos)
         self.reqs |= expand_requirements(p.requirements) if p.requirements else set()
         if p.domain != self.d.name and p.domain != "?":
             self.err(p.pos, f"problem is for domain '{p.domain}', but the domain is '{self.d.name}'")

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 
 from domains.errors import UnsupportedFeature
 from planner.model import (
+    Action,
     And,
     AndEffect,
     Atom,
@@ -149,9 +150,9 @@ def compile_constraints(domain: Domain, problem: Problem) -> Compiled:
     groups: dict[tuple[str, str, int], list[tuple[Atom, Atom]]] = {}
     slot_of: dict[tuple[str, ...], int] = {}
     for phi, psi in orderings:
-        key = (phi.pred, *phi.args)
-        slot = slot_of.get(key, 0)
-        slot_of[key] = slot + 1
+        atom_key = (phi.pred, *phi.args)
+        slot = slot_of.get(atom_key, 0)
+        slot_of[atom_key] = slot + 1
         groups.setdefault((phi.pred, psi.pred, slot), []).append((phi, psi))
     preds = {p.name: p for p in domain.predicates}
     # a group whose predicates are added conditionally cannot use the simple monitor

@@ -113,10 +113,10 @@ class _Reader:
             assert isinstance(head, Sym)
             if head.text == ":" and len(node.items) > 1 and isinstance(node.items[1], Sym):
                 word = node.items[1].text
-                self.err(head, f"'(: {word}' is not PDDL: write '(:{word} ...)' with no space after the colon")
+                self.err(node, f"'(: {word}' is not PDDL: write '(:{word} ...)' with no space after the colon")
                 continue
             if not head.text.startswith(":"):
-                self.err(head, f"expected a section keyword such as ':{head.text}', got {head.text!r}")
+                self.err(node, f"expected a section keyword such as ':{head.text}', got {head.text!r}")
                 continue
             out.append((head.text, node))
         return out
@@ -174,7 +174,7 @@ class _Reader:
             return And((), _pos(node))  # '()' is the empty conjunction, as VAL and FD read it
         head = node.items[0]
         if not isinstance(head, Sym):
-            self.err(head, "expected a predicate or connective, got a list")
+            self.err(node, "expected a predicate or connective, got a list")
             return None
         word, args, pos = head.text, node.items[1:], _pos(node)
         if word == "and":
@@ -185,26 +185,26 @@ class _Reader:
             return Or(tuple(p for p in parts if p is not None), pos)
         if word == "not":
             if len(args) != 1:
-                self.err(head, f"'not' takes 1 formula, got {len(args)}")
+                self.err(node, f"'not' takes 1 formula, got {len(args)}")
                 return None
             inner = self.formula(args[0], prefs=False, traj=False)
             return Not(inner, pos) if inner is not None else None
         if word == "imply":
             if len(args) != 2:
-                self.err(head, f"'imply' takes 2 formulas, got {len(args)}")
+                self.err(node, f"'imply' takes 2 formulas, got {len(args)}")
                 return None
             a, b = (self.formula(x, prefs=False, traj=False) for x in args)
             return Imply(a, b, pos) if a is not None and b is not None else None
         if word in ("forall", "exists"):
             if len(args) != 2 or not isinstance(args[0], SList):
-                self.err(head, f"'{word}' takes '(?vars ...)' and a formula")
+                self.err(node, f"'{word}' takes '(?vars ...)' and a formula")
                 return None
             variables = self.typed_list(args[0].items, "variable", variables=True)
             inner = self.formula(args[1], prefs=prefs and word == "forall", traj=traj and word == "forall")
             return Quantified(word, tuple(variables), inner, pos) if inner is not None else None
         if word == "preference":
             if not prefs:
-                self.err(head, "a preference is allowed only at the top of a goal, constraint or precondition")
+                self.err(node, "a preference is allowed only at the top of a goal, constraint or precondition")
                 return None
             if len(args) == 2:
                 pname = self.name(args[0], "preference")
@@ -212,28 +212,28 @@ class _Reader:
             elif len(args) == 1:
                 pname, body_node = "", args[0]
             else:
-                self.err(head, "'preference' takes an optional name and a formula")
+                self.err(node, "'preference' takes an optional name and a formula")
                 return None
             body = self.formula(body_node, prefs=False, traj=traj)
             return Preference(pname or "", body, pos) if body is not None else None
         if word == "at" and args and _is(args[0], "end"):
             word, args = "at-end", args[1:]
         if word in TRAJECTORY_OPS:
-            return self.trajectory(word, head, args, pos, traj)
+            return self.trajectory(word, node, args, pos, traj)
         if word in _HINTS and not traj:
             pass  # an ordinary predicate may be called 'before'; checked against the domain later
         if word in _HINTS and traj:
-            self.err(head, f"'{word}' is not PDDL 3.0; did you mean '{_HINTS[word]}'?")
+            self.err(node, f"'{word}' is not PDDL 3.0; did you mean '{_HINTS[word]}'?")
             return None
         if word in COMPARISONS and (word != "=" or any(isinstance(a, SList) for a in args) or _numbers(args)):
             if len(args) != 2:
-                self.err(head, f"'{word}' takes 2 arguments, got {len(args)}")
+                self.err(node, f"'{word}' takes 2 arguments, got {len(args)}")
                 return None
             left, right = (self.num_expr(a) for a in args)
             return Compare(word, left, right, pos) if left is not None and right is not None else None
         return self.atom(node)
 
-    def trajectory(self, op: str, head: Sym, args: tuple[Node, ...], pos: Pos, traj: bool) -> Formula | None:
+    def trajectory(self, op: str, head: SList, args: tuple[Node, ...], pos: Pos, traj: bool) -> Formula | None:
         shown = "at end" if op == "at-end" else op
         if not traj:
             self.err(head, f"'{shown}' is a trajectory constraint: allowed only in ':constraints'")
@@ -308,7 +308,7 @@ class _Reader:
             return AndEffect((), _pos(node))
         head = node.items[0]
         if not isinstance(head, Sym):
-            self.err(head, "expected a predicate or 'and', 'not', 'forall', 'when', 'increase', got a list")
+            self.err(node, "expected a predicate or 'and', 'not', 'forall', 'when', 'increase', got a list")
             return None
         word, args, pos = head.text, node.items[1:], _pos(node)
         if word == "and":
@@ -316,7 +316,7 @@ class _Reader:
             return AndEffect(tuple(p for p in parts if p is not None), pos)
         if word == "not":
             if len(args) != 1 or not isinstance(args[0], SList) or not args[0].items:
-                self.err(head, "'not' in an effect takes one atom")
+                self.err(node, "'not' in an effect takes one atom")
                 return None
             inner = self.atom(args[0]) if isinstance(args[0].items[0], Sym) else None
             if inner is None and isinstance(args[0].items[0], SList):
@@ -324,21 +324,21 @@ class _Reader:
             return Not(inner, pos) if inner is not None else None
         if word == "forall":
             if len(args) != 2 or not isinstance(args[0], SList):
-                self.err(head, "'forall' effect takes '(?vars ...)' and an effect")
+                self.err(node, "'forall' effect takes '(?vars ...)' and an effect")
                 return None
             variables = self.typed_list(args[0].items, "variable", variables=True)
             inner_eff = self.effect(args[1])
             return ForallEffect(tuple(variables), inner_eff, pos) if inner_eff is not None else None
         if word == "when":
             if len(args) != 2:
-                self.err(head, "'when' takes a condition and an effect")
+                self.err(node, "'when' takes a condition and an effect")
                 return None
             cond = self.formula(args[0], prefs=False, traj=False)
             inner_eff = self.effect(args[1])
             return When(cond, inner_eff, pos) if cond is not None and inner_eff is not None else None
         if word in NUMERIC_EFFECTS:
             if len(args) != 2 or not isinstance(args[0], SList):
-                self.err(head, f"'{word}' takes a function '(f ...)' and a value")
+                self.err(node, f"'{word}' takes a function '(f ...)' and a value")
                 return None
             fluent = self.num_expr(args[0])
             value = self.num_expr(args[1])
@@ -346,7 +346,7 @@ class _Reader:
                 return NumericEffect(word, fluent, value, pos)
             return None
         if word in ("or", "imply", "exists", "preference") or word in TRAJECTORY_OPS:
-            self.err(head, f"'{word}' is not allowed in an effect")
+            self.err(node, f"'{word}' is not allowed in an effect")
             return None
         return self.atom(node)
 
@@ -378,11 +378,11 @@ class _Reader:
                 if act:
                     actions.append(act)
             elif key in (":durative-action", ":derived", ":process", ":event"):
-                self.err(node.items[0], f"'{key}' is not supported (PAD reads sequential PDDL 3.0)")
+                self.err(node, f"'{key}' is not supported (PAD reads sequential PDDL 3.0)")
             elif key in (":domain", ":objects", ":init", ":goal", ":metric"):
-                self.err(node.items[0], f"'{key}' belongs in a problem, not a domain")
+                self.err(node, f"'{key}' belongs in a problem, not a domain")
             else:
-                self.err(node.items[0], f"unknown domain section '{key}'")
+                self.err(node, f"unknown domain section '{key}'")
         return Domain(
             name, tuple(reqs), tuple(types), tuple(constants), tuple(predicates), tuple(functions),
             tuple(actions), constraints, _pos(top),
@@ -390,9 +390,13 @@ class _Reader:
 
     def requirements(self, body: tuple[Node, ...]) -> list[str]:
         out = []
+        from planner.check import REQUIREMENTS
+
         for r in body:
-            if isinstance(r, Sym) and r.text.startswith(":") and len(r.text) > 1:
+            if isinstance(r, Sym) and r.text in REQUIREMENTS:
                 out.append(r.text)
+            elif isinstance(r, Sym) and r.text.startswith(":") and len(r.text) > 1:
+                self.err(r, f"unknown requirement '{r.text}'; known: {', '.join(sorted(REQUIREMENTS))}")
             else:
                 self.err(r, "expected a requirement such as ':strips'")
         return out
@@ -505,9 +509,9 @@ class _Reader:
                     if expr is not None:
                         metric = Metric(body[0].text, expr, _pos(node))
             elif key in (":action", ":predicates", ":types", ":constants", ":functions"):
-                self.err(node.items[0], f"'{key}' belongs in a domain, not a problem")
+                self.err(node, f"'{key}' belongs in a domain, not a problem")
             else:
-                self.err(node.items[0], f"unknown problem section '{key}'")
+                self.err(node, f"unknown problem section '{key}'")
         if not seen_domain:
             self.err(top, "missing '(:domain NAME)'")
         return Problem(

@@ -72,27 +72,33 @@ def decode(data: bytes, *, file: str) -> str:
 
 
 def _check_balance(text: str, file: str) -> None:
-    """Report the first unmatched ')' or the innermost unclosed '(' (clearer than a parser error)."""
-    stack: list[tuple[int, int]] = []
-    line, col = 1, 0
-    in_comment = False
-    for ch in text:
-        if ch == "\n":
-            line, col, in_comment = line + 1, 0, False
-            continue
-        col += 1
-        if in_comment:
-            continue
-        if ch == ";":
-            in_comment = True
-        elif ch == "(":
-            stack.append((line, col))
-        elif ch == ")":
-            if not stack:
-                raise PDDLSyntaxError("unmatched ')'", file=file, line=line, column=col)
-            stack.pop()
+    """Report the first unmatched ')' or the '(' most likely left unclosed.
+
+    When a line starting with '(' is indented no deeper than the line that opened a
+    still-open list, that list probably lacks its ')': the innermost such list is reported
+    (clearer than the outermost '(define' a parser would blame).
+    """
+    stack: list[tuple[int, int, int]] = []  # (line, col, indentation of the opening line)
+    suspect: tuple[int, int] | None = None
+    for number, raw in enumerate(text.split("\n"), start=1):
+        code = raw
+        indent = len(code) - len(code.lstrip(" \t"))
+        if suspect is None and code.lstrip().startswith("("):
+            for ln, cl, ind in reversed(stack):
+                if ln < number and ind >= indent and (ln, cl) != (stack[0][0], stack[0][1]):
+                    suspect = (ln, cl)
+                    break
+        for col, ch in enumerate(code, start=1):
+            if ch == ";":
+                break
+            if ch == "(":
+                stack.append((number, col, indent))
+            elif ch == ")":
+                if not stack:
+                    raise PDDLSyntaxError("unmatched ')'", file=file, line=number, column=col)
+                stack.pop()
     if stack:
-        ln, cl = stack[-1]
+        ln, cl = suspect if suspect is not None else stack[-1][:2]
         raise PDDLSyntaxError("unclosed '(': missing ')' before the end of the file", file=file, line=ln, column=cl)
 
 

@@ -12,9 +12,9 @@ from planner.check import check
 from planner.compile import (
     compile_constraints,
     compile_disjunctions,
-    original_action,
     compile_negative_preconditions,
     features,
+    original_action,
     strip_preferences,
 )
 from planner.engines import RawResult, get_engine
@@ -153,8 +153,10 @@ def _solve_with_up_tcr(domain: Domain, problem: Problem, planner: str, timeout: 
     """Constraints our monitors do not cover: unified-planning's TrajectoryConstraintsRemover + engine."""
     from unified_planning.engines import CompilationKind
     from unified_planning.engines import PlanGenerationResultStatus as S
+    from unified_planning.engines.compilers.trajectory_constraints_remover import (
+        TrajectoryConstraintsRemover,
+    )
     from unified_planning.io import PDDLReader
-    from unified_planning.engines.compilers.trajectory_constraints_remover import TrajectoryConstraintsRemover
     from unified_planning.shortcuts import OneshotPlanner
 
     up_name = planner[3:] if planner.startswith("up:") else _UP_NAMES.get(planner, planner)

@@ -122,12 +122,12 @@ class World:
                 if not self.holds(g, s, b):
                     return self.first_false(g, s, b)
         if isinstance(f, Quantified) and f.kind == "forall":
-            for x in self.bindings(f.vars, b):
-                if not self.holds(f.body, s, x):
-                    return self.first_false(f.body, s, x)
+            for qb in self.bindings(f.vars, b):
+                if not self.holds(f.body, s, qb):
+                    return self.first_false(f.body, s, qb)
         if isinstance(f, Atom):
-            g = self.ground(f, b)
-            return f"({' '.join(g)}) is false" if f.pred != "=" else f"{g[1]} = {g[2]} is false"
+            ga = self.ground(f, b)
+            return f"({' '.join(ga)}) is false" if f.pred != "=" else f"{ga[1]} = {ga[2]} is false"
         if isinstance(f, Not) and isinstance(f.arg, Atom):
             return f"({' '.join(self.ground(f.arg, b))}) is true"
         from planner.fmt import format_tree
@@ -201,8 +201,8 @@ class World:
             if self.holds(e.cond, s, b):
                 self._collect(e.effect, s, b, adds, dels, updates)
         elif isinstance(e, ForallEffect):
-            for x in self.bindings(e.vars, b):
-                self._collect(e.effect, s, x, adds, dels, updates)
+            for xb in self.bindings(e.vars, b):
+                self._collect(e.effect, s, xb, adds, dels, updates)
         elif isinstance(e, NumericEffect):
             key = (e.fluent.name, *(b.get(t, t) if t.startswith("?") else t for t in e.fluent.args))
             updates.append((e.op, key, self.value(e.value, s, b)))

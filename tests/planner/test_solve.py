@@ -64,8 +64,9 @@ def test_renaming_for_unified_planning_maps_back() -> None:
     d2, p2, back = avoid_name_clashes(d, p)
     assert back == {"hammer-obj": "hammer"}
     assert [o.name for o in p2.objects] == ["hammer-obj", "screw", "bolt"]
-    from planner.writer import write_domain, write_problem
     from unified_planning.io import PDDLReader
+
+    from planner.writer import write_domain, write_problem
 
     problem = PDDLReader().parse_problem_string(write_domain(d2), write_problem(p2))
     assert problem.object("hammer-obj") is not None
