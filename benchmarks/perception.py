@@ -1,0 +1,106 @@
+"""Registration and recognition: PAD's pipeline vs the plain open3d tutorial pipeline.
+
+Same inputs, same run: catalogue objects rendered by the simulated Kinect on the turntable
+(partial views, sensor noise) registered onto their full sampled model from a random pose.
+The tutorial pipeline is open3d's global registration example: voxel downsampling, FPFH,
+RANSAC on feature matching (100000 iterations, 0.999 confidence), point-to-plane ICP.
+Usage: .venv/bin/python benchmarks/perception.py [--trials N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+# Run as a script, this file's folder comes first on sys.path and its name would shadow the
+# `perception` package: put the repository root there instead.
+sys.path[:1] = [str(Path(__file__).resolve().parents[1])]
+
+import numpy as np
+import open3d as o3d
+from scipy.spatial.transform import Rotation
+
+from domains.catalogue import load_catalogue
+from perception.meshes import object_mesh, resting_pose
+from perception.registration import choose_voxel, register
+from perception.sim.camera import Body
+from perception.sim.turntable import Turntable, object_views
+
+OBJECTS = ("baseboard", "hammer", "wrench", "saw", "drill", "screwdriver")
+
+
+def tutorial(src: np.ndarray, tgt: np.ndarray, voxel: float, seed: int) -> np.ndarray:
+    """open3d's global registration tutorial, unchanged but for the voxel."""
+    reg = o3d.pipelines.registration
+    o3d.utility.random.seed(seed)
+
+    def prep(p: np.ndarray) -> tuple[o3d.geometry.PointCloud, reg.Feature]:
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p)).voxel_down_sample(voxel)
+        pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=voxel * 2, max_nn=30))
+        f = reg.compute_fpfh_feature(pcd, o3d.geometry.KDTreeSearchParamHybrid(radius=voxel * 5, max_nn=100))
+        return pcd, f
+
+    (s, fs), (t, ft) = prep(src), prep(tgt)
+    d = voxel * 1.5
+    res = reg.registration_ransac_based_on_feature_matching(
+        s, t, fs, ft, True, d, reg.TransformationEstimationPointToPoint(False), 3,
+        [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9), reg.CorrespondenceCheckerBasedOnDistance(d)],
+        reg.RANSACConvergenceCriteria(100000, 0.999),
+    )
+    icp = reg.registration_icp(s, t, voxel * 0.4, res.transformation, reg.TransformationEstimationPointToPlane())
+    return np.asarray(icp.transformation)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--trials", type=int, default=2, help="trials per object")
+    args = ap.parse_args()
+    cat = load_catalogue()
+    tt = Turntable()
+    rng = np.random.default_rng(0)
+    rows = {"pad": [], "tutorial": []}
+    for obj in OBJECTS:
+        spec = cat.get(obj)
+        mesh = object_mesh(spec)
+        model = np.asarray(mesh.sample_points_uniformly(20000).points)
+        for k in range(args.trials):
+            angle = float(rng.uniform(0, 2 * math.pi))
+            frame = tt.view([Body(mesh, resting_pose(spec), obj)], angle, seed=k)
+            view = object_views(tt, [frame], [angle])[0][:, :3]
+            # truth: the view (camera frame) -> model frame
+            t_cam_obj = tt.T_cam_top(angle) @ resting_pose(spec)
+            t_true = np.linalg.inv(t_cam_obj)
+            pose = np.eye(4)
+            pose[:3, :3] = Rotation.random(random_state=k + 7).as_matrix()
+            target = model @ pose[:3, :3].T
+            t_true = pose @ t_true
+            voxel = choose_voxel(view, target)
+            for name in ("pad", "tutorial"):
+                t0 = time.perf_counter()
+                if name == "pad":
+                    t = register(view, target, seed=k).transform
+                else:
+                    t = tutorial(view, target, voxel, k)
+                dt = time.perf_counter() - t0
+                err_t = float(np.linalg.norm(t[:3, 3] - t_true[:3, 3]))
+                cos = (np.trace(t[:3, :3].T @ t_true[:3, :3]) - 1) / 2
+                err_r = math.degrees(math.acos(max(-1.0, min(1.0, cos))))
+                ok = err_t < 0.005 and err_r < 5.0
+                rows[name].append((obj, dt, ok, err_t * 1000, err_r))
+    print("| pipeline | registrations | success (5 mm, 5 deg) | mean time (s) | median time (s) |")
+    print("|---|---|---|---|---|")
+    for name, rs in rows.items():
+        times = [r[1] for r in rs]
+        print(f"| {name} | {len(rs)} | {sum(r[2] for r in rs)}/{len(rs)} | {np.mean(times):.3f} | {np.median(times):.3f} |")
+    print("\nper object (pad / tutorial successes):")
+    for obj in OBJECTS:
+        a = sum(r[2] for r in rows["pad"] if r[0] == obj)
+        b = sum(r[2] for r in rows["tutorial"] if r[0] == obj)
+        print(f"  {obj}: {a} / {b}")
+
+
+if __name__ == "__main__":
+    main()
