@@ -19,15 +19,15 @@ from pathlib import Path
 # `perception` package: put the repository root there instead.
 sys.path[:1] = [str(Path(__file__).resolve().parents[1])]
 
-import numpy as np
-import open3d as o3d
-from scipy.spatial.transform import Rotation
+import numpy as np  # noqa: E402
+import open3d as o3d  # noqa: E402
+from scipy.spatial.transform import Rotation  # noqa: E402
 
-from domains.catalogue import load_catalogue
-from perception.meshes import object_mesh, resting_pose
-from perception.registration import choose_voxel, register
-from perception.sim.camera import Body
-from perception.sim.turntable import Turntable, object_views
+from domains.catalogue import load_catalogue  # noqa: E402
+from perception.meshes import object_mesh, resting_pose  # noqa: E402
+from perception.registration import choose_voxel, register  # noqa: E402
+from perception.sim.camera import Body  # noqa: E402
+from perception.sim.turntable import Turntable, object_views  # noqa: E402
 
 OBJECTS = ("baseboard", "hammer", "wrench", "saw", "drill", "screwdriver")
 
