@@ -11,6 +11,7 @@ first use and cached.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,15 +57,24 @@ def solver(robot: Robot, site: str, backend: str = DEFAULT_BACKEND) -> PoseSolve
 
 
 def _check_pose(T: np.ndarray) -> np.ndarray:
+    """``T`` as a float (4, 4) array after checking it is a finite rigid transform (IKError otherwise)."""
     T = np.asarray(T, dtype=float)
-    if T.shape != (4, 4) or not np.isfinite(T).all():
+    if T.shape != (4, 4):
         raise IKError(f"target must be a finite 4x4 pose, got shape {T.shape}")
-    R = T[:3, :3]
-    if (
-        np.abs(R.T @ R - np.eye(3)).max() > 1e-6
-        or np.linalg.det(R) < 0
-        or np.abs(T[3] - [0, 0, 0, 1]).max() > 1e-9
-    ):
+    # plain floats: an order of magnitude faster than numpy on 16 numbers (this runs per query)
+    (a, b, c, x), (d, e, f, y), (g, h, i, z), last = T.tolist()
+    if not all(map(math.isfinite, (a, b, c, x, d, e, f, y, g, h, i, z))):
+        raise IKError("target must be a finite 4x4 pose, got NaN or infinity")
+    ortho = max(
+        abs(a * a + d * d + g * g - 1.0),
+        abs(b * b + e * e + h * h - 1.0),
+        abs(c * c + f * f + i * i - 1.0),
+        abs(a * b + d * e + g * h),
+        abs(a * c + d * f + g * i),
+        abs(b * c + e * f + h * i),
+    )
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if ortho > 1e-6 or det < 0.0 or last != [0.0, 0.0, 0.0, 1.0]:
         raise IKError(
             "target is not a rigid transform (rotation not orthonormal or last row not 0 0 0 1)"
         )
@@ -93,16 +103,17 @@ def solve(
         raise IKError(
             f"tolerances and timeout must be positive, got {tol_pos}, {tol_rot}, {timeout}"
         )
-    s = solver(robot, site, backend)
+    s = _SOLVERS.get((robot.name, str(robot.mjcf_path), site, backend)) or solver(
+        robot, site, backend
+    )
     if q_seed is None:
-        seed = 0.5 * (s.lower + s.upper)
+        seed = s.mid
     else:
         seed = np.asarray(q_seed, dtype=float)
-        if seed.shape != s.lower.shape or not np.isfinite(seed).all():
+        if seed.shape != s.mid.shape or not all(map(math.isfinite, seed.tolist())):
             raise IKError(
-                f"q_seed must be {s.lower.shape[0]} finite joint angles, got shape {seed.shape}"
+                f"q_seed must be {s.mid.shape[0]} finite joint angles, got shape {seed.shape}"
             )
     raw = s.solve(T, seed, tol_pos, tol_rot, timeout)
-    q = raw.q.copy()
-    q.setflags(write=False)
-    return IKResult(q, raw.success, raw.iterations, raw.error_pos, raw.error_rot)
+    raw.q.setflags(write=False)  # the backend hands over a fresh array
+    return IKResult(raw.q, raw.success, raw.iterations, raw.error_pos, raw.error_rot)

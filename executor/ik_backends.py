@@ -8,6 +8,7 @@ site pose and the target, both in the robot base frame.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Protocol
@@ -41,6 +42,7 @@ class PoseSolver(Protocol):
 
     lower: np.ndarray  # (7,) joint lower limits, rad
     upper: np.ndarray  # (7,) joint upper limits, rad
+    mid: np.ndarray  # (7,) joint mid-range, rad (the default seed)
 
     def solve(
         self,
@@ -94,6 +96,9 @@ class PinocchioDLS:
         self.frame_id = self.model.getFrameId(site)
         self.lower = self.model.lowerPositionLimit.copy()
         self.upper = self.model.upperPositionLimit.copy()
+        self.mid = 0.5 * (self.lower + self.upper)
+        self._lower_list, self._upper_list = self.lower.tolist(), self.upper.tolist()
+        self._eye6 = np.eye(6)
         self.max_iter = max_iter
         self.stall_window = stall_window
         self.stall_ratio = stall_ratio
@@ -124,36 +129,32 @@ class PinocchioDLS:
         idx = np.argpartition(cost, n)[:n]
         return self.lib_q[idx[np.argsort(cost[idx])]]
 
-    def _step(self, J: np.ndarray, err: np.ndarray, q: np.ndarray, lam: float) -> None:
-        """One damped least-squares step on q (in place), joints at their limits held there."""
+    def _limited_step(
+        self, J: np.ndarray, err: np.ndarray, q: np.ndarray, qn: np.ndarray, lam: float
+    ) -> None:
+        """Active set: stop the joints that would pass a limit at it, re-solve the step for the others."""
         lower, upper = self.lower, self.upper
-        A = J @ J.T
-        A.flat[::7] += lam
-        dq = J.T @ _posv(A, err)[1]
-        qn = q + dq
+        dq = qn - q
         below, above = qn < lower, qn > upper
         viol = below | above
-        if viol.any():
-            # active set: stop the violating joints at their limit, re-solve for the others
-            bound = np.where(below, lower, upper)
-            free = ~viol
-            for _ in range(3):
-                dq[viol] = bound[viol] - q[viol]
-                Jf = J[:, free]
-                A = Jf @ Jf.T
-                A.flat[::7] += lam
-                dq[free] = Jf.T @ _posv(A, err - J[:, viol] @ dq[viol])[1]
-                qn = q + dq
-                below, above = qn < lower, qn > upper
-                more = free & (below | above)
-                if not more.any():
-                    break
-                bound = np.where(below, lower, np.where(above, upper, bound))
-                viol |= more
-                free &= ~more
-            np.minimum(qn, upper, out=qn)
-            np.maximum(qn, lower, out=qn)
-        q[:] = qn
+        bound = np.where(below, lower, upper)
+        free = ~viol
+        for _ in range(3):
+            dq[viol] = bound[viol] - q[viol]
+            Jf = J[:, free]
+            A = Jf @ Jf.T
+            A += lam * self._eye6
+            dq[free] = Jf.T @ _posv(A, err - J[:, viol] @ dq[viol])[1]
+            qn = q + dq
+            below, above = qn < lower, qn > upper
+            more = free & (below | above)
+            if not more.any():
+                break
+            bound = np.where(below, lower, np.where(above, upper, bound))
+            viol |= more
+            free &= ~more
+        np.minimum(qn, upper, out=qn)
+        np.maximum(qn, lower, out=q)
 
     def solve(
         self,
@@ -167,10 +168,7 @@ class PinocchioDLS:
         now = time.perf_counter
         deadline = now() + timeout
         model, data, fid = self.model, self.data, self.frame_id
-        target = pin.SE3(
-            np.ascontiguousarray(T_target[:3, :3]), np.ascontiguousarray(T_target[:3, 3])
-        )
-        p_target = target.translation
+        target = pin.SE3(T_target)
         fk, place, jac, log6 = (
             pin.forwardKinematics,
             pin.updateFramePlacement,
@@ -178,44 +176,53 @@ class PinocchioDLS:
             pin.log6,
         )
         local = pin.ReferenceFrame.LOCAL
-        step, gain, lambda0 = self._step, self.damping_gain, self.lambda0
+        gain, lambda0, eye6, posv, dot = self.damping_gain, self.lambda0, self._eye6, _posv, np.dot
+        lower_l, upper_l = self._lower_list, self._upper_list
         tp2, tr2 = tol_pos * tol_pos, tol_rot * tol_rot
         window, ratio, max_iter = self.stall_window, self.stall_ratio, self.max_iter
         rng: np.random.Generator | None = None
         seeds: np.ndarray | None = None
         attempt = 0
 
-        q = np.minimum(np.maximum(np.asarray(q_seed, dtype=float), self.lower), self.upper)
+        q = np.minimum(np.maximum(q_seed, self.lower), self.upper)
         best_q, best_p2, best_r2, best_cost = q.copy(), np.inf, np.inf, np.inf
         iterations = 0
         history = [np.inf] * window
         while True:
             for k in range(max_iter):
                 fk(model, data, q)
-                oMf = place(model, data, fid)
-                err = log6(oMf.actInv(target)).vector
-                dp = p_target - oMf.translation
-                p2 = float(dp @ dp)
-                er = err[3:]
-                r2 = float(er @ er)
+                M = place(model, data, fid).actInv(target)  # site -> target, in the site frame
+                err = log6(M).vector
+                # scalars on plain floats: numpy calls cost ~1 us each on 3-6 numbers
+                e0, e1, e2, e3, e4, e5 = err.tolist()
+                t0, t1, t2 = M.translation.tolist()  # |R^T (p_target - p)| = position error
+                p2 = t0 * t0 + t1 * t1 + t2 * t2
+                r2 = e3 * e3 + e4 * e4 + e5 * e5
                 iterations += 1
                 if p2 <= tp2 and r2 <= tr2:
-                    return RawResult(
-                        q.copy(), True, iterations, float(np.sqrt(p2)), float(np.sqrt(r2))
-                    )
+                    return RawResult(q.copy(), True, iterations, math.sqrt(p2), math.sqrt(r2))
                 cost = p2 + r2
                 if cost < best_cost:
                     best_q[:], best_p2, best_r2, best_cost = q, p2, r2, cost
                 if now() > deadline:
                     return RawResult(
-                        best_q, False, iterations, float(np.sqrt(best_p2)), float(np.sqrt(best_r2))
+                        best_q, False, iterations, math.sqrt(best_p2), math.sqrt(best_r2)
                     )
                 # stalled: the squared error did not shrink enough over the last `window` steps
                 slot = k % window
                 if k >= window and cost > ratio * history[slot]:
                     break
                 history[slot] = cost
-                step(jac(model, data, q, fid, local), err, q, gain * float(err @ err) + lambda0)
+                lam = gain * (e0 * e0 + e1 * e1 + e2 * e2 + r2) + lambda0
+                J = jac(model, data, q, fid, local)
+                qn = q + posv(dot(J, J.T) + lam * eye6, err)[1].dot(J)
+                if any(
+                    v < lo or v > hi
+                    for v, lo, hi in zip(qn.tolist(), lower_l, upper_l, strict=True)
+                ):
+                    self._limited_step(J, err, q, qn, lam)
+                else:
+                    q = qn
             attempt += 1
             if attempt <= self.library_restarts:
                 if seeds is None:
@@ -249,6 +256,7 @@ class MinkPoseIK:
         self.qadr = np.array([self.mj_model.joint(j).qposadr[0] for j in joints])
         ranges = np.array([self.mj_model.jnt_range[self.mj_model.joint(j).id] for j in joints])
         self.lower, self.upper = ranges[:, 0].copy(), ranges[:, 1].copy()
+        self.mid = 0.5 * (self.lower + self.upper)
         home = robot.home()
         self.q0 = self.mj_model.qpos0.copy()
         for name, value in home.items():

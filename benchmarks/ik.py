@@ -1,0 +1,121 @@
+"""Pose-IK benchmark on Baxter: executor.ik's Pinocchio DLS vs plain mink, TRAC-IK's protocol.
+
+Targets: site poses (MuJoCo forward kinematics) of uniformly random joint vectors within the
+limits, per arm; every query is seeded from the joint mid-range, tolerance 1e-5 (m and rad),
+time budget 5 ms. Anchor: TRAC-IK's published Baxter figures (Beeson & Ames 2015): TRAC-IK
+99.62 % success, 0.43 ms mean; KDL 61.07 %, 2.21 ms.
+
+    .venv/bin/python benchmarks/ik.py            # 10,000 poses per arm, mink on 2,000 of them
+    .venv/bin/python benchmarks/ik.py --n 500    # quick run
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import robots  # noqa: E402
+from executor import ik  # noqa: E402
+from robots.baxter import mujoco_model  # noqa: E402
+
+TRAC_IK = {"TRAC-IK (published)": (99.62, 0.43), "KDL (published)": (61.07, 2.21)}
+
+
+def targets(arm: str, n: int, seed: int) -> np.ndarray:
+    """(n, 4, 4) gripper-site poses of random joint vectors within the limits (MuJoCo FK)."""
+    robot = robots.load("baxter")
+    m = mujoco_model.model(scene=False)
+    d = mujoco.MjData(m)
+    joints = robot.arms[arm].joints
+    ranges = np.array([m.jnt_range[m.joint(j).id] for j in joints])
+    rng = np.random.default_rng(seed)
+    out = np.empty((n, 4, 4))
+    site = m.site(robot.arms[arm].site)
+    for i, q in enumerate(rng.uniform(ranges[:, 0], ranges[:, 1], size=(n, len(joints)))):
+        mujoco_model.set_joints(m, d, dict(zip(joints, q, strict=True)), ctrl=False)
+        mujoco.mj_kinematics(m, d)
+        out[i] = np.eye(4)
+        out[i, :3, :3] = d.site_xmat[site.id].reshape(3, 3)
+        out[i, :3, 3] = d.site_xpos[site.id]
+    return out
+
+
+def run(backend: str, arm: str, poses: np.ndarray, tol: float, budget: float) -> dict[str, float]:
+    """Solve every pose from the mid-range seed; success rate (%) and wall time statistics (ms)."""
+    robot = robots.load("baxter")
+    site = robot.arms[arm].site
+    s = ik.solver(robot, site, backend)
+    seed = 0.5 * (s.lower + s.upper)
+    times = np.empty(len(poses))
+    ok = np.zeros(len(poses), dtype=bool)
+    cpu0 = time.process_time()
+    for i, T in enumerate(poses):
+        t0 = time.perf_counter()
+        r = ik.solve(robot, site, T, q_seed=seed, tol_pos=tol, tol_rot=tol, timeout=budget, backend=backend)
+        times[i] = time.perf_counter() - t0
+        ok[i] = r.success
+    cpu = (time.process_time() - cpu0) / len(poses)
+    ms = times * 1e3
+    return {
+        "n": len(poses),
+        "success_pct": 100.0 * ok.mean(),
+        "mean_ms": float(ms.mean()),
+        "median_ms": float(np.median(ms)),
+        "p95_ms": float(np.percentile(ms, 95)),
+        "cpu_mean_ms": cpu * 1e3,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=10_000, help="poses per arm")
+    ap.add_argument("--mink-n", type=int, default=2_000, help="poses per arm for plain mink (slow)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--tol", type=float, default=1e-5)
+    ap.add_argument("--budget", type=float, default=0.005, help="time budget per query (s)")
+    ap.add_argument("--json", type=Path, help="also write the results as JSON")
+    args = ap.parse_args(argv)
+
+    load_start = os.getloadavg()
+    rows = []
+    for k, arm in enumerate(("left", "right")):
+        poses = targets(arm, args.n, args.seed + k)
+        for backend, n in (("pinocchio-dls", args.n), ("mink", min(args.mink_n, args.n))):
+            ik.solver(robots.load("baxter"), f"{arm}_gripper", backend)  # build outside the timing
+            rows.append({"arm": arm, "backend": backend, **run(backend, arm, poses[:n], args.tol, args.budget)})
+    load_end = os.getloadavg()
+
+    print(f"Baxter pose IK: tolerance {args.tol:g} m / rad, budget {args.budget * 1e3:g} ms, seed = mid-range")
+    print(f"load average (1 min) at start {load_start[0]:.2f}, at end {load_end[0]:.2f}; cores {os.cpu_count()}")
+    print()
+    print("| arm | solver | n | success % | mean ms | median ms | p95 ms | CPU mean ms |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(
+            f"| {r['arm']} | {r['backend']} | {r['n']} | {r['success_pct']:.2f} | {r['mean_ms']:.3f} | "
+            f"{r['median_ms']:.3f} | {r['p95_ms']:.3f} | {r['cpu_mean_ms']:.3f} |"
+        )
+    for name, (succ, mean) in TRAC_IK.items():
+        print(f"| both | {name} | 10000 | {succ:.2f} | {mean:.2f} | | | |")
+    print()
+    for arm in ("left", "right"):
+        ours = next(r for r in rows if r["arm"] == arm and r["backend"] == "pinocchio-dls")
+        mink = next(r for r in rows if r["arm"] == arm and r["backend"] == "mink")
+        print(f"{arm}: speed-up over plain mink (mean time) {mink['mean_ms'] / ours['mean_ms']:.1f}x")
+    if args.json:
+        payload = {"rows": rows, "load_start": load_start, "load_end": load_end, "args": vars(args)}
+        args.json.write_text(json.dumps(payload, indent=2, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
