@@ -65,4 +65,3 @@
     (sometime-before (part-state nut aligned) (part-state bolt wrenched-to-angle))
     (sometime-before (part-state screw inserted) (part-state nut aligned))
     (sometime-before (part-state screw screwed-in) (part-state screw inserted)))))
-
