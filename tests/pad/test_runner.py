@@ -23,3 +23,16 @@ def test_results_identical_whatever_the_number_of_workers() -> None:
 def test_unknown_table_lists_known_ones() -> None:
     with pytest.raises(InputError, match="known: table1"):
         runner.load_table("table9")
+
+
+@pytest.mark.slow
+def test_ray_results_match_local_processes() -> None:
+    pytest.importorskip("ray", reason="the ray extra is not installed")
+    import ray
+
+    specs = [f"trial-{i}".encode() for i in range(6)]
+    try:
+        via_ray = _ordered(runner.run_trials(zlib.crc32, specs, ray_address="local"))
+    finally:
+        ray.shutdown()
+    assert via_ray == [zlib.crc32(s) for s in specs]
