@@ -213,3 +213,17 @@ def test_rejects_missing_binary_and_folder_files(tmp_path: Path) -> None:
     b.write_bytes(b"\xff\xfe\x00\x01")
     with pytest.raises(CatalogueError, match="not a UTF-8 text file"):
         read_catalogue(b)
+
+
+def test_user_object_from_the_real_ycb_mesh(tmp_path: Path, reference_dir: Path) -> None:
+    mesh = reference_dir / "meshes" / "YcbMustardBottle" / "textured_simple_reoriented.obj"
+    f = tmp_path / "ycb.toml"
+    f.write_text(
+        "[mustard-bottle]\nkind = \"part\"\ncolor = [0.95, 0.85, 0.1]\nmass = 0.6\n"
+        f"mesh = \"{mesh.as_posix()}\"\nsymmetry = \"none\"\n"
+        "grasps = [{ pos = [0.0, 0.0, 0.1], euler_deg = [180.0, 0.0, 0.0] }]\n"
+    )
+    cat = load_catalogue(f)
+    spec = cat.get("mustard-bottle")
+    assert spec.mesh == mesh.resolve() and spec.primitives == () and spec.templates == 4
+    assert len(cat) == 12 and "bolt" in cat
