@@ -137,5 +137,6 @@ def resting_pose(spec: ObjectSpec, bounds: tuple[np.ndarray, np.ndarray] | None 
     """
     lo, hi = bounds if bounds is not None else mesh_bounds(spec)
     T = np.eye(4)
-    T[:3, 3] = [-(lo[0] + hi[0]) / 2.0, -(lo[1] + hi[1]) / 2.0, -lo[2]]
+    # rounded to 1 um: mesh vertices are float32, the catalogue's numbers are exact
+    T[:3, 3] = np.round([-(lo[0] + hi[0]) / 2.0, -(lo[1] + hi[1]) / 2.0, -lo[2]], 6) + 0.0
     return T

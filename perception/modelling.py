@@ -89,7 +89,7 @@ def _axis_icp(src: np.ndarray, tree: cKDTree, dist: float, max_r: float) -> floa
         d, _ = tree.query(transform_points(src, _rot_z(a)), distance_upper_bound=dist)
         return float(np.mean(np.minimum(d, dist)))
 
-    grid = np.linspace(-max_r, max_r, 2 * int(np.ceil(np.rad2deg(max_r) / 0.5)) + 1)
+    grid = np.linspace(-max_r, max_r, 2 * int(np.ceil(np.rad2deg(max_r) / 1.0)) + 1)
     best = float(grid[int(np.argmin([cost(a) for a in grid]))])
     for _ in range(20):
         moved = transform_points(src, _rot_z(best))
@@ -110,8 +110,15 @@ def _refine(
 ) -> list[tuple[np.ndarray, np.ndarray | None]]:
     """Correct each view's turntable angle against all other views (view 0 fixed), three sweeps."""
     placed = list(parts)
-    down = [_pcd(x, None).voxel_down_sample(max(voxel, 1e-4)) for x, _ in placed]
-    small = [np.asarray(p.points) for p in down]
+    # the angle is estimated on a coarser copy (3 mm voxels, at most 2000 points per view):
+    # the same answer as on all points, at a fraction of the KD-tree queries
+    rng = np.random.default_rng(0)
+    small = []
+    for x, _ in placed:
+        pts = np.asarray(_pcd(x, None).voxel_down_sample(max(voxel, 0.003)).points)
+        if len(pts) > 2000:
+            pts = pts[rng.choice(len(pts), 2000, replace=False)]
+        small.append(pts)
     for _ in range(3):
         for i in range(1, len(placed)):
             others = [small[j] for j in range(len(placed)) if j != i]

@@ -106,9 +106,9 @@ def _scene(bodies: Sequence[Body]) -> tuple[o3d.t.geometry.RaycastingScene, list
         mesh.transform(np.asarray(body.T_world_body, dtype=np.float64))
         scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
         tri = np.asarray(mesh.triangles, dtype=np.int64)
-        vc = np.asarray(mesh.vertex_colors, dtype=np.float64)
+        vc = np.asarray(mesh.vertex_colors, dtype=np.float32)
         if vc.shape[0] != np.asarray(mesh.vertices).shape[0]:
-            vc = np.full((np.asarray(mesh.vertices).shape[0], 3), 0.6)
+            vc = np.full((np.asarray(mesh.vertices).shape[0], 3), 0.6, dtype=np.float32)
         tables.append((tri, vc))
     return scene, tables
 
@@ -140,31 +140,42 @@ class RGBDCamera:
             o3d.core.Tensor.from_numpy(k.matrix()), o3d.core.Tensor.from_numpy(np.linalg.inv(T_world_cam)), k.width, k.height
         )
         hit = scene.cast_rays(rays)
-        z = hit["t_hit"].numpy().astype(np.float64)  # ray directions have unit z in the camera: t = depth
+        z = hit["t_hit"].numpy()  # ray directions have unit z in the camera: t = depth
         gid = hit["geometry_ids"].numpy().astype(np.int64)
         valid = np.isfinite(z) & (gid != int(o3d.t.geometry.RaycastingScene.INVALID_ID))
         gid = np.where(valid, gid, -1)
-        prim = hit["primitive_ids"].numpy().astype(np.int64)
-        uv = hit["primitive_uvs"].numpy().astype(np.float64)
-        normals = hit["primitive_normals"].numpy().astype(np.float64)
-        dirs = rays.numpy()[..., 3:6].astype(np.float64)
-        dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
-        cos_inc = np.abs(np.sum(normals * dirs, axis=-1))
-
-        albedo = np.empty(z.shape + (3,))
-        albedo[:] = self.background
-        shiny = np.zeros(z.shape)
+        # shading and colour only where a ray hit something (flat index arrays: far fewer ops)
+        idx = np.flatnonzero(valid)
+        g_hit = gid.ravel()[idx]
+        prim = hit["primitive_ids"].numpy().ravel()[idx].astype(np.int64)
+        uv = hit["primitive_uvs"].numpy().reshape(-1, 2)[idx]
+        normals = hit["primitive_normals"].numpy().reshape(-1, 3)[idx]
+        dirs = rays.numpy()[..., 3:6].reshape(-1, 3)[idx]
+        cos_flat = np.abs(np.sum(normals * dirs, axis=1)) / np.linalg.norm(dirs, axis=1)
+        alb_flat = np.empty((idx.size, 3), dtype=np.float32)
+        shiny_flat = np.zeros(idx.size, dtype=np.float32)
         for g, (tri, vc) in enumerate(tables):
-            m = gid == g
+            m = g_hit == g
             if not m.any():
                 continue
             t = tri[prim[m]]
             u, v = uv[m, 0:1], uv[m, 1:2]
-            albedo[m] = (1.0 - u - v) * vc[t[:, 0]] + u * vc[t[:, 1]] + v * vc[t[:, 2]]
-            shiny[m] = bodies[g].shiny
-        shade = np.where(valid, 0.35 + 0.65 * cos_inc, 1.0)[..., None]
+            alb_flat[m] = (1.0 - u - v) * vc[t[:, 0]] + u * vc[t[:, 1]] + v * vc[t[:, 2]]
+            shiny_flat[m] = bodies[g].shiny
+        n_px = z.size
+        albedo = np.empty((n_px, 3), dtype=np.float32)
+        albedo[:] = self.background
+        albedo[idx] = alb_flat
+        albedo = albedo.reshape(z.shape + (3,))
+        shiny = np.zeros(n_px, dtype=np.float32)
+        shiny[idx] = shiny_flat
+        shiny = shiny.reshape(z.shape)
+        cos_inc = np.zeros(n_px, dtype=np.float32)
+        cos_inc[idx] = cos_flat
+        cos_inc = cos_inc.reshape(z.shape)
+        shade = np.where(valid, 0.35 + 0.65 * cos_inc, 1.0).astype(np.float32)[..., None]
         color = np.clip(albedo * shade, 0.0, 1.0)
-        depth = np.where(valid, z, np.nan)
+        depth = np.where(valid, z.astype(np.float64), np.nan)
 
         if self.noise is not None:
             rng = np.random.default_rng(seed)
@@ -180,9 +191,9 @@ class RGBDCamera:
         n = self.noise
         assert n is not None
         shape = depth.shape
-        u_edge, u_dark, u_shiny = rng.random(shape), rng.random(shape), rng.random(shape)
+        u_edge, u_dark, u_shiny = (rng.random(shape, dtype=np.float32) for _ in range(3))
         disp_noise = rng.normal(0.0, n.sigma_disparity_px, shape)
-        col_noise = rng.normal(0.0, n.color_sigma, shape + (3,))
+        col_noise = rng.standard_normal(shape + (3,), dtype=np.float32) * np.float32(n.color_sigma)
 
         # depth edges: any 3x3 neighbour much nearer/farther, or without a return at all
         filled = np.where(valid, depth, 1e3)

@@ -7,6 +7,7 @@ World frame: the desk surface, z up; the turntable stands on the desk.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -77,6 +78,10 @@ class Turntable:
 
     def disk_mesh(self) -> o3d.geometry.TriangleMesh:
         """The rotating plate with its six black-and-white markers, in the top-surface frame."""
+        return o3d.geometry.TriangleMesh(self._disk)
+
+    @functools.cached_property
+    def _disk(self) -> o3d.geometry.TriangleMesh:
         disk = o3d.geometry.TriangleMesh.create_cylinder(radius=self.radius_m, height=0.012, resolution=96)
         disk.translate((0.0, 0.0, -0.006))
         disk.paint_uniform_color(self.color)

@@ -1,0 +1,243 @@
+"""Simulated demonstration folders (CONTRACTS.md §7), written as ``pad demonstrate`` does.
+
+From a scenario's ground-truth skill script: every part and tool is shown on the turntable
+first (object views, extracted as the PAD rig does), the simulated human performs the actions
+(skeleton stream), and after each action the assembled part is scanned over a full turn and
+fused (``states/step_<i>.ply``, i = 1..n). ``truth.json`` holds what really happened.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from domains.catalogue import Catalogue, ObjectSpec, load_catalogue
+from domains.errors import InputError
+from domains.files import write_atomic
+from domains.skills import SkillScript, read_skill_script
+from perception.io import write_cloud
+from perception.meshes import object_mesh, resting_pose
+from perception.modelling import fuse_views
+from perception.sim.camera import Body, RGBDCamera
+from perception.sim.turntable import Turntable, object_views
+
+FORMAT = "pad.demonstration/1"
+TRUTH_FORMAT = "pad.demonstration-truth/1"
+SCENARIO_DIR = Path(__file__).resolve().parents[2] / "domains" / "assembly" / "scenarios"
+
+
+def scenarios() -> list[str]:
+    """Names of the scenarios shipped in ``domains/assembly/scenarios``."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.json"))
+
+
+def scenario_script(name_or_path: str | os.PathLike[str]) -> SkillScript:
+    """The ground-truth skill script of a shipped scenario name or a JSON file path."""
+    p = Path(name_or_path)
+    if p.suffix.lower() == ".json" or p.is_file():
+        return read_skill_script(p)
+    path = SCENARIO_DIR / f"{name_or_path}.json"
+    if not path.is_file():
+        raise InputError(f"unknown scenario '{name_or_path}'; known: {', '.join(scenarios()) or 'none'}")
+    return read_skill_script(path)
+
+
+@dataclass(frozen=True)
+class DemoOptions:
+    """How much to render: views per part (full turn, also the part's model), per state, camera."""
+
+    part_views: int = 8
+    state_views: int = 8
+    rate_hz: float = 20.0
+    camera: RGBDCamera = field(default_factory=RGBDCamera)
+
+
+@dataclass(frozen=True)
+class DemoResult:
+    """What was written: the folder, the object ids shown, the number of steps, skeleton samples."""
+
+    path: Path
+    objects: tuple[str, ...]
+    steps: int
+    samples: int
+
+
+def _views_for(spec: ObjectSpec, opts: DemoOptions) -> int:
+    # the catalogue says 2 templates for symmetric, 4 for asymmetric objects; parts get a full
+    # turn as well because their views are also fused into the part's 3D model
+    return max(spec.templates, opts.part_views) if spec.kind == "part" else spec.templates
+
+
+def _assembly_poses(script: SkillScript) -> list[tuple[str, dict[str, np.ndarray]]]:
+    """Per step: (root part, {member part -> T_root_member}) of the assembled part it creates.
+
+    A composite has the frame of its first part (the root); a single part that already belongs
+    to an assembly is looked up in it, so later steps on it move it within that assembly.
+    """
+    group: dict[str, tuple[str, dict[str, np.ndarray]]] = {}
+
+    def lookup(name: str) -> tuple[str, dict[str, np.ndarray]]:
+        return group.get(name, (name, {name: np.eye(4)}))
+
+    out = []
+    for s in script.steps:
+        base = script.base_of(s.reference)  # a composite reference has its first part's frame
+        root, members = lookup(base)  # the assembly that part belongs to now
+        T_root_ref = members[base]
+        T_root_part = T_root_ref @ s.state.matrix
+        new = {k: v.copy() for k, v in members.items()}
+        p_root, p_members = lookup(s.part)
+        if p_root == root and s.part in members:
+            new[s.part] = T_root_part
+        else:  # the part (or the composite it belongs to) joins this assembly rigidly
+            T_p_inv = np.linalg.inv(p_members.get(s.part, np.eye(4)))
+            for name, T in p_members.items():
+                new[name] = T_root_part @ T_p_inv @ T
+        entry = (root, new)
+        for name in (*new, s.result):
+            group[name] = entry
+        out.append(entry)
+    return out
+
+
+def write_demonstration(
+    out: str | os.PathLike[str],
+    *,
+    scenario: str | os.PathLike[str] = "paper",
+    subject: int = 0,
+    seed: int = 0,
+    catalogue: Catalogue | None = None,
+    options: DemoOptions | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> DemoResult:
+    """Simulate a demonstration of ``scenario`` and write its folder at ``out`` (must not hold files)."""
+    opts = options or DemoOptions()
+    target = Path(out)
+    if target.exists() and (not target.is_dir() or any(target.iterdir())):
+        raise InputError(f"{target}: exists and is not an empty folder; choose another --out")
+    script = scenario_script(scenario)
+    cat = catalogue or load_catalogue()
+    ids = [*script.parts(), *script.tools()]
+    missing = [i for i in ids if i not in cat]
+    if missing:
+        raise InputError(f"scenario objects not in the catalogue: {', '.join(missing)}; known: {', '.join(cat.ids())}")
+    try:
+        from perception.sim.human import simulate_session
+    except ImportError as err:  # pragma: no cover - the simulated human ships with PAD
+        raise InputError(f"the simulated human (perception.sim.human) is not available: {err}") from None
+    say = progress or (lambda _msg: None)
+    rng = np.random.default_rng(seed)
+    tt = Turntable(camera=opts.camera)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+    try:
+        views_meta: dict[str, list[dict[str, Any]]] = {}
+        placements: dict[str, np.ndarray] = {}
+        for oid in ids:
+            spec = cat.get(oid)
+            n = _views_for(spec, opts)
+            say(f"turntable: {oid} ({n} views)")
+            placements[oid] = resting_pose(spec)
+            start = float(rng.uniform(0.0, 2.0 * np.pi / n))
+            frames, angles = tt.scan([Body(object_mesh(spec), placements[oid], oid, _shiny(spec))], n,
+                                     seed=int(rng.integers(2**31 - 1)), start=start)
+            views = object_views(tt, frames, angles)
+            entries = []
+            for k, (view, angle) in enumerate(zip(views, angles, strict=True)):
+                if len(view) == 0:
+                    continue  # nothing above the plate in this view (e.g. a flat part, all dropped)
+                rel = f"turntable/{oid}/view_{k:02d}.ply"
+                write_cloud(tmp / rel, view)
+                entries.append({"file": rel, "angle_rad": float(angle), "frame": "camera"})
+            views_meta[oid] = entries
+
+        say("skeleton: simulated demonstrator")
+        session = simulate_session([s.action for s in script.steps], subject=subject, seed=seed, rate_hz=opts.rate_hz)
+        from perception.skeleton import write_skeleton
+
+        write_skeleton(tmp / "skeleton.npz", session.stream)
+
+        states_meta, truth_steps = [], []
+        for i, (step, (root, members)) in enumerate(zip(script.steps, _assembly_poses(script), strict=True), start=1):
+            say(f"state {i}/{len(script.steps)}: {step.action} {step.part} -> {step.result}")
+            T_tt_root = _assembly_rest(cat, root, members)
+            bodies = [Body(object_mesh(cat.get(m)), T_tt_root @ T, m, _shiny(cat.get(m))) for m, T in members.items()]
+            frames, angles = tt.scan(bodies, opts.state_views, seed=int(rng.integers(2**31 - 1)))
+            views = object_views(tt, frames, angles)
+            keep = [k for k, v in enumerate(views) if len(v)]
+            model = fuse_views([views[k] for k in keep], angles[keep], tt.T_cam_top(0.0))
+            rel = f"states/step_{i}.ply"
+            write_cloud(tmp / rel, model)
+            states_meta.append({"step": i, "file": rel, "frame": "turntable", "views": len(keep),
+                                "angles_rad": [float(angles[k]) for k in keep]})
+            truth_steps.append({
+                "step": i, "action": step.action, "tool": step.tool, "part": step.part,
+                "reference": step.reference, "result": step.result, "state": step.state.matrix.tolist(),
+                "root": root, "T_turntable_root": T_tt_root.tolist(),
+                "members": {m: T.tolist() for m, T in members.items()},
+            })
+
+        meta = {
+            "format": FORMAT,
+            "simulated": True,
+            "rate_hz": opts.rate_hz,
+            **tt.meta(),
+            "skeleton": {"file": "skeleton.npz", "rate_hz": opts.rate_hz, "channels": list(session.names),
+                         "camera": "horizontal, facing the demonstrator"},
+            "views": views_meta,
+            "placements": {k: v.tolist() for k, v in placements.items()},
+            "states": states_meta,
+        }
+        truth = {
+            "format": TRUTH_FORMAT,
+            "scenario": str(scenario), "subject": subject, "seed": seed,
+            "objects": {oid: {"kind": cat.get(oid).kind, "T_turntable_obj": placements[oid].tolist()} for oid in ids},
+            "steps": truth_steps,
+            "segments": [{"start": int(a), "end": int(b), "action": act,
+                          "t_start": float(session.t[a]), "t_end": float(session.t[min(b, len(session.t)) - 1])}
+                         for a, b, act in session.segments],
+            "script": script.to_json(),
+        }
+        write_atomic(tmp / "meta.json", json.dumps(meta, indent=1) + "\n")
+        write_atomic(tmp / "truth.json", json.dumps(truth, indent=1) + "\n")
+        if target.exists():
+            target.rmdir()  # empty (checked above): replaced by the finished folder in one rename
+        os.replace(tmp, target)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return DemoResult(path=target, objects=tuple(ids), steps=len(script.steps), samples=int(len(session.t)))
+
+
+def _shiny(spec: ObjectSpec) -> float:
+    return 0.3 if spec.kind == "tool" else 0.0  # tools have metal parts that glint
+
+
+def _assembly_rest(cat: Catalogue, root: str, members: dict[str, np.ndarray]) -> np.ndarray:
+    """T_turntable_root: the root part at its own resting pose, lifted if a member reaches lower."""
+    T = resting_pose(cat.get(root))
+    lowest = min(float((np.asarray(object_mesh(cat.get(m)).vertices) @ (T @ Tm)[:3, :3].T + (T @ Tm)[:3, 3])[:, 2].min())
+                 for m, Tm in members.items())
+    if lowest < 0.0:
+        T = T.copy()
+        T[2, 3] -= lowest
+    return T
+
+
+def composite_bodies(cat: Catalogue, script: SkillScript, name: str) -> tuple[list[Body], np.ndarray]:
+    """Bodies of assembled part ``name`` (cp<i>) on the turntable -> (bodies, T_turntable_root)."""
+    results = [s.result for s in script.steps]
+    if name not in results:
+        raise InputError(f"unknown assembled part '{name}'; known: {', '.join(results)}")
+    root, members = _assembly_poses(script)[results.index(name)]
+    T_tt_root = _assembly_rest(cat, root, members)
+    bodies = [Body(object_mesh(cat.get(m)), T_tt_root @ T, m, _shiny(cat.get(m))) for m, T in members.items()]
+    return bodies, T_tt_root
