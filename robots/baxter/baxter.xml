@@ -346,4 +346,11 @@
     <numeric name="max_velocity/right_w2" data="4.0"/>
     <numeric name="max_velocity/head_pan" data="1.0"/>
   </custom>
+
+  <keyframe>
+    <!-- untucked home pose (robots.baxter.load().home()), grippers open -->
+    <key name="home"
+      qpos="0 -0.08 -1 -1.19 1.94 0.67 1.03 -0.5 0.02 0.02 0.08 -1 1.19 1.94 -0.67 1.03 0.5 0.02 0.02"
+      ctrl="-0.08 -1 -1.19 1.94 0.67 1.03 -0.5 0.02 0.08 -1 1.19 1.94 -0.67 1.03 0.5 0.02 0"/>
+  </keyframe>
 </mujoco>

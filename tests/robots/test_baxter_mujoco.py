@@ -87,3 +87,30 @@ def test_spec_accepts_runtime_parts_on_the_workstation() -> None:
     mujoco.mj_step(m, d, 500)
     # the box rests on the table top (z = -0.15) instead of falling through it
     assert d.body("probe").xpos[2] == pytest.approx(-0.15 + 0.02, abs=2e-3)
+
+
+def test_home_keyframe_matches_load_home() -> None:
+    m = mujoco_model.model()
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+    for name, q in robots.load("baxter").home().items():
+        assert d.qpos[m.joint(name).qposadr[0]] == pytest.approx(q)
+        aid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+        assert d.ctrl[aid] == pytest.approx(q)
+
+
+def test_joint_torque_sensors_see_a_push_on_the_gripper() -> None:
+    m = mujoco_model.model()
+    d = mujoco_model.home_data(m)
+    mujoco.mj_step(m, d, 200)
+    quiet = d.sensor("left_s1_torque").data[0]
+    quiet_force = d.sensor("left_wrist_force").data.copy()  # the gripper's weight
+    body = m.body("left_hand").id
+    d.xfrc_applied[body, 2] = -30.0  # 30 N down on the hand
+    mujoco.mj_step(m, d, 300)
+    loaded = d.sensor("left_s1_torque").data[0]
+    # 30 N with a lever arm of about 0.26 m about the shoulder pitch axis at home: about 8 N m
+    assert 5.0 < abs(loaded - quiet) < 12.0
+    assert np.linalg.norm(d.sensor("left_wrist_force").data - quiet_force) == pytest.approx(
+        30.0, rel=0.1
+    )
