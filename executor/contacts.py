@@ -13,13 +13,20 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
+
+import logging
 
 import mujoco
 import numpy as np
 
 from executor.frames import FloatArray, inv, wrap
-from executor.world import World
+from domains.catalogue import ObjectSpec
+from executor.geometry import Solid
+from executor.world import World, object_model
+
+LOG = logging.getLogger("pad.executor")
 
 #: Largest tilt (rad) between a part's axis and the hole axis for the part to sit in the hole.
 SEAT_TILT = np.deg2rad(8.0)
@@ -41,20 +48,41 @@ class Engagement:
 
 #: Engagement rule per tool id (a registry: add a tool by adding an entry).
 ENGAGEMENTS: dict[str, Engagement] = {
-    # the socket covers the hex head: generous laterally, the hex needs the angle (mod 60 deg)
-    "wrench": Engagement(lateral=0.0025, height=0.004, height_tol=0.004, angle_tol=np.deg2rad(10.0)),
+    # the jaw slides over the head: a few mm of play laterally, the flats need the angle
+    # (modulo the head's symmetry); the TCP sits half a head height below the top
+    "wrench": Engagement(
+        lateral=0.0025, height=0.005, height_tol=0.004, angle_tol=np.deg2rad(10.0)
+    ),
     # the blade must go into the slot: tight laterally (a compliant tip centres within ~1.5 mm)
-    "screwdriver": Engagement(lateral=0.0015, height=0.002, height_tol=0.0025, angle_tol=np.deg2rad(12.0)),
+    "screwdriver": Engagement(
+        lateral=0.0015, height=0.003, height_tol=0.0025, angle_tol=np.deg2rad(12.0)
+    ),
 }
 
-#: Head symmetry used for tool engagement (wrench on a hex head, blade in a slot).
-HEAD_ORDER = {"wrench": 6, "screwdriver": 2}
+
+def no_contact_pairs(objects: Iterable[str], tools: Iterable[str]) -> list[tuple[str, str]]:
+    """Pairs whose contact the rules here model instead of MuJoCo (engaging tools vs parts, screw vs nut)."""
+    objs = list(objects)
+    pairs = [(t, p) for t in tools if t in ENGAGEMENTS for p in objs if p not in ENGAGEMENTS]
+    if "screw" in objs and "nut" in objs:
+        pairs.append(("screw", "nut"))  # the screw threads through the nut's bore
+    return pairs
 
 
 def part_extent(world: World, part: str) -> tuple[float, float, float]:
-    """(bottom z, top z, radius at the bottom) of a part along its model z axis (m)."""
+    """(bottom z, top z, radius at the bottom; 0 for a part with a bore) along its model z axis (m)."""
+    return solids_extent(world.objects[part].solids)
+
+
+def part_extent_of(spec: ObjectSpec) -> tuple[float, float, float]:
+    """part_extent of a catalogue object."""
+    return solids_extent(object_model(spec).solids)
+
+
+def solids_extent(solids: tuple[Solid, ...]) -> tuple[float, float, float]:
+    """(bottom z, top z, radius at the bottom; 0 with a bore) of solids along the model z axis (m)."""
     lo, hi, r_lo = np.inf, -np.inf, 0.0
-    for s in world.objects[part].solids:
+    for s in solids:
         if s.subtract:
             continue
         T = np.asarray(s.pose, dtype=float)
@@ -67,7 +95,7 @@ def part_extent(world: World, part: str) -> tuple[float, float, float]:
         if T[2, 3] - half_z < lo:
             lo, r_lo = T[2, 3] - half_z, radius
         hi = max(hi, T[2, 3] + half_z)
-    has_bore = any(s.subtract for s in world.objects[part].solids)
+    has_bore = any(s.subtract and s.kind == "cylinder" for s in solids)
     return float(lo), float(hi), 0.0 if has_bore else float(r_lo)
 
 
@@ -93,21 +121,39 @@ class AssemblyPhysics:
             cross = T[:3, 3] + t * axis
             lateral = float(np.hypot(cross[0], cross[1]))
             bottom = float(T[2, 3] + lo * axis[2])
-            if not (-s.depth - 1e-3 <= bottom <= SEAT_ABOVE):
+            LOG.debug(
+                "seat test %s in %s: lateral %.2f mm, bottom %.1f mm",
+                part,
+                s.name,
+                lateral * 1e3,
+                bottom * 1e3,
+            )
+            if not (-s.depth - 1e-3 <= bottom <= SEAT_ABOVE + self._stack_height(si)):
                 continue
-            if lateral > s.radius - r + 5e-4:
+            if not s.fits(float(cross[0]), float(cross[1]), r):
                 continue
             if best is None or lateral < best[1]:
                 best = (si, lateral)
+        LOG.debug("seat %s: %s", part, best)
         if best is None:
             return None
         w.seat(part, best[0])
         return best[0]
 
+    def _stack_height(self, socket: int) -> float:
+        """Height (m) of the bored parts (nuts, washers) already sitting on a socket."""
+        h = 0.0
+        for p, (si, _) in self.world.seated.items():
+            if si == socket:
+                lo, hi, r = part_extent(self.world, p)
+                if r == 0.0:
+                    h += hi - lo
+        return h
+
     def update(self) -> None:
         """Engage/disengage mounted tools with seated parts (call every few steps)."""
         w = self.world
-        for arm, tool in w.mounted.items():
+        for tool in list(w.mounted.values()):
             rule = ENGAGEMENTS.get(tool)
             obj = w.objects[tool]
             if rule is None or obj.tcp is None:
@@ -125,7 +171,6 @@ class AssemblyPhysics:
                     w.engaged[tool] = part
                     self.engaged_at[tool] = inv(w.pose(part)) @ T_tcp
                     break
-        del arm
 
     def _engages(self, tool: str, rule: Engagement, part: str, T_base_tcp: FloatArray) -> bool:
         w = self.world
@@ -138,7 +183,10 @@ class AssemblyPhysics:
         # the TCP's z points down the part axis; its x sets the blade / jaw angle
         if T[2, 2] > -np.cos(SEAT_TILT):
             return False
-        order = HEAD_ORDER.get(tool, 1)
+        order = w.objects[part].symmetry_order
+        if order == 0:
+            return True
+        order = max(order, 1)
         yaw = np.arctan2(T[1, 0], T[0, 0])
         return abs(wrap(yaw * order)) / order <= rule.angle_tol
 
@@ -152,19 +200,21 @@ class AssemblyPhysics:
             self.engaged_at.pop(t, None)
 
 
-def arm_contact_force(world: World, arm: str) -> float:
-    """Largest normal force (N) on an arm link other than the hand (a collision of the arm itself)."""
+def arm_contact_force(world: World, arm: str) -> tuple[float, str]:
+    """Largest normal force (N) on an arm link other than the hand, and the bodies in contact."""
     m, d = world.model, world.data
     if world.robot is None:
-        return 0.0
+        return 0.0, ""
     hand = set(World._subtree_from(m, world._hand_root(arm)))
     arm_geoms_bit = 2 if arm == "left" else 4
-    worst = 0.0
+    worst, what = 0.0, ""
     f = np.zeros(6)
     for i in range(d.ncon):
         c = d.contact[i]
         for g in (c.geom1, c.geom2):
             if m.geom_contype[g] == arm_geoms_bit and m.body(m.geom_bodyid[g]).name not in hand:
                 mujoco.mj_contactForce(m, d, i, f)
-                worst = max(worst, abs(float(f[0])))
-    return worst
+                if abs(float(f[0])) > worst:
+                    worst = abs(float(f[0]))
+                    what = f"{m.body(m.geom_bodyid[c.geom1]).name}/{m.body(m.geom_bodyid[c.geom2]).name}"
+    return worst, what

@@ -9,7 +9,9 @@ from scipy.spatial.transform import Rotation
 FloatArray = NDArray[np.float64]
 
 
-def pose(R: FloatArray | None = None, p: FloatArray | list[float] | tuple[float, ...] | None = None) -> FloatArray:
+def pose(
+    R: FloatArray | None = None, p: FloatArray | list[float] | tuple[float, ...] | None = None
+) -> FloatArray:
     """A 4x4 pose from a 3x3 rotation and a translation (m)."""
     T = np.eye(4)
     if R is not None:

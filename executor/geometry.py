@@ -86,7 +86,7 @@ def _box_minus(box: Solid, holes: list[Solid]) -> list[GeomSpec]:
             continue
         zm = 0.5 * (z0 + z1)
         open_ = [c for c in cuts if c[3] <= zm <= c[4]]
-        for (x0, x1, y0, y1) in _rect_minus_squares(hx, hy, [(c[0], c[1], c[2]) for c in open_]):
+        for x0, x1, y0, y1 in _rect_minus_squares(hx, hy, [(c[0], c[1], c[2]) for c in open_]):
             T = np.eye(4)
             T[:3, 3] = [(x0 + x1) / 2, (y0 + y1) / 2, zm]
             out.append(GeomSpec("box", ((x1 - x0) / 2, (y1 - y0) / 2, (z1 - z0) / 2), box.pose @ T))
@@ -97,8 +97,22 @@ def _rect_minus_squares(
     hx: float, hy: float, squares: list[tuple[float, float, float]]
 ) -> list[tuple[float, float, float, float]]:
     """The rectangle [-hx,hx]x[-hy,hy] minus square openings, as rectangles (x0, x1, y0, y1)."""
-    xs = sorted({-hx, hx, *(min(max(c - w, -hx), hx) for c, _, w in squares), *(min(max(c + w, -hx), hx) for c, _, w in squares)})
-    ys = sorted({-hy, hy, *(min(max(c - w, -hy), hy) for _, c, w in squares), *(min(max(c + w, -hy), hy) for _, c, w in squares)})
+    xs = sorted(
+        {
+            -hx,
+            hx,
+            *(min(max(c - w, -hx), hx) for c, _, w in squares),
+            *(min(max(c + w, -hx), hx) for c, _, w in squares),
+        }
+    )
+    ys = sorted(
+        {
+            -hy,
+            hy,
+            *(min(max(c - w, -hy), hy) for _, c, w in squares),
+            *(min(max(c + w, -hy), hy) for _, c, w in squares),
+        }
+    )
     rects = []
     for y0, y1 in zip(ys[:-1], ys[1:], strict=True):
         if y1 - y0 < 1e-9:

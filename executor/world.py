@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from domains.catalogue import ObjectSpec
 from domains.errors import EngineError, ExecutionError
 from executor.frames import FloatArray, from_pos_quat, inv, quat_wxyz
 from executor.geometry import Solid, decompose
@@ -60,6 +61,14 @@ class Socket:
     T_owner_mouth: FloatArray
     radius: float
     depth: float
+    square: bool = False  # a square hole of half-width ``radius`` (axes of the mouth frame)
+
+    def fits(self, x: float, y: float, r: float, slack: float = 3e-4) -> bool:
+        """Whether a shaft of radius ``r`` (m) whose axis is at (x, y) in the mouth frame fits the hole."""
+        room = self.radius - r + slack
+        if self.square:
+            return abs(x) <= room and abs(y) <= room
+        return float(np.hypot(x, y)) <= room
 
 
 @dataclass(frozen=True)
@@ -72,22 +81,63 @@ class Friction:
     hinge_damping: float = 0.05  # N m s/rad
 
 
+def object_model(spec: ObjectSpec) -> ObjectModel:
+    """The executor's view of a catalogue object (hexagonal prisms collide as their inscribed cylinder)."""
+    solids = []
+    for p in spec.primitives:
+        if p.shape == "box":
+            solids.append(Solid("box", tuple(p.half_size), np.asarray(p.T), p.subtract))
+        else:
+            r, half = p.half_size
+            if p.shape == "hexprism":
+                r = r * np.cos(np.pi / 6)
+            solids.append(Solid("cylinder", (float(r), float(half)), np.asarray(p.T), p.subtract))
+    if not solids:
+        raise ExecutionError(
+            f"{spec.id}: mesh-only objects cannot be simulated yet; give primitives"
+        )
+    rgba = (*spec.color, 1.0)
+    markers = (
+        tuple(np.asarray(G) @ np.asarray(spec.marker_T) for G in spec.symmetry.rotations())
+        if spec.id == "screw"
+        else (np.asarray(spec.marker_T),)
+    )
+    return ObjectModel(
+        id=spec.id,
+        kind=spec.kind,
+        solids=tuple(solids),
+        mass=float(spec.mass),
+        markers=markers,
+        grasps=tuple(np.asarray(g) for g in spec.grasps),
+        symmetry_order=int(spec.symmetry.order),
+        rgba=(float(rgba[0]), float(rgba[1]), float(rgba[2]), 1.0),
+        tcp=None if spec.tip_T is None else np.asarray(spec.tip_T),
+        thread_pitch=float(spec.thread_pitch or 0.0),
+    )
+
+
 def sockets_of(obj: ObjectModel) -> list[Socket]:
-    """The vertical holes of an object (subtracted cylinders along the model z; mouth at the top end)."""
+    """The vertical holes of an object (subtracted solids along the model z; mouth at the top end)."""
     out = []
     for k, s in enumerate(obj.solids):
-        if not s.subtract or s.kind != "cylinder":
+        if not s.subtract:
             continue
         T = np.asarray(s.pose, dtype=float)
         if abs(abs(T[2, 2]) - 1.0) > 1e-6:
             continue
-        half = s.size[1]
+        half = s.size[1] if s.kind == "cylinder" else s.size[2]
+        radius = s.size[0] if s.kind == "cylinder" else min(s.size[0], s.size[1])
         top = max(_solid_top(o) for o in obj.solids if not o.subtract)
         mouth_z = min(T[2, 3] + half, top)
         M = np.eye(4)
+        M[:3, :3] = T[:3, :3] if T[2, 2] > 0 else T[:3, :3] @ np.diag([1.0, -1.0, -1.0])
         M[:3, 3] = [T[0, 3], T[1, 3], mouth_z]
         depth = mouth_z - (T[2, 3] - half)
-        out.append(Socket(f"{obj.id}/hole{k}", obj.id, M, float(s.size[0]), float(depth)))
+        out.append(
+            Socket(
+                f"{obj.id}/hole{k}", obj.id, M, float(radius), float(depth), square=s.kind == "box"
+            )
+        )
     return out
 
 
@@ -109,15 +159,19 @@ class World:
         fixed: Sequence[str] = ("baseboard",),
         friction: Friction | None = None,
         timestep: float = 0.002,
+        no_contact: Sequence[tuple[str, str]] = (),
     ) -> None:
         unknown = sorted(set(placements) - set(objects))
         if unknown:
-            raise ExecutionError(f"no catalogue entry for {', '.join(unknown)}; known: {', '.join(sorted(objects))}")
+            raise ExecutionError(
+                f"no catalogue entry for {', '.join(unknown)}; known: {', '.join(sorted(objects))}"
+            )
         self.objects = {k: objects[k] for k in placements}
         self.robot = robot
         self.friction = friction or Friction()
         self.fixed = tuple(f for f in fixed if f in placements)
         self.arms = tuple(robot.arms) if robot is not None else ("left",)
+        self.no_contact = [(a, b) for a, b in no_contact if a in self.objects and b in self.objects]
         self.sockets = [s for f in self.fixed for s in sockets_of(self.objects[f])]
         spec = self._spec(timestep)
         self._add_objects(spec, placements)
@@ -149,23 +203,51 @@ class World:
             spec = mujoco.MjSpec.from_file(str(self.robot.scene_path))
         else:
             spec = mujoco.MjSpec()
-            spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2, 2, 0.1],
-                                    contype=1, conaffinity=1)
+            spec.worldbody.add_geom(
+                name="floor",
+                type=mujoco.mjtGeom.mjGEOM_PLANE,
+                size=[2, 2, 0.1],
+                contype=1,
+                conaffinity=1,
+            )
             for arm in self.arms:
                 tgt = spec.worldbody.add_body(name=f"{arm}_target", mocap=True)
-                tgt.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.005, 0, 0], contype=0, conaffinity=0,
-                             rgba=[0, 1, 0, 0.3])
+                tgt.add_geom(
+                    type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                    size=[0.005, 0, 0],
+                    contype=0,
+                    conaffinity=0,
+                    rgba=[0, 1, 0, 0.3],
+                )
                 hand = spec.worldbody.add_body(name=f"{arm}_gripper_base", gravcomp=1.0)
                 hand.add_freejoint(name=f"{arm}_hand_free")
-                hand.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.02, 0.04, 0.01], pos=[0, 0, -0.02], mass=0.5,
-                              contype=2, conaffinity=5, rgba=[0.2, 0.2, 0.2, 1])
+                hand.add_geom(
+                    type=mujoco.mjtGeom.mjGEOM_BOX,
+                    size=[0.02, 0.04, 0.01],
+                    pos=[0, 0, -0.02],
+                    mass=0.5,
+                    contype=2,
+                    conaffinity=5,
+                    rgba=[0.2, 0.2, 0.2, 1],
+                )
                 hand.add_site(name=f"{arm}_gripper")
                 mount = hand.add_body(name=f"{arm}_tool_mount", pos=[0, 0, STANDIN_TOOLMOUNT_Z])
-                mount.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.003, 0, 0], contype=0, conaffinity=0,
-                               mass=0.01)
-                spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, name=f"{arm}_drive", name1=f"{arm}_target",
-                                  name2=f"{arm}_gripper_base", objtype=mujoco.mjtObj.mjOBJ_BODY,
-                                  solref=[0.05, 1.0])
+                mount.add_site(name=f"{arm}_tool_mount")
+                mount.add_geom(
+                    type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                    size=[0.003, 0, 0],
+                    contype=0,
+                    conaffinity=0,
+                    mass=0.01,
+                )
+                spec.add_equality(
+                    type=mujoco.mjtEq.mjEQ_WELD,
+                    name=f"{arm}_drive",
+                    name1=f"{arm}_target",
+                    name2=f"{arm}_gripper_base",
+                    objtype=mujoco.mjtObj.mjOBJ_BODY,
+                    solref=[0.05, 1.0],
+                )
         spec.option.timestep = timestep
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         return spec
@@ -180,28 +262,66 @@ class World:
             volumes = [_volume(g.kind, g.size) for g in geoms]
             density = obj.mass / max(sum(volumes), 1e-12)
             for i, g in enumerate(geoms):
-                gtype = mujoco.mjtGeom.mjGEOM_BOX if g.kind == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
+                gtype = (
+                    mujoco.mjtGeom.mjGEOM_BOX if g.kind == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
+                )
                 size = list(g.size) + [0.0] * (3 - len(g.size))
-                body.add_geom(name=f"{oid}/g{i}", type=gtype, size=size, pos=g.pose[:3, 3], quat=quat_wxyz(g.pose),
-                              rgba=list(obj.rgba), contype=CONTYPE_OBJECT, conaffinity=CONAFFINITY_OBJECT,
-                              density=density, condim=4, friction=[0.6, 0.02, 0.002], solref=[0.004, 1.0])
+                body.add_geom(
+                    name=f"{oid}/g{i}",
+                    type=gtype,
+                    size=size,
+                    pos=g.pose[:3, 3],
+                    quat=quat_wxyz(g.pose),
+                    rgba=list(obj.rgba),
+                    contype=CONTYPE_OBJECT,
+                    conaffinity=CONAFFINITY_OBJECT,
+                    density=density,
+                    condim=4,
+                    friction=[0.6, 0.02, 0.002],
+                    solref=[0.004, 1.0],
+                )
             for k, M in enumerate(obj.markers):
                 M = np.asarray(M, dtype=float)
-                body.add_site(name=f"{oid}/marker{k}", pos=M[:3, 3], quat=quat_wxyz(M), size=[0.01, 0.01, 0.0005],
-                              type=mujoco.mjtGeom.mjGEOM_BOX, rgba=[0.05, 0.05, 0.05, 1], group=1)
+                body.add_site(
+                    name=f"{oid}/marker{k}",
+                    pos=M[:3, 3],
+                    quat=quat_wxyz(M),
+                    size=[0.01, 0.01, 0.0005],
+                    type=mujoco.mjtGeom.mjGEOM_BOX,
+                    rgba=[0.05, 0.05, 0.05, 1],
+                    group=1,
+                )
         fr = self.friction
         for si, s in enumerate(self.sockets):
             owner = spec.body(s.owner)
             for c in range(CARRIERS_PER_SOCKET):
                 M = s.T_owner_mouth
                 car = owner.add_body(name=f"{s.name}/carrier{c}", pos=M[:3, 3], quat=quat_wxyz(M))
-                car.add_joint(name=f"{s.name}/slide{c}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1],
-                              frictionloss=fr.slide, damping=fr.slide_damping, range=[-s.depth - 0.05, 0.2],
-                              armature=0.01)
-                car.add_joint(name=f"{s.name}/hinge{c}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
-                              frictionloss=fr.hinge, damping=fr.hinge_damping, armature=0.001)
-                car.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.002, 0, 0], contype=0, conaffinity=0,
-                             mass=0.02, group=4)
+                car.add_joint(
+                    name=f"{s.name}/slide{c}",
+                    type=mujoco.mjtJoint.mjJNT_SLIDE,
+                    axis=[0, 0, 1],
+                    frictionloss=fr.slide,
+                    damping=fr.slide_damping,
+                    range=[-s.depth - 0.05, 0.2],
+                    armature=0.01,
+                )
+                car.add_joint(
+                    name=f"{s.name}/hinge{c}",
+                    type=mujoco.mjtJoint.mjJNT_HINGE,
+                    axis=[0, 0, 1],
+                    frictionloss=fr.hinge,
+                    damping=fr.hinge_damping,
+                    armature=0.001,
+                )
+                car.add_geom(
+                    type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                    size=[0.002, 0, 0],
+                    contype=0,
+                    conaffinity=0,
+                    mass=0.02,
+                    group=4,
+                )
             del si
 
     def _add_equalities(self, spec: mujoco.MjSpec) -> None:
@@ -209,23 +329,50 @@ class World:
         movable = [o for o in self.objects if o not in self.fixed]
         for arm in self.arms:
             for oid in movable:
-                target = f"{arm}_tool_mount" if self.objects[oid].kind == "tool" else self._gripper_body(arm)
-                spec.add_equality(type=weld, name=f"hold:{arm}:{oid}", name1=target, name2=oid, objtype=body,
-                                  active=False, solref=[0.004, 1.0], solimp=[0.95, 0.99, 0.001, 0.5, 2.0])
+                target = f"{arm}_tool_mount"
+                spec.add_equality(
+                    type=weld,
+                    name=f"hold:{arm}:{oid}",
+                    name1=target,
+                    name2=oid,
+                    objtype=body,
+                    active=False,
+                    solref=[0.004, 1.0],
+                    solimp=[0.95, 0.99, 0.001, 0.5, 2.0],
+                )
         parts = [o for o in movable if self.objects[o].kind == "part"]
         tools = [o for o in movable if self.objects[o].kind == "tool"]
         for s in self.sockets:
             for c in range(CARRIERS_PER_SOCKET):
                 for oid in parts:
-                    spec.add_equality(type=weld, name=f"seat:{s.name}:{c}:{oid}", name1=f"{s.name}/carrier{c}",
-                                      name2=oid, objtype=body, active=False, solref=[0.004, 1.0])
-                spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name=f"thread:{s.name}:{c}",
-                                  name1=f"{s.name}/slide{c}", name2=f"{s.name}/hinge{c}",
-                                  objtype=mujoco.mjtObj.mjOBJ_JOINT, active=False)
+                    spec.add_equality(
+                        type=weld,
+                        name=f"seat:{s.name}:{c}:{oid}",
+                        name1=f"{s.name}/carrier{c}",
+                        name2=oid,
+                        objtype=body,
+                        active=False,
+                        solref=[0.004, 1.0],
+                    )
+                spec.add_equality(
+                    type=mujoco.mjtEq.mjEQ_JOINT,
+                    name=f"thread:{s.name}:{c}",
+                    name1=f"{s.name}/slide{c}",
+                    name2=f"{s.name}/hinge{c}",
+                    objtype=mujoco.mjtObj.mjOBJ_JOINT,
+                    active=False,
+                )
         for t in tools:
             for p in parts:
-                spec.add_equality(type=weld, name=f"engage:{t}:{p}", name1=t, name2=p, objtype=body,
-                                  active=False, solref=[0.02, 1.0])
+                spec.add_equality(
+                    type=weld,
+                    name=f"engage:{t}:{p}",
+                    name1=t,
+                    name2=p,
+                    objtype=body,
+                    active=False,
+                    solref=[0.02, 1.0],
+                )
 
     def _add_excludes(self, spec: mujoco.MjSpec) -> None:
         # a held object never collides with the hand holding it (fingers close around it)
@@ -237,6 +384,8 @@ class World:
                     continue
                 for b in hand_bodies:
                     spec.add_exclude(bodyname1=b, bodyname2=oid)
+        for a, b in self.no_contact:
+            spec.add_exclude(bodyname1=a, bodyname2=b)
 
     def _hand_root(self, arm: str) -> str:
         return f"{arm}_hand" if self.robot is not None else f"{arm}_gripper_base"
@@ -302,9 +451,9 @@ class World:
         """Teleport a movable object (the operator placing it); velocities zeroed."""
         j = self.model.joint(f"{oid}_free")
         a, v = int(j.qposadr[0]), int(j.dofadr[0])
-        self.data.qpos[a:a + 3] = T[:3, 3]
-        self.data.qpos[a + 3:a + 7] = quat_wxyz(T)
-        self.data.qvel[v:v + 6] = 0.0
+        self.data.qpos[a : a + 3] = T[:3, 3]
+        self.data.qpos[a + 3 : a + 7] = quat_wxyz(T)
+        self.data.qvel[v : v + 6] = 0.0
         mujoco.mj_forward(self.model, self.data)
 
     # ---- welds ----------------------------------------------------------------------------------
@@ -326,7 +475,7 @@ class World:
         if arm in self.grasped or arm in self.mounted:
             raise ExecutionError(f"{arm} gripper is not free")
         self.unseat(part)
-        self.weld(f"hold:{arm}:{part}", self._gripper_body(arm), part)
+        self.weld(f"hold:{arm}:{part}", f"{arm}_tool_mount", part)
         self.grasped[arm] = part
         self._finger(arm, 0.0)
 
@@ -338,13 +487,24 @@ class World:
         self._finger(arm, 0.02)
         return part
 
-    def mount(self, arm: str, tool: str) -> None:
-        """The operator fixes ``tool`` in the gripper (paper §5) at its catalogue grasp frame."""
+    def grasp_frame(self, arm: str) -> FloatArray:
+        """True pose (4x4, base frame) of the grasp centre between the finger pads (body ``<arm>_tool_mount``).
+
+        Catalogue grasp frames are poses of this frame in an object's model frame.
+        """
+        return self.pose(f"{arm}_tool_mount")
+
+    def mount(self, arm: str, tool: str, T_gripper_tool: FloatArray | None = None) -> None:
+        """The operator fixes ``tool`` in the gripper (paper §5), by default at its catalogue grasp frame.
+
+        T_gripper_tool: the tool's pose in the grasp-centre frame (see grasp_frame).
+        """
         if arm in self.grasped or arm in self.mounted:
             raise ExecutionError(f"{arm} gripper is not free")
         obj = self.objects[tool]
-        T_model_grip = obj.grasps[0] if obj.grasps else np.eye(4)
-        self.set_object_pose(tool, self.site_pose(self.gripper_site(arm)) @ inv(T_model_grip))
+        if T_gripper_tool is None:
+            T_gripper_tool = inv(obj.grasps[0]) if obj.grasps else np.eye(4)
+        self.set_object_pose(tool, self.grasp_frame(arm) @ T_gripper_tool)
         self.weld(f"hold:{arm}:{tool}", f"{arm}_tool_mount", tool)
         self.mounted[arm] = tool
         self._finger(arm, 0.0)
@@ -362,8 +522,11 @@ class World:
         self._finger(arm, 0.02)
 
     def _eq_names(self, prefix: str) -> list[str]:
-        return [self.model.equality(i).name for i in range(self.model.neq)
-                if self.model.equality(i).name.startswith(prefix)]
+        return [
+            self.model.equality(i).name
+            for i in range(self.model.neq)
+            if self.model.equality(i).name.startswith(prefix)
+        ]
 
     def _finger(self, arm: str, opening: float) -> None:
         aid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{arm}_gripper")
@@ -397,7 +560,13 @@ class World:
             # slide = c0 - pitch/(2 pi) * hinge: turning about +z drives the part down (executor docs)
             eid = self._eq(f"thread:{s.name}:{c}")
             k = -pitch / (2 * np.pi)
-            m.eq_data[eid, :5] = [d.qpos[js.qposadr[0]] - k * d.qpos[jh.qposadr[0]], k, 0.0, 0.0, 0.0]
+            m.eq_data[eid, :5] = [
+                d.qpos[js.qposadr[0]] - k * d.qpos[jh.qposadr[0]],
+                k,
+                0.0,
+                0.0,
+                0.0,
+            ]
             d.eq_active[eid] = 1
         self.seated[part] = (socket, c)
 
@@ -415,8 +584,10 @@ class World:
         si, c = self.seated[part]
         s = self.sockets[si]
         m, d = self.model, self.data
-        return (float(d.qpos[m.joint(f"{s.name}/slide{c}").qposadr[0]]),
-                float(d.qpos[m.joint(f"{s.name}/hinge{c}").qposadr[0]]))
+        return (
+            float(d.qpos[m.joint(f"{s.name}/slide{c}").qposadr[0]]),
+            float(d.qpos[m.joint(f"{s.name}/hinge{c}").qposadr[0]]),
+        )
 
     # ---- stand-in hand --------------------------------------------------------------------------
     def drive_standin(self, arm: str, T_base_gripper: FloatArray) -> None:
@@ -432,8 +603,8 @@ class World:
         self.drive_standin(arm, T_base_gripper)
         j = self.model.joint(f"{arm}_hand_free")
         a = int(j.qposadr[0])
-        self.data.qpos[a:a + 3] = T_base_gripper[:3, 3]
-        self.data.qpos[a + 3:a + 7] = quat_wxyz(T_base_gripper)
+        self.data.qpos[a : a + 3] = T_base_gripper[:3, 3]
+        self.data.qpos[a + 3 : a + 7] = quat_wxyz(T_base_gripper)
         mujoco.mj_forward(self.model, self.data)
 
 

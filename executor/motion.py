@@ -1,0 +1,239 @@
+"""Moving an arm along gripper poses: IK per waypoint -> joint position commands at 100 Hz -> MuJoCo.
+
+While it moves, the paper's failure criterion 1 is watched (a joint actuator at its torque limit
+for a while: the robot stops itself), as are collisions of the arm's links. Every control tick
+gives the assembly physics (executor.contacts) a chance to engage tools. Joint positions are
+logged at the control rate for ``--export``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from executor import ik
+from executor.contacts import AssemblyPhysics, arm_contact_force
+from executor.frames import FloatArray, inv
+from executor.world import World
+
+CONTROL_HZ = 100.0
+
+
+class Unreachable(Exception):
+    """IK found no solution for a waypoint (cause ``unreachable``)."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Failure thresholds: torque share of the actuator limit and how long (s), arm contact force (N)."""
+
+    torque_share: float = 0.95
+    torque_hold: float = 0.25
+    collision_force: float = 40.0
+    ik_tol_pos: float = (
+        2e-4  # m: a waypoint closer than this is reached (the servo is coarser anyway)
+    )
+    ik_tol_rot: float = 2e-3  # rad
+    ik_timeout: float = 0.02  # s per waypoint
+    speed_share: float = 0.8  # of the joint velocity limits
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How a motion ended: ok, or the failure cause (``torque`` / ``collision``) with a detail."""
+
+    ok: bool
+    cause: str | None = None
+    detail: str = ""
+
+
+@dataclass
+class JointLog:
+    """Joint positions per arm at the control rate (for --export)."""
+
+    t: list[float] = field(default_factory=list)
+    q: dict[str, list[FloatArray]] = field(default_factory=dict)
+
+
+class Driver:
+    """Drives one arm of a World (the real robot, or the stand-in hand of a robot-less world)."""
+
+    def __init__(
+        self,
+        world: World,
+        physics: AssemblyPhysics,
+        arm: str,
+        *,
+        limits: Limits | None = None,
+        log: JointLog | None = None,
+    ) -> None:
+        self.world, self.physics, self.arm = world, physics, arm
+        self.limits = limits or Limits()
+        self.log = log if log is not None else JointLog()
+        self.site = world.gripper_site(arm)
+        # commands are poses of the grasp centre; IK is asked for the gripper site
+        self.T_grasp_site = inv(world.grasp_frame(arm)) @ world.site_pose(self.site)
+        m = world.model
+        self.sim_time = 0.0
+        self._substeps = max(1, int(round(1.0 / (CONTROL_HZ * m.opt.timestep))))
+        robot = world.robot
+        if robot is not None:
+            joints = robot.arms[arm].joints
+            self.qadr = np.array([m.joint(j).qposadr[0] for j in joints])
+            self.act = np.array([m.actuator(j).id for j in joints])
+            self.force_limit = np.abs(m.actuator_forcerange[self.act]).max(axis=1)
+            lo, hi = m.jnt_range[[m.joint(j).id for j in joints]].T
+            self.q_lo, self.q_hi = lo, hi
+            vmax = []
+            for j in joints:
+                nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, f"max_velocity/{j}")
+                vmax.append(float(m.numeric_data[m.numeric_adr[nid]]) if nid >= 0 else 1.5)
+            self.vmax = np.array(vmax)
+
+    # ---- proprioception -------------------------------------------------------------------
+    def gripper_pose(self) -> FloatArray:
+        """The grasp-centre pose the robot knows from its own joint sensors (forward kinematics)."""
+        return self.world.grasp_frame(self.arm)
+
+    def q(self) -> FloatArray:
+        """Measured arm joints (rad)."""
+        if self.world.robot is None:
+            return np.zeros(0)
+        return np.array(self.world.data.qpos[self.qadr])
+
+    # ---- planning ---------------------------------------------------------------------------
+    def solve_path(self, poses: FloatArray) -> FloatArray:
+        """Joint waypoints (n,7) for gripper poses (n,4,4), each seeded from the previous; Unreachable if one fails."""
+        robot = self.world.robot
+        assert robot is not None
+        L = self.limits
+        q = self.q()
+        out = []
+        for i, T in enumerate(poses):
+            r = ik.solve(
+                robot,
+                self.site,
+                T @ self.T_grasp_site,
+                q_seed=q,
+                tol_pos=L.ik_tol_pos,
+                tol_rot=L.ik_tol_rot,
+                timeout=L.ik_timeout,
+            )
+            if not r.success:
+                raise Unreachable(
+                    f"waypoint {i + 1}/{len(poses)}: no IK solution "
+                    f"({r.error_pos * 1000:.1f} mm, {np.rad2deg(r.error_rot):.1f} deg off)"
+                )
+            q = np.asarray(r.q)
+            out.append(q)
+        return np.array(out)
+
+    # ---- execution --------------------------------------------------------------------------
+    def follow(self, times: FloatArray, poses: FloatArray) -> Outcome:
+        """Track gripper poses (n,4,4) at times (n,) s from now; stops on a failure criterion."""
+        if self.world.robot is None:
+            return self._follow_standin(times, poses)
+        qs = self.solve_path(poses)
+        q_now = self.q()
+        knots_q = np.vstack([q_now, qs])
+        dts = np.diff(np.concatenate([[0.0], np.asarray(times, dtype=float) - float(times[0])]))
+        dts[0] = max(dts[0], 0.05)
+        # slow down segments that would exceed the joint speed limits
+        need = np.abs(np.diff(knots_q, axis=0)) / (self.limits.speed_share * self.vmax)
+        dts = np.maximum(dts, need.max(axis=1))
+        knot_t = np.concatenate([[0.0], np.cumsum(dts)])
+        n_ticks = int(np.ceil(knot_t[-1] * CONTROL_HZ)) + 1
+        for k in range(1, n_ticks + 1):
+            t = min(k / CONTROL_HZ, knot_t[-1])
+            cmd = np.array([np.interp(t, knot_t, knots_q[:, j]) for j in range(knots_q.shape[1])])
+            out = self._tick(cmd)
+            if not out.ok:
+                return out
+        return Outcome(True)
+
+    def hold(self, duration: float) -> Outcome:
+        """Keep the current command for ``duration`` s (let things settle)."""
+        if self.world.robot is None:
+            for _ in range(int(duration * CONTROL_HZ)):
+                self._step()
+            return Outcome(True)
+        cmd = np.array(self.world.data.ctrl[self.act])
+        for _ in range(int(duration * CONTROL_HZ)):
+            out = self._tick(cmd)
+            if not out.ok:
+                return out
+        return Outcome(True)
+
+    def move_to(self, T_goal: FloatArray, duration: float, n: int = 10) -> Outcome:
+        """A straight Cartesian move of the gripper (position lerp, orientation slerp) in ``duration`` s."""
+        from scipy.spatial.transform import Rotation, Slerp
+
+        T0 = self.gripper_pose()
+        s = np.linspace(0.0, 1.0, n + 1)[1:]
+        b = 10 * s**3 - 15 * s**4 + 6 * s**5
+        rots = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T0[:3, :3], T_goal[:3, :3]])))(
+            b
+        ).as_matrix()
+        poses = np.tile(np.eye(4), (n, 1, 1))
+        poses[:, :3, :3] = rots
+        poses[:, :3, 3] = T0[:3, 3] + b[:, None] * (T_goal[:3, 3] - T0[:3, 3])
+        return self.follow(s * duration, poses)
+
+    def _tick(self, cmd: FloatArray) -> Outcome:
+        d = self.world.data
+        d.ctrl[self.act] = np.clip(cmd, self.q_lo, self.q_hi)
+        self._step()
+        force = np.abs(d.actuator_force[self.act])
+        over = force >= self.limits.torque_share * self.force_limit
+        self._over = np.where(
+            over, getattr(self, "_over", np.zeros(len(force))) + 1.0 / CONTROL_HZ, 0.0
+        )
+        if (self._over >= self.limits.torque_hold).any():
+            j = int(np.argmax(self._over))
+            name = self.world.robot.arms[self.arm].joints[j] if self.world.robot else str(j)
+            return Outcome(
+                False,
+                "torque",
+                f"joint {name} at {force[j]:.1f} N m (limit {self.force_limit[j]:.0f})",
+            )
+        f, what = arm_contact_force(self.world, self.arm)
+        if f > self.limits.collision_force:
+            return Outcome(False, "collision", f"arm link contact force {f:.0f} N ({what})")
+        return Outcome(True)
+
+    def _step(self) -> None:
+        m, d = self.world.model, self.world.data
+        for _ in range(self._substeps):
+            mujoco.mj_step(m, d)
+        self.sim_time += self._substeps * m.opt.timestep
+        self.physics.update()
+        self._record()
+
+    def _record(self) -> None:
+        robot = self.world.robot
+        self.log.t.append(float(self.world.data.time))
+        if robot is None:
+            return
+        for name, arm in robot.arms.items():
+            adr = [self.world.model.joint(j).qposadr[0] for j in arm.joints]
+            self.log.q.setdefault(name, []).append(np.array(self.world.data.qpos[adr]))
+
+    def _follow_standin(self, times: FloatArray, poses: FloatArray) -> Outcome:
+        from scipy.spatial.transform import Rotation, Slerp
+
+        t = np.asarray(times, dtype=float) - float(times[0])
+        t = np.concatenate([[0.0], t + 0.05])
+        T0 = self.gripper_pose()
+        P = np.vstack([T0[:3, 3], poses[:, :3, 3]])
+        R = Rotation.from_matrix(np.concatenate([T0[None, :3, :3], poses[:, :3, :3]]))
+        slerp = Slerp(t, R)
+        for k in range(1, int(np.ceil(t[-1] * CONTROL_HZ)) + 1):
+            tk = min(k / CONTROL_HZ, t[-1])
+            T = np.eye(4)
+            T[:3, :3] = slerp(tk).as_matrix()
+            T[:3, 3] = [np.interp(tk, t, P[:, j]) for j in range(3)]
+            self.world.drive_standin(self.arm, T @ self.T_grasp_site)
+            self._step()
+        return Outcome(True)

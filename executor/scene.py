@@ -1,0 +1,55 @@
+"""Initial scenes: the baseboard on the workstation and the parts beside it, in seeded random poses."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+from domains.catalogue import Catalogue
+from executor.contacts import part_extent_of
+from executor.frames import FloatArray, rot_z, trans
+from executor.run import Setup
+
+#: The workstation (robots/baxter/scene.xml) in the base frame; robot-less worlds use the same.
+WORKSTATION = trans(0.65, 0.0, -0.15)
+#: Where loose parts stand (relative to the workstation) and where tools rest.
+PART_SLOTS = {"bolt": (-0.02, 0.17), "nut": (0.06, 0.15), "screw": (0.04, 0.22)}
+TOOL_REST = (0.05, -0.35)
+
+
+def random_setup(
+    catalogue: Catalogue,
+    objects: Iterable[str],
+    rng: np.random.Generator,
+    *,
+    board_xy: float = 0.03,
+    board_yaw: float = np.deg2rad(15.0),
+    part_xy: float = 0.02,
+    workstation: FloatArray = WORKSTATION,
+) -> Setup:
+    """Baseboard within ``board_xy`` m and ``board_yaw`` rad of the workstation; parts upright beside it."""
+    placements: dict[str, FloatArray] = {}
+    rests: dict[str, FloatArray] = {}
+    k_tool = 0
+    for oid in objects:
+        spec = catalogue.get(oid)
+        lo, _, _ = part_extent_of(spec)
+        if oid == "baseboard":
+            dx, dy = rng.uniform(-board_xy, board_xy, 2)
+            placements[oid] = (
+                workstation @ trans(dx, dy, -lo) @ rot_z(rng.uniform(-board_yaw, board_yaw))
+            )
+        elif spec.kind == "part":
+            sx, sy = PART_SLOTS.get(oid, (0.0, 0.12 + 0.05 * len(placements)))
+            dx, dy = rng.uniform(-part_xy, part_xy, 2)
+            placements[oid] = (
+                workstation @ trans(sx + dx, sy + dy, -lo) @ rot_z(rng.uniform(-np.pi, np.pi))
+            )
+        else:
+            # tools wait on the table out of the way until the operator mounts them
+            T = workstation @ trans(TOOL_REST[0] - 0.12 * k_tool, TOOL_REST[1], 0.0)
+            placements[oid] = T
+            rests[oid] = T
+            k_tool += 1
+    return Setup(placements=placements, fixed=("baseboard",), rests=rests)
