@@ -252,6 +252,23 @@ def _schema_message(err: jsonschema.ValidationError) -> str:
     return f"{where}: {err.message}"
 
 
+def _non_finite(v: Any, path: list[Any]) -> list[Any] | None:
+    """Path of the first NaN/Infinity in a JSON value (json.loads accepts them), or None."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return path
+    if isinstance(v, Mapping):
+        items: Any = v.items()
+    elif isinstance(v, list):
+        items = enumerate(v)
+    else:
+        return None
+    for k, x in items:
+        found = _non_finite(x, path + [k])
+        if found is not None:
+            return found
+    return None
+
+
 def _fail(source: str, msg: str) -> SkillScriptError:
     return SkillScriptError(f"{source}: error: {msg}")
 
@@ -259,6 +276,9 @@ def _fail(source: str, msg: str) -> SkillScriptError:
 def _parse(data: Any, source: str) -> SkillScript:
     if not isinstance(data, Mapping):
         raise _fail(source, f"expected a JSON object with format {FORMAT!r}; got {type(data).__name__}")
+    bad = _non_finite(data, [])
+    if bad is not None:
+        raise _fail(source, f"{_where(bad)}: not a finite number (NaN and Infinity are not allowed)")
     errors = sorted(_validator().iter_errors(data), key=lambda e: (list(map(str, e.absolute_path)), e.validator))
     if errors:
         # jsonschema's best_match picks the most relevant error of several.

@@ -43,6 +43,9 @@ class AssemblyState:
         M.setflags(write=False)
         object.__setattr__(self, "matrix", M)  # frozen: store the validated read-only copy
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (AssemblyState, (np.array(self.matrix),))  # re-validated and read-only again
+
     # --- construction -----------------------------------------------------------------------
 
     @classmethod

@@ -114,6 +114,8 @@ def _mutate(paper: dict[str, Any], fn) -> dict[str, Any]:
         (lambda d: d["steps"][0]["state"].update(translation_mm=[43.001, 0, 0]), r"steps\[0\]\.state\.translation_mm: .* disagrees with matrix"),
         (lambda d: d["steps"][2]["state"].update(euler_deg=[0, 0, 31]), r"steps\[2\]\.state\.euler_deg: .* disagrees with matrix"),
         (lambda d: d["steps"][0]["confidence"].update(action=1.5), r"steps\[0\]\.confidence\.action: expected null or a number in \[0, 1\]; got 1.5"),
+        (lambda d: d["steps"][0]["state"]["translation_mm"].__setitem__(1, float("nan")), r"steps\[0\]\.state\.translation_mm\[1\]: not a finite number"),
+        (lambda d: d["steps"][0]["confidence"].update(part=float("inf")), r"steps\[0\]\.confidence\.part: not a finite number"),
         (lambda d: d["steps"][0].update(state="identity"), r"steps\[0\]\.state: 'identity' is not of type 'object'"),
     ],
 )

@@ -87,3 +87,11 @@ def test_to_json_matches_contract_shape() -> None:
     j = AssemblyState.from_mm_deg((-45, 0, -51)).to_json()
     assert set(j) == {"matrix", "translation_mm", "euler_deg"}
     assert np.allclose(j["translation_mm"], (-45, 0, -51)) and len(j["matrix"]) == 4
+
+
+def test_pickles_for_worker_processes() -> None:
+    import pickle
+
+    s = AssemblyState.from_mm_deg((43, 0, -34), (0, 0, 30))
+    back = pickle.loads(pickle.dumps(s))
+    assert np.array_equal(back.matrix, s.matrix) and not back.matrix.flags.writeable
