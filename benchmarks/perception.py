@@ -57,6 +57,7 @@ def tutorial(src: np.ndarray, tgt: np.ndarray, voxel: float, seed: int) -> np.nd
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", type=int, default=2, help="trials per object")
+    ap.add_argument("--verbose", action="store_true", help="one line per registration")
     args = ap.parse_args()
     cat = load_catalogue()
     tt = Turntable()
@@ -90,6 +91,8 @@ def main() -> None:
                 err_r = math.degrees(math.acos(max(-1.0, min(1.0, cos))))
                 ok = err_t < 0.005 and err_r < 5.0
                 rows[name].append((obj, dt, ok, err_t * 1000, err_r))
+                if args.verbose:
+                    print(f"  {obj} #{k} {name}: {dt:.2f} s, {err_t * 1000:.1f} mm, {err_r:.1f} deg")
     print("| pipeline | registrations | success (5 mm, 5 deg) | mean time (s) | median time (s) |")
     print("|---|---|---|---|---|")
     for name, rs in rows.items():

@@ -100,7 +100,7 @@ class Recognizer:
                 prep = prepare(pcd, voxel, descriptor)
                 col = np.asarray(pcd.colors).mean(0) if pcd.has_colors() else None
                 self._templates.append(
-                    _Template(name, i, prep, extent, col, cKDTree(np.asarray(prep.full.points)))
+                    _Template(name, i, prep, extent, col, prep.fine_tree)
                 )
 
     @property
@@ -195,11 +195,11 @@ class Recognizer:
             max_iter=self.max_iter,
             keep=3,
         )
-        tpl_pts = np.asarray(tpl.prep.full.points)
+        tpl_pts = np.asarray(tpl.prep.fine.points)
         best: tuple[float, np.ndarray, float] | None = None
         for t0, _ in hyps:
             t = refine_icp(tpl.prep, sprep, t0, voxel)
-            fit, rmse = evaluate(tpl.prep.full, scene_tree, t, voxel)
+            fit, rmse = evaluate(tpl.prep.fine, scene_tree, t, voxel)
             if best is None or fit > best[0]:
                 best = (fit, t, rmse)
         if best is None or best[0] < self.min_score:
@@ -208,8 +208,8 @@ class Recognizer:
         moved = tpl_pts @ t[:3, :3].T + t[:3, 3]
         d_t, nn = scene_tree.query(moved, k=1, distance_upper_bound=voxel)
         inl = np.isfinite(d_t)
-        if rgb is not None and tpl.prep.full.has_colors():
-            gap = np.abs(np.asarray(tpl.prep.full.colors)[inl] - rgb[nn[inl]]).mean(0).max()
+        if rgb is not None and tpl.prep.fine.has_colors():
+            gap = np.abs(np.asarray(tpl.prep.fine.colors)[inl] - rgb[nn[inl]]).mean(0).max()
             if float(gap) > MAX_COLOUR_GAP:
                 return None
         d_s, _ = cKDTree(moved).query(pts, k=1, distance_upper_bound=1.5 * voxel)

@@ -54,10 +54,10 @@ class Prepared:
     down: o3d.geometry.PointCloud
     #: (N, D) descriptors of `down`'s points.
     feats: np.ndarray
-    #: Full-resolution cloud (cleaned), with normals.
+    #: Full-resolution cloud (cleaned).
     full: o3d.geometry.PointCloud
     voxel: float
-    #: Half-voxel copy of `full` (or `full` itself when small): fine ICP and scoring.
+    #: Half-voxel copy of `full` (or a copy of it when small) with normals: fine ICP, scoring.
     fine: o3d.geometry.PointCloud
     down_tree: cKDTree = field(repr=False)
     fine_tree: cKDTree = field(repr=False)
@@ -128,16 +128,12 @@ def prepare(
     down.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
     _orient_outward(down)
     feats = features.get(descriptor)(down, 5.0 * voxel)
-    if not cloud.has_normals():
-        full = o3d.geometry.PointCloud(cloud)
-        # A radius (not 10 neighbours) so normals average over the sensor noise.
-        full.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=1.5 * voxel, max_nn=40))
-        _orient_outward(full)
-    else:
-        full = cloud
-    fine = full.voxel_down_sample(voxel / 2.0) if len(full.points) > 4 * len(down.points) else full
-    if fine is not full:  # averaged normals: back to unit length
-        fine.normalize_normals()
+    full = cloud
+    # Fine copy at half the voxel (or the cloud itself when it is small): fine ICP, scoring.
+    fine = cloud.voxel_down_sample(voxel / 2.0) if len(cloud.points) > 4 * len(down.points) else o3d.geometry.PointCloud(cloud)
+    # A radius (not 10 neighbours) so normals average over the sensor noise.
+    fine.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=1.5 * voxel, max_nn=40))
+    _orient_outward(fine)
     return Prepared(
         down=down, feats=feats, full=full, voxel=voxel, fine=fine,
         down_tree=cKDTree(np.asarray(down.points)), fine_tree=cKDTree(np.asarray(fine.points)),
@@ -265,8 +261,8 @@ def refine_icp(
     t = np.array(init, dtype=np.float64)
     s_pts, t_pts, t_nrm = np.asarray(src.down.points), np.asarray(tgt.down.points), np.asarray(tgt.down.normals)
     tree = tgt.down_tree
-    t = icp_point_to_plane(s_pts, t_pts, t_nrm, tree, t, 2.0 * voxel, 20)
-    t = icp_point_to_plane(s_pts, t_pts, t_nrm, tree, t, 1.0 * voxel, 20)
+    t = icp_point_to_plane(s_pts, t_pts, t_nrm, tree, t, 2.0 * voxel, 15)
+    t = icp_point_to_plane(s_pts, t_pts, t_nrm, tree, t, 1.0 * voxel, 15)
     if fine:
         fs, ft = src.fine, tgt.fine
         t = icp_point_to_plane(
@@ -373,7 +369,11 @@ def register_prepared(
     # Coarse ICP for every hypothesis, fine ICP for the two that fit best.
     coarse: list[tuple[float, np.ndarray]] = []
     down_tree = tgt.down_tree
-    for t0, _ in hyps:
+    # Only hypotheses with at least half the best one's consensus are worth refining.
+    top = hyps[0][1] if hyps else 0
+    for t0, count in hyps:
+        if count < 0.5 * top:
+            continue
         t = refine_icp(src, tgt, t0, voxel, fine=False)
         coarse.append((evaluate(src.down, down_tree, t, voxel)[0], t))
     coarse.sort(key=lambda c: -c[0])
