@@ -202,7 +202,9 @@ def _demo(
             if fi is None or fi == fj:
                 continue
             si = script.steps[i]
-            if si.part == sj.part or sj.reference == si.result:
+            # Same part, or j builds on the composite i created (as reference, or as the part
+            # moved: the contract names the reference; a moved composite needs it as much).
+            if si.part == sj.part or si.result in (sj.reference, sj.part):
                 deps.add((fj, fi))
     return _Demo(tuple(facts), frozenset(deps), tuple(mates))
 

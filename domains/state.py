@@ -118,6 +118,16 @@ class AssemblyState:
         # + 0.0 turns -0.0 into 0.0 for reports.
         return (math.degrees(psi) + 0.0, math.degrees(theta) + 0.0, math.degrees(phi) + 0.0)
 
+    def in_marker_frames(self, T_r2a: np.ndarray, T_p2a: np.ndarray) -> AssemblyState:
+        """Eq. 26's state between the AR markers: (T_r2a)^-1 S T_p2a.
+
+        T_r2a, T_p2a: (4, 4) marker pose in the reference's / the part's model frame
+        (`ObjectSpec.marker_T`; a composite reference uses its first part's marker).
+        """
+        Tr = check_rigid(T_r2a, "T_r2a", RIGID_TOL)
+        Tp = check_rigid(T_p2a, "T_p2a", RIGID_TOL)
+        return AssemblyState(inv_T(Tr) @ self.matrix @ Tp)
+
     def inverse(self) -> AssemblyState:
         """The reference part's pose in the part's frame."""
         return AssemblyState(inv_T(self.matrix))

@@ -147,3 +147,14 @@ def test_rejects_bad_names_and_arguments(paper: SkillScript) -> None:
         build_problem(paper, grippers=("inserted",))
     with pytest.raises(InputError, match="at least one skill script"):
         build_problem([])
+
+
+def test_moving_a_composite_depends_on_the_step_that_made_it(paper: SkillScript) -> None:
+    st = paper.steps
+    steps = [
+        Skill("inserting", None, "bolt", "baseboard", "cp1", st[0].state),
+        Skill("aligning", None, "cp1", "nut", "cp2", AssemblyState.from_mm_deg((0, 0, 12))),
+    ]
+    text = build_problem(SkillScript(steps, paper.objects))
+    assert "(sometime-before (part-state cp1 aligned) (part-state bolt inserted))" in text
+    assert "(mates cp1 nut)" in text and "(part-state cp1 aligned)" in _section(text, ":goal")

@@ -95,3 +95,15 @@ def test_pickles_for_worker_processes() -> None:
     s = AssemblyState.from_mm_deg((43, 0, -34), (0, 0, 30))
     back = pickle.loads(pickle.dumps(s))
     assert np.array_equal(back.matrix, s.matrix) and not back.matrix.flags.writeable
+
+
+def test_marker_frame_state_per_eq26() -> None:
+    cat = load_catalogue()
+    board, bolt = cat.get("baseboard"), cat.get("bolt")
+    s2 = AssemblyState.from_mm_deg((43, 0, -34))
+    m = s2.in_marker_frames(board.marker_T, bolt.marker_T)
+    # Board marker at (0, 15, 0) on the top face, bolt marker on the head top 44 mm above its frame.
+    assert np.allclose(m.translation_mm, (43.0, -15.0, 10.0))
+    # Back to model frames.
+    back = AssemblyState(board.marker_T @ m.matrix @ np.linalg.inv(bolt.marker_T))
+    assert back.isclose(s2, tol_mm=1e-9, tol_deg=1e-9)
