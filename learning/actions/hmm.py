@@ -24,7 +24,7 @@ from sklearn.cluster import KMeans
 from domains.errors import InputError
 from domains.files import write_atomic
 from learning.actions.forward import sequence_loglik, window_logliks
-from learning.actions.quantize import FEATURES, features, fit_codebook, quantize
+from learning.actions.quantize import FEATURES, codebook_radius, features, fit_codebook, quantize
 
 FORMAT = "pad.hmm-classifier/1"
 EMISSIONS = ("discrete", "gaussian")
@@ -35,7 +35,7 @@ EMISSION_FLOOR = 1e-3
 SPOT_WINDOW = 15
 #: Percentile of a model's own training-window log-likelihoods (per frame) below which a window
 #: does not look like that action.
-THRESHOLD_PERCENTILE = 2.0
+THRESHOLD_PERCENTILE = 0.1
 
 
 class ModelFileError(InputError):
@@ -117,9 +117,12 @@ class HMMClassifier:
         self.mean = np.zeros(0)
         self.scale = np.ones(0)
         self.centers: np.ndarray | None = None
+        self.radius: np.ndarray | None = None  # (n_symbols,) reach of each codebook centre
         self.models: dict[str, _Model] = {}
         #: label -> per-frame log-likelihood below which a window is "not this action".
         self.thresholds: dict[str, float] = {}
+        #: multiplies log-likelihoods before they meet object evidence (calibrated in fit).
+        self.temperature = 1.0 / SPOT_WINDOW
 
     @classmethod
     def paper(cls, seed: int = 0) -> HMMClassifier:
@@ -144,12 +147,20 @@ class HMMClassifier:
     # ---------------------------------------------------------------------------------------
     # Training
 
-    def fit(self, sequences: Sequence[Any], labels: Sequence[str]) -> HMMClassifier:
-        """Train one HMM per distinct label; sequences (T,k) arrays, labels strings."""
+    def fit(
+        self, sequences: Sequence[Any], labels: Sequence[str], *, calibrate: bool = True
+    ) -> HMMClassifier:
+        """Train one HMM per distinct label; sequences (T,k) arrays, labels strings.
+
+        With `calibrate`, a 2-fold cross-fit on the training data sets `temperature`, the
+        factor on window log-likelihoods that makes their softmax match held-out accuracy.
+        """
         seqs = _check_sequences(sequences)
         labels = [str(x) for x in labels]
         if len(labels) != len(seqs):
             raise InputError(f"mismatched lengths: {len(seqs)} sequences, {len(labels)} labels")
+        if any(not lb for lb in labels):
+            raise InputError("labels must be non-empty strings")
         feats = [features(s, self.features) for s in seqs]
         frames = np.concatenate(feats)
         self.n_channels = seqs[0].shape[1]
@@ -158,6 +169,7 @@ class HMMClassifier:
         z = [(f - self.mean) / self.scale for f in feats]
         if self.emission == "discrete":
             self.centers = fit_codebook(np.concatenate(z), self.n_symbols, self.seed)
+            self.radius = codebook_radius(np.concatenate(z), self.centers)
         self.labels = sorted(set(labels))
         self.models = {}
         for li, label in enumerate(self.labels):
@@ -171,7 +183,45 @@ class HMMClassifier:
                 w = min(SPOT_WINDOW, x.shape[0])
                 per_frame.append(self._windows_z(x, label, w) / w)
             self.thresholds[label] = float(np.percentile(np.concatenate(per_frame), THRESHOLD_PERCENTILE))
+        self.temperature = 1.0 / SPOT_WINDOW
+        if calibrate and len(self.labels) > 1:
+            self.temperature = self._calibrate(seqs, labels)
         return self
+
+    def _calibrate(self, seqs: list[np.ndarray], labels: list[str]) -> float:
+        """Temperature maximising the held-out log-probability of the true label per window."""
+        folds: list[list[int]] = [[], []]
+        for label in self.labels:
+            idx = [i for i, y in enumerate(labels) if y == label]
+            if len(idx) < 2:
+                return 1.0 / SPOT_WINDOW  # too little data to hold any out
+            for j, i in enumerate(idx):
+                folds[j % 2].append(i)
+        scores, truth = [], []
+        for k in (0, 1):
+            train, test = folds[k], folds[1 - k]
+            cfg = {**self.config(), "n_restarts": 1}
+            sub = HMMClassifier(**cfg).fit(
+                [seqs[i] for i in train], [labels[i] for i in train], calibrate=False
+            )
+            for i in test:
+                if seqs[i].shape[0] < SPOT_WINDOW:
+                    continue
+                ll = sub.window_log_likelihoods(seqs[i])
+                scores.append(ll)
+                truth.append(np.full(ll.shape[0], sub.labels.index(labels[i])))
+        if not scores:
+            return 1.0 / SPOT_WINDOW
+        ll_all, y = np.concatenate(scores), np.concatenate(truth)
+        grid = np.geomspace(1e-3, 1.0, 61)
+        best, best_val = grid[0], -np.inf
+        for beta in grid:
+            s = beta * ll_all
+            s = s - s.max(axis=1, keepdims=True)
+            logp = s[np.arange(len(y)), y] - np.log(np.exp(s).sum(axis=1))
+            if logp.mean() > best_val:
+                best, best_val = beta, logp.mean()
+        return float(best)
 
     def _fit_one(self, z: list[np.ndarray], seed: int) -> _Model:
         """EM from a data-driven start, restarted from perturbed copies; best log-likelihood kept."""
@@ -200,6 +250,7 @@ class HMMClassifier:
                     random_state=int(rng.integers(2**31)),
                     init_params="",
                     params="ste",
+                    implementation="scaling",
                 )
                 model.emissionprob_ = emis
                 data = s_all[:, None]
@@ -220,6 +271,7 @@ class HMMClassifier:
                     random_state=int(rng.integers(2**31)),
                     init_params="",
                     params="stmc",
+                    implementation="scaling",
                 )
                 model.means_ = means
                 model.covars_ = np.maximum(var, 1e-2)
@@ -249,6 +301,7 @@ class HMMClassifier:
             for i in range(n_states):
                 nxt = [j for j in (i, i + 1, i + 2) if j < n_states]
                 trans[i, nxt] = [0.6, 0.3, 0.1][: len(nxt)]
+            trans /= trans.sum(axis=1, keepdims=True)
             start = np.zeros(n_states)
             start[0] = 1.0
             assign = np.concatenate(
@@ -315,8 +368,9 @@ class HMMClassifier:
         """Per-frame emission log-likelihoods (T,S)."""
         if m.emission is not None:
             assert self.centers is not None
-            s = quantize(z, self.centers) if symbols is None else symbols
-            return np.log(m.emission[:, s].T)
+            s = quantize(z, self.centers, self.radius) if symbols is None else symbols
+            # A frame unlike every training frame (-1) costs less than any seen symbol, finitely.
+            return np.where(s[:, None] >= 0, np.log(m.emission[:, s].T), np.log(EMISSION_FLOOR / 2))
         assert m.means is not None and m.variances is not None
         var = m.variances
         d = z[:, None, :] - m.means[None, :, :]
@@ -339,13 +393,11 @@ class HMMClassifier:
         z = self._prepare(seq)
         if z.shape[0] < window:
             raise InputError(f"sequence of {z.shape[0]} frames is shorter than the window ({window})")
-        if self.centers is not None:
-            s = quantize(z, self.centers)
-            cols = [window_logliks(np.log(self.models[lb].emission[:, s].T),  # type: ignore[index]
-                                   self.models[lb].startprob, self.models[lb].transmat, window, step)
-                    for lb in self.labels]
-        else:
-            cols = [self._windows_z(z, lb, window, step) for lb in self.labels]
+        symbols = quantize(z, self.centers, self.radius) if self.centers is not None else None
+        cols = []
+        for lb in self.labels:
+            m = self.models[lb]
+            cols.append(window_logliks(self._log_b(z, m, symbols), m.startprob, m.transmat, window, step))
         return np.stack(cols, axis=1)
 
     def predict(self, sequences: Sequence[Any]) -> list[str]:
@@ -368,8 +420,9 @@ class HMMClassifier:
         self._require_fitted()
         d = Path(directory)
         arrays: dict[str, np.ndarray] = {"mean": self.mean, "scale": self.scale}
-        if self.centers is not None:
+        if self.centers is not None and self.radius is not None:
             arrays["centers"] = self.centers
+            arrays["radius"] = self.radius
         for i, label in enumerate(self.labels):
             m = self.models[label]
             arrays[f"m{i}_startprob"] = m.startprob
@@ -389,6 +442,7 @@ class HMMClassifier:
             "labels": self.labels,
             "n_channels": self.n_channels,
             "thresholds": self.thresholds,
+            "temperature": self.temperature,
         }
         write_atomic(d / "model.json", json.dumps(meta, indent=2) + "\n")
         return d
@@ -411,6 +465,7 @@ class HMMClassifier:
             labels = [str(x) for x in meta["labels"]]
             n_channels = int(meta["n_channels"])
             thresholds = {str(k): float(v) for k, v in meta["thresholds"].items()}
+            temperature = float(meta["temperature"])
         except (KeyError, TypeError, ValueError) as err:
             raise ModelFileError(f"{d / 'model.json'}: malformed ({err})") from None
         if not labels or set(thresholds) != set(labels):
@@ -442,13 +497,17 @@ class HMMClassifier:
             return a
 
         dim = n_channels
+        if not np.isfinite(temperature) or temperature <= 0:
+            raise ModelFileError(f"{d / 'model.json'}: temperature must be positive, got {temperature}")
         clf.labels, clf.n_channels, clf.thresholds = labels, n_channels, thresholds
+        clf.temperature = temperature
         clf.mean = get("mean", (dim,))
         clf.scale = get("scale", (dim,))
         if np.any(clf.scale <= 0):
             raise ModelFileError(f"{d / 'arrays.npz'}: 'scale' must be positive")
         if clf.emission == "discrete":
             clf.centers = get("centers", (clf.n_symbols, dim))
+            clf.radius = get("radius", (clf.n_symbols,))
         for i, label in enumerate(labels):
             start = stochastic(f"m{i}_startprob", get(f"m{i}_startprob", (None,)))
             s = start.shape[0]

@@ -33,7 +33,28 @@ def fit_codebook(frames: np.ndarray, n_symbols: int, seed: int) -> np.ndarray:
     return np.asarray(centers, dtype=float)
 
 
-def quantize(frames: np.ndarray, centers: np.ndarray) -> np.ndarray:
-    """Nearest-centre symbol of each frame: (N,d) -> (N,) int."""
+def quantize(frames: np.ndarray, centers: np.ndarray, radius: np.ndarray | None = None) -> np.ndarray:
+    """Nearest-centre symbol of each frame: (N,d) -> (N,) int.
+
+    With `radius` (n_symbols,), a frame farther than its centre's radius is -1: unlike anything
+    seen in training (scored with the emission floor, never -inf).
+    """
     d2 = ((frames[:, None, :] - centers[None, :, :]) ** 2).sum(axis=2)
-    return np.argmin(d2, axis=1)
+    sym = np.argmin(d2, axis=1)
+    if radius is not None:
+        far = np.sqrt(d2[np.arange(sym.shape[0]), sym]) > radius[sym]
+        sym = np.where(far, -1, sym)
+    return sym
+
+
+def codebook_radius(frames: np.ndarray, centers: np.ndarray, percentile: float = 99.5) -> np.ndarray:
+    """Per centre, a generous reach (2 x the `percentile` distance of its training frames)."""
+    sym = quantize(frames, centers)
+    d = np.sqrt(((frames - centers[sym]) ** 2).sum(axis=1))
+    overall = float(np.percentile(d, percentile)) if d.size else 1.0
+    out = np.full(centers.shape[0], 2.0 * overall)
+    for k in range(centers.shape[0]):
+        mine = d[sym == k]
+        if mine.size >= 5:
+            out[k] = 2.0 * float(np.percentile(mine, percentile))
+    return np.maximum(out, 1e-6)

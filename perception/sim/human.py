@@ -82,7 +82,7 @@ def subject_style(subject: int) -> SubjectStyle:
         raise InputError(f"subject must be a non-negative integer, got {subject}")
     rng = np.random.default_rng([7103, subject])
     return SubjectStyle(
-        amplitude=float(rng.uniform(0.8, 1.25)),
+        amplitude=float(rng.uniform(0.85, 1.15)),
         tempo=float(rng.uniform(0.8, 1.25)),
         posture_rad=np.deg2rad(rng.normal(0.0, 3.0, size=4)),
         work_shift_m=rng.normal(0.0, [0.015, 0.015, 0.015]),
@@ -162,7 +162,7 @@ def _motion(action: str, tau: np.ndarray, p: dict[str, float]) -> tuple[np.ndarr
     if action == "hammering":
         # Raise slowly, strike fast: a skewed wave in height with a small forward arc.
         s = _ratchet(w, 0.7)
-        hand = np.stack([0.04 * a * s, z, 0.05 + 0.11 * a * (1 - s)], axis=1)
+        hand = np.stack([0.04 * a * s, z, 0.05 + 0.14 * a * (1 - s)], axis=1)
         roll = 0.1 + 0.05 * s
     elif action == "sawing":
         hand = np.stack([0.115 * a * np.sin(w), z - 0.02, 0.06 - 0.012 * a * np.cos(w)], axis=1)
@@ -170,9 +170,9 @@ def _motion(action: str, tau: np.ndarray, p: dict[str, float]) -> tuple[np.ndarr
     elif action == "rasping":
         # The planer strokes like the saw, a bit shorter and pressing down on the push.
         hand = np.stack(
-            [0.075 * a * np.sin(w), z - 0.02, 0.05 - 0.022 * a * np.cos(w)], axis=1
+            [0.095 * a * np.sin(w), z - 0.02, 0.055 - 0.02 * a * np.cos(w)], axis=1
         )
-        roll = 0.18 + 0.05 * np.sin(w)
+        roll = 0.1 + 0.05 * np.sin(w)
     elif action == "screwing":
         hand = np.stack(
             [0.006 * np.sin(w), 0.006 * np.cos(w), 0.09 - 0.02 * prog], axis=1
@@ -181,14 +181,14 @@ def _motion(action: str, tau: np.ndarray, p: dict[str, float]) -> tuple[np.ndarr
     elif action == "fixing":
         # Turning the G-clamp's spindle: the same forearm turn, hand a little to the side.
         hand = np.stack(
-            [0.008 * np.sin(w) - 0.02, 0.007 * np.cos(w) - 0.035, 0.07 - 0.01 * prog], axis=1
+            [0.008 * np.sin(w) - 0.02, 0.007 * np.cos(w) - 0.05, 0.055 - 0.01 * prog], axis=1
         )
-        roll = 0.05 + 0.55 * a * _ratchet(w, 0.6)
+        roll = 0.0 + 0.5 * a * _ratchet(w, 0.6)
     elif action == "wrenching":
-        ang = 0.45 * a * np.sin(w)
-        r = 0.15
+        ang = 0.65 * a * np.sin(w)
+        r = 0.18
         hand = np.stack([r * np.sin(ang), r * (1 - np.cos(ang)) - 0.05, z + 0.06], axis=1)
-        roll = 0.2 + 0.15 * np.sin(w)
+        roll = 0.2 + 0.25 * np.sin(w)
     elif action == "drilling":
         push = 0.03 * prog
         hand = np.stack(
@@ -200,9 +200,9 @@ def _motion(action: str, tau: np.ndarray, p: dict[str, float]) -> tuple[np.ndarr
         # Hold the part above the hole, lower it, push it in with small twists.
         down = 0.5 - 0.5 * np.cos(np.pi * np.clip(prog * 1.4, 0, 1))
         hand = np.stack(
-            [0.006 * np.sin(w), 0.005 * np.cos(0.7 * w), 0.12 - 0.10 * a * down], axis=1
+            [0.006 * np.sin(w), 0.005 * np.cos(0.7 * w), 0.06 - 0.09 * a * down], axis=1
         )
-        roll = 0.2 * a * np.sin(w) * down
+        roll = 0.6 + 0.2 * a * np.sin(w) * down  # palm-down grasp of a small part
     elif action == "aligning":
         # Lower the part to the hole, then small lateral corrections and turns.
         down = 0.5 - 0.5 * np.cos(np.pi * np.clip(prog * 1.8, 0, 1))
@@ -210,11 +210,11 @@ def _motion(action: str, tau: np.ndarray, p: dict[str, float]) -> tuple[np.ndarr
             [
                 0.02 * a * np.sin(w) * down,
                 0.015 * a * np.sin(0.6 * w + 1.0) * down,
-                0.12 - 0.065 * a * down,
+                0.06 - 0.06 * a * down,
             ],
             axis=1,
         )
-        roll = 0.15 * a * np.sin(0.8 * w) * down
+        roll = 0.52 + 0.15 * a * np.sin(0.8 * w) * down
     else:  # pragma: no cover - guarded by _check_action
         raise InputError(f"unknown action '{action}'")
     return hand, roll
@@ -227,7 +227,7 @@ _RHYTHM: dict[str, tuple[float, float]] = {
     "wrenching": (0.6, 5.0),
     "sawing": (1.2, 5.0),
     "drilling": (0.9, 4.5),
-    "rasping": (0.9, 5.0),
+    "rasping": (1.05, 5.0),
     "fixing": (0.62, 5.0),
     "inserting": (1.2, 3.5),
     "aligning": (1.0, 3.5),
