@@ -64,6 +64,19 @@ def test_bundled_catalogue_has_the_papers_eleven_objects(cat: Catalogue) -> None
             assert [t.id for t in cat.tool_for(action)] == [tool]
 
 
+def test_markers_sit_on_a_surface_and_grasps_on_the_object(cat: Catalogue) -> None:
+    for o in cat:
+        M = o.marker_T
+        below = M[:3, 3] - 0.0005 * M[:3, 2]
+        above = M[:3, 3] + 0.0005 * M[:3, 2]
+        assert o.contains(below[None])[0] and not o.contains(above[None])[0], o.id
+        lo, hi = o.bounds()
+        for g in o.grasps:
+            assert np.all(g[:3, 3] >= lo) and np.all(g[:3, 3] <= hi), o.id
+        if o.tip_T is not None:
+            assert np.all(o.tip_T[:3, 3] >= lo - 1e-9) and np.all(o.tip_T[:3, 3] <= hi + 1e-9), o.id
+
+
 def test_symmetries_are_bolt_4_nut_6_screw_2(cat: Catalogue) -> None:
     assert {o.id: o.symmetry.order for o in cat.parts()} == {"baseboard": 1, "bolt": 4, "nut": 6, "screw": 2}
     rots = symmetry_rotations(cat.get("bolt"))
