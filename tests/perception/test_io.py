@@ -163,3 +163,50 @@ def test_reads_real_pcl_stereo_cloud_organized_with_colours(reference_dir) -> No
     pts = np.asarray(ref.points)
     pts = pts[np.isfinite(pts).all(axis=1)]
     assert pts.shape == xyz.shape and np.allclose(pts, xyz, atol=1e-6)
+
+
+def _lzf_literals(data: bytes) -> bytes:
+    """A valid LZF stream made of literal runs only (<= 32 bytes each)."""
+    out = bytearray()
+    for i in range(0, len(data), 32):
+        chunk = data[i:i + 32]
+        out.append(len(chunk) - 1)
+        out += chunk
+    return bytes(out)
+
+
+def test_lzf_decoder_handles_literals_and_overlapping_back_references() -> None:
+    from perception.io import _lzf_decompress
+
+    # "ab" then a back reference of length 6 at distance 2: overlapping copy -> "abababab"
+    stream = bytes([1]) + b"ab" + bytes([(6 - 2) << 5 | 0, 1])
+    assert _lzf_decompress(stream, 8) == b"abababab"
+    # long back reference (length 7 + 2 + extra byte)
+    stream = bytes([2]) + b"xyz" + bytes([7 << 5 | 0, 20 - 9, 2])
+    assert _lzf_decompress(stream, 23) == b"xyz" * 7 + b"xy"
+    with pytest.raises(CloudError, match="LZF"):
+        _lzf_decompress(bytes([5]) + b"ab", 6)  # truncated literal run
+    with pytest.raises(CloudError, match="LZF"):
+        _lzf_decompress(bytes([(3 << 5) | 0, 40]), 5)  # reference before the start
+
+
+def test_reads_binary_compressed_pcd_column_major(tmp_path) -> None:
+    import struct
+
+    xyz = np.array([[0.1, 0.2, 0.3], [0.4, 0.5, 0.6], [np.nan, np.nan, np.nan], [0.7, 0.8, 0.9]], dtype="<f4")
+    rgb = np.array([0xFF0000, 0x00FF00, 0, 0x0000FF], dtype="<u4")
+    body = b"".join(xyz[:, k].tobytes() for k in range(3)) + rgb.tobytes()  # field by field
+    comp = _lzf_literals(body)
+    header = (
+        "VERSION 0.7\nFIELDS x y z rgb\nSIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 1 1 1\n"
+        "WIDTH 2\nHEIGHT 2\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 4\nDATA binary_compressed\n"
+    ).encode()
+    (tmp_path / "c.pcd").write_bytes(header + struct.pack("<II", len(comp), len(body)) + comp)
+    cloud = read_cloud(tmp_path / "c.pcd")
+    assert cloud.shape == (2, 2, 6)
+    assert np.allclose(cloud[0, 1, :3], [0.4, 0.5, 0.6]) and np.isnan(cloud[1, 0, 0])
+    assert np.allclose(cloud[0, 0, 3:], [1, 0, 0]) and np.allclose(cloud[1, 1, 3:], [0, 0, 1])
+    # the same file cut short is refused, not a crash
+    (tmp_path / "cut.pcd").write_bytes((tmp_path / "c.pcd").read_bytes()[:-10])
+    with pytest.raises(CloudError):
+        read_cloud(tmp_path / "cut.pcd")
