@@ -7,7 +7,6 @@ reached through unified-planning.
 
 from __future__ import annotations
 
-import importlib.resources
 import importlib.util
 import os
 import re
@@ -90,11 +89,15 @@ class FastDownward(Engine):
     search = ["--evaluator", "h=ff()", "--search", "lazy_greedy([h], preferred=[h])"]
 
     def _driver(self) -> Path | None:
+        # locate the package without importing it (importing pulls in unified-planning: seconds)
         spec = importlib.util.find_spec("up_fast_downward")
-        if spec is None:
+        if spec is None or not spec.submodule_search_locations:
             return None
-        path = Path(str(importlib.resources.files("up_fast_downward").joinpath("downward/fast-downward.py")))
-        return path if path.is_file() else None
+        for folder in spec.submodule_search_locations:
+            path = Path(folder) / "downward" / "fast-downward.py"
+            if path.is_file():
+                return path
+        return None
 
     def installed(self) -> bool:
         """Whether the Fast Downward driver is present."""

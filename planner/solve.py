@@ -13,6 +13,7 @@ from planner.compile import (
     compile_constraints,
     compile_disjunctions,
     compile_negative_preconditions,
+    compile_static_joins,
     features,
     original_action,
     strip_preferences,
@@ -85,6 +86,7 @@ def plan(domain: Domain, problem: Problem, *, planner: str = "fast-downward", ti
             raise UnsupportedFeature(
                 f"planner '{planner}' does not support {', '.join(sorted(used))}; use --planner fast-downward"
             )
+        d, p = compile_static_joins(d, p)
         d, p, back = avoid_name_clashes(d, p)
         raw = engine.solve(write_domain(d), write_problem(p), timeout)
         raw = dataclasses.replace(raw, steps=tuple((n, tuple(back.get(a, a) for a in args)) for n, args in raw.steps))

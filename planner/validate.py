@@ -12,7 +12,7 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 from domains.errors import InputError
-from planner.model import And, Domain, Formula, Preference, Problem, Quantified, Trajectory
+from planner.model import And, Atom, Domain, Formula, Not, Preference, Problem, Quantified, Trajectory
 from planner.plans import Plan
 from planner.world import State, World
 
@@ -79,50 +79,79 @@ def _has_pref_or_traj(f: Formula) -> bool:
     return False
 
 
-def trajectory_holds(world: World, f: Formula, states: list[State], b: Binding) -> tuple[bool, int]:
+class Trajectory_:  # noqa: N801 - internal helper, named for what it wraps
+    """Truth of state formulas along S0..Sn, cached per ground atom (constraints repeat atoms)."""
+
+    def __init__(self, world: World, states: list[State]) -> None:
+        self.world, self.states = world, states
+        self._atoms: dict[tuple[str, ...], list[bool]] = {}
+        self._changes: dict[tuple[str, ...], list[int]] | None = None
+
+    def _truth(self, key: tuple[str, ...]) -> list[bool]:
+        if self._changes is None:  # one pass over the run: at which states each atom flips
+            self._changes = {}
+            for i in range(1, len(self.states)):
+                for a in self.states[i].atoms ^ self.states[i - 1].atoms:
+                    self._changes.setdefault(a, []).append(i)
+        value = key in self.states[0].atoms
+        out: list[bool] = []
+        last = 0
+        for i in self._changes.get(key, ()):
+            out.extend([value] * (i - last))
+            value, last = not value, i
+        out.extend([value] * (len(self.states) - last))
+        return out
+
+    def vector(self, f: Formula, b: Binding) -> list[bool]:
+        """[S_i |= f] for i = 0..n."""
+        if isinstance(f, Atom) and f.pred != "=":
+            key = self.world.ground(f, b)
+            if key not in self._atoms:
+                self._atoms[key] = self._truth(key)
+            return self._atoms[key]
+        if isinstance(f, Not) and isinstance(f.arg, Atom) and f.arg.pred != "=":
+            return [not x for x in self.vector(f.arg, b)]
+        return [self.world.holds(f, s, b) for s in self.states]
+
+
+def trajectory_holds(world: World, f: Formula, states: list[State], b: Binding,
+                     cache: Trajectory_ | None = None) -> tuple[bool, int]:
     """Truth of a constraint over S0..Sn and the index of the state where it first fails."""
     n = len(states) - 1
+    cache = cache or Trajectory_(world, states)
     if not isinstance(f, Trajectory):  # a plain formula among the constraints must hold at the end
         return world.holds(f, states[-1], b), n
-    h = [lambda i, g=g: world.holds(g, states[i], b) for g in f.args]  # noqa: B023
+    h = [cache.vector(g, b) for g in f.args]
     op = f.op
     if op == "at-end":
-        return h[0](n), n
+        return h[0][n], n
     if op == "always":
-        for i in range(n + 1):
-            if not h[0](i):
-                return False, i
-        return True, -1
+        bad = next((i for i, x in enumerate(h[0]) if not x), -1)
+        return bad < 0, bad
     if op == "sometime":
-        return any(h[0](i) for i in range(n + 1)), n
+        return any(h[0]), n
     if op == "within":
-        return any(h[0](i) for i in range(n + 1) if i <= f.times[0]), min(n, int(f.times[0]))
+        return any(h[0][i] for i in range(n + 1) if i <= f.times[0]), min(n, int(f.times[0]))
     if op == "hold-after":
-        return any(h[0](i) for i in range(n + 1) if i > f.times[0]), n
+        return any(h[0][i] for i in range(n + 1) if i > f.times[0]), n
     if op == "hold-during":
-        for i in range(n + 1):
-            if f.times[0] <= i < f.times[1] and not h[0](i):
-                return False, i
-        return True, -1
+        bad = next((i for i in range(n + 1) if f.times[0] <= i < f.times[1] and not h[0][i]), -1)
+        return bad < 0, bad
     if op == "at-most-once":
-        truth = [h[0](i) for i in range(n + 1)]
-        rises = [i for i in range(n + 1) if truth[i] and (i == 0 or not truth[i - 1])]
+        rises = [i for i in range(n + 1) if h[0][i] and (i == 0 or not h[0][i - 1])]
         return (len(rises) <= 1), (rises[1] if len(rises) > 1 else -1)
     if op == "sometime-after":
-        for i in range(n + 1):
-            if h[0](i) and not any(h[1](j) for j in range(i, n + 1)):
-                return False, n
-        return True, -1
+        last_psi = max((j for j in range(n + 1) if h[1][j]), default=-1)
+        bad = next((i for i in range(n + 1) if h[0][i] and i > last_psi), -1)
+        return bad < 0, (n if bad >= 0 else -1)
     if op == "sometime-before":
-        seen = False
-        for i in range(n + 1):
-            if h[0](i) and not seen:
-                return False, i
-            seen = seen or h[1](i)
-        return True, -1
+        first_psi = next((j for j in range(n + 1) if h[1][j]), n + 1)
+        first_phi = next((i for i in range(n + 1) if h[0][i]), -1)
+        ok = first_phi < 0 or first_psi < first_phi
+        return ok, (first_phi if not ok else -1)
     if op == "always-within":
         for i in range(n + 1):
-            if h[0](i) and not any(h[1](j) for j in range(i, n + 1) if j - i <= f.times[0]):
+            if h[0][i] and not any(h[1][j] for j in range(i, min(n, i + int(f.times[0])) + 1)):
                 return False, i
         return True, -1
     raise InputError(f"unknown trajectory operator '{op}'")
@@ -188,9 +217,10 @@ def validate(domain: Domain, problem: Problem, plan: Plan) -> Validation:
         for name, body, b in _instances(goal, {}, world):
             if name is not None:
                 count(name, not world.holds(body, state, b))
+        along = Trajectory_(world, states)
         for source in (domain.constraints, problem.constraints):
             for name, body, b in _instances(source, {}, world):
-                ok, where = trajectory_holds(world, body, states, b)
+                ok, where = trajectory_holds(world, body, states, b, along)
                 if name is not None:
                     count(name, not ok)
                 elif not ok:

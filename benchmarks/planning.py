@@ -1,0 +1,174 @@
+"""Planning benchmark: generated assembly problems of growing size, PAD vs the plain UP baseline.
+
+Per size: `pad plan` wall time (the CLI in a subprocess, Fast Downward through PAD's monitor
+compilation), the baseline (unified-planning PDDLReader + TrajectoryConstraintsRemover + Fast
+Downward via OneshotPlanner, in this process), `pad plan --planner pyperplan`, and plan lengths.
+
+    .venv/bin/python benchmarks/planning.py                 # 5 .. 320 parts
+    .venv/bin/python benchmarks/planning.py --sizes 5 10    # smoke run
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+DOMAIN = REPO / "domains" / "assembly" / "domain.pddl"
+TOOL_ACTIONS = {  # action -> (state it produces, tool, ability)
+    "hammering": ("hammered-in", "hammer", "can-hammer"),
+    "wrenching": ("wrenched-to-angle", "wrench", "can-wrench"),
+    "screwing": ("screwed-in", "screwdriver", "can-screw"),
+    "sawing": ("sawn", "saw", "can-saw"),
+    "drilling": ("drilled", "drill", "can-drill"),
+    "rasping": ("rasped", "wood-planer", "can-rasp"),
+    "fixing": ("fixed", "g-clamp", "can-fix"),
+}
+NO_TOOL = {"aligning": ("aligned", "can-align")}
+
+
+def generate(n_parts: int, seed: int = 0) -> str:
+    """An assembly problem: n parts on a baseboard, 2-4 actions each, tools put back at the end.
+
+    Demonstrated order: each part's actions in sequence, and each part's first action after the
+    previous part's last one, all as ``sometime-before`` between consecutive part states.
+    """
+    rng = np.random.default_rng(seed)
+    parts = [f"part{i}" for i in range(n_parts)]
+    steps: list[list[str]] = []
+    for _ in parts:
+        k = int(rng.integers(1, 4))  # 1-3 more actions after inserting: 2-4 per part
+        extra = list(rng.choice(sorted(TOOL_ACTIONS) + sorted(NO_TOOL), size=k, replace=False))
+        steps.append(["inserting", *extra])
+    tools = sorted({TOOL_ACTIONS[a][1] for s in steps for a in s if a in TOOL_ACTIONS})
+    state = {"inserting": "inserted", **{a: v[0] for a, v in TOOL_ACTIONS.items()}, "aligning": "aligned"}
+    abilities = ["can-insert", "can-align", *sorted({v[2] for v in TOOL_ACTIONS.values()})]
+    init = ["(part-ready baseboard)", "(part-at baseboard workstation)", "(gripper-can-reach left-gripper baseboard)"]
+    init += [f"(gripper-able left-gripper {a})" for a in abilities]
+    for t in tools:
+        init.append(f"(tool-at {t} workstation)")
+        init += [f"(tool-for {t} {v[2]})" for v in TOOL_ACTIONS.values() if v[1] == t]
+    for p in parts:
+        init += [f"(part-at {p} workstation)", f"(gripper-can-reach left-gripper {p})", f"(mates {p} baseboard)"]
+    goal = [f"(part-state {p} {state[a]})" for p, s in zip(parts, steps, strict=True) for a in s]
+    goal += [f"(tool-at {t} workstation)" for t in tools]
+    sequence = [f"(part-state {p} {state[a]})" for p, s in zip(parts, steps, strict=True) for a in s]
+    constraints = [f"(sometime-before {b} {a})" for a, b in zip(sequence, sequence[1:], strict=False)]
+    objects = ["left-gripper - gripper", "workstation - station", "baseboard - part"]
+    objects += [" ".join(parts) + " - part"] if parts else []
+    objects += [" ".join(tools) + " - tool"] if tools else []
+    nl = "\n    "
+    return (
+        f"(define (problem assembly-{n_parts})\n  (:domain assembly)\n  (:objects{nl}{nl.join(objects)})\n"
+        f"  (:init{nl}{nl.join(init)})\n  (:goal (and{nl}{nl.join(goal)}))\n"
+        f"  (:constraints (and{nl}{nl.join(constraints)})))\n"
+    )
+
+
+def run_pad(problem: Path, planner: str, timeout: float) -> tuple[str, float, int | None]:
+    """`pad plan --json` in a subprocess: (status, wall seconds, plan length)."""
+    cmd = [str(REPO / ".venv/bin/pad"), "plan", str(DOMAIN), str(problem), "--planner", planner,
+           "--timeout", str(timeout), "--json"]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout + 60)
+    wall = time.perf_counter() - t0
+    try:
+        obj = json.loads(proc.stdout)
+    except json.JSONDecodeError:
+        return f"error: {proc.stderr.strip()[:80]}", wall, None
+    return obj["status"], wall, (len(obj["plan"]) if obj["status"] == "solved" else None)
+
+
+def run_baseline(problem: Path, timeout: float) -> tuple[str, float, int | None]:
+    """unified-planning PDDLReader + TrajectoryConstraintsRemover + OneshotPlanner(fast-downward)."""
+    from unified_planning.engines import CompilationKind, PlanGenerationResultStatus
+    from unified_planning.engines.compilers.trajectory_constraints_remover import TrajectoryConstraintsRemover
+    from unified_planning.io import PDDLReader
+    from unified_planning.shortcuts import OneshotPlanner, get_environment
+
+    get_environment().credits_stream = None
+    t0 = time.perf_counter()
+    up_problem = PDDLReader().parse_problem(str(DOMAIN), str(problem))
+    compiled = TrajectoryConstraintsRemover().compile(up_problem, CompilationKind.TRAJECTORY_CONSTRAINTS_REMOVING)
+    with OneshotPlanner(name="fast-downward") as planner:
+        res = planner.solve(compiled.problem, timeout=max(1.0, timeout - (time.perf_counter() - t0)))
+    wall = time.perf_counter() - t0
+    solved = res.status in (PlanGenerationResultStatus.SOLVED_SATISFICING, PlanGenerationResultStatus.SOLVED_OPTIMALLY)
+    if solved and res.plan is not None:
+        return "solved", wall, len(res.plan.actions)
+    return ("timeout" if wall >= timeout - 1 or res.status == PlanGenerationResultStatus.TIMEOUT
+            else res.status.name.lower()), wall, None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the sizes and print one markdown table (and optionally JSON)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[5, 10, 20, 40, 80, 160, 320])
+    ap.add_argument("--timeout", type=float, default=120.0, help="seconds per planner run")
+    ap.add_argument("--pyperplan-timeout", type=float, default=60.0)
+    ap.add_argument("--no-baseline", action="store_true")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", type=Path, help="also write the rows here")
+    args = ap.parse_args(argv)
+    from rich.console import Console
+    from rich.progress import Progress
+
+    console = Console(stderr=True)
+    rows = []
+    skip_pyperplan = skip_baseline = False
+    with tempfile.TemporaryDirectory(prefix="pad-bench-") as tmp, Progress(console=console) as progress:
+        task = progress.add_task("sizes", total=len(args.sizes))
+        for n in args.sizes:
+            problem = Path(tmp) / f"assembly-{n}.pddl"
+            problem.write_text(generate(n, args.seed))
+            row: dict[str, object] = {"parts": n, "constraints": problem.read_text().count("sometime-before")}
+            row["pad"] = run_pad(problem, "fast-downward", args.timeout)
+            if args.no_baseline or skip_baseline:
+                row["baseline"] = ("skipped", None, None)
+            else:
+                row["baseline"] = run_baseline(problem, args.timeout)
+                skip_baseline = row["baseline"][0] != "solved"  # type: ignore[index]
+            if skip_pyperplan:
+                row["pyperplan"] = ("skipped", None, None)
+            else:
+                row["pyperplan"] = run_pad(problem, "pyperplan", args.pyperplan_timeout)
+                skip_pyperplan = row["pyperplan"][0] != "solved"  # type: ignore[index]
+            rows.append(row)
+            progress.advance(task)
+    print(table(rows))
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=2) + "\n")
+    return 0
+
+
+def _cell(result: object) -> tuple[str, str]:
+    status, wall, length = result  # type: ignore[misc]
+    if status == "solved":
+        return f"{wall:.2f}", str(length)
+    return (f"{status}" + (f" ({wall:.0f} s)" if wall is not None else "")), "-"
+
+
+def table(rows: list[dict[str, object]]) -> str:
+    """The results as a markdown table."""
+    head = ("| parts | orderings | pad plan (s) | pad length | baseline UP+TCR+FD (s) | baseline length "
+            "| pyperplan (s) | pyperplan length |")
+    lines = [head, "|" + "---|" * 8]
+    for r in rows:
+        p, pl = _cell(r["pad"])
+        b, bl = _cell(r["baseline"])
+        y, yl = _cell(r["pyperplan"])
+        lines.append(f"| {r['parts']} | {r['constraints']} | {p} | {pl} | {b} | {bl} | {y} | {yl} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
