@@ -16,7 +16,13 @@ from dataclasses import dataclass
 
 from domains.errors import InputError
 from domains.skills import SkillScript
-from domains.vocabulary import ABILITY_FOR_ACTION, NAME_RE, STATE_FOR_ACTION, TOOL_FOR_ACTION
+from domains.vocabulary import (
+    ABILITY_FOR_ACTION,
+    NAME_RE,
+    STATE_FOR_ACTION,
+    TOOL_FOR_ACTION,
+    composite_index,
+)
 
 #: The domain's constants (a problem object may not reuse their names).
 DOMAIN_CONSTANTS = frozenset(STATE_FOR_ACTION.values()) | frozenset(ABILITY_FOR_ACTION.values())
@@ -91,9 +97,9 @@ def build_problem(
             counts[f] = counts.get(f, 0) + 1
     goal = [f for f, c in counts.items() if 2 * c > n]
 
-    orderings = _orderings(demos)
-    hard = [o for o in orderings if o.hard]
-    soft = [o for o in orderings if not o.hard]
+    votes = _orderings(demos)
+    hard = [o for o in votes if o.hard]
+    soft = [o for o in votes if not o.hard]
 
     all_names = list(parts) + list(tools) + list(composites.values()) + list(grippers) + list(stations)
     _check_unique(all_names)
@@ -103,7 +109,7 @@ def build_problem(
         for m in d.mates:
             mates.setdefault(m, None)
     station = stations[0]
-    every_part = list(parts) + [creates_name for creates_name in creates]
+    every_part = list(parts) + list(creates)
 
     lines = [f"(define (problem {name})", "  (:domain assembly)"]
     if soft:
@@ -169,8 +175,9 @@ def _demo(
 
     A composite is identified by the part state whose step created it, so cp3 of one
     demonstration and cp2 of another are the same object when both came from (bolt
-    wrenched-to-angle). A step whose part state was already reached earlier in the same
-    demonstration (a repeated action) adds nothing.
+    wrenched-to-angle); it keeps the name its first demonstration gave it when that name is
+    free. A step whose part state was already reached earlier in the same demonstration (a
+    repeated action) adds nothing; its cp name stands for the first one.
     """
     local: dict[str, str] = {}  # this script's cp name -> canonical name
     facts: list[Fact] = []
@@ -181,8 +188,13 @@ def _demo(
         part = local.get(step.part, step.part)
         fact = (part, STATE_FOR_ACTION[step.action])
         if fact not in composites:
-            composites[fact] = f"cp{len(composites) + 1}"
-            creates[composites[fact]] = fact
+            # Keep the script's own name when it is free (so one demonstration keeps cp1..cpN),
+            # else the next unused number.
+            cname = step.result
+            if cname in creates:
+                cname = f"cp{max(composite_index(c) for c in creates) + 1}"
+            composites[fact] = cname
+            creates[cname] = fact
         local[step.result] = composites[fact]
         if step.tool is not None:
             tool_for.setdefault((step.tool, ABILITY_FOR_ACTION[step.action]), None)

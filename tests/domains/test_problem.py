@@ -132,6 +132,20 @@ def test_repeated_action_in_a_demonstration_adds_no_cycle(paper: SkillScript) ->
     text = build_problem(SkillScript(st + [again], paper.objects))
     assert "(sometime-before (part-state bolt hammered-in) (part-state bolt wrenched-to-angle))" not in text
     assert text.count("(part-state bolt hammered-in)") == 3  # goal + two constraints
+    assert "cp1 cp2 cp3 - assembly" in text  # the repeat's cp4 stands for cp2
+
+
+def test_composites_keep_the_first_demonstrations_names(paper: SkillScript) -> None:
+    st = list(paper.steps)
+    again = Skill("hammering", "hammer", "bolt", "baseboard", "cp3", st[1].state)
+    rest = [Skill(s.action, s.tool, s.part, {"cp3": "cp4", "cp4": "cp5"}.get(s.reference, s.reference),
+                  f"cp{i + 2}", s.state) for i, s in enumerate(st[2:], start=2)]
+    text = build_problem(SkillScript(st[:2] + [again] + rest, paper.objects))
+    assert "cp1 cp2 cp4 cp5 cp6 cp7 - assembly" in text
+    assert "(mates nut cp4)" in text and "(creates cp4 bolt wrenched-to-angle)" in text
+    other = _nut_first(paper)  # its cp1 (nut aligned) is the paper's cp4
+    text = build_problem([paper, other])
+    assert "cp1 cp2 cp3 cp4 cp5 cp6 - assembly" in text and "(mates screw cp4)" in text
 
 
 def test_rejects_bad_names_and_arguments(paper: SkillScript) -> None:
