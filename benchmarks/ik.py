@@ -49,29 +49,44 @@ def targets(arm: str, n: int, seed: int) -> np.ndarray:
     return out
 
 
-def run(backend: str, arm: str, poses: np.ndarray, tol: float, budget: float) -> dict[str, float]:
-    """Solve every pose from the mid-range seed; success rate (%) and wall time statistics (ms)."""
+def run(
+    backend: str, arm: str, poses: np.ndarray, tol: float, budget: float, clock: str
+) -> dict[str, float]:
+    """Solve every pose from the mid-range seed; success rate (%) and per-query time statistics (ms)."""
     robot = robots.load("baxter")
     site = robot.arms[arm].site
     s = ik.solver(robot, site, backend)
+    s.clock = time.process_time if clock == "cpu" else time.perf_counter
     seed = 0.5 * (s.lower + s.upper)
-    times = np.empty(len(poses))
+    wall = np.empty(len(poses))
+    cpu = np.empty(len(poses))
     ok = np.zeros(len(poses), dtype=bool)
-    cpu0 = time.process_time()
-    for i, T in enumerate(poses):
-        t0 = time.perf_counter()
-        r = ik.solve(robot, site, T, q_seed=seed, tol_pos=tol, tol_rot=tol, timeout=budget, backend=backend)
-        times[i] = time.perf_counter() - t0
-        ok[i] = r.success
-    cpu = (time.process_time() - cpu0) / len(poses)
-    ms = times * 1e3
+    try:
+        for i, T in enumerate(poses):
+            c0, t0 = time.process_time(), time.perf_counter()
+            r = ik.solve(
+                robot,
+                site,
+                T,
+                q_seed=seed,
+                tol_pos=tol,
+                tol_rot=tol,
+                timeout=budget,
+                backend=backend,
+            )
+            wall[i], cpu[i] = time.perf_counter() - t0, time.process_time() - c0
+            ok[i] = r.success
+    finally:
+        s.clock = time.perf_counter
+    ms = (cpu if clock == "cpu" else wall) * 1e3
     return {
         "n": len(poses),
         "success_pct": 100.0 * ok.mean(),
         "mean_ms": float(ms.mean()),
         "median_ms": float(np.median(ms)),
         "p95_ms": float(np.percentile(ms, 95)),
-        "cpu_mean_ms": cpu * 1e3,
+        "wall_mean_ms": float(wall.mean() * 1e3),
+        "cpu_mean_ms": float(cpu.mean() * 1e3),
     }
 
 
@@ -82,6 +97,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tol", type=float, default=1e-5)
     ap.add_argument("--budget", type=float, default=0.005, help="time budget per query (s)")
+    ap.add_argument(
+        "--clock",
+        choices=("wall", "cpu"),
+        default="wall",
+        help="clock of the budget and of the reported times: wall (the contract's) or process CPU "
+        "time (what a loaded shared machine does not inflate)",
+    )
     ap.add_argument("--json", type=Path, help="also write the results as JSON")
     args = ap.parse_args(argv)
 
@@ -91,26 +113,38 @@ def main(argv: list[str] | None = None) -> int:
         poses = targets(arm, args.n, args.seed + k)
         for backend, n in (("pinocchio-dls", args.n), ("mink", min(args.mink_n, args.n))):
             ik.solver(robots.load("baxter"), f"{arm}_gripper", backend)  # build outside the timing
-            rows.append({"arm": arm, "backend": backend, **run(backend, arm, poses[:n], args.tol, args.budget)})
+            res = run(backend, arm, poses[:n], args.tol, args.budget, args.clock)
+            rows.append({"arm": arm, "backend": backend, **res})
     load_end = os.getloadavg()
 
-    print(f"Baxter pose IK: tolerance {args.tol:g} m / rad, budget {args.budget * 1e3:g} ms, seed = mid-range")
-    print(f"load average (1 min) at start {load_start[0]:.2f}, at end {load_end[0]:.2f}; cores {os.cpu_count()}")
+    print(
+        f"Baxter pose IK: tolerance {args.tol:g} m / rad, budget {args.budget * 1e3:g} ms "
+        f"({args.clock} clock), seed = mid-range"
+    )
+    print(
+        f"load average (1 min) at start {load_start[0]:.2f}, at end {load_end[0]:.2f}; cores {os.cpu_count()}"
+    )
     print()
-    print("| arm | solver | n | success % | mean ms | median ms | p95 ms | CPU mean ms |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(f"times in ms of {args.clock} clock; wall and CPU means both shown")
+    print()
+    print(
+        "| arm | solver | n | success % | mean ms | median ms | p95 ms | wall mean ms | CPU mean ms |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(
             f"| {r['arm']} | {r['backend']} | {r['n']} | {r['success_pct']:.2f} | {r['mean_ms']:.3f} | "
-            f"{r['median_ms']:.3f} | {r['p95_ms']:.3f} | {r['cpu_mean_ms']:.3f} |"
+            f"{r['median_ms']:.3f} | {r['p95_ms']:.3f} | {r['wall_mean_ms']:.3f} | {r['cpu_mean_ms']:.3f} |"
         )
     for name, (succ, mean) in TRAC_IK.items():
-        print(f"| both | {name} | 10000 | {succ:.2f} | {mean:.2f} | | | |")
+        print(f"| both | {name} | 10000 | {succ:.2f} | {mean:.2f} | | | | |")
     print()
     for arm in ("left", "right"):
         ours = next(r for r in rows if r["arm"] == arm and r["backend"] == "pinocchio-dls")
         mink = next(r for r in rows if r["arm"] == arm and r["backend"] == "mink")
-        print(f"{arm}: speed-up over plain mink (mean time) {mink['mean_ms'] / ours['mean_ms']:.1f}x")
+        print(
+            f"{arm}: speed-up over plain mink (mean time) {mink['mean_ms'] / ours['mean_ms']:.1f}x"
+        )
     if args.json:
         payload = {"rows": rows, "load_start": load_start, "load_end": load_end, "args": vars(args)}
         args.json.write_text(json.dumps(payload, indent=2, default=str))

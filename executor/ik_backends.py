@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -24,6 +25,8 @@ from robots.pinocchio_model import arm_model
 
 # LAPACK Cholesky solve of a symmetric positive definite system: 3x faster than np.linalg.solve at 6x6
 _posv = get_lapack_funcs("posv", (np.eye(2),))
+# the bare ufunc reduction: ndarray.any() goes through a Python wrapper costing about 1 us
+_any = np.logical_or.reduce
 
 
 @dataclass(frozen=True)
@@ -43,6 +46,8 @@ class PoseSolver(Protocol):
     lower: np.ndarray  # (7,) joint lower limits, rad
     upper: np.ndarray  # (7,) joint upper limits, rad
     mid: np.ndarray  # (7,) joint mid-range, rad (the default seed)
+    # clock of the time budget: wall time; benchmarks on a loaded machine may use CPU time
+    clock: Callable[[], float]
 
     def solve(
         self,
@@ -97,7 +102,7 @@ class PinocchioDLS:
         self.lower = self.model.lowerPositionLimit.copy()
         self.upper = self.model.upperPositionLimit.copy()
         self.mid = 0.5 * (self.lower + self.upper)
-        self._lower_list, self._upper_list = self.lower.tolist(), self.upper.tolist()
+        self.clock: Callable[[], float] = time.perf_counter  # the budget's clock (wall time)
         self._eye6 = np.eye(6)
         self.max_iter = max_iter
         self.stall_window = stall_window
@@ -131,30 +136,27 @@ class PinocchioDLS:
 
     def _limited_step(
         self, J: np.ndarray, err: np.ndarray, q: np.ndarray, qn: np.ndarray, lam: float
-    ) -> None:
-        """Active set: stop the joints that would pass a limit at it, re-solve the step for the others."""
+    ) -> np.ndarray:
+        """Active set: stop the joints that would pass a limit at it, re-solve the step for the others.
+
+        Zeroing a Jacobian column removes the joint from the least-squares problem; two passes
+        catch joints pushed past a limit by the re-solved step; the rest is clamped.
+        """
         lower, upper = self.lower, self.upper
-        dq = qn - q
-        below, above = qn < lower, qn > upper
-        viol = below | above
-        bound = np.where(below, lower, upper)
-        free = ~viol
-        for _ in range(3):
-            dq[viol] = bound[viol] - q[viol]
-            Jf = J[:, free]
-            A = Jf @ Jf.T
+        target = np.minimum(np.maximum(qn, lower), upper)
+        held = target != qn
+        for _ in range(2):
+            dq_held = (target - q) * held
+            Jf = J * ~held  # held joints' columns zeroed
+            A = Jf.dot(Jf.T)
             A += lam * self._eye6
-            dq[free] = Jf.T @ _posv(A, err - J[:, viol] @ dq[viol])[1]
-            qn = q + dq
-            below, above = qn < lower, qn > upper
-            more = free & (below | above)
-            if not more.any():
+            qn = q + dq_held + _posv(A, err - J.dot(dq_held))[1].dot(Jf)
+            target = np.minimum(np.maximum(qn, lower), upper)
+            more = target != qn
+            if not _any(more):
                 break
-            bound = np.where(below, lower, np.where(above, upper, bound))
-            viol |= more
-            free &= ~more
-        np.minimum(qn, upper, out=qn)
-        np.maximum(qn, lower, out=q)
+            held |= more
+        return target
 
     def solve(
         self,
@@ -165,7 +167,7 @@ class PinocchioDLS:
         timeout: float,
     ) -> RawResult:
         """Solve for the 4x4 base-frame target from ``q_seed`` (7,) within ``timeout`` seconds."""
-        now = time.perf_counter
+        now = self.clock
         deadline = now() + timeout
         model, data, fid = self.model, self.data, self.frame_id
         target = pin.SE3(T_target)
@@ -177,7 +179,7 @@ class PinocchioDLS:
         )
         local = pin.ReferenceFrame.LOCAL
         gain, lambda0, eye6, posv, dot = self.damping_gain, self.lambda0, self._eye6, _posv, np.dot
-        lower_l, upper_l = self._lower_list, self._upper_list
+        lower, upper = self.lower, self.upper
         tp2, tr2 = tol_pos * tol_pos, tol_rot * tol_rot
         window, ratio, max_iter = self.stall_window, self.stall_ratio, self.max_iter
         rng: np.random.Generator | None = None
@@ -216,11 +218,8 @@ class PinocchioDLS:
                 lam = gain * (e0 * e0 + e1 * e1 + e2 * e2 + r2) + lambda0
                 J = jac(model, data, q, fid, local)
                 qn = q + posv(dot(J, J.T) + lam * eye6, err)[1].dot(J)
-                if any(
-                    v < lo or v > hi
-                    for v, lo, hi in zip(qn.tolist(), lower_l, upper_l, strict=True)
-                ):
-                    self._limited_step(J, err, q, qn, lam)
+                if _any(qn < lower) or _any(qn > upper):
+                    q = self._limited_step(J, err, q, qn, lam)
                 else:
                     q = qn
             attempt += 1
@@ -257,6 +256,7 @@ class MinkPoseIK:
         ranges = np.array([self.mj_model.jnt_range[self.mj_model.joint(j).id] for j in joints])
         self.lower, self.upper = ranges[:, 0].copy(), ranges[:, 1].copy()
         self.mid = 0.5 * (self.lower + self.upper)
+        self.clock: Callable[[], float] = time.perf_counter  # the budget's clock (wall time)
         home = robot.home()
         self.q0 = self.mj_model.qpos0.copy()
         for name, value in home.items():
@@ -272,7 +272,7 @@ class MinkPoseIK:
         timeout: float,
     ) -> RawResult:
         """Solve for the 4x4 base-frame target from ``q_seed`` (7,) within ``timeout`` seconds."""
-        deadline = time.perf_counter() + timeout
+        deadline = self.clock() + timeout
         q = self.q0.copy()
         q[self.qadr] = np.clip(q_seed, self.lower, self.upper)
         cfg = self.configuration
@@ -285,7 +285,7 @@ class MinkPoseIK:
             R = data.site_xmat[self.site_id].reshape(3, 3)
             e_pos = float(np.linalg.norm(T_target[:3, 3] - p))
             e_rot = _rotation_angle(R.T @ T_target[:3, :3])
-            if (e_pos <= tol_pos and e_rot <= tol_rot) or time.perf_counter() > deadline:
+            if (e_pos <= tol_pos and e_rot <= tol_rot) or self.clock() > deadline:
                 break
             vel = mink.solve_ik(
                 cfg, [self.task], self.dt, "daqp", damping=self.damping, limits=self.limits
