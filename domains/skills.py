@@ -75,7 +75,7 @@ class Skill:
 class SkillScript:
     """A demonstration: its steps in order, the objects involved (id -> kind), free `meta`."""
 
-    steps: tuple[Skill, ...]
+    steps: Sequence[Skill]  # stored as a tuple
     objects: Mapping[str, str] = field(default_factory=dict)
     meta: Mapping[str, Any] = field(default_factory=dict)
     extra: Mapping[str, Any] = field(default_factory=dict)

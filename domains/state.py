@@ -55,7 +55,7 @@ class AssemblyState:
 
     @classmethod
     def from_components(
-        cls, translation_m: Sequence[float], euler_rad: Sequence[float] = (0.0, 0.0, 0.0)
+        cls, translation_m: Sequence[float] | np.ndarray, euler_rad: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0)
     ) -> AssemblyState:
         """From (Dx, Dy, Dz) in m and (psi, theta, phi) in rad (Eq. 14-15)."""
         psi, theta, phi = (float(a) for a in euler_rad)
@@ -63,7 +63,7 @@ class AssemblyState:
 
     @classmethod
     def from_mm_deg(
-        cls, translation_mm: Sequence[float], euler_deg: Sequence[float] = (0.0, 0.0, 0.0)
+        cls, translation_mm: Sequence[float] | np.ndarray, euler_deg: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0)
     ) -> AssemblyState:
         """From the report form: (Dx, Dy, Dz) in mm and (psi, theta, phi) in degrees."""
         return cls.from_components(
