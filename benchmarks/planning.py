@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import subprocess
 import sys
 import tempfile
@@ -74,39 +75,62 @@ def generate(n_parts: int, seed: int = 0) -> str:
     )
 
 
-def run_pad(problem: Path, planner: str, timeout: float) -> tuple[str, float, int | None]:
-    """`pad plan --json` in a subprocess: (status, wall seconds, plan length)."""
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (wall time is shared with others)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+Result = tuple[str, float, float, int | None]  # status, wall s, CPU s, plan length
+
+
+def run_pad(problem: Path, planner: str, timeout: float) -> Result:
+    """`pad plan --json` in a subprocess (CLI start-up included)."""
     cmd = [str(REPO / ".venv/bin/pad"), "plan", str(DOMAIN), str(problem), "--planner", planner,
            "--timeout", str(timeout), "--json"]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), _cpu()
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout + 60)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, _cpu() - c0
     try:
         obj = json.loads(proc.stdout)
     except json.JSONDecodeError:
-        return f"error: {proc.stderr.strip()[:80]}", wall, None
-    return obj["status"], wall, (len(obj["plan"]) if obj["status"] == "solved" else None)
+        return f"error: {proc.stderr.strip()[:80]}", wall, cpu, None
+    return obj["status"], wall, cpu, (len(obj["plan"]) if obj["status"] == "solved" else None)
 
 
-def run_baseline(problem: Path, timeout: float) -> tuple[str, float, int | None]:
+def run_pad_inprocess(problem: Path, timeout: float) -> Result:
+    """planner.solve.plan in this process: the same footing as the baseline."""
+    from planner.load import load_task
+    from planner.solve import plan
+
+    t0, c0 = time.perf_counter(), _cpu()
+    d, p = load_task(DOMAIN, problem)
+    res = plan(d, p, planner="fast-downward", timeout=timeout)
+    wall, cpu = time.perf_counter() - t0, _cpu() - c0
+    return res.status, wall, cpu, (len(res.plan.steps) if res.plan else None)
+
+
+def run_baseline(problem: Path, timeout: float) -> Result:
     """unified-planning PDDLReader + TrajectoryConstraintsRemover + OneshotPlanner(fast-downward)."""
     from unified_planning.engines import CompilationKind, PlanGenerationResultStatus
-    from unified_planning.engines.compilers.trajectory_constraints_remover import TrajectoryConstraintsRemover
+    from unified_planning.engines.compilers.trajectory_constraints_remover import (
+        TrajectoryConstraintsRemover,
+    )
     from unified_planning.io import PDDLReader
     from unified_planning.shortcuts import OneshotPlanner, get_environment
 
     get_environment().credits_stream = None
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), _cpu()
     up_problem = PDDLReader().parse_problem(str(DOMAIN), str(problem))
     compiled = TrajectoryConstraintsRemover().compile(up_problem, CompilationKind.TRAJECTORY_CONSTRAINTS_REMOVING)
     with OneshotPlanner(name="fast-downward") as planner:
         res = planner.solve(compiled.problem, timeout=max(1.0, timeout - (time.perf_counter() - t0)))
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, _cpu() - c0
     solved = res.status in (PlanGenerationResultStatus.SOLVED_SATISFICING, PlanGenerationResultStatus.SOLVED_OPTIMALLY)
     if solved and res.plan is not None:
-        return "solved", wall, len(res.plan.actions)
+        return "solved", wall, cpu, len(res.plan.actions)
     return ("timeout" if wall >= timeout - 1 or res.status == PlanGenerationResultStatus.TIMEOUT
-            else res.status.name.lower()), wall, None
+            else res.status.name.lower()), wall, cpu, None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -132,13 +156,14 @@ def main(argv: list[str] | None = None) -> int:
             problem.write_text(generate(n, args.seed))
             row: dict[str, object] = {"parts": n, "constraints": problem.read_text().count("sometime-before")}
             row["pad"] = run_pad(problem, "fast-downward", args.timeout)
+            row["pad_inprocess"] = run_pad_inprocess(problem, args.timeout)
             if args.no_baseline or skip_baseline:
-                row["baseline"] = ("skipped", None, None)
+                row["baseline"] = ("skipped", None, None, None)
             else:
                 row["baseline"] = run_baseline(problem, args.timeout)
                 skip_baseline = row["baseline"][0] != "solved"  # type: ignore[index]
             if skip_pyperplan:
-                row["pyperplan"] = ("skipped", None, None)
+                row["pyperplan"] = ("skipped", None, None, None)
             else:
                 row["pyperplan"] = run_pad(problem, "pyperplan", args.pyperplan_timeout)
                 skip_pyperplan = row["pyperplan"][0] != "solved"  # type: ignore[index]
@@ -151,23 +176,24 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _cell(result: object) -> tuple[str, str]:
-    status, wall, length = result  # type: ignore[misc]
+    status, wall, cpu, length = result  # type: ignore[misc]
     if status == "solved":
-        return f"{wall:.2f}", str(length)
+        return f"{wall:.2f} / {cpu:.2f}", str(length)
     return (f"{status}" + (f" ({wall:.0f} s)" if wall is not None else "")), "-"
 
 
 def table(rows: list[dict[str, object]]) -> str:
-    """The results as a markdown table."""
-    head = ("| parts | orderings | pad plan (s) | pad length | baseline UP+TCR+FD (s) | baseline length "
-            "| pyperplan (s) | pyperplan length |")
-    lines = [head, "|" + "---|" * 8]
+    """The results as a markdown table (times: wall / CPU seconds)."""
+    head = ("| parts | orderings | `pad plan` CLI | PAD in-process | baseline UP+TCR+FD | pyperplan (`pad plan`) "
+            "| plan length pad / baseline / pyperplan |")
+    lines = [head, "|" + "---|" * 7]
     for r in rows:
         p, pl = _cell(r["pad"])
+        q, _ = _cell(r["pad_inprocess"])
         b, bl = _cell(r["baseline"])
         y, yl = _cell(r["pyperplan"])
-        lines.append(f"| {r['parts']} | {r['constraints']} | {p} | {pl} | {b} | {bl} | {y} | {yl} |")
-    return "\n".join(lines)
+        lines.append(f"| {r['parts']} | {r['constraints']} | {p} | {q} | {b} | {y} | {pl} / {bl} / {yl} |")
+    return "\n".join(lines) + "\n\ntimes: wall / CPU seconds (CPU includes child processes)"
 
 
 if __name__ == "__main__":

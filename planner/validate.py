@@ -12,7 +12,17 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 from domains.errors import InputError
-from planner.model import And, Atom, Domain, Formula, Not, Preference, Problem, Quantified, Trajectory
+from planner.model import (
+    And,
+    Atom,
+    Domain,
+    Formula,
+    Not,
+    Preference,
+    Problem,
+    Quantified,
+    Trajectory,
+)
 from planner.plans import Plan
 from planner.world import State, World
 
