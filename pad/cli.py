@@ -8,6 +8,7 @@ from pad import __version__
 from pad.commands import (
     _common,
     actions,
+    demo,
     execution,
     learning,
     perception,
@@ -42,7 +43,7 @@ def _root(
     _common.verbosity.level = -1 if quiet else verbose
 
 
-for _module in (planning, scanning, perception, actions, learning, execution, pipeline):
+for _module in (planning, scanning, perception, actions, learning, execution, pipeline, demo):
     _module.register(app)
 
 
