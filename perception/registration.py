@@ -40,6 +40,8 @@ class Registration:
     #: Alternative solutions (transform, fitness), best first, distinct from `transform` and
     #: each other: symmetric parts have several equally good ones.
     candidates: tuple[tuple[np.ndarray, float], ...] = field(default=())
+    #: Share of target points with a source point within `voxel` after alignment, in [0, 1].
+    coverage: float = 0.0
 
     @property
     def confident(self) -> bool:
@@ -152,12 +154,19 @@ def _orient_outward(pcd: o3d.geometry.PointCloud) -> None:
 # ----------------------------------------------------------------------------- consensus
 
 
-def match_features(src_f: np.ndarray, tgt_f: np.ndarray) -> np.ndarray:
-    """(M, 2) index pairs: nearest descriptor source->target and target->source, de-duplicated."""
-    _, s2t = cKDTree(tgt_f).query(src_f, k=1)
-    _, t2s = cKDTree(src_f).query(tgt_f, k=1)
-    a = np.stack([np.arange(len(src_f)), s2t], axis=1)
-    b = np.stack([t2s, np.arange(len(tgt_f))], axis=1)
+def match_features(src_f: np.ndarray, tgt_f: np.ndarray, k_small: int = 3) -> np.ndarray:
+    """(M, 2) index pairs: nearest descriptors source->target and target->source, de-duplicated.
+
+    The smaller cloud's points get their `k_small` nearest descriptors in the larger one: a
+    small visible patch of a part has few points, each must have a chance to match.
+    """
+    k_s = k_small if len(src_f) * 2 < len(tgt_f) else 1
+    k_t = k_small if len(tgt_f) * 2 < len(src_f) else 1
+    _, s2t = cKDTree(tgt_f).query(src_f, k=k_s)
+    _, t2s = cKDTree(src_f).query(tgt_f, k=k_t)
+    s2t, t2s = s2t.reshape(len(src_f), -1), t2s.reshape(len(tgt_f), -1)
+    a = np.stack([np.repeat(np.arange(len(src_f)), s2t.shape[1]), s2t.ravel()], axis=1)
+    b = np.stack([t2s.ravel(), np.repeat(np.arange(len(tgt_f)), t2s.shape[1])], axis=1)
     return np.unique(np.vstack([a, b]), axis=0)
 
 
@@ -342,11 +351,17 @@ def register(
     seed: int = 0,
     descriptor: str = "fpfh",
     max_iter: int = 100_000,
+    rank: str = "source",
 ) -> Registration:
     """Register `source` onto `target` (clouds of CONTRACTS.md §6) with no initial guess.
 
-    voxel: working resolution in metres (chosen from the data when None).
+    voxel: working resolution in metres (chosen from the data when None). rank: how candidate
+    alignments are compared: "source" (share of source explained: a part in a larger scene)
+    or "both" (geometric mean with the share of target explained: when the target is the
+    part's own, possibly small, visible patch).
     """
+    if rank not in RANKS:
+        raise RegistrationError(f"unknown rank {rank!r}; known: {', '.join(RANKS)}")
     src_c = clean_pcd(source, "source")
     tgt_c = clean_pcd(target, "target")
     if voxel is None:
@@ -354,11 +369,50 @@ def register(
     if not (voxel > 0 and math.isfinite(voxel)):
         raise RegistrationError(f"voxel must be a positive length in metres; got {voxel}")
     src, tgt = prepare(src_c, voxel, descriptor), prepare(tgt_c, voxel, descriptor)
-    return register_prepared(src, tgt, seed=seed, max_iter=max_iter)
+    return register_prepared(src, tgt, seed=seed, max_iter=max_iter, rank=rank)
+
+
+RANKS = ("source", "both")
+
+
+def _coverage(tgt_pts: np.ndarray, src_pts: np.ndarray, t: np.ndarray, dist: float) -> float:
+    """Share of target points with a moved source point within `dist`."""
+    d, _ = cKDTree(src_pts @ t[:3, :3].T + t[:3, 3]).query(tgt_pts, k=1, distance_upper_bound=dist)
+    return float(np.isfinite(d).mean())
+
+
+def _principal_flips(pts: np.ndarray) -> list[np.ndarray]:
+    """Half turns (4x4, source frame) about the three principal axes through the centroid."""
+    c = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - c, full_matrices=False)
+    out = []
+    for a in vt:
+        r = 2.0 * np.outer(a, a) - np.eye(3)  # rotation by pi about unit axis a
+        f = np.eye(4)
+        f[:3, :3] = r
+        f[:3, 3] = c - r @ c
+        out.append(f)
+    return out
+
+
+def _chamfer(
+    src: np.ndarray, tgt: np.ndarray, tgt_tree: cKDTree, t: np.ndarray, tau: float
+) -> float:
+    """Mean truncated squared distance source->target plus target->source (m^2)."""
+    moved = src @ t[:3, :3].T + t[:3, 3]
+    d1, _ = tgt_tree.query(moved, k=1)
+    d2, _ = cKDTree(moved).query(tgt, k=1)
+    return float(np.mean(np.minimum(d1, tau) ** 2) + np.mean(np.minimum(d2, tau) ** 2))
 
 
 def register_prepared(
-    src: Prepared, tgt: Prepared, *, seed: int = 0, max_iter: int = 100_000, keep: int = 6
+    src: Prepared,
+    tgt: Prepared,
+    *,
+    seed: int = 0,
+    max_iter: int = 100_000,
+    keep: int = 6,
+    rank: str = "source",
 ) -> Registration:
     """Register two already prepared clouds (same voxel); see `register`."""
     voxel = src.voxel
@@ -375,22 +429,47 @@ def register_prepared(
         if count < 0.5 * top:
             continue
         t = refine_icp(src, tgt, t0, voxel, fine=False)
-        coarse.append((evaluate(src.down, down_tree, t, voxel)[0], t))
+        q = evaluate(src.down, down_tree, t, voxel)[0]
+        if rank == "both":
+            q = math.sqrt(q * _coverage(tgt_pts, src_pts, t, voxel))
+        coarse.append((q, t))
     coarse.sort(key=lambda c: -c[0])
+    # Nearly symmetric shapes (a board with small holes) look alike after a half turn about a
+    # principal axis; feature consensus often finds only one of the two: try the others too.
+    if coarse:
+        for flip in _principal_flips(src_pts):
+            t = refine_icp(src, tgt, coarse[0][1] @ flip, voxel, fine=False)
+            q = evaluate(src.down, down_tree, t, voxel)[0]
+            if rank == "both":
+                q = math.sqrt(q * _coverage(tgt_pts, src_pts, t, voxel))
+            coarse.append((q, t))
+        coarse.sort(key=lambda c: -c[0])
+        coarse = [c for i, c in enumerate(coarse) if all(not _same_pose(c[1], d[1], voxel) for d in coarse[:i])]
     fine_tree, fine_src = tgt.fine_tree, src.fine
-    scored: list[tuple[np.ndarray, float, float]] = []
-    for k, (_, t) in enumerate(coarse):
-        if k < 2:
+    scored: list[tuple[np.ndarray, float, float, float, float]] = []
+    fine_tgt = np.asarray(tgt.fine.points)
+    fine_src_pts = np.asarray(fine_src.points)
+    best_coarse = coarse[0][0] if coarse else 0.0
+    for k, (q0, t) in enumerate(coarse):
+        if k < 2 or q0 >= best_coarse - 0.02:  # near-ties all get the fine stage
             t = refine_icp(src, tgt, t, voxel)
         fit, rmse = evaluate(fine_src, fine_tree, t, voxel)
-        scored.append((t, fit, rmse))
+        cov = _coverage(fine_tgt, fine_src_pts, t, voxel)
+        q = fit if rank == "source" else math.sqrt(fit * cov)
+        scored.append((t, fit, rmse, cov, q))
     if not scored:
         return Registration(np.eye(4), 0.0, float("inf"), voxel)
-    # Best fitness; among near-ties prefer the lower rmse.
-    scored.sort(key=lambda s: (-round(s[1], 2), s[2]))
+    # Best quality; near-ties (within 0.01, e.g. a board turned by 180 degrees) are decided by
+    # a truncated two-way chamfer at half the voxel, which sees holes and small features.
+    top_q = max(s[4] for s in scored)
+    ties = [s for s in scored if s[4] >= top_q - 0.01]
+    if len(ties) > 1:
+        ties.sort(key=lambda s: _chamfer(fine_src_pts, fine_tgt, fine_tree, s[0], 0.5 * voxel))
+    rest = sorted((s for s in scored if s[4] < top_q - 0.01), key=lambda s: -s[4])
+    scored = ties + rest
     best = scored[0]
     alts: list[tuple[np.ndarray, float]] = []
-    for t, fit, _ in scored[1:]:
+    for t, fit, *_ in scored[1:]:
         if all(not _same_pose(t, u, voxel) for u in [best[0], *[a for a, _ in alts]]):
             alts.append((t, fit))
-    return Registration(best[0], best[1], best[2], voxel, tuple(alts))
+    return Registration(best[0], best[1], best[2], voxel, tuple(alts), best[3])

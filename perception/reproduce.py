@@ -44,6 +44,9 @@ STEPS = [
     ("cp4", "screw", "screwing", (-0.045, 0.0, -0.051, 0.0)),
 ]
 N_VIEWS = 8
+#: Fuse turntable views by their known angles only (see docs/perception.md: the per-view ICP
+#: refinement drifts a few degrees about the axis of small, nearly symmetric parts).
+REFINE_VIEWS = False
 
 
 @dataclass(frozen=True)
@@ -86,7 +89,7 @@ def _scan(objects: list[tuple[str, np.ndarray]], seed: int) -> np.ndarray:
 
     cat = load_catalogue()
     bodies = [Body(object_mesh(cat.get(o)), t, o) for o, t in objects]
-    model, _, _ = scan_model(Turntable(), bodies, N_VIEWS, seed=seed)
+    model, _, _ = scan_model(Turntable(), bodies, N_VIEWS, seed=seed, refine_icp=REFINE_VIEWS)
     return model
 
 

@@ -108,7 +108,8 @@ def estimate_state(
     # The part's own size sets its resolution (the residual may be a small visible patch).
     v_p = voxel if voxel is not None else _part_voxel(part_model)
     try:
-        reg_p = register(part_model, residual, voxel=v_p, seed=seed)
+        # The residual is the part's visible patch: it should be explained as a whole too.
+        reg_p = register(part_model, residual, voxel=v_p, seed=seed, rank="both")
     except CloudError:  # the reference explains (almost) everything: search the whole model
         reg_p = register(part_model, assembled_model, voxel=v_p, seed=seed)
     t_c_ref = reg_r.transform @ f_r
