@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
@@ -10,10 +11,13 @@ from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from domains.errors import InputError
 from pad.commands._common import JsonOpt, SeedOpt, emit_json, guard, info, stderr, verbosity
 
+if TYPE_CHECKING:
+    from domains.catalogue import Catalogue
+
 CatalogueOpt = typer.Option(None, "--catalogue", help="Extra catalogue TOML with your own objects.")
 
 
-def _catalogue(path: Path | None):  # type: ignore[no-untyped-def]
+def _catalogue(path: Path | None) -> Catalogue:
     from domains.catalogue import load_catalogue
 
     return load_catalogue(path) if path is not None else load_catalogue()
@@ -36,7 +40,7 @@ def scan_cmd(
     from perception.io import write_cloud
     from perception.meshes import object_mesh, resting_pose
     from perception.sim.camera import Body
-    from perception.sim.demonstration import _shiny, composite_bodies, scenario_script
+    from perception.sim.demonstration import composite_bodies, scenario_script, shininess
     from perception.sim.turntable import Turntable, scan_model
 
     if out.suffix.lower() not in (".ply", ".pcd"):
@@ -47,7 +51,7 @@ def scan_cmd(
     else:
         spec = cat.get(obj)
         T = resting_pose(spec)
-        bodies = [Body(object_mesh(spec), T, spec.id, _shiny(spec))]
+        bodies = [Body(object_mesh(spec), T, spec.id, shininess(spec))]
     info(f"scanning {obj}: {views} views")
     model, vs, angles = scan_model(Turntable(), bodies, views, seed=seed, refine_icp=not no_icp)
     write_cloud(out, model)

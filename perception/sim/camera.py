@@ -98,19 +98,25 @@ def look_at(eye: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 0.0, 1.0)) 
     return T
 
 
-def _scene(bodies: Sequence[Body]) -> tuple[o3d.t.geometry.RaycastingScene, list[tuple[np.ndarray, np.ndarray]]]:
+def _scene(bodies: Sequence[Body]) -> tuple[o3d.t.geometry.RaycastingScene, np.ndarray, np.ndarray, np.ndarray]:
+    """Ray-casting scene + all triangles (vertex indices into one table), vertex colours, first triangle per body."""
     scene = o3d.t.geometry.RaycastingScene()
-    tables = []
+    tris, cols, first = [], [], [0]
+    n_vert = 0
     for body in bodies:
         mesh = o3d.geometry.TriangleMesh(body.mesh)
         mesh.transform(np.asarray(body.T_world_body, dtype=np.float64))
         scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
         tri = np.asarray(mesh.triangles, dtype=np.int64)
+        nv = np.asarray(mesh.vertices).shape[0]
         vc = np.asarray(mesh.vertex_colors, dtype=np.float32)
-        if vc.shape[0] != np.asarray(mesh.vertices).shape[0]:
-            vc = np.full((np.asarray(mesh.vertices).shape[0], 3), 0.6, dtype=np.float32)
-        tables.append((tri, vc))
-    return scene, tables
+        if vc.shape[0] != nv:
+            vc = np.full((nv, 3), 0.6, dtype=np.float32)
+        tris.append(tri + n_vert)
+        cols.append(vc)
+        n_vert += nv
+        first.append(first[-1] + tri.shape[0])
+    return scene, np.vstack(tris), np.vstack(cols), np.asarray(first[:-1], dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -135,7 +141,7 @@ class RGBDCamera:
             raise InputError("render: the scene has no bodies")
         k = self.intrinsics
         T_world_cam = np.asarray(T_world_cam, dtype=np.float64)
-        scene, tables = _scene(bodies)
+        scene, tri_all, col_all, first_tri = _scene(bodies)
         rays = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
             o3d.core.Tensor.from_numpy(k.matrix()), o3d.core.Tensor.from_numpy(np.linalg.inv(T_world_cam)), k.width, k.height
         )
@@ -152,16 +158,11 @@ class RGBDCamera:
         normals = hit["primitive_normals"].numpy().reshape(-1, 3)[idx]
         dirs = rays.numpy()[..., 3:6].reshape(-1, 3)[idx]
         cos_flat = np.abs(np.sum(normals * dirs, axis=1)) / np.linalg.norm(dirs, axis=1)
-        alb_flat = np.empty((idx.size, 3), dtype=np.float32)
-        shiny_flat = np.zeros(idx.size, dtype=np.float32)
-        for g, (tri, vc) in enumerate(tables):
-            m = g_hit == g
-            if not m.any():
-                continue
-            t = tri[prim[m]]
-            u, v = uv[m, 0:1], uv[m, 1:2]
-            alb_flat[m] = (1.0 - u - v) * vc[t[:, 0]] + u * vc[t[:, 1]] + v * vc[t[:, 2]]
-            shiny_flat[m] = bodies[g].shiny
+        # one gather over every body's triangles: body g's triangle j is row first_tri[g] + j
+        t = tri_all[first_tri[g_hit] + prim]
+        u, v = uv[:, 0:1], uv[:, 1:2]
+        alb_flat = (1.0 - u - v) * col_all[t[:, 0]] + u * col_all[t[:, 1]] + v * col_all[t[:, 2]]
+        shiny_flat = np.asarray([b.shiny for b in bodies], dtype=np.float32)[g_hit]
         n_px = z.size
         albedo = np.empty((n_px, 3), dtype=np.float32)
         albedo[:] = self.background

@@ -147,7 +147,7 @@ def write_demonstration(
             say(f"turntable: {oid} ({n} views)")
             placements[oid] = resting_pose(spec)
             start = float(rng.uniform(0.0, 2.0 * np.pi / n))
-            frames, angles = tt.scan([Body(object_mesh(spec), placements[oid], oid, _shiny(spec))], n,
+            frames, angles = tt.scan([Body(object_mesh(spec), placements[oid], oid, shininess(spec))], n,
                                      seed=int(rng.integers(2**31 - 1)), start=start)
             views = object_views(tt, frames, angles)
             entries = []
@@ -169,7 +169,7 @@ def write_demonstration(
         for i, (step, (root, members)) in enumerate(zip(script.steps, _assembly_poses(script), strict=True), start=1):
             say(f"state {i}/{len(script.steps)}: {step.action} {step.part} -> {step.result}")
             T_tt_root = _assembly_rest(cat, root, members)
-            bodies = [Body(object_mesh(cat.get(m)), T_tt_root @ T, m, _shiny(cat.get(m))) for m, T in members.items()]
+            bodies = [Body(object_mesh(cat.get(m)), T_tt_root @ T, m, shininess(cat.get(m))) for m, T in members.items()]
             frames, angles = tt.scan(bodies, opts.state_views, seed=int(rng.integers(2**31 - 1)))
             views = object_views(tt, frames, angles)
             keep = [k for k, v in enumerate(views) if len(v)]
@@ -217,7 +217,8 @@ def write_demonstration(
     return DemoResult(path=target, objects=tuple(ids), steps=len(script.steps), samples=int(len(session.t)))
 
 
-def _shiny(spec: ObjectSpec) -> float:
+def shininess(spec: ObjectSpec) -> float:
+    """How shiny the simulated object is (0 matte .. 1 mirror)."""
     return 0.3 if spec.kind == "tool" else 0.0  # tools have metal parts that glint
 
 
@@ -239,5 +240,5 @@ def composite_bodies(cat: Catalogue, script: SkillScript, name: str) -> tuple[li
         raise InputError(f"unknown assembled part '{name}'; known: {', '.join(results)}")
     root, members = _assembly_poses(script)[results.index(name)]
     T_tt_root = _assembly_rest(cat, root, members)
-    bodies = [Body(object_mesh(cat.get(m)), T_tt_root @ T, m, _shiny(cat.get(m))) for m, T in members.items()]
+    bodies = [Body(object_mesh(cat.get(m)), T_tt_root @ T, m, shininess(cat.get(m))) for m, T in members.items()]
     return bodies, T_tt_root
