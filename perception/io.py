@@ -377,8 +377,8 @@ def read_depth_folder(folder: str | os.PathLike[str]) -> np.ndarray:
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise CloudError(f"{ipath}: not valid JSON ({err})") from None
     depth_raw = _read_png(dpath)
-    if depth_raw.ndim != 2 or not np.issubdtype(depth_raw.dtype, np.integer):
-        raise CloudError(f"{dpath}: depth must be a single-channel 16-bit PNG")
+    if depth_raw.ndim != 2 or depth_raw.dtype not in (np.uint16, np.int32, np.uint32):
+        raise CloudError(f"{dpath}: depth must be a single-channel 16-bit PNG (got {depth_raw.dtype}, shape {depth_raw.shape})")
     if depth_raw.shape != (intr.height, intr.width):
         raise CloudError(f"{dpath}: image is {depth_raw.shape[1]}x{depth_raw.shape[0]}, intrinsics say {intr.width}x{intr.height}")
     depth = depth_raw.astype(np.float64) / intr.depth_scale

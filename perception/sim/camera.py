@@ -10,8 +10,10 @@ Frames follow OpenCV: x right, y down, z forward; ``T_world_cam`` maps camera in
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 import open3d as o3d
@@ -73,6 +75,12 @@ class RGBDFrame:
     def cloud(self) -> np.ndarray:
         """Organized (H,W,6) cloud in the camera frame, NaN where depth is missing."""
         return depth_to_cloud(self.depth, self.intrinsics, self.color)
+
+    def write(self, folder: str | os.PathLike[str]) -> Path:
+        """Write the frame as a depth-image folder (depth.png in mm, color.png, intrinsics.json)."""
+        from perception.io import write_depth_folder
+
+        return write_depth_folder(folder, self.depth, self.intrinsics, self.color)
 
     def world_cloud(self) -> np.ndarray:
         """Organized (H,W,6) cloud in the world frame."""

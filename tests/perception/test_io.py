@@ -198,9 +198,9 @@ def test_reads_binary_compressed_pcd_column_major(tmp_path) -> None:
     body = b"".join(xyz[:, k].tobytes() for k in range(3)) + rgb.tobytes()  # field by field
     comp = _lzf_literals(body)
     header = (
-        "VERSION 0.7\nFIELDS x y z rgb\nSIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 1 1 1\n"
-        "WIDTH 2\nHEIGHT 2\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 4\nDATA binary_compressed\n"
-    ).encode()
+        b"VERSION 0.7\nFIELDS x y z rgb\nSIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 1 1 1\n"
+        b"WIDTH 2\nHEIGHT 2\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 4\nDATA binary_compressed\n"
+    )
     (tmp_path / "c.pcd").write_bytes(header + struct.pack("<II", len(comp), len(body)) + comp)
     cloud = read_cloud(tmp_path / "c.pcd")
     assert cloud.shape == (2, 2, 6)
@@ -210,3 +210,16 @@ def test_reads_binary_compressed_pcd_column_major(tmp_path) -> None:
     (tmp_path / "cut.pcd").write_bytes((tmp_path / "c.pcd").read_bytes()[:-10])
     with pytest.raises(CloudError):
         read_cloud(tmp_path / "cut.pcd")
+
+
+def test_depth_folder_rejects_an_8_bit_depth_png(tmp_path) -> None:
+    from PIL import Image
+
+    intr = Intrinsics(fx=50.0, fy=50.0, cx=15.5, cy=11.5, width=32, height=24)
+    write_depth_folder(tmp_path / "f", np.full((24, 32), 0.5), intr)
+    Image.fromarray(np.full((24, 32), 100, dtype=np.uint8)).save(tmp_path / "f" / "depth.png")
+    with pytest.raises(CloudError, match="16-bit"):
+        read_cloud(tmp_path / "f")
+    (tmp_path / "f" / "depth.png").write_bytes(b"not a png at all")
+    with pytest.raises(CloudError, match="PNG"):
+        read_cloud(tmp_path / "f")

@@ -64,3 +64,10 @@ def test_fuse_views_rejects_mismatched_or_empty_input(scan) -> None:
         fuse_views([], [], tt.T_cam_top(0.0))
     with pytest.raises(CloudError):
         fuse_views([np.full((4, 3), np.nan)], [0.0], tt.T_cam_top(0.0))
+
+
+def test_fuse_views_of_a_single_point_is_that_point_in_the_turntable_frame() -> None:
+    T = np.eye(4)
+    T[:3, 3] = (0.0, 0.0, 0.7)
+    model = fuse_views([np.array([[0.01, 0.0, 0.7]])], [np.pi / 2], T)
+    assert model.shape == (1, 3) and np.allclose(model[0], [0.0, -0.01, 0.0])

@@ -102,3 +102,16 @@ def test_render_rejects_empty_scene_and_degenerate_look_at() -> None:
         RGBDCamera().render([], np.eye(4))
     with pytest.raises(InputError):
         look_at((0, 0, 0), (0, 0, 0))
+
+
+def test_frame_written_as_depth_folder_reads_back_as_the_same_cloud(tmp_path) -> None:
+    from perception.io import read_cloud
+
+    frame = RGBDCamera().scaled(160, 120).render([Body(_plane()), Body(_cube())], look_at((0.4, 0.0, 0.5), (0, 0, 0)), seed=2)
+    back = read_cloud(frame.write(tmp_path / "f"))
+    ref = frame.cloud()
+    assert back.shape == ref.shape
+    assert np.array_equal(np.isnan(back[..., 2]), np.isnan(ref[..., 2]))
+    ok = np.isfinite(ref[..., 2])
+    assert np.abs(back[ok][:, 2] - ref[ok][:, 2]).max() <= 0.0005 + 1e-9  # mm rounding
+    assert np.allclose(back[ok][:, 3:], ref[ok][:, 3:])
