@@ -87,6 +87,8 @@ def run(
         "p95_ms": float(np.percentile(ms, 95)),
         "wall_mean_ms": float(wall.mean() * 1e3),
         "cpu_mean_ms": float(cpu.mean() * 1e3),
+        "times_ms": ms.tolist(),
+        "solved": ok.tolist(),
     }
 
 
@@ -105,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         "time (what a loaded shared machine does not inflate)",
     )
     ap.add_argument("--json", type=Path, help="also write the results as JSON")
+    ap.add_argument("--png", type=Path, help="also plot the solve-time distributions (PNG)")
     args = ap.parse_args(argv)
 
     load_start = os.getloadavg()
@@ -148,7 +151,37 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         payload = {"rows": rows, "load_start": load_start, "load_end": load_end, "args": vars(args)}
         args.json.write_text(json.dumps(payload, indent=2, default=str))
+    if args.png:
+        plot(rows, args.png, args.clock, args.budget)
     return 0
+
+
+def plot(rows: list[dict], path: Path, clock: str, budget: float) -> None:
+    """Cumulative share of poses solved against time, per arm and solver, with the TRAC-IK anchor."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for r in rows:
+        t = np.asarray(r["times_ms"])[np.asarray(r["solved"], dtype=bool)]
+        t.sort()
+        share = 100.0 * np.arange(1, t.size + 1) / r["n"]
+        ax.step(
+            t, share, where="post", label=f"{r['arm']} {r['backend']} ({r['success_pct']:.2f} %)"
+        )
+    ax.axvline(0.43, color="k", ls=":", label="TRAC-IK mean 0.43 ms (99.62 %)")
+    ax.set_xscale("log")
+    ax.set_xlim(0.02, budget * 1e3 * 1.2)
+    ax.set_xlabel(f"solve time ({clock} clock, ms)")
+    ax.set_ylabel("poses solved (%)")
+    ax.set_title("Baxter pose IK, tolerance 1e-5, seed = mid-range")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
