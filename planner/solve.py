@@ -20,6 +20,7 @@ from planner.compile import (
 )
 from planner.engines import RawResult, get_engine
 from planner.model import Domain, Problem, Typed
+from planner.pddl_bridge import to_pddl_package
 from planner.plans import Plan, PlanStep
 from planner.reader import raise_errors
 from planner.validate import Validation, validate
@@ -88,6 +89,10 @@ def plan(domain: Domain, problem: Problem, *, planner: str = "fast-downward", ti
             )
         d, p = compile_static_joins(d, p)
         d, p, back = avoid_name_clashes(d, p)
+        if ":disjunctive-preconditions" not in engine.features:
+            # STRIPS engines: the `pddl` package's model (an independent STRIPS + typing
+            # implementation with its own consistency checks) must accept the compiled task
+            to_pddl_package(d, p)
         raw = engine.solve(write_domain(d), write_problem(p), timeout)
         raw = dataclasses.replace(raw, steps=tuple((n, tuple(back.get(a, a) for a in args)) for n, args in raw.steps))
         arity, how = compiled.arity, ("monitor" if compiled.domain is not hard_d else "direct")
