@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from sklearn.mixture import GaussianMixture
+from threadpoolctl import threadpool_limits
 
 from domains.errors import InputError
 
@@ -32,12 +33,71 @@ class Mixture:
         return int(self.weights.shape[0])
 
 
-def fit_mixture(data: FloatArray, n_components: int, *, seed: int = 0, reg_covar: float = 1e-8) -> Mixture:
+def _slice_init(data: FloatArray, edges: FloatArray, reg: float) -> tuple[FloatArray, FloatArray]:
+    """Means (K, D) and precisions (K, D, D) of the data in each time slice [edges_k, edges_k+1)."""
+    t = data[:, 0]
+    K, dim = len(edges) - 1, data.shape[1]
+    means = np.empty((K, dim))
+    precisions = np.empty((K, dim, dim))
+    for k in range(K):
+        hi = edges[k + 1] if k < K - 1 else np.inf
+        sel = data[(t >= edges[k]) & (t < hi)]
+        if sel.shape[0] < 2:  # degenerate time axis: fall back to all data
+            sel = data
+        means[k] = sel.mean(axis=0)
+        precisions[k] = np.linalg.inv(np.cov(sel, rowvar=False) + np.eye(dim) * reg)
+    return means, precisions
+
+
+def _segment_edges(t_grid: FloatArray, signal: FloatArray, K: int) -> FloatArray | None:
+    """Time edges of the best K-piece linear fit of ``signal`` (n, d) on ``t_grid`` (n,).
+
+    Dynamic programming over the n grid points (n <= a few hundred), each piece >= 3 points.
+    """
+    n = t_grid.shape[0]
+    if n < 3 * K:
+        return None
+    cost = np.full((n + 1, n + 1), np.inf)  # cost[i, j]: residual of a line through points i..j-1
+    for i in range(n):
+        for j in range(i + 3, n + 1):
+            A = np.column_stack([t_grid[i:j], np.ones(j - i)])
+            coef, *_ = np.linalg.lstsq(A, signal[i:j], rcond=None)
+            cost[i, j] = float(np.sum((A @ coef - signal[i:j]) ** 2))
+    best = np.full((K + 1, n + 1), np.inf)
+    arg = np.zeros((K + 1, n + 1), dtype=int)
+    best[0, 0] = 0.0
+    for k in range(1, K + 1):
+        for j in range(1, n + 1):
+            c = best[k - 1, :j] + cost[:j, j]
+            arg[k, j] = int(np.argmin(c))
+            best[k, j] = c[arg[k, j]]
+    if not np.isfinite(best[K, n]):
+        return None
+    cuts, j = [n], n
+    for k in range(K, 0, -1):
+        j = arg[k, j]
+        cuts.append(j)
+    cuts = cuts[::-1]
+    return np.array([t_grid[c] if c < n else t_grid[-1] + 1.0 for c in cuts])
+
+
+def _reproduction_error(mixture: Mixture, t_grid: FloatArray, target: FloatArray, scale: FloatArray) -> float:
+    """Mean squared error of the GMR mean against ``target`` (n, d) in units of ``scale`` (n, d)."""
+    mean, _ = regress(mixture, t_grid)
+    return float(np.mean(((mean - target) / scale) ** 2))
+
+
+def fit_mixture(
+    data: FloatArray, n_components: int, *, seed: int = 0, reg_covar: float = 1e-8, n_restarts: int = 3
+) -> Mixture:
     """EM fit of a full-covariance GMM on ``data`` (N, D), column 0 = time.
 
-    Initialised time-based (as Calinon's ``init_GMM_timeBased``): the time axis is cut into
-    ``n_components`` equal slices and each slice's sample mean/covariance seeds one Gaussian, so
-    every component covers a phase of the motion and the fit is deterministic.
+    EM is local, so it starts several times: time-based (Calinon's ``init_GMM_timeBased``:
+    equal time slices), from the best K-piece linear segmentation of the per-time mean, and from
+    ``n_restarts`` seeded k-means++ draws. When the rows share a time grid (normalised demos),
+    the fit whose GMR mean reproduces the per-time mean of the data best, in units of the
+    per-time spread, is kept (likelihood and plain squared error can both trade a miss at the
+    tight end of a motion for a better free approach); otherwise the likeliest fit.
     """
     data = np.asarray(data, dtype=float)
     if data.ndim != 2 or data.shape[1] < 2:
@@ -51,35 +111,60 @@ def fit_mixture(data: FloatArray, n_components: int, *, seed: int = 0, reg_covar
     if not np.all(np.isfinite(data)):
         raise InputError("mixture data contains NaN or infinite values")
     t = data[:, 0]
-    edges = np.linspace(t.min(), t.max(), n_components + 1)
-    dim = data.shape[1]
-    means = np.empty((n_components, dim))
-    precisions = np.empty((n_components, dim, dim))
-    for k in range(n_components):
-        hi = edges[k + 1] if k < n_components - 1 else np.inf
-        sel = data[(t >= edges[k]) & (t < hi)]
-        if sel.shape[0] < 2:  # degenerate time axis: fall back to all data
-            sel = data
-        means[k] = sel.mean(axis=0)
-        cov = np.cov(sel, rowvar=False) + np.eye(dim) * max(reg_covar, 1e-10) * 10.0
-        precisions[k] = np.linalg.inv(cov)
-    gmm = GaussianMixture(
-        n_components=n_components,
-        covariance_type="full",
-        reg_covar=reg_covar,
-        max_iter=500,
-        tol=1e-6,
-        random_state=seed,
-        weights_init=np.full(n_components, 1.0 / n_components),
-        means_init=means,
-        precisions_init=precisions,
-    )
-    gmm.fit(data)
-    return Mixture(
-        weights=np.asarray(gmm.weights_, dtype=float).copy(),
-        means=np.asarray(gmm.means_, dtype=float).copy(),
-        covariances=np.asarray(gmm.covariances_, dtype=float).copy(),
-    )
+    reg = max(reg_covar, 1e-10) * 10.0
+    t_grid, inverse = np.unique(t, return_inverse=True)
+    shared_grid = t_grid.shape[0] < data.shape[0] and t_grid.shape[0] >= 3
+    inits = [_slice_init(data, np.linspace(t.min(), t.max(), n_components + 1), reg)]
+    target: FloatArray | None = None
+    scale: FloatArray | None = None
+    if shared_grid:
+        counts = np.bincount(inverse).astype(float)
+        sums = np.stack([np.bincount(inverse, weights=data[:, j]) for j in range(1, data.shape[1])], axis=1)
+        target = np.asarray(sums / counts[:, None], dtype=float)
+        spread = np.maximum(data[:, 1:].std(axis=0), 1e-6)
+        edges = _segment_edges(t_grid, target / spread, n_components)
+        # errors count in units of the demos' own spread at that time: where they agree (the
+        # constraint, e.g. the end of a strike) a miss weighs most
+        second = np.stack([np.bincount(inverse, weights=data[:, j] ** 2) for j in range(1, data.shape[1])], axis=1)
+        var_t = np.clip(second / counts[:, None] - target**2, 0.0, None)
+        scale = np.sqrt(var_t) + 0.01 * spread[None, :] + 1e-5
+        if edges is not None:
+            inits.append(_slice_init(data, edges, reg))
+    common: dict[str, object] = {
+        "n_components": n_components, "covariance_type": "full", "reg_covar": reg_covar,
+        "max_iter": 500, "tol": 1e-6, "random_state": seed,
+    }
+    models = [
+        GaussianMixture(
+            **common,  # type: ignore[arg-type]
+            weights_init=np.full(n_components, 1.0 / n_components), means_init=m, precisions_init=P,
+        )
+        for m, P in inits
+    ]
+    models += [
+        GaussianMixture(**common | {"random_state": seed + r}, init_params="k-means++")  # type: ignore[arg-type]
+        for r in range(n_restarts)
+    ]
+    best: Mixture | None = None
+    best_score = np.inf
+    for gmm in models:
+        # small matrices: BLAS threads only contend (6x slower on a loaded 2-core box); the
+        # limit is scoped to this call and restored after it
+        with threadpool_limits(limits=1):
+            gmm.fit(data)
+        mix = Mixture(
+            weights=np.asarray(gmm.weights_, dtype=float).copy(),
+            means=np.asarray(gmm.means_, dtype=float).copy(),
+            covariances=np.asarray(gmm.covariances_, dtype=float).copy(),
+        )
+        if target is not None and scale is not None:
+            score = _reproduction_error(mix, t_grid, target, scale)
+        else:
+            score = -float(gmm.score(data))
+        if score < best_score - 1e-12:
+            best, best_score = mix, score
+    assert best is not None  # at least one model was fitted
+    return best
 
 
 def responsibilities(mixture: Mixture, times: FloatArray) -> FloatArray:

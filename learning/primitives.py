@@ -24,6 +24,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from domains.errors import InputError
 from domains.files import write_atomic
+from domains.se3 import check_rigid, matrix_to_euler, quat_to_matrix
 from learning.gmr import Mixture, fit_mixture, regress
 
 FloatArray = NDArray[np.float64]
@@ -59,18 +60,6 @@ class Trajectory:
     def position_std(self) -> FloatArray:
         """(n, 3) standard deviation of the position along the base axes (m)."""
         return np.sqrt(np.clip(np.diagonal(self.covariances[:, :3, :3], axis1=1, axis2=2), 0.0, None))
-
-
-def _check_pose(T: Any, name: str) -> FloatArray:
-    arr = np.asarray(T, dtype=float)
-    if arr.shape != (4, 4) or not np.all(np.isfinite(arr)):
-        raise PrimitiveError(f"{name} must be a finite 4x4 matrix, got shape {arr.shape}")
-    R = arr[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) <= 0:
-        raise PrimitiveError(f"{name} has a rotation block that is not a proper rotation")
-    if not np.allclose(arr[3], [0.0, 0.0, 0.0, 1.0], atol=1e-9):
-        raise PrimitiveError(f"{name} last row must be [0, 0, 0, 1]")
-    return arr
 
 
 def _wxyz_to_rot(q: FloatArray) -> Rotation:
@@ -227,7 +216,7 @@ class Primitive:
         T_base_gripper = T_base_part @ T_part_gripper; covariances are carried through the
         same rotation (position) and the rotation-vector Jacobian (orientation).
         """
-        T_bp = _check_pose(T_base_part, "T_base_part")
+        T_bp = check_rigid(T_base_part, "T_base_part")
         t, mean, cov = self.regress(n_steps)
         n = t.shape[0]
         ref = _wxyz_to_rot(self.q_ref[None, :])[0]
@@ -314,10 +303,10 @@ class Primitive:
 
 
 def euler_xyz(poses_or_quats: FloatArray) -> FloatArray:
-    """Paper Eq. 15 angles (psi about X, theta about Y, phi about Z; R = Rz Ry Rx) in rad, (n, 3).
+    """Paper Eq. 15 angles (psi, theta, phi) in rad, (n, 3), unwrapped along the sequence.
 
     Takes (n, 4, 4) poses or (n, 4) w, x, y, z quaternions; for display only.
     """
     arr = np.asarray(poses_or_quats, dtype=float)
-    rot = Rotation.from_matrix(arr[:, :3, :3]) if arr.ndim == 3 else _wxyz_to_rot(arr)
-    return np.asarray(np.unwrap(rot.as_euler("xyz"), axis=0))
+    mats = arr if arr.ndim == 3 else np.stack([quat_to_matrix(q) for q in arr])
+    return np.asarray(np.unwrap(np.array([matrix_to_euler(m) for m in mats]), axis=0))

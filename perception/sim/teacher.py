@@ -80,7 +80,7 @@ def _approach(st: Style, pose: tuple[float, float, float], yaw: float, until: fl
 
 
 # Every motion has at most three phases, like the paper's three Gaussians: a free approach to
-# a pre-contact pose (minimum jerk), the working motion at constant speed, and for placing and
+# a pre-contact pose (minimum jerk), the working motion at constant speed, and for aligning and
 # striking a short hold in contact. Repetitions (more strikes, turns, strokes) are the
 # executor's job: it repeats the primitive until the postcondition holds (paper 5).
 
@@ -89,8 +89,7 @@ def _inserting(st: Style, g: TeachGeometry) -> list[Keyframe]:
     # carried part over the hole, straight down to its goal; a symmetric part: yaw stays loose
     yaw = 0.3 * st.yaw
     return _approach(st, (0.0, 0.0, 0.04), yaw, 0.45) + [
-        Keyframe(0.85, (0.0, 0.0, 0.0), yaw, exact=True, linear=True),
-        Keyframe(1.0, (0.0, 0.0, 0.0), yaw, exact=True),
+        Keyframe(1.0, (0.0, 0.0, 0.0), yaw, exact=True, linear=True),
     ]
 
 
