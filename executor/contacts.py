@@ -51,7 +51,7 @@ ENGAGEMENTS: dict[str, Engagement] = {
     # the jaw slides over the head: a few mm of play laterally, the flats need the angle
     # (modulo the head's symmetry); the TCP sits half a head height below the top
     "wrench": Engagement(
-        lateral=0.0025, height=0.005, height_tol=0.004, angle_tol=np.deg2rad(10.0)
+        lateral=0.004, height=0.005, height_tol=0.004, angle_tol=np.deg2rad(3.0)
     ),
     # the blade must go into the slot: tight laterally (a compliant tip centres within ~1.5 mm)
     "screwdriver": Engagement(
@@ -104,7 +104,8 @@ class AssemblyPhysics:
 
     def __init__(self, world: World) -> None:
         self.world = world
-        self.engaged_at: dict[str, FloatArray] = {}  # tool -> T_part_tcp when it engaged
+        self.suspended: set[str] = set()  # tools being taken away: they engage nothing
+        self.engaged_at: dict[str, float] = {}  # tool -> its angle about the socket axis (rad)
 
     def try_seat(self, part: str) -> int | None:
         """Seat a just-released part in the socket it stands in, if aligned; the socket index or None."""
@@ -156,35 +157,57 @@ class AssemblyPhysics:
         for tool in list(w.mounted.values()):
             rule = ENGAGEMENTS.get(tool)
             obj = w.objects[tool]
-            if rule is None or obj.tcp is None:
+            if rule is None or obj.tcp is None or tool in self.suspended:
                 continue
             T_tcp = w.pose(tool) @ obj.tcp
+            body = w.model.body(tool).id
+            w.data.xfrc_applied[body] = 0.0
             if tool in w.engaged:
                 part = w.engaged[tool]
-                T_now = inv(w.pose(part)) @ T_tcp
-                if np.linalg.norm(T_now[:3, 3] - self.engaged_at[tool][:3, 3]) > SLIP:
+                if not self._engages(tool, rule, part, T_tcp, slack=1.5, angle=False):
+                    LOG.debug("%s slipped off %s at t=%.2f", tool, part, w.data.time)
                     self.disengage(tool)
+                    continue
+                # the jaw / blade drives the head: the part turns as much as the tool about its axis
+                si, _ = w.seated[part]
+                M = w.socket_pose(si)
+                yaw = _yaw_in(M, T_tcp)
+                delta = wrap(yaw - self.engaged_at[tool])
+                if abs(delta) > 1e-6:
+                    w.turn_seated(part, delta)
+                    # the friction the turn overcomes loads the tool (and so the arm's joints)
+                    w.data.xfrc_applied[body, 3:6] = -np.sign(delta) * w.friction.hinge * M[:3, 2]
+                self.engaged_at[tool] = yaw
                 continue
             for part in w.seated:
                 if self._engages(tool, rule, part, T_tcp):
-                    w.weld(f"engage:{tool}:{part}", tool, part)
                     w.engaged[tool] = part
-                    self.engaged_at[tool] = inv(w.pose(part)) @ T_tcp
+                    LOG.debug("%s engaged %s at t=%.2f", tool, part, w.data.time)
+                    si, _ = w.seated[part]
+                    self.engaged_at[tool] = _yaw_in(w.socket_pose(si), T_tcp)
                     break
 
-    def _engages(self, tool: str, rule: Engagement, part: str, T_base_tcp: FloatArray) -> bool:
+    def _engages(
+        self,
+        tool: str,
+        rule: Engagement,
+        part: str,
+        T_base_tcp: FloatArray,
+        slack: float = 1.0,
+        angle: bool = True,
+    ) -> bool:
         w = self.world
         _, top, _ = part_extent(w, part)
         T = inv(w.pose(part)) @ T_base_tcp
-        if np.hypot(T[0, 3], T[1, 3]) > rule.lateral:
+        if np.hypot(T[0, 3], T[1, 3]) > slack * rule.lateral:
             return False
-        if abs((top - T[2, 3]) - rule.height) > rule.height_tol:
+        if abs((top - T[2, 3]) - rule.height) > slack * rule.height_tol:
             return False
         # the TCP's z points down the part axis; its x sets the blade / jaw angle
         if T[2, 2] > -np.cos(SEAT_TILT):
             return False
         order = w.objects[part].symmetry_order
-        if order == 0:
+        if order == 0 or not angle:
             return True
         order = max(order, 1)
         yaw = np.arctan2(T[1, 0], T[0, 0])
@@ -194,10 +217,15 @@ class AssemblyPhysics:
         """Free an engaged tool (all tools when None)."""
         w = self.world
         for t in [tool] if tool is not None else list(w.engaged):
-            part = w.engaged.pop(t, None)
-            if part is not None:
-                w.unweld(f"engage:{t}:{part}")
+            w.engaged.pop(t, None)
             self.engaged_at.pop(t, None)
+            w.data.xfrc_applied[w.model.body(t).id] = 0.0
+
+
+def _yaw_in(T_base_frame: FloatArray, T_base_tcp: FloatArray) -> float:
+    """Angle (rad) of the TCP's x axis about the frame's z axis."""
+    T = inv(T_base_frame) @ T_base_tcp
+    return float(np.arctan2(T[1, 0], T[0, 0]))
 
 
 def arm_contact_force(world: World, arm: str) -> tuple[float, str]:

@@ -10,8 +10,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import logging
+
 import mujoco
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from executor import ik
 from executor.contacts import AssemblyPhysics, arm_contact_force
@@ -19,6 +22,7 @@ from executor.frames import FloatArray, inv
 from executor.world import World
 
 CONTROL_HZ = 100.0
+LOG = logging.getLogger("pad.executor")
 
 
 class Unreachable(Exception):
@@ -84,6 +88,8 @@ class Driver:
             self.qadr = np.array([m.joint(j).qposadr[0] for j in joints])
             self.act = np.array([m.actuator(j).id for j in joints])
             self.force_limit = np.abs(m.actuator_forcerange[self.act]).max(axis=1)
+            kp = m.actuator_gainprm[self.act, 0]
+            self.lag = np.where(kp > 0, -m.actuator_biasprm[self.act, 2] / np.maximum(kp, 1e-9), 0.0)
             lo, hi = m.jnt_range[[m.joint(j).id for j in joints]].T
             self.q_lo, self.q_hi = lo, hi
             vmax = []
@@ -126,6 +132,8 @@ class Driver:
                     f"waypoint {i + 1}/{len(poses)}: no IK solution "
                     f"({r.error_pos * 1000:.1f} mm, {np.rad2deg(r.error_rot):.1f} deg off)"
                 )
+            if out and np.abs(np.asarray(r.q) - q).max() > 0.5:
+                LOG.debug("IK jump at waypoint %d: %.2f rad", i, float(np.abs(np.asarray(r.q) - q).max()))
             q = np.asarray(r.q)
             out.append(q)
         return np.array(out)
@@ -145,9 +153,14 @@ class Driver:
         dts = np.maximum(dts, need.max(axis=1))
         knot_t = np.concatenate([[0.0], np.cumsum(dts)])
         n_ticks = int(np.ceil(knot_t[-1] * CONTROL_HZ)) + 1
+        # a C2 joint path through the IK waypoints, at rest at both ends
+        path = CubicSpline(knot_t, knots_q, axis=0, bc_type="clamped")
+        speed = path.derivative()
         for k in range(1, n_ticks + 1):
             t = min(k / CONTROL_HZ, knot_t[-1])
-            cmd = np.array([np.interp(t, knot_t, knots_q[:, j]) for j in range(knots_q.shape[1])])
+            # velocity feed-forward through the set point: a position servo kp (q* - q) - kv dq
+            # lags a ramp by kv/kp * dq, so the set point leads by that much
+            cmd = path(t) + self.lag * speed(t)
             out = self._tick(cmd)
             if not out.ok:
                 return out
@@ -190,6 +203,12 @@ class Driver:
         self._over = np.where(
             over, getattr(self, "_over", np.zeros(len(force))) + 1.0 / CONTROL_HZ, 0.0
         )
+        if (self._over >= self.limits.torque_hold).any() and LOG.isEnabledFor(logging.DEBUG):
+            m = self.world.model
+            for i in range(d.ncon):
+                c = d.contact[i]
+                LOG.debug("  contact %s / %s dist %.4f", m.body(m.geom_bodyid[c.geom1]).name,
+                          m.body(m.geom_bodyid[c.geom2]).name, c.dist)
         if (self._over >= self.limits.torque_hold).any():
             j = int(np.argmax(self._over))
             name = self.world.robot.arms[self.arm].joints[j] if self.world.robot else str(j)

@@ -42,6 +42,10 @@ T_PART_TCP = rot_x(np.pi)
 #: Tools mounted along the wrist axis (their TCP straight ahead of the gripper): a screwdriver
 #: turns with the last wrist joint, as in the paper's Fig. 27. Others use their catalogue grasp.
 AXIAL_MOUNT = ("screwdriver",)
+#: The robot replays some primitives slower than the teacher showed them (its servos lag).
+SLOWDOWN = {"wrenching": 2.0, "screwing": 2.0, "inserting": 1.5, "aligning": 1.5}
+#: Tools are fixed this far (m) beyond the grasp centre: at the finger tips.
+TOOL_GRIP_DEPTH = 0.03
 
 
 @dataclass(frozen=True)
@@ -105,6 +109,7 @@ class Executor:
         budget: Budget | None = None,
         limits: Limits | None = None,
         friction: Friction | None = None,
+        active_arm: str = "left",
     ) -> None:
         self.catalogue = catalogue
         self.objects: dict[str, ObjectModel] = {
@@ -131,6 +136,9 @@ class Executor:
             a: Driver(self.world, self.physics, a, limits=limits, log=self.log)
             for a in self.world.arms
         }
+        for arm in self.world.arms:
+            if arm != active_arm:
+                self.world.park(arm)
         self.keyframes: list[tuple[str, float]] = []  # (label, sim time) for renders
         self.on_keyframe = None  # optional callback(label) set by renderers
 
@@ -235,6 +243,16 @@ class Executor:
             )
         return rep
 
+    def place(self, part: str, frame: str, S: FloatArray) -> bool:
+        """The operator puts ``part`` at state S (4x4, in ``frame``'s model frame) and lets it settle.
+
+        For starting a step from the state an earlier step leaves; True when the part sits in a hole.
+        """
+        self.world.set_object_pose(part, self.world.pose(frame) @ np.asarray(S, dtype=float))
+        seated = self.physics.try_seat(part) is not None
+        self._do(self.drivers[self.world.arms[0]].hold(0.2))
+        return seated
+
     # ---- observation ------------------------------------------------------------------------
     def _state(self, st: GroundedStep, observed: bool) -> FloatArray:
         assert st.part is not None and st.frame is not None
@@ -312,25 +330,30 @@ class Executor:
         drv = self.drivers[arm]
         # reach the primitive's start first (the demos started from random poses above the part)
         self._do(drv.move_to(poses[0], 1.2))
-        self._do(drv.follow(np.asarray(traj.times), poses))
+        self._do(drv.follow(np.asarray(traj.times) * SLOWDOWN.get(action, 1.0), poses))
+        if LOG.isEnabledFor(logging.DEBUG):
+            E = inv(poses[-1]) @ drv.gripper_pose()
+            LOG.debug("%s end: grasp centre off by %s mm, %.2f deg", action, np.round(E[:3, 3] * 1e3, 2),
+                      np.degrees(np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2, -1, 1))))
         return poses[-1]
 
     def _mount_pose(self, arm: str, tool: str) -> FloatArray | None:
         """T_gripper_tool of a mounted tool (None: the catalogue grasp)."""
         obj = self.objects[tool]
-        if tool not in AXIAL_MOUNT or obj.tcp is None or not obj.grasps:
+        if not obj.grasps:
             return None
+        if tool not in AXIAL_MOUNT or obj.tcp is None:
+            # held at the finger tips, so the long fingers stay clear of what the tool works on
+            return trans(0, 0, TOOL_GRIP_DEPTH) @ inv(obj.grasps[0])
         tcp = self._tcp(tool)
         reach = float(np.linalg.norm(tcp[:3, 3] - obj.grasps[0][:3, 3]))
         return trans(0, 0, reach) @ inv(tcp)
 
     def _tcp(self, tool: str) -> FloatArray:
         """The tool's working frame with z along the approach (flipped if the catalogue's points back)."""
-        obj = self.objects[tool]
-        assert obj.tcp is not None
-        tcp = np.asarray(obj.tcp, dtype=float)
-        approach = obj.grasps[0][:3, 2] if obj.grasps else np.array([0.0, 0.0, -1.0])
-        return tcp @ rot_x(np.pi) if tcp[:3, 2] @ approach < -0.5 else tcp
+        tcp = self.objects[tool].tcp
+        assert tcp is not None
+        return np.asarray(tcp, dtype=float)
 
     def _tool_tcp_gripper(self, arm: str, tool: str) -> FloatArray:
         T_gripper_tool = inv(self.drivers[arm].gripper_pose()) @ self.world.pose(
@@ -446,7 +469,11 @@ class Executor:
         self._follow_primitive(st.arm, st.action, anchor, self._tool_tcp_gripper(st.arm, tool))
         self._do(self.drivers[st.arm].hold(0.1))
         self.physics.disengage(tool)
-        self._lift(st.arm, 0.05)
+        self.physics.suspended.add(tool)
+        try:
+            self._lift(st.arm, 0.05)
+        finally:
+            self.physics.suspended.discard(tool)
 
 
 #: Robot skill per action (a registry: add an action by adding its handler).

@@ -111,9 +111,19 @@ def object_model(spec: ObjectSpec) -> ObjectModel:
         grasps=tuple(np.asarray(g) for g in spec.grasps),
         symmetry_order=int(spec.symmetry.order),
         rgba=(float(rgba[0]), float(rgba[1]), float(rgba[2]), 1.0),
-        tcp=None if spec.tip_T is None else np.asarray(spec.tip_T),
+        tcp=None if spec.tip_T is None else approach_tcp(spec),
         thread_pitch=float(spec.thread_pitch or 0.0),
     )
+
+
+def approach_tcp(spec: ObjectSpec) -> FloatArray:
+    """A tool's working frame with z along its approach (the catalogue's, flipped if it points back)."""
+    assert spec.tip_T is not None
+    tcp = np.asarray(spec.tip_T, dtype=float)
+    approach = np.asarray(spec.grasps[0])[:3, 2] if spec.grasps else np.array([0.0, 0.0, -1.0])
+    if tcp[:3, 2] @ approach < -0.5:
+        return tcp @ np.diag([1.0, -1.0, -1.0, 1.0])  # half turn about x
+    return tcp
 
 
 def sockets_of(obj: ObjectModel) -> list[Socket]:
@@ -417,6 +427,21 @@ class World:
             if aid >= 0:
                 self.data.ctrl[aid] = 0.02
 
+    def park(self, arm: str, outward: float = 0.9) -> None:
+        """Swing an idle arm's shoulder (first joint) outward by ``outward`` rad, out of the other's way."""
+        if self.robot is None:
+            return
+        joint = self.robot.arms[arm].joints[0]
+        sign = -1.0 if arm == "right" else 1.0
+        j = self.model.joint(joint)
+        lo, hi = self.model.jnt_range[j.id]
+        q = float(np.clip(self.data.qpos[j.qposadr[0]] + sign * outward, lo, hi))
+        self.data.qpos[j.qposadr[0]] = q
+        aid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, joint)
+        if aid >= 0:
+            self.data.ctrl[aid] = q
+        mujoco.mj_forward(self.model, self.data)
+
     # ---- names and poses --------------------------------------------------------------------
     def _gripper_body(self, arm: str) -> str:
         return f"{arm}_gripper_base"
@@ -578,6 +603,18 @@ class World:
         s = self.sockets[si]
         self.unweld(f"seat:{s.name}:{c}:{part}")
         self.unweld(f"thread:{s.name}:{c}")
+
+    def turn_seated(self, part: str, delta: float) -> None:
+        """Turn a seated part about its socket axis by ``delta`` rad (a threaded part advances with it)."""
+        si, c = self.seated[part]
+        s = self.sockets[si]
+        m, d = self.model, self.data
+        js, jh = m.joint(f"{s.name}/slide{c}"), m.joint(f"{s.name}/hinge{c}")
+        d.qpos[jh.qposadr[0]] += delta
+        pitch = self.objects[part].thread_pitch
+        if pitch > 0:
+            d.qpos[js.qposadr[0]] += -pitch / (2 * np.pi) * delta
+        d.qvel[jh.dofadr[0]] = d.qvel[js.dofadr[0]] = 0.0
 
     def carrier_joints(self, part: str) -> tuple[float, float]:
         """(slide m, hinge rad) of the carrier a seated part rides on."""
