@@ -150,8 +150,13 @@ class RGBDCamera:
         k = self.intrinsics
         T_world_cam = np.asarray(T_world_cam, dtype=np.float64)
         scene, tri_all, col_all, first_tri = _scene(bodies)
+        # open3d casts pixel u through u + 0.5; OpenCV (and depth_to_cloud) put pixel centres
+        # at integer u: shift the principal point by half a pixel so the two agree
+        K = k.matrix()
+        K[0, 2] += 0.5
+        K[1, 2] += 0.5
         rays = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
-            o3d.core.Tensor.from_numpy(k.matrix()), o3d.core.Tensor.from_numpy(np.linalg.inv(T_world_cam)), k.width, k.height
+            o3d.core.Tensor.from_numpy(K), o3d.core.Tensor.from_numpy(np.linalg.inv(T_world_cam)), k.width, k.height
         )
         hit = scene.cast_rays(rays)
         z = hit["t_hit"].numpy()  # ray directions have unit z in the camera: t = depth
