@@ -84,7 +84,7 @@ class RecognizerEvidence:
 
     def __init__(
         self,
-        recognizer: Any,
+        recognizer: Any | Callable[[str], Any],
         scan: ScanFn,
         *,
         parts: Sequence[str],
@@ -93,7 +93,10 @@ class RecognizerEvidence:
         cache_file: str | os.PathLike[str] | None = None,
         name: str = "recognizer",
     ) -> None:
-        self.recognizer = recognizer
+        # A recogniser, or a factory kind -> recogniser called only on a cache miss (templates
+        # are expensive to build and a full cache needs none).
+        self._recognizer = recognizer
+        self._built: dict[str, Any] = {}
         self.scan = scan
         self.parts = tuple(parts)
         self.tools = tuple(tools)
@@ -109,6 +112,31 @@ class RecognizerEvidence:
                 self._cache = {}  # a damaged cache is rebuilt, never trusted
         self._confusions: dict[str, Confusion] = {}
 
+    def _persist(self) -> None:
+        """Merge our outcomes into the cache file (other processes may be filling it too)."""
+        if self._cache_file is None:
+            return
+        merged: dict[str, Any] = {}
+        if self._cache_file.is_file():
+            try:
+                merged = dict(json.loads(self._cache_file.read_text(encoding="utf-8")))
+            except (json.JSONDecodeError, TypeError, ValueError):
+                merged = {}
+        merged.update(self._cache)
+        write_atomic(self._cache_file, json.dumps(merged, sort_keys=True, indent=0))
+
+    def recognizer(self, kind: str) -> Any:
+        """The recogniser used for `kind` (built on first use when given a factory)."""
+        if hasattr(self._recognizer, "find"):
+            return self._recognizer
+        if kind not in self._built:
+            self._built[kind] = self._recognizer(kind)
+        return self._built[kind]
+
+    def cached(self, object_id: str, kind: str, seed: int) -> bool:
+        """Whether the outcome of this scan is already known."""
+        return f"{kind}/{object_id}/{int(seed)}" in self._cache
+
     def _vocab(self, kind: str) -> tuple[str, ...]:
         return self.parts if kind == "part" else self.tools
 
@@ -121,12 +149,11 @@ class RecognizerEvidence:
             raise InputError(f"unknown {kind} '{object_id}'; known: {', '.join(self._vocab(kind))}")
         key = f"{kind}/{object_id}/{int(seed)}"
         if key not in self._cache:
-            detections = self.recognizer.find(self.scan(object_id, int(seed)))
+            detections = self.recognizer(kind).find(self.scan(object_id, int(seed)))
             vocab = set(self._vocab(kind))
             best = next((d.name for d in detections if d.name in vocab), None)
             self._cache[key] = best
-            if self._cache_file is not None:
-                write_atomic(self._cache_file, json.dumps(self._cache, sort_keys=True))
+            self._persist()
         return self._cache[key]
 
     def confusion(self, kind: str) -> Confusion:
@@ -134,7 +161,7 @@ class RecognizerEvidence:
         _check_kind(kind)
         if kind not in self._confusions:
             labels = (*self._vocab(kind), NO_TOOL)
-            pairs = [
+            pairs: list[tuple[str | None, str | None]] = [
                 (obj, self.decide(obj, kind, s)) for obj in self._vocab(kind) for s in self.calibration_seeds
             ]
             if kind == "tool":
@@ -166,3 +193,67 @@ def confusion_from_accuracy(
     if none_label:
         m[labels.index(NO_TOOL), labels.index(NO_TOOL)] = n
     return Confusion(labels, m)
+
+
+# ------------------------------------------------------------------------------------------
+# The simulated PAD rig (perception.sim): scans of one object on the turntable, and templates
+
+
+def rig_scan(object_id: str, seed: int) -> np.ndarray:
+    """One view of `object_id` on the turntable at a seeded yaw, offset and turn: (N,6) points.
+
+    Mirrors the perception issue's Table 1 "plain" condition: the object's points above the
+    turntable, extracted as the PAD rig does, in the camera frame.
+    """
+    from domains.catalogue import load_catalogue
+    from perception.meshes import object_mesh, resting_pose
+    from perception.sim.camera import Body
+    from perception.sim.turntable import Turntable, object_views, rot_z
+
+    spec = load_catalogue().get(object_id)
+    rng = np.random.default_rng([int(seed), 9001])
+    T = rot_z(float(rng.uniform(0, 2 * np.pi)))
+    T[:2, 3] = rng.uniform(-0.03, 0.03, size=2)
+    tt = Turntable()
+    angle = float(rng.uniform(0, 2 * np.pi))
+    frame = tt.view([Body(object_mesh(spec), T @ resting_pose(spec), object_id)], angle,
+                    seed=int(rng.integers(2**31 - 1)))
+    return object_views(tt, [frame], [angle])[0]
+
+
+def rig_templates(objects: Sequence[str], *, seed: int = 12345, n_views: int = 4) -> dict[str, list[np.ndarray]]:
+    """Per object, `n_views` turntable views over a full turn (the paper's template extraction)."""
+    from domains.catalogue import load_catalogue
+    from perception.meshes import object_mesh, resting_pose
+    from perception.sim.camera import Body
+    from perception.sim.turntable import Turntable, object_views
+
+    cat = load_catalogue()
+    tt = Turntable()
+    out: dict[str, list[np.ndarray]] = {}
+    for o in objects:
+        spec = cat.get(o)
+        frames, angles = tt.scan([Body(object_mesh(spec), resting_pose(spec), o)], n_views, seed=seed)
+        out[o] = [v for v in object_views(tt, frames, angles) if len(v) >= 30]
+    return out
+
+
+def rig_provider(
+    parts: Sequence[str],
+    tools: Sequence[str],
+    *,
+    calibration_seeds: Sequence[int],
+    cache_file: str | os.PathLike[str] | None = None,
+) -> RecognizerEvidence:
+    """The real recogniser (one per kind, templates of that kind only) on simulated rig scans."""
+
+    def factory(kind: str) -> Any:
+        from perception.recognition import Recognizer
+
+        templates: dict[str, Any] = dict(rig_templates(parts if kind == "part" else tools))
+        return Recognizer(templates, seed=0)
+
+    return RecognizerEvidence(
+        factory, rig_scan, parts=parts, tools=tools, calibration_seeds=calibration_seeds,
+        cache_file=cache_file, name="recognizer-on-sim-rig",
+    )

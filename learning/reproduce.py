@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from domains.errors import InputError
 from domains.reproduce import Table
 from learning.actions.bayes import NO_TOOL, ActionPriors, ActionRecognizer, Confusion
 from learning.actions.hmm import SPOT_WINDOW, HMMClassifier
@@ -42,7 +43,12 @@ TEST_SUBJECTS = (1, 2, 3, 4)
 TRAIN_PER_ACTION = 20  # paper 3.3.1: "each model is trained with 20 sets of training data"
 TRIALS = 50
 QUICK_TRIALS = 6
-SCAN_SEEDS = 25  # distinct scans per object; recognition outcomes are reused across trials
+SCAN_SEEDS = 6  # distinct evaluation scans per object; outcomes are reused across trials
+#: Scans on which the recogniser's confusion matrices are measured (disjoint from evaluation).
+CALIBRATION_SEEDS: tuple[int, ...] = tuple(range(1000, 1006))
+#: Evidence providers by name: the real recogniser on the simulated rig, or (when it cannot
+#: run) decisions drawn from the paper's Table 1 accuracies.
+EVIDENCE = ("recognizer", "paper-table1")
 MISSED = "missed"
 
 #: Paper Table 2 / Table 3 accuracies per action.
@@ -84,38 +90,55 @@ def fallback_evidence() -> ConfusionEvidence:
     return ConfusionEvidence(part, tool, name="paper-table1-confusion")
 
 
-def evidence_provider() -> EvidenceProvider:
-    """The evidence provider of the evaluation (see docs/actions.md for which one and why)."""
-    return fallback_evidence()
+def evidence_cache_file() -> Path:
+    """Where recognition outcomes per (object, scan seed) are kept between runs."""
+    from platformdirs import user_cache_dir
+
+    return Path(user_cache_dir("pad")) / "evidence" / "recognition-v1.json"
+
+
+def evidence_provider(name: str = "recognizer") -> EvidenceProvider:
+    """The evidence provider called `name` (see EVIDENCE)."""
+    if name == "recognizer":
+        from learning.evidence import rig_provider
+
+        return rig_provider(PARTS, TOOLS, calibration_seeds=CALIBRATION_SEEDS, cache_file=evidence_cache_file())
+    if name == "paper-table1":
+        return fallback_evidence()
+    raise InputError(f"unknown evidence provider '{name}'; known: {', '.join(EVIDENCE)}")
 
 
 @functools.lru_cache(maxsize=4)
-def train(train_subject: int = TRAIN_SUBJECT, seed: int = 0) -> Trained:
+def train(
+    train_subject: int = TRAIN_SUBJECT, seed: int = 0, per_action: int = TRAIN_PER_ACTION,
+    evidence: str = "recognizer",
+) -> Trained:
     """HMMs (paper configuration) and object/action priors learned from one subject."""
     seqs, labels = [], []
     for ai, action in enumerate(ACTIONS):
-        for j in range(TRAIN_PER_ACTION):
+        for j in range(per_action):
             seqs.append(simulate_action(action, subject=train_subject, seed=seed * 10_000 + ai * 100 + j))
             labels.append(action)
     hmm = HMMClassifier.paper(seed=seed).fit(seqs, labels)
-    evidence = evidence_provider()
+    provider = evidence_provider(evidence)
     tasks = simulate_task_sequences(40, seed=seed)
     priors = ActionPriors.from_sequences(
         tasks,
         actions=ACTIONS,
         parts=PARTS,
         tools=TOOLS,
-        part_confusion=evidence.confusion("part"),
-        tool_confusion=evidence.confusion("tool"),
+        part_confusion=provider.confusion("part"),
+        tool_confusion=provider.confusion("tool"),
     )
-    return Trained(hmm, priors, evidence)
+    return Trained(hmm, priors, provider)
 
 
 def trials(quick: bool, seed: int) -> list[dict[str, Any]]:
     """One spec per (test subject, action), each with its own seed."""
     n = QUICK_TRIALS if quick else TRIALS
     return [
-        {"train_subject": TRAIN_SUBJECT, "test_subject": s, "action": a, "n": n, "seed": seed}
+        {"train_subject": TRAIN_SUBJECT, "test_subject": s, "action": a, "n": n, "seed": seed,
+         "train_per_action": TRAIN_PER_ACTION, "evidence": "recognizer"}
         for s in TEST_SUBJECTS
         for a in ACTIONS
     ]
@@ -123,13 +146,17 @@ def trials(quick: bool, seed: int) -> list[dict[str, Any]]:
 
 def run(spec: dict[str, Any]) -> dict[str, Any]:
     """Run one batch of trials: HMM-only and Bayesian decisions per trial."""
-    trained = train(int(spec["train_subject"]), int(spec["seed"]))
+    trained = train(int(spec["train_subject"]), int(spec["seed"]),
+                    int(spec.get("train_per_action", TRAIN_PER_ACTION)),
+                    str(spec.get("evidence", "recognizer")))
     action, subject, base = str(spec["action"]), int(spec["test_subject"]), int(spec["seed"])
     ai = ACTIONS.index(action)
     hmm_only = ActionRecognizer(trained.hmm, None)
     bayes = ActionRecognizer(trained.hmm, trained.priors)
     labels = hmm_only.labels
-    out_hmm, out_bayes, psi = [], [], []
+    out_hmm: list[str] = []
+    out_bayes: list[str] = []
+    psi: list[list[str | None]] = []
     for j in range(int(spec["n"])):
         trial_seed = ((base * 10 + subject) * 100 + ai) * 1000 + j
         rng = np.random.default_rng([trial_seed, 77])
@@ -145,15 +172,16 @@ def run(spec: dict[str, Any]) -> dict[str, Any]:
         session = simulate_session([action], subject=subject, seed=trial_seed)
         start, end, _ = session.segments[0]
         n_frames = session.angles.shape[0]
-        for rec, sink, pp, tp in (
+        runs: list[tuple[ActionRecognizer, list[str], Any, Any]] = [
             (hmm_only, out_hmm, None, None),
             (bayes, out_bayes, part_probs, tool_probs),
-        ):
+        ]
+        for rec, sink, pp, tp in runs:
             dec, _ = rec.window_decisions(session.angles, pp, tp, window=SPOT_WINDOW)
             k = segment_vote(dec, start, end, n_frames, SPOT_WINDOW)
             sink.append(MISSED if k < 0 else labels[k])
         psi.append([part, psi_p, tool, psi_t])
-    return {**spec, "hmm": out_hmm, "bayes": out_bayes, "evidence": psi,
+    return {**spec, "hmm": out_hmm, "bayes": out_bayes, "decisions": psi,
             "evidence_provider": trained.evidence.name, "temperature": trained.hmm.temperature}
 
 
@@ -172,15 +200,15 @@ def _markdown_confusion(title: str, conf: dict[str, dict[str, float]], paper: di
     lines = [f"**{title}**", "", "| test type | " + " | ".join(cols) + " | accuracy | paper |",
              "|---" * (len(cols) + 3) + "|"]
     for a in ACTIONS:
-        cells = [("**%.2f**" % conf[a][c]) if c == a else ("%.2f" % conf[a][c] if conf[a][c] > 0 else "–")
+        cells = [f"**{conf[a][c]:.2f}**" if c == a else (f"{conf[a][c]:.2f}" if conf[a][c] > 0 else "–")
                  for c in cols]
         lines.append(f"| {a} | " + " | ".join(cells) + f" | **{conf[a][a]:.2f}** | {paper[a]:.2f} |")
     return "\n".join(lines)
 
 
 def _evidence_accuracy(results: list[dict[str, Any]]) -> dict[str, float]:
-    part = [p == q for r in results for p, q, _, _ in r["evidence"]]
-    tool = [t == u for r in results for _, _, t, u in r["evidence"]]
+    part = [p == q for r in results for p, q, _, _ in r["decisions"]]
+    tool = [t == u for r in results for _, _, t, u in r["decisions"]]
     return {"part": float(np.mean(part)) if part else float("nan"),
             "tool": float(np.mean(tool)) if tool else float("nan")}
 

@@ -172,6 +172,8 @@ class ActionPriors:
             return w
         for k, v in probs.items():
             key = _tool_key(k) if what == "tool" else str(k)
+            if what == "part" and key == NO_TOOL:
+                continue  # "nothing recognised" is not a part; its mass is spread by the rest
             if key not in vocab:
                 raise InputError(f"unknown {what} '{key}'; known: {', '.join(vocab)}")
             if not np.isfinite(v) or v < 0:
@@ -181,14 +183,16 @@ class ActionPriors:
             raise InputError(f"{what} probabilities sum to zero")
         return w / w.sum()
 
-    def evidence(self, part_decision: str | None, tool_decision: str | None) -> tuple[dict[str, float], dict[str, float]]:
+    def evidence(
+        self, part_decision: str | None, tool_decision: str | None
+    ) -> tuple[dict[str, float], dict[str | None, float]]:
         """P(P | ψp), P(T | ψt) from the confusion matrices for the recognisers' decisions."""
         if self.part_confusion is None or self.tool_confusion is None:
             raise InputError("these priors carry no recogniser confusion matrices")
-        return (
-            self.part_confusion.given_decision(part_decision),
-            self.tool_confusion.given_decision(tool_decision),
-        )
+        tools: dict[str | None, float] = {
+            k: v for k, v in self.tool_confusion.given_decision(tool_decision).items()
+        }
+        return self.part_confusion.given_decision(part_decision), tools
 
 
 class ActionRecognizer:

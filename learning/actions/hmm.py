@@ -434,7 +434,7 @@ class HMMClassifier:
                 arrays[f"m{i}_means"] = m.means
                 arrays[f"m{i}_variances"] = m.variances
         buf = io.BytesIO()
-        np.savez(buf, **arrays)
+        np.savez(buf, **arrays)  # type: ignore[arg-type]
         write_atomic(d / "arrays.npz", buf.getvalue())
         meta = {
             "format": FORMAT,

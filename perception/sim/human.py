@@ -303,9 +303,9 @@ def _to_angles(
         drift[i] = 0.97 * drift[i - 1] + e[i]
     ang = ang + drift
     glitches = rng.random(n) < 0.01
-    for i in np.flatnonzero(glitches):
-        j = rng.integers(0, 4)
-        ang[i : i + int(rng.integers(2, 5)), j] += np.deg2rad(rng.uniform(10, 20)) * rng.choice([-1, 1])
+    for g in np.flatnonzero(glitches):
+        j = int(rng.integers(0, 4))
+        ang[g : g + int(rng.integers(2, 5)), j] += np.deg2rad(rng.uniform(10, 20)) * rng.choice([-1, 1])
     return ang
 
 

@@ -21,7 +21,7 @@ def _signals(n: int, seed: int, k: int = 2, phase: bool = True) -> tuple[list[np
     """
     rng = np.random.default_rng(seed)
     seqs, labels = [], []
-    for i in range(n):
+    for _ in range(n):
         for label, f in (("slow", 0.5), ("fast", 2.0), ("ramp", 0.0)):
             T = int(rng.integers(30, 60))
             t = np.arange(T) / 20.0
