@@ -287,12 +287,16 @@ def read_ply(path: str | os.PathLike[str]) -> np.ndarray:
         raise CloudError(f"{p}: malformed PLY header ({err})") from None
     if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
         raise CloudError(f"{p}: unknown PLY format '{fmt}'; known: ascii, binary_little_endian, binary_big_endian")
-    if not elements or elements[0][0] != "vertex":
-        raise CloudError(f"{p}: PLY has no leading vertex element")
-    _, n, props = elements[0]
+    if not any(e[0] == "vertex" for e in elements):
+        raise CloudError(f"{p}: PLY has no vertex element")
+    _, n, props = next(e for e in elements if e[0] == "vertex")
     names = [name for name, _ in props]
-    if not {"x", "y", "z"} <= set(names) or any(t is None for _, t in props):
-        raise CloudError(f"{p}: PLY vertices need scalar x y z properties")
+    if not {"x", "y", "z"} <= set(names):
+        raise CloudError(f"{p}: PLY vertices need x y z properties (have: {' '.join(names)})")
+    if n > MAX_POINTS:
+        raise CloudError(f"{p}: cloud has {n:,} points; at most {MAX_POINTS:,} are accepted")
+    if elements[0][0] != "vertex" or any(t is None for _, t in props):
+        return _read_ply_open3d(p)  # unusual layouts: open3d's reader walks every element
     if n > MAX_POINTS:
         raise CloudError(f"{p}: cloud has {n:,} points; at most {MAX_POINTS:,} are accepted")
     if n == 0:
@@ -326,6 +330,17 @@ def read_ply(path: str | os.PathLike[str]) -> np.ndarray:
         out = np.hstack([xyz, np.clip(rgb, 0.0, 1.0)])
     xyz_f, rgb_f = as_points(out)
     return xyz_f if rgb_f is None else np.hstack([xyz_f, rgb_f])
+
+
+def _read_ply_open3d(p: Path) -> np.ndarray:
+    import open3d as o3d
+
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+        pcd = o3d.io.read_point_cloud(p, format="ply", remove_nan_points=False, remove_infinite_points=False)
+    if len(pcd.points) == 0:
+        raise CloudError(f"{p}: PLY holds no readable vertices (empty or malformed)")
+    xyz, rgb = as_points(pcd)
+    return xyz if rgb is None else np.hstack([xyz, rgb])
 
 
 def write_ply(path: str | os.PathLike[str], cloud: Cloud) -> Path:

@@ -223,3 +223,17 @@ def test_depth_folder_rejects_an_8_bit_depth_png(tmp_path) -> None:
     (tmp_path / "f" / "depth.png").write_bytes(b"not a png at all")
     with pytest.raises(CloudError, match="PNG"):
         read_cloud(tmp_path / "f")
+
+
+def test_reads_ascii_ply_and_ply_whose_vertices_are_not_first(tmp_path) -> None:
+    text = (
+        "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+        "0 0 1 255 0 0\n0 1 1 0 0 255\n"
+    )
+    (tmp_path / "a.ply").write_text(text)
+    back = read_cloud(tmp_path / "a.ply")
+    assert back.shape == (2, 6) and np.allclose(back[1], [0, 1, 1, 0, 0, 1])
+    mesh = o3d.geometry.TriangleMesh.create_box()
+    o3d.io.write_triangle_mesh(str(tmp_path / "m.ply"), mesh, write_ascii=True)
+    assert read_cloud(tmp_path / "m.ply").shape == (8, 3)
