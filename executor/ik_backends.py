@@ -27,6 +27,8 @@ from robots.pinocchio_model import arm_model
 _posv = get_lapack_funcs("posv", (np.eye(2),))
 # the bare ufunc reduction: ndarray.any() goes through a Python wrapper costing about 1 us
 _any = np.logical_or.reduce
+# weight of the rotation term (3 - trace, about angle^2) against squared metres in the library search
+_LIBRARY_ROT_WEIGHT = 0.01
 
 
 @dataclass(frozen=True)
@@ -117,20 +119,24 @@ class PinocchioDLS:
         """Sample ``size`` configurations (fixed seed) and their site poses, to seed restarts near a target."""
         rng = np.random.default_rng(12345)
         self.lib_q = rng.uniform(self.lower, self.upper, size=(size, self.lower.size))
-        self.lib_p = np.empty((size, 3))
-        self.lib_R = np.empty((size, 3, 3))
+        # cost(k) = |p_k - p|^2 + w (3 - trace(R_k^T R)) = F[k] . [-2p, -w vec(R), 1] + |p|^2 + 3w,
+        # so one matrix-vector product ranks the library (rows: p_k, vec(R_k), |p_k|^2)
+        self._lib_features = np.empty((size, 13))
         for i, q in enumerate(self.lib_q):
             pin.forwardKinematics(self.model, self.data, q)
             M = pin.updateFramePlacement(self.model, self.data, self.frame_id)
-            self.lib_p[i] = M.translation
-            self.lib_R[i] = M.rotation
+            p = M.translation
+            self._lib_features[i, :3] = p
+            self._lib_features[i, 3:12] = M.rotation.ravel()
+            self._lib_features[i, 12] = p @ p
 
     def _library_seeds(self, T_target: np.ndarray, n: int) -> np.ndarray:
-        """The ``n`` library configurations whose site pose is closest to the target (position m + 0.1 m/rad)."""
-        dp = self.lib_p - T_target[:3, 3]
-        d_pos = np.einsum("ij,ij->i", dp, dp)
-        cos_sum = np.einsum("kij,ij->k", self.lib_R, T_target[:3, :3])  # trace(R_lib^T R_target)
-        cost = d_pos + 0.01 * (3.0 - cos_sum)
+        """The ``n`` library configurations whose site pose is closest to the target (m^2 + 0.01 m^2/rad^2)."""
+        w = np.empty(13)
+        w[:3] = -2.0 * T_target[:3, 3]
+        w[3:12] = -_LIBRARY_ROT_WEIGHT * T_target[:3, :3].ravel()
+        w[12] = 1.0
+        cost = self._lib_features.dot(w)  # up to a constant
         idx = np.argpartition(cost, n)[:n]
         return self.lib_q[idx[np.argsort(cost[idx])]]
 
@@ -145,17 +151,19 @@ class PinocchioDLS:
         lower, upper = self.lower, self.upper
         target = np.minimum(np.maximum(qn, lower), upper)
         held = target != qn
+        free = ~held
         for _ in range(2):
-            dq_held = (target - q) * held
-            Jf = J * ~held  # held joints' columns zeroed
+            base = np.where(held, target, q)  # held joints at their limit, the others as they are
+            Jf = J * free  # held joints' columns zeroed
             A = Jf.dot(Jf.T)
             A += lam * self._eye6
-            qn = q + dq_held + _posv(A, err - J.dot(dq_held))[1].dot(Jf)
+            qn = base + _posv(A, err - J.dot(base - q))[1].dot(Jf)
             target = np.minimum(np.maximum(qn, lower), upper)
             more = target != qn
             if not _any(more):
                 break
             held |= more
+            free = ~held
         return target
 
     def solve(
