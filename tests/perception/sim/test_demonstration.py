@@ -86,3 +86,25 @@ def test_pad_scan_and_demonstrate_bad_input_exit_2(tmp_path) -> None:
     (tmp_path / "d" / "f").write_text("x")
     r = CliRunner().invoke(app, ["demonstrate", "--out", str(tmp_path / "d")])
     assert r.exit_code == 2
+
+
+def test_part_models_fuse_from_the_folder_onto_the_catalogue_geometry(mini) -> None:
+    import open3d as o3d
+
+    from domains.catalogue import load_catalogue
+    from perception.meshes import object_mesh, resting_pose
+    from perception.modelling import fuse_demo_views
+
+    _, out = mini
+    spec = load_catalogue().get("baseboard")
+    model = fuse_demo_views(out, "baseboard")
+    mesh = object_mesh(spec)
+    mesh.transform(resting_pose(spec))  # the placement recorded in meta.json
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
+    d = scene.compute_distance(o3d.core.Tensor(model[:, :3].astype(np.float32))).numpy()
+    assert np.median(d) < 0.0015
+    meta = json.loads((out / "meta.json").read_text())
+    assert np.allclose(meta["placements"]["baseboard"], resting_pose(spec))
+    with pytest.raises(Exception, match="known: baseboard, bolt, hammer"):
+        fuse_demo_views(out, "drill")
