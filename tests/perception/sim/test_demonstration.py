@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from domains.errors import InputError
+from domains.errors import CloudError, InputError
 from pad.cli import app
 from perception.io import read_cloud
 from perception.sim.camera import RGBDCamera
@@ -106,5 +106,5 @@ def test_part_models_fuse_from_the_folder_onto_the_catalogue_geometry(mini) -> N
     assert np.median(d) < 0.0015
     meta = json.loads((out / "meta.json").read_text())
     assert np.allclose(meta["placements"]["baseboard"], resting_pose(spec))
-    with pytest.raises(Exception, match="known: baseboard, bolt, hammer"):
+    with pytest.raises(CloudError, match="known: baseboard, bolt, hammer"):
         fuse_demo_views(out, "drill")
