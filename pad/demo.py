@@ -1,0 +1,496 @@
+"""`pad demo`: the paper's scenario end to end, one function per stage (orchestration only).
+
+demonstration (simulated rig) -> object recognition -> action recognition -> skill scripts
+(states estimated per step, Eq. 24) -> PDDL 3.0 problem -> plan -> validation -> execution on the
+simulated Baxter -> report. Every algorithm lives in its package; this module only calls them in
+order, keeps what each stage produced, and hands it to `pad.report` after every stage so a run
+that stops half way still leaves a readable (partial) report.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from domains.errors import ExecutionError, InputError, PadError
+from domains.files import write_atomic
+
+REPORT_FORMAT = "pad.demo-report/1"
+#: The artefacts every complete run writes (issue 6 §1).
+ARTEFACTS = ("scripts.json", "problem.pddl", "plan.pddl", "execution.json", "index.md", "index.html")
+DOMAIN_FILE = Path(__file__).resolve().parents[1] / "domains" / "assembly" / "domain.pddl"
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """What to run: report folder, reduced run, seed, planner and its time-out (s)."""
+
+    out: Path
+    quick: bool = False
+    seed: int = 0
+    planner: str = "fast-downward"
+    timeout: float = 60.0
+    scenario: str = "paper"
+
+
+@dataclass(frozen=True)
+class StageRecord:
+    """One stage as it ran: status 'ok' | 'failed', wall and CPU seconds, one-line summary or error."""
+
+    name: str
+    title: str
+    status: str
+    seconds: float
+    cpu_seconds: float
+    summary: str = ""
+    error: str = ""
+    exit_code: int = 0
+
+
+@dataclass
+class Run:
+    """The run in progress: config, stage records, and each stage's outputs (JSON-able dicts + objects)."""
+
+    config: DemoConfig
+    records: list[StageRecord] = field(default_factory=list)
+    data: dict[str, Any] = field(default_factory=dict)  # JSON-able, shown in the report
+    objects: dict[str, Any] = field(default_factory=dict)  # live objects passed between stages
+    figures: dict[str, list[str]] = field(default_factory=dict)  # stage -> PNG paths relative to out
+    stopped: StageRecord | None = None
+    started: float = field(default_factory=time.perf_counter)
+
+    @property
+    def out(self) -> Path:
+        """The report folder."""
+        return self.config.out
+
+    def figure(self, stage: str, path: Path) -> None:
+        """Record a PNG written by a stage (kept relative to the report folder)."""
+        self.figures.setdefault(stage, []).append(path.relative_to(self.out).as_posix())
+
+
+# ----------------------------------------------------------------------------------- stages
+
+
+def stage_demonstration(run: Run) -> str:
+    """Simulate the human demonstration on the rig and write its folder (CONTRACTS.md §7)."""
+    from perception.sim.demonstration import DemoOptions, write_demonstration
+
+    quick = run.config.quick
+    opts = DemoOptions(part_views=4 if quick else 8, state_views=6 if quick else 8)
+    folder = run.out / "demonstration"
+    res = write_demonstration(folder, scenario=run.config.scenario, seed=run.config.seed, options=opts)
+    meta = json.loads((folder / "meta.json").read_text(encoding="utf-8"))
+    truth = json.loads((folder / "truth.json").read_text(encoding="utf-8"))
+    run.objects["demo_dir"] = folder
+    run.objects["truth"] = truth  # only for the report's ground-truth column, never for learning
+    run.data["demonstration"] = {
+        "folder": "demonstration/",
+        "objects": list(res.objects),
+        "views": {k: len(v) for k, v in meta["views"].items()},
+        "steps": res.steps,
+        "skeleton_samples": res.samples,
+        "rate_hz": meta.get("rate_hz"),
+        "state_views": opts.state_views,
+    }
+    return f"{len(res.objects)} objects scanned, {res.samples} skeleton samples, {res.steps} assembled-part models"
+
+
+def stage_recognition(run: Run) -> str:
+    """Recognise every object shown on the turntable (learning.induce.recognise_objects, rig templates)."""
+    from domains.catalogue import load_catalogue
+    from learning import induce as ind
+    from learning.evidence import rig_templates
+    from perception.recognition import Recognizer
+
+    cat = load_catalogue()
+    demo = ind.read_demo_folder(run.objects["demo_dir"])
+    # the rig's template library holds every catalogue object, so look-alikes compete
+    templates = rig_templates(cat.ids())
+    finder = Recognizer(templates, seed=run.config.seed)
+    seen: list[tuple[Any, Any]] = []
+
+    def find(view: Any) -> Any:  # the recogniser, recording its detections for the overlays
+        dets = finder.find(view)
+        seen.append((view, dets))
+        return dets
+
+    objects = ind.recognise_objects(demo, find, cat)
+    run.objects.update(demo=demo, catalogue=cat, recognised=objects)
+    overlays, k = [], 0
+    for obj, rec in zip(demo.objects, objects, strict=True):
+        views = seen[k:k + len(obj.views)]
+        k += len(obj.views)
+        hit = next(((v, d) for v, ds in views for d in ds[:1] if d.name == rec.name), None)
+        if hit is not None:
+            overlays.append((obj.folder, hit[0], templates[rec.name][0], hit[1].transform, rec.name, hit[1].score))
+    run.objects["recognition_overlays"] = overlays
+    rows = [{"shown": o.folder, "kind": o.kind, "recognised": o.name, "confidence": round(float(o.confidence), 3),
+             "views": len(d.views), "correct": o.name == o.folder,
+             "runner_up": next((n for n in o.scores if n != o.name), None)}
+            for o, d in zip(objects, demo.objects, strict=True)]
+    run.data["recognition"] = {"library": list(cat.ids()), "objects": rows,
+                               "accuracy": round(float(np.mean([r["correct"] for r in rows])), 3)}
+    ok = sum(r["correct"] for r in rows)
+    return f"{ok}/{len(rows)} objects recognised correctly"
+
+
+def stage_actions(run: Run) -> str:
+    """Spot the actions in the skeleton stream: HMMs (cached) fused with the object evidence (Eq. 8-13)."""
+    from platformdirs import user_cache_dir
+
+    from learning import induce as ind
+
+    demo = run.objects["demo"]
+    hmm = ind.trained_hmm(seed=0, cache_dir=Path(user_cache_dir("pad")) / "models")
+    recognizer = ind.action_recognizer(hmm, seed=run.config.seed)
+    part_probs, tool_probs = ind.object_evidence(run.objects["recognised"])
+    spotted = ind.spot_actions(demo.stream, recognizer, len(demo.states), part_probs, tool_probs)
+    run.objects["spotted"] = spotted
+    t = demo.stream.t
+    run.data["actions"] = {
+        "samples": int(len(t)),
+        "segments": [{"start": int(s.start), "end": int(s.end), "t_start_s": round(float(t[s.start]), 2),
+                      "t_end_s": round(float(t[min(s.end, len(t)) - 1]), 2),
+                      "action": s.action, "posterior": round(float(s.confidence), 3)} for s in spotted],
+        "evidence": "HMMs (paper configuration, simulated subject 0) fused with the recognised parts and tools",
+    }
+    return f"{len(spotted)} actions: {', '.join(s.action for s in spotted)}"
+
+
+def stage_scripts(run: Run) -> str:
+    """Assembly states per step and the skill scripts (Eq. 24): learning.induce; written as scripts.json."""
+    from domains.skills import write_skill_script
+    from learning import induce as ind
+    from perception.state import estimate_state
+
+    demo = run.objects["demo"]
+    regs: list[tuple[str, np.ndarray, np.ndarray]] = []
+
+    def estimate(part: Any, reference: Any, assembled: Any, **kw: Any) -> tuple[Any, float]:
+        # perception.state.estimate_state, keeping its registration for the Fig. 19-like overlay
+        est = estimate_state(part, reference, assembled, **kw)
+        T = np.asarray(est.part_registration.transform)
+        p = np.asarray(part)[:, :3] @ T[:3, :3].T + T[:3, 3]
+        regs.append((f"step {len(regs) + 1}: fitness {est.fitness:.2f}, rms {est.rms_m * 1e3:.1f} mm",
+                     np.asarray(assembled)[:, :3], p))
+        return np.asarray(est.matrix, dtype=float), float(est.fitness)
+
+    script = ind.induce(demo, run.objects["recognised"], run.objects["spotted"], run.objects["catalogue"],
+                        estimate=estimate, seed=run.config.seed)
+    write_skill_script(run.out / "scripts.json", script)
+    run.objects["script"] = script
+    run.objects["registrations"] = regs
+    run.data["scripts"] = {"steps": _compare_with_truth(script, run.objects.get("truth"))}
+    rows = run.data["scripts"]["steps"]
+    within = [s["within_3mm_3deg"] for s in rows if s.get("within_3mm_3deg") is not None]
+    same = [s["matches_truth"] for s in rows if s.get("matches_truth") is not None]
+    return (f"{len(script.steps)} skill steps; {sum(same)}/{len(same)} match the demonstrated steps; "
+            f"{sum(within)}/{len(within)} states within 3 mm / 3 deg")
+
+
+def stage_problem(run: Run) -> str:
+    """The PDDL 3.0 problem (Fig. 10) from the skill scripts; written as problem.pddl and loaded."""
+    from domains.problem import build_problem
+    from executor.grounding import SKILL_ACTIONS
+    from planner.load import load_task
+
+    text = build_problem(run.objects["script"], name="demo", primitives=SKILL_ACTIONS)
+    write_atomic(run.out / "problem.pddl", text)
+    domain, problem = load_task(DOMAIN_FILE, run.out / "problem.pddl")
+    run.objects["task"] = (domain, problem)
+    run.data["problem"] = {"file": "problem.pddl", "text": text, "domain": "domains/assembly/domain.pddl"}
+    n_cons = text.count("sometime-before")
+    return f"problem.pddl: {len(text.splitlines())} lines, {n_cons} sometime-before constraints"
+
+
+def stage_plan(run: Run) -> str:
+    """Solve the problem with the configured planner; written as plan.pddl (IPC format)."""
+    from planner.plans import format_plan
+    from planner.solve import plan
+
+    domain, problem = run.objects["task"]
+    result = plan(domain, problem, planner=run.config.planner, timeout=run.config.timeout,
+                  domain_file=str(DOMAIN_FILE), problem_file=str(run.out / "problem.pddl"))
+    run.data["plan"] = result.to_json()
+    if result.plan is None:
+        raise _Negative(f"planner '{run.config.planner}' found no plan: {result.status}")
+    write_atomic(run.out / "plan.pddl", format_plan(result.plan))
+    run.objects["plan"] = result.plan
+    return f"{len(result.plan.steps)} steps, cost {result.cost}, {result.time_s:.2f} s ({result.planner})"
+
+
+def stage_validate(run: Run) -> str:
+    """Validate the plan against the problem (preconditions, goal, constraints, preferences)."""
+    from planner.validate import validate
+
+    domain, problem = run.objects["task"]
+    v = validate(domain, problem, run.objects["plan"])
+    run.data["validation"] = v.to_json()
+    if not v.valid:
+        assert v.failure is not None
+        raise _Negative(f"the plan does not validate: step {v.failure.step}: {v.failure.reason}")
+    return f"valid; {len(v.violated)} preferences violated"
+
+
+def stage_execute(run: Run) -> str:
+    """Execute the plan on the simulated Baxter (teacher primitives, cached); execution.json + key frames."""
+    import robots
+    from domains.catalogue import load_catalogue
+    from executor.grounding import SKILL_ACTIONS, check_primitives, ground
+    from executor.run import Executor
+    from executor.scene import random_setup
+    from executor.teaching import cached, primitives_summary
+
+    script = run.objects["script"]
+    cat = load_catalogue()
+    steps = ground(run.objects["plan"], script)
+    prims = cached(cat, SKILL_ACTIONS)
+    check_primitives(steps, prims)
+    run.objects["primitives"] = prims
+    setup = random_setup(cat, list(script.objects), np.random.default_rng([run.config.seed, 6]))
+    executor = Executor(cat, setup, prims, robot=robots.load("baxter"), seed=run.config.seed)
+    frames = _KeyFrames(executor, run.out / "figures", small=run.config.quick)
+    executor.on_keyframe = frames
+    try:
+        report = executor.execute(steps)
+    finally:
+        frames.close()
+    doc = {**report.to_json(), "primitives": primitives_summary(prims), "key_frames": frames.written}
+    write_atomic(run.out / "execution.json", json.dumps(doc, indent=2) + "\n")
+    run.data["execution"] = doc
+    for p in frames.paths:
+        run.figure("execute", p)
+    done = sum(s.success for s in report.steps)
+    if not report.success:
+        f = report.failure or {}
+        raise ExecutionError(f"execution failed at plan step {f.get('step')} ({f.get('action')}): "
+                             f"{f.get('cause')}: {f.get('detail')}")
+    return f"{done}/{len(steps)} plan steps reached their postcondition; real-time factor {report.real_time_factor:.2f}"
+
+
+def stage_figures(run: Run) -> str:
+    """The report's PNG figures: recognition overlays, confusion matrices, registrations, GMR plots."""
+    from pad import report
+
+    written = report.write_figures(run)
+    return f"{written} figures"
+
+
+Stage = Callable[[Run], str]
+#: (name, title, function) in pipeline order.
+STAGES: list[tuple[str, str, Stage]] = [
+    ("demonstration", "Simulated demonstration on the rig", stage_demonstration),
+    ("recognition", "Object recognition", stage_recognition),
+    ("actions", "Action recognition", stage_actions),
+    ("scripts", "Assembly states and skill scripts", stage_scripts),
+    ("problem", "PDDL 3.0 problem", stage_problem),
+    ("plan", "Plan", stage_plan),
+    ("validate", "Validation", stage_validate),
+    ("execute", "Execution on the simulated Baxter", stage_execute),
+    ("figures", "Figures", stage_figures),
+]
+
+
+class _Negative(PadError):
+    """A negative answer (no plan, invalid plan): exit 1."""
+
+    exit_code = 1
+
+
+# ----------------------------------------------------------------------------------- driver
+
+
+def prepare_out(out: Path) -> None:
+    """Create the report folder; a previous demo report there is replaced, anything else refused."""
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder; choose another --out")
+    if out.is_dir() and any(out.iterdir()):
+        marker = out / "demo.json"
+        try:
+            ours = json.loads(marker.read_text(encoding="utf-8")).get("format") == REPORT_FORMAT
+        except (OSError, ValueError, AttributeError):
+            ours = False
+        if not ours:
+            raise InputError(f"{out}: not empty and not a previous `pad demo` report; choose another --out")
+        for name in ("demonstration", "figures"):
+            shutil.rmtree(out / name, ignore_errors=True)
+        for name in (*ARTEFACTS, "demo.json"):
+            (out / name).unlink(missing_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def run_demo(
+    config: DemoConfig,
+    *,
+    on_start: Callable[[str, str], None] | None = None,
+    on_end: Callable[[StageRecord], None] | None = None,
+    stages: list[tuple[str, str, Stage]] | None = None,
+) -> Run:
+    """Run every stage in order, writing the report after each; stops at the first failure (no raise)."""
+    from pad import report
+
+    prepare_out(config.out)
+    run = Run(config)
+    for name, title, fn in stages if stages is not None else STAGES:
+        if on_start is not None:
+            on_start(name, title)
+        t0, c0 = time.perf_counter(), time.process_time()
+        try:
+            summary = fn(run)
+            rec = StageRecord(name, title, "ok", time.perf_counter() - t0, time.process_time() - c0, summary)
+        except PadError as err:
+            rec = StageRecord(name, title, "failed", time.perf_counter() - t0, time.process_time() - c0,
+                              error=_one_line(str(err)), exit_code=int(err.exit_code))
+        except MemoryError:
+            rec = StageRecord(name, title, "failed", time.perf_counter() - t0, time.process_time() - c0,
+                              error="out of memory", exit_code=3)
+        run.records.append(rec)
+        if rec.status != "ok":
+            run.stopped = rec
+        report.write_report(run)
+        if on_end is not None:
+            on_end(rec)
+        if run.stopped is not None:
+            break
+    if run.stopped is not None and stages is None:
+        _salvage_figures(run)
+    return run
+
+
+def _salvage_figures(run: Run) -> None:
+    """After a stop, still draw the figures of what did run (the stop record stays the verdict)."""
+    from pad import report
+
+    try:
+        n = report.write_figures(run)
+        run.data.setdefault("notes", []).append(f"{n} figures drawn from the stages that ran before the stop.")
+    except (PadError, OSError, ValueError) as err:
+        run.data.setdefault("notes", []).append(f"figures not drawn: {_one_line(str(err))}")
+    report.write_report(run)
+
+
+def exit_code(run: Run) -> int:
+    """0 when every stage succeeded, else the failed stage's code (a failed execution: 1)."""
+    return 0 if run.stopped is None else run.stopped.exit_code
+
+
+def summary_json(run: Run) -> dict[str, Any]:
+    """The `pad demo --json` object: status, stages with timings, where it stopped, artefacts."""
+    out = run.out
+    return {
+        "format": REPORT_FORMAT,
+        "status": "ok" if run.stopped is None else "stopped",
+        "out": str(out),
+        "quick": run.config.quick,
+        "seed": run.config.seed,
+        "stopped": None if run.stopped is None else {"stage": run.stopped.name, "reason": run.stopped.error,
+                                                     "exit_code": run.stopped.exit_code},
+        "stages": [{"name": r.name, "status": r.status, "seconds": round(r.seconds, 3),
+                    "cpu_seconds": round(r.cpu_seconds, 3), "summary": r.summary, "error": r.error}
+                   for r in run.records],
+        "total_seconds": round(sum(r.seconds for r in run.records), 3),
+        "artefacts": [a for a in ARTEFACTS if (out / a).is_file()],
+    }
+
+
+def _one_line(text: str) -> str:
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    return "; ".join(lines) if lines else "error"
+
+
+# ----------------------------------------------------------------------------------- helpers
+
+
+def _compare_with_truth(script: Any, truth: dict[str, Any] | None) -> list[dict[str, Any]]:
+    """Per learned step: action/tool/part/reference/state next to the demonstration's truth (mm, deg)."""
+    from domains.catalogue import load_catalogue
+    from domains.state import AssemblyState
+
+    cat = load_catalogue()
+    t_steps = (truth or {}).get("steps", [])
+    rows = []
+    for i, s in enumerate(script.steps):
+        row: dict[str, Any] = {
+            "step": i + 1, "action": s.action, "tool": s.tool, "part": s.part, "reference": s.reference,
+            "result": s.result,
+            "translation_mm": [round(v, 2) for v in s.state.translation_mm],
+            "euler_deg": [round(v, 2) for v in s.state.euler_deg],
+            "confidence": dict(getattr(s, "confidence", None) or {}),
+        }
+        if i < len(t_steps):
+            t = t_steps[i]
+            T = AssemblyState.from_matrix(np.asarray(t["state"], dtype=float))
+            sym = cat.get(s.part).symmetry if s.part in cat else None
+            e_mm, e_deg = s.state.error_to(T, sym)
+            same = all(row[k] == t[k] for k in ("action", "tool", "part", "reference"))
+            row["truth"] = {"action": t["action"], "tool": t["tool"], "part": t["part"], "reference": t["reference"],
+                            "translation_mm": [round(v, 2) for v in T.translation_mm],
+                            "euler_deg": [round(v, 2) for v in T.euler_deg]}
+            row["matches_truth"] = same
+            row["error_mm"] = round(float(e_mm), 3)
+            row["error_deg"] = round(float(e_deg), 3)
+            row["within_3mm_3deg"] = bool(e_mm <= 3.0 and e_deg <= 3.0)
+        rows.append(row)
+    return rows
+
+
+class _KeyFrames:
+    """Executor key-frame callback: renders the robot off-screen, keeping the last frame of each plan step."""
+
+    def __init__(self, executor: Any, folder: Path, *, small: bool) -> None:
+        self.executor = executor
+        self.folder = folder
+        self.size = (320, 240) if small else (640, 480)
+        self.written: list[str] = []
+        self.paths: list[Path] = []
+        self.error = ""
+        self._renderer: Any = None
+        self._last: dict[str, Any] = {}
+
+    def __call__(self, label: str) -> None:
+        if self.error:
+            return
+        try:
+            import mujoco
+
+            world = self.executor.world
+            if self._renderer is None:
+                self._renderer = mujoco.Renderer(world.model, height=self.size[1], width=self.size[0])
+            cam = mujoco.MjvCamera()
+            cam.lookat[:] = (0.6, 0.0, -0.05)
+            cam.distance, cam.azimuth, cam.elevation = 1.9, 200.0, -28.0
+            self._renderer.update_scene(world.data, camera=cam)
+            step = label.split("-", 1)[0]
+            self._last[step] = (label, self._renderer.render().copy())
+        except Exception as err:  # noqa: BLE001 - no display/EGL: the run goes on without key frames
+            self.error = f"{type(err).__name__}: {err}"
+
+    def close(self) -> None:
+        """Write the kept frames as PNG."""
+        if self._last:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            import io
+
+            import matplotlib.image as mpimg
+
+            self.folder.mkdir(parents=True, exist_ok=True)
+            for label, img in self._last.values():
+                buf = io.BytesIO()
+                mpimg.imsave(buf, img, format="png")
+                p = self.folder / f"keyframe-{label}.png"
+                write_atomic(p, buf.getvalue())
+                self.paths.append(p)
+                self.written.append(p.name)
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
