@@ -50,12 +50,10 @@ class Engagement:
 ENGAGEMENTS: dict[str, Engagement] = {
     # the jaw slides over the head: a few mm of play laterally, the flats need the angle
     # (modulo the head's symmetry); the TCP sits half a head height below the top
-    "wrench": Engagement(
-        lateral=0.004, height=0.005, height_tol=0.004, angle_tol=np.deg2rad(3.0)
-    ),
+    "wrench": Engagement(lateral=0.004, height=0.005, height_tol=0.004, angle_tol=np.deg2rad(3.0)),
     # the blade must go into the slot: tight laterally (a compliant tip centres within ~1.5 mm)
     "screwdriver": Engagement(
-        lateral=0.0015, height=0.003, height_tol=0.0025, angle_tol=np.deg2rad(12.0)
+        lateral=0.0015, height=0.003, height_tol=0.0025, angle_tol=np.deg2rad(4.0)
     ),
 }
 
@@ -104,6 +102,7 @@ class AssemblyPhysics:
 
     def __init__(self, world: World) -> None:
         self.world = world
+        self.targets: dict[str, str] = {}  # tool -> the only part it may engage (the step's)
         self.suspended: set[str] = set()  # tools being taken away: they engage nothing
         self.engaged_at: dict[str, float] = {}  # tool -> its angle about the socket axis (rad)
 
@@ -180,6 +179,8 @@ class AssemblyPhysics:
                 self.engaged_at[tool] = yaw
                 continue
             for part in w.seated:
+                if tool in self.targets and self.targets[tool] != part:
+                    continue
                 if self._engages(tool, rule, part, T_tcp):
                     w.engaged[tool] = part
                     LOG.debug("%s engaged %s at t=%.2f", tool, part, w.data.time)

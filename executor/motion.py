@@ -25,6 +25,23 @@ CONTROL_HZ = 100.0
 LOG = logging.getLogger("pad.executor")
 
 
+#: A joint change (rad) between neighbouring waypoints that means IK switched branches.
+JUMP = 0.3
+
+
+def _blend(T0: FloatArray, T1: FloatArray, a: float) -> FloatArray:
+    """Pose a of the way from T0 to T1 (position lerp, rotation slerp)."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    R = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T0[:3, :3], T1[:3, :3]])))(
+        [a]
+    ).as_matrix()[0]
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = (1 - a) * T0[:3, 3] + a * T1[:3, 3]
+    return T
+
+
 class Unreachable(Exception):
     """IK found no solution for a waypoint (cause ``unreachable``)."""
 
@@ -89,7 +106,9 @@ class Driver:
             self.act = np.array([m.actuator(j).id for j in joints])
             self.force_limit = np.abs(m.actuator_forcerange[self.act]).max(axis=1)
             kp = m.actuator_gainprm[self.act, 0]
-            self.lag = np.where(kp > 0, -m.actuator_biasprm[self.act, 2] / np.maximum(kp, 1e-9), 0.0)
+            self.lag = np.where(
+                kp > 0, -m.actuator_biasprm[self.act, 2] / np.maximum(kp, 1e-9), 0.0
+            )
             lo, hi = m.jnt_range[[m.joint(j).id for j in joints]].T
             self.q_lo, self.q_hi = lo, hi
             vmax = []
@@ -110,31 +129,53 @@ class Driver:
         return np.array(self.world.data.qpos[self.qadr])
 
     # ---- planning ---------------------------------------------------------------------------
-    def solve_path(self, poses: FloatArray) -> FloatArray:
-        """Joint waypoints (n,7) for gripper poses (n,4,4), each seeded from the previous; Unreachable if one fails."""
+    def _ik(self, T: FloatArray, q_seed: FloatArray) -> ik.IKResult:
         robot = self.world.robot
         assert robot is not None
         L = self.limits
+        return ik.solve(
+            robot,
+            self.site,
+            T @ self.T_grasp_site,
+            q_seed=q_seed,
+            tol_pos=L.ik_tol_pos,
+            tol_rot=L.ik_tol_rot,
+            timeout=L.ik_timeout,
+        )
+
+    def solve_path(self, poses: FloatArray) -> FloatArray:
+        """Joint waypoints (n,7) for gripper poses (n,4,4), each seeded from the previous; Unreachable if one fails.
+
+        A solution far from its seed (another IK branch) is replaced by one reached through
+        intermediate poses, so the arm does not swing through itself between waypoints.
+        """
         q = self.q()
+        T_prev = self.gripper_pose()
         out = []
         for i, T in enumerate(poses):
-            r = ik.solve(
-                robot,
-                self.site,
-                T @ self.T_grasp_site,
-                q_seed=q,
-                tol_pos=L.ik_tol_pos,
-                tol_rot=L.ik_tol_rot,
-                timeout=L.ik_timeout,
-            )
+            r = self._ik(T, q)
+            if r.success and np.abs(np.asarray(r.q) - q).max() > JUMP:
+                qc, ok = q, True
+                for a in np.linspace(0.0, 1.0, 6)[1:]:
+                    Ta = _blend(T_prev, T, float(a))
+                    rc = self._ik(Ta, qc)
+                    if not rc.success:
+                        ok = False
+                        break
+                    qc = np.asarray(rc.q)
+                if ok and np.abs(qc - q).max() < np.abs(np.asarray(r.q) - q).max():
+                    r = ik.IKResult(qc, True, r.iterations, r.error_pos, r.error_rot)
             if not r.success:
                 raise Unreachable(
                     f"waypoint {i + 1}/{len(poses)}: no IK solution "
                     f"({r.error_pos * 1000:.1f} mm, {np.rad2deg(r.error_rot):.1f} deg off)"
                 )
-            if out and np.abs(np.asarray(r.q) - q).max() > 0.5:
-                LOG.debug("IK jump at waypoint %d: %.2f rad", i, float(np.abs(np.asarray(r.q) - q).max()))
+            if np.abs(np.asarray(r.q) - q).max() > JUMP:
+                LOG.debug(
+                    "IK jump at waypoint %d: %.2f rad", i, float(np.abs(np.asarray(r.q) - q).max())
+                )
             q = np.asarray(r.q)
+            T_prev = T
             out.append(q)
         return np.array(out)
 
@@ -207,8 +248,12 @@ class Driver:
             m = self.world.model
             for i in range(d.ncon):
                 c = d.contact[i]
-                LOG.debug("  contact %s / %s dist %.4f", m.body(m.geom_bodyid[c.geom1]).name,
-                          m.body(m.geom_bodyid[c.geom2]).name, c.dist)
+                LOG.debug(
+                    "  contact %s / %s dist %.4f",
+                    m.body(m.geom_bodyid[c.geom1]).name,
+                    m.body(m.geom_bodyid[c.geom2]).name,
+                    c.dist,
+                )
         if (self._over >= self.limits.torque_hold).any():
             j = int(np.argmax(self._over))
             name = self.world.robot.arms[self.arm].joints[j] if self.world.robot else str(j)

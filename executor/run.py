@@ -26,7 +26,7 @@ from domains.catalogue import Catalogue
 from domains.errors import ExecutionError
 from domains.state import AssemblyState
 from executor.contacts import AssemblyPhysics, no_contact_pairs
-from executor.frames import FloatArray, inv, rot_x, rot_z, trans, yaw_about
+from executor.frames import FloatArray, angle_between, inv, rot_x, rot_z, trans, yaw_about
 from executor.grounding import GroundedStep
 from executor.markers import MarkerNoise, MarkerTracker, PerceptionLost
 from executor.motion import Driver, JointLog, Limits, Outcome, Unreachable
@@ -333,9 +333,33 @@ class Executor:
         self._do(drv.follow(np.asarray(traj.times) * SLOWDOWN.get(action, 1.0), poses))
         if LOG.isEnabledFor(logging.DEBUG):
             E = inv(poses[-1]) @ drv.gripper_pose()
-            LOG.debug("%s end: grasp centre off by %s mm, %.2f deg", action, np.round(E[:3, 3] * 1e3, 2),
-                      np.degrees(np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2, -1, 1))))
+            LOG.debug(
+                "%s end: grasp centre off by %s mm, %.2f deg",
+                action,
+                np.round(E[:3, 3] * 1e3, 2),
+                np.degrees(np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2, -1, 1))),
+            )
         return poses[-1]
+
+    def _roomiest(
+        self, arm: str, action: str, anchors: list[FloatArray], T_tcp_gripper: FloatArray
+    ) -> FloatArray:
+        """The anchor whose primitive starts and ends farthest inside the arm's joint limits."""
+        drv = self.drivers[arm]
+        if self.world.robot is None:
+            return anchors[0]
+        best, best_margin = anchors[0], -np.inf
+        for A in anchors:
+            traj = self.primitives[action].generalize(A)
+            poses = np.asarray(traj.poses) @ T_tcp_gripper
+            try:
+                qs = drv.solve_path(poses[[0, len(poses) // 2, -1]])
+            except Unreachable:
+                continue
+            margin = float(np.min(np.minimum(qs - drv.q_lo, drv.q_hi - qs)))
+            if margin > best_margin:
+                best, best_margin = A, margin
+        return best
 
     def _mount_pose(self, arm: str, tool: str) -> FloatArray | None:
         """T_gripper_tool of a mounted tool (None: the catalogue grasp)."""
@@ -414,7 +438,14 @@ class Executor:
             part
         )  # the part in hand
         T_tcp_gripper = inv(T_grip_part @ T_PART_TCP)
-        anchor = self.tracker.observe(st.frame) @ st.goal
+        # a symmetric part may end in any of its symmetric poses: take the one nearest the wrist
+        T_ref = self.tracker.observe(st.frame)
+        here = self.drivers[arm].gripper_pose()
+        goals = [st.goal @ np.asarray(G) for G in self.catalogue.get(part).symmetry.rotations()]
+        goal = min(
+            goals, key=lambda S: angle_between(here[:3, :3], (T_ref @ S @ inv(T_grip_part))[:3, :3])
+        )
+        anchor = T_ref @ goal
         T_end = self._follow_primitive(arm, st.action, anchor, T_tcp_gripper)
         LOG.debug(
             "carry end: gripper %s, commanded %s",
@@ -458,14 +489,22 @@ class Executor:
         """wrenching / screwing: engage the head where it is, turn, let go."""
         assert st.part is not None and st.goal is not None and st.frame is not None
         tool = self._need_tool(st)
+        self.physics.targets[tool] = st.part
         T_part = self.tracker.observe(st.part)
         if st.action == "wrenching":
             S_obs = inv(self.tracker.observe(st.frame)) @ T_part
             remaining = yaw_about(inv(S_obs) @ st.goal)
             anchor = T_part @ rot_z(remaining)
         else:
+            # the teacher's half turn starts 90 deg before the goal frame and half a pitch above it;
+            # the slot repeats every 180 deg: start on whichever copy keeps the wrist in range
             advance = float(self.catalogue.get(st.part).thread_pitch or 0.0) / 2.0
-            anchor = T_part @ trans(0, 0, -advance) @ rot_z(np.pi)
+            options = [
+                T_part @ trans(0, 0, -advance) @ rot_z(np.pi / 2 + k * np.pi) for k in (0, 1)
+            ]
+            anchor = self._roomiest(
+                st.arm, st.action, options, self._tool_tcp_gripper(st.arm, tool)
+            )
         self._follow_primitive(st.arm, st.action, anchor, self._tool_tcp_gripper(st.arm, tool))
         self._do(self.drivers[st.arm].hold(0.1))
         self.physics.disengage(tool)

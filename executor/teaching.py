@@ -67,12 +67,20 @@ def cache_dir() -> Path:
 
 def _key(catalogue: Catalogue, actions: tuple[str, ...], n_demos: int, seed: int) -> str:
     g = teach_geometry(catalogue)
+    # the teacher's and the learner's code are part of the key: a change there retrains
+    import learning.primitives as lp
+    import perception.sim.teacher as pt
+
+    code = hashlib.sha256(
+        Path(pt.__file__).read_bytes() + Path(lp.__file__).read_bytes()
+    ).hexdigest()
     blob = json.dumps(
         {
             "v": CACHE_VERSION,
             "g": [float(x) for x in vars(g).values()],
             "a": actions,
             "n": n_demos,
+            "code": code,
             "s": seed,
         },
         sort_keys=True,

@@ -63,8 +63,11 @@ class Socket:
     depth: float
     square: bool = False  # a square hole of half-width ``radius`` (axes of the mouth frame)
 
-    def fits(self, x: float, y: float, r: float, slack: float = 3e-4) -> bool:
-        """Whether a shaft of radius ``r`` (m) whose axis is at (x, y) in the mouth frame fits the hole."""
+    def fits(self, x: float, y: float, r: float, slack: float = 1.5e-3) -> bool:
+        """Whether a shaft of radius ``r`` (m) with its axis at (x, y) in the mouth frame finds the hole.
+
+        ``slack`` is the lead-in (chamfer) that guides a compliant part into the hole.
+        """
         room = self.radius - r + slack
         if self.square:
             return abs(x) <= room and abs(y) <= room
@@ -564,7 +567,7 @@ class World:
         s = self.sockets[index]
         return self.pose(s.owner) @ s.T_owner_mouth
 
-    def seat(self, part: str, socket: int) -> None:
+    def seat(self, part: str, socket: int, centre: bool = True) -> None:
         """Weld ``part`` to a free carrier of ``socket`` placed at the part's axial position and angle."""
         used = {c for (si, c) in self.seated.values() if si == socket}
         free = [c for c in range(CARRIERS_PER_SOCKET) if c not in used]
@@ -573,6 +576,19 @@ class World:
         c = free[0]
         s = self.sockets[socket]
         T_mouth_part = inv(self.socket_pose(socket)) @ self.pose(part)
+        if centre:
+            # the hole's lead-in chamfer centres the part on its axis, upright
+            yaw = np.arctan2(T_mouth_part[1, 0], T_mouth_part[0, 0])
+            c_, s_ = np.cos(yaw), np.sin(yaw)
+            T_mouth_part = np.array(
+                [
+                    [c_, -s_, 0.0, 0.0],
+                    [s_, c_, 0.0, 0.0],
+                    [0.0, 0.0, 1.0, T_mouth_part[2, 3]],
+                    [0, 0, 0, 1.0],
+                ]
+            )
+            self.set_object_pose(part, self.socket_pose(socket) @ T_mouth_part)
         m, d = self.model, self.data
         js, jh = m.joint(f"{s.name}/slide{c}"), m.joint(f"{s.name}/hinge{c}")
         d.qpos[js.qposadr[0]] = T_mouth_part[2, 3]
