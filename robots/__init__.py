@@ -49,7 +49,9 @@ def load(name: str) -> Robot:
     try:
         module = importlib.import_module(f"robots.{name}")
     except ModuleNotFoundError as err:
-        known = sorted(p.name for p in Path(__file__).parent.iterdir() if (p / "__init__.py").exists())
+        known = sorted(
+            p.name for p in Path(__file__).parent.iterdir() if (p / "__init__.py").exists()
+        )
         raise ValueError(f"unknown robot {name!r}; known: {', '.join(known)}") from err
     robot: Robot = module.load()
     return robot

@@ -75,6 +75,17 @@ class Baxter:
         )
     )
 
+    def __post_init__(self) -> None:
+        # read-only view, whatever mapping was passed (frozen: assign through object)
+        object.__setattr__(self, "arms", MappingProxyType(dict(self.arms)))
+
+    def __reduce__(self) -> tuple[type[Baxter], tuple[str, Path, Path, dict[str, Arm]]]:
+        """Pickle support (mappingproxy is not picklable): for parallel trials."""
+        return (Baxter, (self.name, self.mjcf_path, self.scene_path, dict(self.arms)))
+
+    def __hash__(self) -> int:
+        return hash((self.name, self.mjcf_path, self.scene_path, tuple(self.arms.items())))
+
     def home(self) -> Mapping[str, float]:
         """Joint name -> angle (rad) of the home pose (both arms untucked, head centred)."""
         q: dict[str, float] = {}

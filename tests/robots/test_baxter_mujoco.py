@@ -114,3 +114,13 @@ def test_joint_torque_sensors_see_a_push_on_the_gripper() -> None:
     assert np.linalg.norm(d.sensor("left_wrist_force").data - quiet_force) == pytest.approx(
         30.0, rel=0.1
     )
+
+
+def test_robot_description_pickles_and_hashes_for_parallel_trials() -> None:
+    import pickle
+
+    robot = robots.load("baxter")
+    copy = pickle.loads(pickle.dumps(robot))
+    assert copy == robot and hash(copy) == hash(robot)
+    with pytest.raises(TypeError):
+        copy.arms["left"] = copy.arms["right"]  # type: ignore[index]
