@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -109,8 +110,6 @@ def learn_primitives(
             results[action] = entry
             bar.advance(task)
     index = {"format": "pad.primitive-set/1", "actions": {a: a + "/" for a in results}, "seed": seed}
-    import json
-
     write_atomic(out / "primitives.json", json.dumps(index, indent=2) + "\n")
     if json_out:
         emit_json({"out": str(out), "simulated": simulated, "primitives": results})
@@ -123,6 +122,112 @@ def learn_primitives(
     info(f"wrote {len(results)} primitives to {out}")
 
 
+def _templates(folder: Path | None, ids: list[str]) -> dict[str, Any]:
+    """Recognition templates: DIR/<id>.ply or DIR/<id>/*.ply, else the simulated rig's scans."""
+    from perception.io import read_cloud
+
+    if folder is None:
+        from learning.evidence import rig_templates
+
+        return dict(rig_templates(ids))
+    if not folder.is_dir():
+        raise InputError(f"{folder}: no such templates folder (holds <id>.ply or <id>/*.ply)")
+    out: dict[str, Any] = {}
+    for p in sorted(folder.iterdir()):
+        if p.is_file() and p.suffix.lower() in (".ply", ".pcd"):
+            out.setdefault(p.stem, []).append(read_cloud(p))
+        elif p.is_dir():
+            clouds = [read_cloud(f) for f in sorted(p.iterdir()) if f.suffix.lower() in (".ply", ".pcd")]
+            if clouds:
+                out.setdefault(p.name, []).extend(clouds)
+    if not out:
+        raise InputError(f"{folder}: no templates (<id>.ply or <id>/*.ply)")
+    return out
+
+
+def learn(
+    demos: list[Path] = typer.Argument(..., help="Demonstration folder(s) of one task (CONTRACTS.md §7)."),
+    out: Path = typer.Option(..., "-o", "--out", help="Output folder: scripts.json, problem.pddl (+ per-demo scripts)."),
+    templates: Path | None = typer.Option(
+        None, "--templates", help="Recognition templates DIR/<id>.ply|<id>/*.ply (default: the simulated rig's)."
+    ),
+    actions_model: Path | None = typer.Option(
+        None, "--actions-model", help="HMM model folder from `pad train-actions` (default: trained once, cached)."
+    ),
+    catalogue: Path | None = typer.Option(None, "--catalogue", help="Extra catalogue TOML with your own objects."),
+    name: str = typer.Option("demo", "--name", help="PDDL problem name."),
+    json_out: bool = JsonOpt,
+    seed: int = SeedOpt,
+) -> None:
+    """Skill scripts and a PDDL 3.0 problem from demonstration folder(s) (paper 3.3-3.5)."""
+    from domains.catalogue import load_catalogue
+    from domains.problem import build_problem
+    from domains.skills import write_skill_script
+    from learning import induce as ind
+    from perception.recognition import Recognizer
+
+    for d in demos:
+        if out.resolve() == d.resolve():
+            raise InputError(f"{out}: output folder must differ from the demonstration folder")
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder")
+    cat = load_catalogue(catalogue) if catalogue is not None else load_catalogue()
+    folders = [ind.read_demo_folder(d) for d in demos]  # read everything first: bad input fails fast
+    if actions_model is not None:
+        from learning.actions.hmm import HMMClassifier
+
+        hmm = HMMClassifier.load(actions_model)
+    else:
+        from platformdirs import user_cache_dir
+
+        info("action models: loading (or training once) the paper-configured HMMs")
+        hmm = ind.trained_hmm(seed=0, cache_dir=Path(user_cache_dir("pad")) / "models")
+    recognizer = ind.action_recognizer(hmm, seed=seed)
+    finder = Recognizer(_templates(templates, cat.ids()), seed=seed)
+    scripts: list[Any] = []
+    report: list[dict[str, Any]] = []
+    with Progress(console=stderr, transient=True, disable=verbosity.level < 0 or json_out) as bar:
+        task = bar.add_task("learning", total=len(folders) * 3)
+        for k, demo in enumerate(folders):
+            bar.update(task, description=f"{demo.path.name}: recognising objects")
+            objects = ind.recognise_objects(demo, finder.find, cat)
+            bar.advance(task)
+            bar.update(task, description=f"{demo.path.name}: spotting actions")
+            part_probs, tool_probs = ind.object_evidence(objects)
+            spotted = ind.spot_actions(demo.stream, recognizer, len(demo.states), part_probs, tool_probs)
+            bar.advance(task)
+            bar.update(task, description=f"{demo.path.name}: estimating {len(demo.states)} assembly states")
+            script = ind.induce(demo, objects, spotted, cat, seed=seed + 1000 * k)
+            bar.advance(task)
+            scripts.append(script)
+            if len(folders) > 1:
+                write_skill_script(out / f"scripts_{k + 1}.json", script)
+            report.append({
+                "demo": str(demo.path),
+                "objects": {o.folder: {"id": o.name, "kind": o.kind, "confidence": round(o.confidence, 4)}
+                            for o in objects},
+                "steps": [{"action": s.action, "tool": s.tool, "part": s.part, "reference": s.reference,
+                           "result": s.result, "translation_mm": [round(x, 2) for x in s.state.to_json()["translation_mm"]],
+                           "euler_deg": [round(x, 2) for x in s.state.to_json()["euler_deg"]],
+                           "confidence": dict(s.confidence)} for s in script.steps],
+            })
+    write_skill_script(out / "scripts.json", scripts[0])
+    problem = build_problem(scripts if len(scripts) > 1 else scripts[0], name=name)
+    write_atomic(out / "problem.pddl", problem)
+    result = {"out": str(out), "scripts": str(out / "scripts.json"), "problem": str(out / "problem.pddl"),
+              "demonstrations": report}
+    if json_out:
+        emit_json(result)
+        return
+    for r in report:
+        info(f"{r['demo']}:")
+        for i, st in enumerate(r["steps"], start=1):
+            info(f"  S{i} = <{st['action']}, {st['tool'] or 'N/A'}, {st['part']}, {st['reference']}, "
+                 f"{st['translation_mm']} mm, {st['euler_deg']} deg>")
+    info(f"wrote {out / 'scripts.json'} and {out / 'problem.pddl'}")
+
+
 def register(app: typer.Typer) -> None:
     """Add this area's commands to `app`."""
     app.command("learn-primitives")(guard(learn_primitives))
+    app.command("learn")(guard(learn))

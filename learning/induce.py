@@ -1,0 +1,427 @@
+"""From a demonstration folder (CONTRACTS.md §7) to a skill script (paper Eq. 24).
+
+Objects come from running the recogniser on the turntable scans, actions from spotting the
+skeleton stream, states from registering the part models into the model of the assembled part
+after each action. ``truth.json`` is never opened.
+
+Which part and reference a step has (the rule, also in docs/primitives.md):
+
+1. The *base* is the largest recognised part (by model extent): everything is assembled on it
+   and a composite ``cp<i>`` has its frame (CONTRACTS.md §4).
+2. The part acted on in step i is the part whose model best explains the points of the model
+   after step i that the model before it does not (M_0 is the base alone). When too few
+   points changed, it is the part of step i-1 (e.g. wrenching right after hammering).
+3. A part that joins the assembly takes the latest composite ``cp<i-1>`` as reference (the base
+   in step 1); a part already in it keeps the reference of the step that placed it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from domains.catalogue import Catalogue
+from domains.errors import InputError, RecognitionError
+from domains.skills import Skill, SkillScript
+from domains.state import AssemblyState
+from domains.vocabulary import TOOL_FOR_ACTION
+
+FloatArray = NDArray[np.float64]
+
+#: Points of the model after a step farther than this from the model before it are "new" (m).
+CHANGE_DISTANCE = 0.003
+#: Fewer new points than this share of the smallest part model means "nothing joined or moved".
+MIN_CHANGE_SHARE = 0.15
+#: Two spotted segments of one action closer than this (s) are one action.
+MERGE_GAP_S = 1.0
+_STEP_RE = re.compile(r"^step_([1-9][0-9]*)\.ply$")
+
+
+@dataclass(frozen=True)
+class TurntableObject:
+    """One object shown on the turntable: its views (camera frame) and turntable angles (rad)."""
+
+    folder: str
+    views: tuple[FloatArray, ...]
+    angles: tuple[float, ...]
+    #: T_turntable_object when the rig recorded how the object was placed; identity otherwise
+    #: (the model frame is then the turntable marker frame, as in the paper).
+    frame: FloatArray = field(default_factory=lambda: np.eye(4))
+
+
+@dataclass(frozen=True)
+class Demonstration:
+    """What ``pad learn`` reads from a demonstration folder (never ``truth.json``)."""
+
+    path: Path
+    meta: Mapping[str, Any]
+    objects: tuple[TurntableObject, ...]
+    stream: Any  # perception.skeleton.SkeletonStream
+    states: tuple[FloatArray, ...]  # model after step i (turntable frame), i = 1..n
+    T_cam_turntable: FloatArray
+
+
+@dataclass(frozen=True)
+class RecognisedObject:
+    """A turntable object as the recogniser decided: id, kind, confidence in [0, 1]."""
+
+    folder: str
+    name: str
+    kind: str
+    confidence: float
+    scores: Mapping[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SpottedAction:
+    """An action found in the skeleton stream: samples [start, end), label, posterior."""
+
+    start: int
+    end: int
+    action: str
+    confidence: float
+
+
+# ------------------------------------------------------------------------------ reading
+
+
+def _load_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{path}: missing") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise InputError(f"{path}: not valid JSON ({err})") from None
+
+
+def read_demo_folder(path: str | os.PathLike[str]) -> Demonstration:
+    """Read meta.json, turntable/<id>/*.ply, skeleton.npz|csv and states/step_<i>.ply."""
+    from perception.io import read_cloud
+    from perception.skeleton import read_skeleton
+
+    root = Path(path)
+    if not root.is_dir():
+        raise InputError(f"{root}: no such demonstration folder")
+    meta = _load_json(root / "meta.json")
+    if not isinstance(meta, dict):
+        raise InputError(f"{root / 'meta.json'}: must hold a JSON object")
+    try:
+        T_cam_tt = np.asarray(meta["camera"]["T_cam_turntable"], dtype=float)
+    except (KeyError, TypeError, ValueError):
+        raise InputError(f"{root / 'meta.json'}: needs camera.T_cam_turntable (4x4)") from None
+    if T_cam_tt.shape != (4, 4) or not np.all(np.isfinite(T_cam_tt)):
+        raise InputError(f"{root / 'meta.json'}: camera.T_cam_turntable must be a finite 4x4 matrix")
+    tt = root / "turntable"
+    if not tt.is_dir():
+        raise InputError(f"{tt}: missing (one folder of scans per object shown)")
+    views_meta = meta.get("views", {}) if isinstance(meta.get("views"), dict) else {}
+    placements = meta.get("placements", {}) if isinstance(meta.get("placements"), dict) else {}
+    objects = []
+    for sub in sorted(p for p in tt.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        entries = views_meta.get(sub.name)
+        if not isinstance(entries, list) or not entries:
+            raise InputError(f"{root / 'meta.json'}: views.{sub.name} must list the scans with their angle_rad")
+        views, angles = [], []
+        for e in entries:
+            try:
+                f, a = root / str(e["file"]), float(e["angle_rad"])
+            except (KeyError, TypeError, ValueError):
+                raise InputError(f"{root / 'meta.json'}: views.{sub.name} entries need file and angle_rad") from None
+            if not f.is_file():
+                raise InputError(f"{f}: missing (listed in meta.json)")
+            views.append(np.asarray(read_cloud(f), dtype=float))
+            angles.append(a)
+        frame = np.eye(4)
+        if sub.name in placements:
+            frame = np.asarray(placements[sub.name], dtype=float)
+            if frame.shape != (4, 4):
+                raise InputError(f"{root / 'meta.json'}: placements.{sub.name} must be 4x4")
+        objects.append(TurntableObject(sub.name, tuple(views), tuple(angles), frame))
+    if len(objects) < 2:
+        raise InputError(f"{tt}: needs scans of at least two objects; found {len(objects)}")
+    skel = [root / "skeleton.npz", root / "skeleton.csv"]
+    found = [p for p in skel if p.is_file()]
+    if not found:
+        raise InputError(f"{root}: missing skeleton.npz (or skeleton.csv)")
+    stream = read_skeleton(found[0])
+    sdir = root / "states"
+    steps = {}
+    if sdir.is_dir():
+        for p in sdir.iterdir():
+            m = _STEP_RE.match(p.name)
+            if m:
+                steps[int(m.group(1))] = p
+    if not steps:
+        raise InputError(f"{sdir}: no states/step_<i>.ply models of the assembled part")
+    n = max(steps)
+    gaps = [i for i in range(1, n + 1) if i not in steps]
+    if gaps:
+        raise InputError(f"{sdir}: step_{gaps[0]}.ply is missing (steps 1..{n} expected)")
+    states = tuple(np.asarray(read_cloud(steps[i]), dtype=float) for i in range(1, n + 1))
+    return Demonstration(root, meta, tuple(objects), stream, states, T_cam_tt)
+
+
+def object_model(obj: TurntableObject, T_cam_turntable: FloatArray) -> FloatArray:
+    """The object's model: its views fused in the turntable frame by their known angles."""
+    from perception.modelling import fuse_views
+
+    # known angles only: per-view ICP drifts on small symmetric parts (docs/perception.md)
+    return fuse_views(list(obj.views), list(obj.angles), T_cam_turntable, refine_icp=False)
+
+
+# ------------------------------------------------------------------------------ objects
+
+
+def recognise_objects(
+    demo: Demonstration, find: Callable[[FloatArray], Sequence[Any]], catalogue: Catalogue
+) -> list[RecognisedObject]:
+    """Decide what each turntable object is by running ``find`` (a Recognizer's) on its views.
+
+    The decision is the id with the largest summed best score over the views; confidence is
+    its share of all summed scores. Two folders never get the same id: the less confident one
+    takes its next best.
+    """
+    ranked: list[tuple[str, list[tuple[str, float]], float]] = []
+    for obj in demo.objects:
+        totals: dict[str, float] = {}
+        for view in obj.views:
+            best: dict[str, float] = {}
+            for det in find(view):
+                best[det.name] = max(best.get(det.name, 0.0), float(det.score))
+            for k, v in best.items():
+                totals[k] = totals.get(k, 0.0) + v
+        if not totals:
+            raise RecognitionError(f"turntable object '{obj.folder}': no known object recognised in its scans")
+        order = sorted(totals.items(), key=lambda kv: -kv[1])
+        ranked.append((obj.folder, order, sum(totals.values())))
+    taken: set[str] = set()
+    out: dict[str, RecognisedObject] = {}
+    for folder, order, total in sorted(ranked, key=lambda r: -(r[1][0][1] / r[2])):
+        choice = next(((n, s) for n, s in order if n not in taken), None)
+        if choice is None:
+            raise RecognitionError(f"turntable object '{folder}': every candidate is taken by another object")
+        taken.add(choice[0])
+        kind = catalogue.get(choice[0]).kind
+        out[folder] = RecognisedObject(folder, choice[0], kind, choice[1] / total, dict(order))
+    return [out[o.folder] for o in demo.objects]
+
+
+# ------------------------------------------------------------------------------ actions
+
+
+def spot_actions(
+    stream: Any,
+    recognizer: Any,
+    n_steps: int,
+    part_probs: Mapping[str, float] | None = None,
+    tool_probs: Mapping[str | None, float] | None = None,
+) -> list[SpottedAction]:
+    """The ``n_steps`` actions of a stream: spotted segments, same-label neighbours merged.
+
+    Segments of one action separated by less than MERGE_GAP_S are one action; with more
+    actions than steps the least supported (posterior x length) are dropped.
+    """
+    segs = [s for s in recognizer.spot(stream, part_probs, tool_probs) if s.action is not None]
+    rate = float(getattr(stream, "rate_hz", 20.0))
+    merged: list[SpottedAction] = []
+    for s in segs:
+        if merged and merged[-1].action == s.action and (s.start - merged[-1].end) / rate < MERGE_GAP_S:
+            m = merged[-1]
+            w0, w1 = m.end - m.start, s.end - s.start
+            merged[-1] = SpottedAction(m.start, s.end, m.action, (m.confidence * w0 + s.posterior * w1) / (w0 + w1))
+        else:
+            merged.append(SpottedAction(s.start, s.end, s.action, float(s.posterior)))
+    while len(merged) > n_steps:
+        weakest = min(range(len(merged)), key=lambda i: merged[i].confidence * (merged[i].end - merged[i].start))
+        del merged[weakest]
+    if len(merged) < n_steps:
+        raise InputError(
+            f"spotted {len(merged)} actions in the skeleton stream but the folder has {n_steps} state models"
+        )
+    return merged
+
+
+# ------------------------------------------------------------------------------ states
+
+
+RegisterFn = Callable[[FloatArray, FloatArray, int], tuple[FloatArray, float]]
+EstimateFn = Callable[..., tuple[FloatArray, float]]
+
+
+def default_register(source: FloatArray, target: FloatArray, seed: int) -> tuple[FloatArray, float]:
+    """perception.registration.register -> (T_target_source, fitness)."""
+    from perception.registration import register
+
+    reg = register(source, target, seed=seed)
+    return np.asarray(reg.transform, dtype=float), float(reg.fitness)
+
+
+def default_estimate(
+    part: FloatArray, reference: FloatArray, assembled: FloatArray, **kw: Any
+) -> tuple[FloatArray, float]:
+    """perception.state.estimate_state -> (T_reference_part, fitness)."""
+    from perception.state import estimate_state
+
+    est = estimate_state(part, reference, assembled, **kw)
+    return np.asarray(est.matrix, dtype=float), float(est.fitness)
+
+
+def _xyz(cloud: FloatArray) -> FloatArray:
+    return np.asarray(cloud, dtype=float)[:, :3]
+
+
+def _extent(cloud: FloatArray) -> float:
+    p = _xyz(cloud)
+    return float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
+
+
+def changed_points(before: FloatArray, after: FloatArray, T_after_before: FloatArray) -> FloatArray:
+    """Points of ``after`` farther than CHANGE_DISTANCE from ``before`` mapped by T_after_before."""
+    b = _xyz(before) @ T_after_before[:3, :3].T + T_after_before[:3, 3]
+    d, _ = cKDTree(b).query(_xyz(after), k=1)
+    return np.asarray(after)[d > CHANGE_DISTANCE]
+
+
+def induce(
+    demo: Demonstration,
+    objects: Sequence[RecognisedObject],
+    actions: Sequence[SpottedAction],
+    catalogue: Catalogue,
+    *,
+    register: RegisterFn = default_register,
+    estimate: EstimateFn = default_estimate,
+    seed: int = 0,
+) -> SkillScript:
+    """The skill script of one demonstration from its recognised objects and spotted actions."""
+    if len(actions) != len(demo.states):
+        raise InputError(f"{len(actions)} actions for {len(demo.states)} state models")
+    by_folder = {o.folder: o for o in demo.objects}
+    parts = [o for o in objects if o.kind == "part"]
+    tools = {o.name: o for o in objects if o.kind == "tool"}
+    if len(parts) < 2:
+        raise InputError(f"recognised {len(parts)} part(s) on the turntable; an assembly needs at least two")
+    models = {o.name: object_model(by_folder[o.folder], demo.T_cam_turntable) for o in parts}
+    frames = {o.name: by_folder[o.folder].frame for o in parts}
+    conf = {o.name: o.confidence for o in objects}
+    base = max(parts, key=lambda o: _extent(models[o.name])).name
+    min_change = MIN_CHANGE_SHARE * min(len(m) for m in models.values())
+
+    placed_ref: dict[str, str] = {}  # part -> reference of the step that placed it
+    state_of: dict[str, FloatArray] = {}
+    composite_frame: dict[str, FloatArray] = {}  # cp<i> -> T_turntable_base within state model i
+    previous_model, prev_part = models[base], None
+    steps: list[Skill] = []
+    for i, (act, model) in enumerate(zip(actions, demo.states, strict=True), start=1):
+        s = seed + 97 * i
+        # what changed: register the model before this step into the one after it
+        T_ab, _ = register(previous_model, model, s)
+        new = changed_points(previous_model, model, T_ab)
+        candidates = [p.name for p in parts if p.name != base]
+        if len(new) >= min_change:
+            fits = {c: register(models[c], new, s + 1)[1] for c in candidates}
+            part = max(fits, key=lambda c: fits[c])
+        elif prev_part is not None:
+            part = prev_part
+        else:
+            raise InputError(f"step {i}: the model after the first action shows no new part")
+        if part in placed_ref:
+            reference = placed_ref[part]
+        else:
+            reference = f"cp{i - 1}" if i > 1 else base
+            placed_ref[part] = reference
+        if reference == base:
+            ref_model, ref_frame = models[base], frames[base]
+        else:
+            ref_model, ref_frame = demo.states[int(reference[2:]) - 1], composite_frame[reference]
+        sym = catalogue.get(part).symmetry if part in catalogue else None
+        matrix, fitness = estimate(
+            models[part], ref_model, model, previous=state_of.get(part),
+            symmetry=None if sym is None or sym.is_none else sym,
+            part_frame=frames[part], reference_frame=ref_frame, seed=s + 2,
+        )
+        state_of[part] = matrix
+        T_base, _ = register(models[base], model, s + 3)
+        composite_frame[f"cp{i}"] = T_base @ frames[base]
+        tool = TOOL_FOR_ACTION.get(act.action)
+        rate = float(getattr(demo.stream, "rate_hz", 20.0))
+        steps.append(Skill(
+            action=act.action, tool=tool, part=part, reference=reference, result=f"cp{i}",
+            state=AssemblyState(matrix),
+            confidence={"action": round(act.confidence, 4), "part": round(conf.get(part, 0.0), 4),
+                        "tool": None if tool is None else round(conf.get(tool, 0.0), 4)},
+            extra={"segment_s": [round(act.start / rate, 3), round(act.end / rate, 3)],
+                   "state_fitness": round(fitness, 4)},
+        ))
+        previous_model, prev_part = model, part
+    objs: dict[str, str] = {o.name: o.kind for o in objects}
+    for st in steps:
+        if st.tool is not None:
+            objs.setdefault(st.tool, "tool")
+    unknown_tools = sorted(t for t in {st.tool for st in steps if st.tool} if t not in tools)
+    meta = {"source": str(demo.path), "base": base, "seed": seed,
+            "objects_recognised": {o.folder: {"id": o.name, "confidence": round(o.confidence, 4)} for o in objects}}
+    if unknown_tools:
+        meta["tools_not_seen"] = unknown_tools
+    return SkillScript(steps=steps, objects=objs, meta=meta)
+
+
+# ------------------------------------------------------------------------------ models
+
+
+def trained_hmm(seed: int = 0, cache_dir: str | os.PathLike[str] | None = None, per_action: int = 20) -> Any:
+    """The paper-configured HMMs trained on simulated subject 0 (``per_action`` each), cached.
+
+    A cache hit loads ``cache_dir/actions-paper-s<seed>-n<per_action>`` (JSON + npz); a miss
+    trains and writes it. Nothing is downloaded.
+    """
+    from domains.vocabulary import ACTIONS
+    from learning.actions.hmm import HMMClassifier
+    from perception.sim.human import simulate_action
+
+    folder = None if cache_dir is None else Path(cache_dir) / f"actions-paper-s{seed}-n{per_action}"
+    if folder is not None and (folder / "model.json").is_file():
+        try:
+            return HMMClassifier.load(folder)
+        except InputError:
+            pass  # a stale or broken cache entry: retrain over it
+    seqs, labels = [], []
+    for ai, action in enumerate(ACTIONS):
+        for j in range(per_action):
+            seqs.append(simulate_action(action, subject=0, seed=seed * 10_000 + ai * 100 + j))
+            labels.append(action)
+    hmm = HMMClassifier.paper(seed=seed).fit(seqs, labels)
+    if folder is not None:
+        hmm.save(folder)
+    return hmm
+
+
+def action_recognizer(hmm: Any, seed: int = 0) -> Any:
+    """ActionRecognizer with P(A | P, T) counted from the simulated trainer's task sequences."""
+    from domains.vocabulary import ACTIONS, PART_IDS, TOOL_IDS
+    from learning.actions.bayes import ActionPriors, ActionRecognizer
+    from perception.sim.human import simulate_task_sequences
+
+    priors = ActionPriors.from_sequences(
+        simulate_task_sequences(40, seed=seed), actions=ACTIONS, parts=PART_IDS, tools=TOOL_IDS
+    )
+    return ActionRecognizer(hmm, priors)
+
+
+def object_evidence(objects: Sequence[RecognisedObject]) -> tuple[dict[str, float], dict[str | None, float]]:
+    """ψp, ψt for spotting: the recognised parts, and tools plus 'by hand', weighted by confidence."""
+    from domains.vocabulary import PART_IDS, TOOL_IDS
+
+    parts = {o.name: max(o.confidence, 1e-3) for o in objects if o.kind == "part" and o.name in PART_IDS}
+    tools: dict[str | None, float] = {o.name: max(o.confidence, 1e-3) for o in objects
+                                      if o.kind == "tool" and o.name in TOOL_IDS}
+    tools[None] = 1.0
+    return parts, tools
