@@ -21,9 +21,9 @@ from domains.problem import build_problem
 from domains.skills import SkillScript
 from learning.actions.spotting import Segment
 from learning.induce import (
-    changed_points,
     RecognisedObject,
     SpottedAction,
+    changed_points,
     induce,
     read_demo_folder,
     recognise_objects,
@@ -106,7 +106,7 @@ def _stream(n: int = 200) -> SkeletonStream:
 def _write_folder(root: Path, *, states=STATES, truth: bool = True) -> Path:
     views = {"baseboard": BOARD, "bolt": BOLT, "nut": NUT, "hammer": _box(0.03, 0.12, 0.02)}
     meta = {"format": "pad.demonstration/1", "camera": {"T_cam_turntable": np.eye(4).tolist()}, "views": {}}
-    for k, (name, pts) in enumerate(views.items()):
+    for k, pts in enumerate(views.values()):
         folder = f"obj{k}"  # folder names carry no identity: the recogniser decides
         write_cloud(root / "turntable" / folder / "view_00.ply", pts)
         meta["views"][folder] = [{"file": f"turntable/{folder}/view_00.ply", "angle_rad": 0.0}]
