@@ -129,13 +129,33 @@ def extract_objects(
     return out
 
 
+#: Above this many points, clustering runs on voxel representatives (DBSCAN is superlinear).
+MAX_CLUSTER_POINTS = 100_000
+
+
 def cluster(xyz: np.ndarray, *, eps: float | None = None, min_points: int = 10) -> np.ndarray:
     """Euclidean clustering (DBSCAN) of (N,3) points -> label per point (-1 = noise).
 
     Without ``eps`` the radius is 4 times the median nearest-neighbour spacing (at least 5 mm).
+    Large inputs are clustered through voxel representatives, each point taking its voxel's label.
     """
     if xyz.shape[0] == 0:
         return np.zeros(0, dtype=np.int64)
+    if xyz.shape[0] > MAX_CLUSTER_POINTS:
+        size = 0.002
+        while True:
+            cells = np.floor((xyz - xyz.min(axis=0)) / size).astype(np.int64)
+            dims = cells.max(axis=0) + 1
+            keys = (cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2]  # one int64 per voxel
+            _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+            if counts.size <= MAX_CLUSTER_POINTS:
+                break
+            size *= 1.5
+        inverse = inverse.ravel()
+        reps = np.zeros((counts.size, 3))
+        np.add.at(reps, inverse, xyz)
+        reps /= counts[:, None]
+        return cluster(reps, eps=eps, min_points=min(3, min_points))[inverse]
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz))
     if eps is None:
         nn = np.asarray(pcd.compute_nearest_neighbor_distance())

@@ -97,3 +97,18 @@ def test_real_stereo_cloud_mug_is_one_cluster(reference_dir) -> None:
     plane, _ = fit_plane(xyz, threshold=0.006)
     h = plane.height(mug[:, :3])
     assert 0.08 < np.percentile(h, 99) < 0.13  # about a mug's height above the table
+
+
+def test_large_clouds_are_clustered_through_voxels_with_the_same_answer(monkeypatch) -> None:
+    import perception.extraction as ex
+
+    rng = np.random.default_rng(0)
+    a = rng.uniform(0.0, 0.05, (3000, 3))
+    b = rng.uniform(0.0, 0.05, (3000, 3)) + [0.2, 0.0, 0.0]
+    pts = np.vstack([a, b])
+    direct = ex.cluster(pts, eps=0.01)
+    monkeypatch.setattr(ex, "MAX_CLUSTER_POINTS", 500)
+    via_voxels = ex.cluster(pts, eps=0.01)
+    for labels in (direct, via_voxels):
+        assert len(set(labels[:3000])) == 1 and len(set(labels[3000:])) == 1
+        assert labels[0] != labels[-1] and labels.min() >= 0
