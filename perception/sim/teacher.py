@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,7 +31,10 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class TeachGeometry:
-    """Contact heights (m, z in the acted-on part's model frame) the motions aim at."""
+    """Contact heights (m, z in the acted-on part's model frame) the motions aim at.
+
+    The defaults are stand-ins; ``teach`` uses :meth:`from_catalogue` unless given one.
+    """
 
     bolt_head_top: float = 0.050  # top face of the bolt head (hammer strikes it)
     bolt_head_height: float = 0.008  # the wrench socket covers it
@@ -40,6 +44,34 @@ class TeachGeometry:
     nut_height: float = 0.008
     board_top: float = 0.020  # baseboard top surface (saw, drill, planer, clamp work here)
     board_edge_x: float = 0.10  # the edge the g-clamp grips
+
+    @classmethod
+    def from_catalogue(cls, catalogue: Any | None = None) -> TeachGeometry:
+        """Heights from the catalogue geometry (bolt head, screw head and slot, nut, board)."""
+        from domains.catalogue import load_catalogue
+
+        cat = catalogue if catalogue is not None else load_catalogue()
+        kw: dict[str, float] = {}
+        if "bolt" in cat:
+            bolt = cat.get("bolt")
+            kw["bolt_head_top"] = float(bolt.bounds()[1][2])
+            heads = [p for p in bolt.solids if p.shape == "box"]
+            if heads:
+                kw["bolt_head_height"] = float(heads[0].size[2])
+        if "screw" in cat:
+            screw = cat.get("screw")
+            kw["screw_head_top"] = float(screw.bounds()[1][2])
+            slots = [p for p in screw.holes if p.shape == "box"]
+            if slots:
+                kw["screw_slot_depth"] = float(slots[0].size[2])
+        if "nut" in cat:
+            lo, hi = cat.get("nut").bounds()
+            kw["nut_height"] = float(hi[2] - lo[2])
+        if "baseboard" in cat:
+            lo, hi = cat.get("baseboard").bounds()
+            kw["board_top"] = float(hi[2])
+            kw["board_edge_x"] = float(hi[0])
+        return cls(**kw)
 
 
 @dataclass(frozen=True)
@@ -218,7 +250,8 @@ def teach(
     """``n_demos`` kinesthetic demonstrations of ``action``, each (T, 8) t,x,y,z,qw,qx,qy,qz (s, m).
 
     Poses are of the TCP (or, with ``T_tcp_gripper`` 4x4, of the gripper) in the acted-on part's
-    goal frame; every demo starts from its own random pose; same seed, same demos.
+    goal frame; contact heights from ``geometry`` (default: the bundled catalogue); every demo
+    starts from its own random pose; same seed, same demos.
     """
     if action not in MOTIONS:
         raise InputError(f"unknown action '{action}'; known: {', '.join(sorted(MOTIONS))}")
@@ -226,7 +259,7 @@ def teach(
         raise InputError(f"n_demos must be >= 1, got {n_demos}")
     if rate_hz <= 0:
         raise InputError(f"rate_hz must be > 0, got {rate_hz}")
-    geom = geometry or TeachGeometry()
+    geom = geometry or TeachGeometry.from_catalogue()
     offset = None
     if T_tcp_gripper is not None:
         offset = np.asarray(T_tcp_gripper, dtype=float)

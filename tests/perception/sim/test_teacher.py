@@ -63,8 +63,8 @@ def test_wrenching_turns_30_degrees_about_the_bolt_axis() -> None:
 
 
 def test_screwing_makes_a_half_turn_in_the_slot() -> None:
-    g = TeachGeometry()
-    for d in teach("screwing", n_demos=3, seed=3):
+    g = TeachGeometry.from_catalogue()
+    for d in teach("screwing", n_demos=3, seed=3, geometry=g):
         r = Rotation.from_quat(d[:, [5, 6, 7, 4]])
         yaw = np.unwrap(r.as_euler("xyz")[:, 2])
         in_slot = np.abs(d[:, 3] - g.screw_head_top) < 0.004  # tip in the slot
