@@ -106,9 +106,9 @@ def test_large_clouds_are_clustered_through_voxels_with_the_same_answer(monkeypa
     a = rng.uniform(0.0, 0.05, (3000, 3))
     b = rng.uniform(0.0, 0.05, (3000, 3)) + [0.2, 0.0, 0.0]
     pts = np.vstack([a, b])
-    direct = ex.cluster(pts, eps=0.01)
+    direct = ex.cluster(pts)
     monkeypatch.setattr(ex, "MAX_CLUSTER_POINTS", 500)
-    via_voxels = ex.cluster(pts, eps=0.01)
+    via_voxels = ex.cluster(pts)  # eps from the representatives' spacing
     for labels in (direct, via_voxels):
         assert len(set(labels[:3000])) == 1 and len(set(labels[3000:])) == 1
         assert labels[0] != labels[-1] and labels.min() >= 0
