@@ -155,7 +155,9 @@ def cluster(xyz: np.ndarray, *, eps: float | None = None, min_points: int = 10) 
         reps = np.zeros((counts.size, 3))
         np.add.at(reps, inverse, xyz)
         reps /= counts[:, None]
-        return cluster(reps, eps=eps, min_points=min(3, min_points))[inverse]
+        # a given radius below the voxel's reach would split what is connected at full density
+        rep_eps = None if eps is None else max(eps, 2.0 * size)
+        return cluster(reps, eps=rep_eps, min_points=min(3, min_points))[inverse]
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz))
     if eps is None:
         nn = np.asarray(pcd.compute_nearest_neighbor_distance())
