@@ -71,3 +71,21 @@ def test_learn_primitives_rejects_bad_input_with_one_line_exit_2(tmp_path) -> No
         assert r.exit_code == 2, (args, r.output)
         lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
         assert len(lines) == 1 and lines[0].startswith("error: ") and msg in lines[0], lines
+
+
+def test_learn_rejects_bad_demonstration_folders_before_any_training(tmp_path) -> None:
+    (tmp_path / "empty").mkdir()
+    broken = tmp_path / "broken"
+    (broken / "turntable").mkdir(parents=True)
+    (broken / "meta.json").write_text('{"camera": {"T_cam_turntable": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}}')
+    cases = [
+        ([str(tmp_path / "nope")], "no such demonstration folder"),
+        ([str(tmp_path / "empty")], "meta.json: missing"),
+        ([str(broken)], "at least two objects"),
+    ]
+    for demos, msg in cases:
+        r = _run(["learn", *demos, "--out", str(tmp_path / "out")])
+        assert r.exit_code == 2, r.output
+        lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+        assert len(lines) == 1 and lines[0].startswith("error: ") and msg in lines[0], lines
+    assert not (tmp_path / "out").exists()
