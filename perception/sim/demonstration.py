@@ -146,18 +146,7 @@ def write_demonstration(
             n = _views_for(spec, opts)
             say(f"turntable: {oid} ({n} views)")
             placements[oid] = resting_pose(spec)
-            start = float(rng.uniform(0.0, 2.0 * np.pi / n))
-            frames, angles = tt.scan([Body(object_mesh(spec), placements[oid], oid, shininess(spec))], n,
-                                     seed=int(rng.integers(2**31 - 1)), start=start)
-            views = object_views(tt, frames, angles)
-            entries = []
-            for k, (view, angle) in enumerate(zip(views, angles, strict=True)):
-                if len(view) == 0:
-                    continue  # nothing above the plate in this view (e.g. a flat part, all dropped)
-                rel = f"turntable/{oid}/view_{k:02d}.ply"
-                write_cloud(tmp / rel, view)
-                entries.append({"file": rel, "angle_rad": float(angle), "frame": "camera"})
-            views_meta[oid] = entries
+            views_meta[oid] = _write_object_views(tmp, tt, spec, placements[oid], n, rng)
 
         say("skeleton: simulated demonstrator")
         session = simulate_session([s.action for s in script.steps], subject=subject, seed=seed, rate_hz=opts.rate_hz)
@@ -168,22 +157,9 @@ def write_demonstration(
         states_meta, truth_steps = [], []
         for i, (step, (root, members)) in enumerate(zip(script.steps, _assembly_poses(script), strict=True), start=1):
             say(f"state {i}/{len(script.steps)}: {step.action} {step.part} -> {step.result}")
-            T_tt_root = _assembly_rest(cat, root, members)
-            bodies = [Body(object_mesh(cat.get(m)), T_tt_root @ T, m, shininess(cat.get(m))) for m, T in members.items()]
-            frames, angles = tt.scan(bodies, opts.state_views, seed=int(rng.integers(2**31 - 1)))
-            views = object_views(tt, frames, angles)
-            keep = [k for k, v in enumerate(views) if len(v)]
-            model = fuse_views([views[k] for k in keep], angles[keep], tt.T_cam_top(0.0))
-            rel = f"states/step_{i}.ply"
-            write_cloud(tmp / rel, model)
-            states_meta.append({"step": i, "file": rel, "frame": "turntable", "views": len(keep),
-                                "angles_rad": [float(angles[k]) for k in keep]})
-            truth_steps.append({
-                "step": i, "action": step.action, "tool": step.tool, "part": step.part,
-                "reference": step.reference, "result": step.result, "state": step.state.matrix.tolist(),
-                "root": root, "T_turntable_root": T_tt_root.tolist(),
-                "members": {m: T.tolist() for m, T in members.items()},
-            })
+            state_meta, truth_step = _write_state(tmp, tt, cat, i, step, root, members, opts.state_views, rng)
+            states_meta.append(state_meta)
+            truth_steps.append(truth_step)
 
         meta = {
             "format": FORMAT,
@@ -215,6 +191,46 @@ def write_demonstration(
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return DemoResult(path=target, objects=tuple(ids), steps=len(script.steps), samples=int(len(session.t)))
+
+
+def _write_object_views(
+    tmp: Path, tt: Turntable, spec: ObjectSpec, T_tt_obj: np.ndarray, n: int, rng: np.random.Generator
+) -> list[dict[str, Any]]:
+    """Scan one object over ``n`` angles (random first angle) and write its extracted views."""
+    start = float(rng.uniform(0.0, 2.0 * np.pi / n))
+    body = Body(object_mesh(spec), T_tt_obj, spec.id, shininess(spec))
+    frames, angles = tt.scan([body], n, seed=int(rng.integers(2**31 - 1)), start=start)
+    entries = []
+    for k, (view, angle) in enumerate(zip(object_views(tt, frames, angles), angles, strict=True)):
+        if len(view) == 0:
+            continue  # nothing above the plate in this view (every point of a flat part dropped)
+        rel = f"turntable/{spec.id}/view_{k:02d}.ply"
+        write_cloud(tmp / rel, view)
+        entries.append({"file": rel, "angle_rad": float(angle), "frame": "camera"})
+    return entries
+
+
+def _write_state(
+    tmp: Path, tt: Turntable, cat: Catalogue, i: int, step: Any, root: str, members: dict[str, np.ndarray],
+    n_views: int, rng: np.random.Generator,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Scan and fuse the assembled part after step ``i``; returns its meta and truth entries."""
+    T_tt_root = _assembly_rest(cat, root, members)
+    bodies = [Body(object_mesh(cat.get(m)), T_tt_root @ T, m, shininess(cat.get(m))) for m, T in members.items()]
+    frames, angles = tt.scan(bodies, n_views, seed=int(rng.integers(2**31 - 1)))
+    views = object_views(tt, frames, angles)
+    keep = [k for k, v in enumerate(views) if len(v)]
+    model = fuse_views([views[k] for k in keep], angles[keep], tt.T_cam_top(0.0))
+    rel = f"states/step_{i}.ply"
+    write_cloud(tmp / rel, model)
+    meta = {"step": i, "file": rel, "frame": "turntable", "views": len(keep), "angles_rad": [float(angles[k]) for k in keep]}
+    truth = {
+        "step": i, "action": step.action, "tool": step.tool, "part": step.part,
+        "reference": step.reference, "result": step.result, "state": step.state.matrix.tolist(),
+        "root": root, "T_turntable_root": T_tt_root.tolist(),
+        "members": {m: T.tolist() for m, T in members.items()},
+    }
+    return meta, truth
 
 
 def shininess(spec: ObjectSpec) -> float:

@@ -108,3 +108,12 @@ def test_part_models_fuse_from_the_folder_onto_the_catalogue_geometry(mini) -> N
     assert np.allclose(meta["placements"]["baseboard"], resting_pose(spec))
     with pytest.raises(CloudError, match="known: baseboard, bolt, hammer"):
         fuse_demo_views(out, "drill")
+
+
+def test_same_seed_writes_the_same_folder(mini, tmp_path) -> None:
+    _, out = mini
+    again = tmp_path / "again"
+    write_demonstration(again, scenario=out.parent / "mini.json", subject=1, seed=3, options=SMALL)
+    for rel in ("states/step_2.ply", "turntable/bolt/view_00.ply", "truth.json"):
+        assert (again / rel).read_bytes() == (out / rel).read_bytes(), rel
+    assert np.array_equal(read_skeleton(again / "skeleton.npz").angles, read_skeleton(out / "skeleton.npz").angles)
