@@ -271,7 +271,7 @@ def stage_execute(run: Run) -> str:
     done = sum(s.success for s in report.steps)
     if not report.success:
         f = report.failure or {}
-        raise ExecutionError(f"execution failed at plan step {f.get('step')} ({f.get('action')}): "
+        raise ExecutionFailed(f"execution failed at plan step {f.get('step')} ({f.get('action')}): "
                              f"{f.get('cause')}: {f.get('detail')}")
     return f"{done}/{len(steps)} plan steps reached their postcondition; real-time factor {report.real_time_factor:.2f}"
 
@@ -301,6 +301,12 @@ STAGES: list[tuple[str, str, Stage]] = [
 
 class _Negative(PadError):
     """A negative answer (no plan, invalid plan): exit 1."""
+
+    exit_code = 1
+
+
+class ExecutionFailed(ExecutionError):
+    """The robot did not reach a step's postcondition: a negative answer, exit 1 (CONTRACTS.md §9)."""
 
     exit_code = 1
 

@@ -1,0 +1,134 @@
+"""`pad demo`: the end-to-end pipeline, its report folder, partial reports and exit codes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from domains.errors import EngineError, InputError
+from pad import demo, report
+from pad.cli import app
+
+runner = CliRunner()
+
+
+def _ok(name: str):  # noqa: ANN202 - a stage factory for the tests
+    def stage(run: demo.Run) -> str:
+        run.data.setdefault("ran", []).append(name)
+        return f"{name} done"
+
+    return stage
+
+
+def _fails(err: Exception):  # noqa: ANN202
+    def stage(run: demo.Run) -> str:
+        raise err
+
+    return stage
+
+
+def test_stops_at_failing_stage_and_keeps_partial_report(tmp_path: Path) -> None:
+    stages = [("one", "First", _ok("one")), ("two", "Second", _fails(EngineError("planner crashed"))),
+              ("three", "Third", _ok("three"))]
+    run = demo.run_demo(demo.DemoConfig(out=tmp_path / "r"), stages=stages)
+    assert demo.exit_code(run) == 3
+    assert run.data["ran"] == ["one"]  # the stage after the failure did not run
+    md = (tmp_path / "r" / "index.md").read_text()
+    assert "stopped at stage two: planner crashed" in md
+    assert "| First | ok |" in md and "| Second | failed |" in md and "Third" not in md
+    html_page = (tmp_path / "r" / "index.html").read_text()
+    assert "stopped at stage two: planner crashed" in html_page
+    summary = json.loads((tmp_path / "r" / "demo.json").read_text())
+    assert summary["stopped"] == {"stage": "two", "reason": "planner crashed", "exit_code": 3}
+
+
+def test_report_is_rewritten_after_every_stage(tmp_path: Path) -> None:
+    seen = []
+
+    def look(run: demo.Run) -> str:
+        seen.append((run.out / "index.md").read_text())
+        return "looked"
+
+    demo.run_demo(demo.DemoConfig(out=tmp_path / "r"), stages=[("a", "Alpha", _ok("a")), ("b", "Beta", look)])
+    assert "| Alpha | ok |" in seen[0]  # written before the second stage started
+
+
+@pytest.mark.parametrize(("err", "code"), [(demo.ExecutionFailed("step 3 hammering: torque"), 1),
+                                           (InputError("bad folder"), 2), (EngineError("boom"), 3)])
+def test_cli_exit_code_is_the_failed_stages(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, err: Exception,
+                                            code: int) -> None:
+    monkeypatch.setattr(demo, "STAGES", [("demonstration", "Demo", _ok("d")), ("execute", "Execute", _fails(err))])
+    res = runner.invoke(app, ["demo", "--out", str(tmp_path / "r"), "--json"])
+    assert res.exit_code == code
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    assert out["status"] == "stopped" and out["stopped"]["stage"] == "execute"
+    assert out["stopped"]["exit_code"] == code
+    assert f"stopped at stage execute: {err}" in (tmp_path / "r" / "index.md").read_text()
+
+
+def test_refuses_a_non_empty_folder_that_is_not_a_report(tmp_path: Path) -> None:
+    (tmp_path / "mine.txt").write_text("precious")
+    res = runner.invoke(app, ["demo", "--out", str(tmp_path)])
+    assert res.exit_code == 2
+    assert "not a previous `pad demo` report" in res.stderr
+    assert (tmp_path / "mine.txt").read_text() == "precious"
+
+
+def test_rerun_replaces_a_previous_report(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(demo, "STAGES", [("demonstration", "Demo", _ok("d"))])
+    out = tmp_path / "r"
+    assert runner.invoke(app, ["demo", "--out", str(out), "--json"]).exit_code == 0
+    (out / "plan.pddl").write_text("(old)\n")
+    assert runner.invoke(app, ["demo", "--out", str(out), "--json"]).exit_code == 0
+    assert not (out / "plan.pddl").exists()  # a stale artefact of the earlier run is gone
+
+
+def test_html_page_escapes_text_and_links_only_local_files() -> None:
+    page = [report.Block("h1", "a <b> & c"), report.Block("p", "**bold** `x<y`"),
+            report.Block("table", rows=(("h",), ("<script>alert(1)</script>",))),
+            report.Block("images", rows=(("figures/a b.png", "a \"quoted\" caption"),))]
+    text = report.to_html(page)
+    assert "<script>" not in text and "&lt;script&gt;" in text
+    assert "<strong>bold</strong>" in text and "<code>x&lt;y</code>" in text
+    assert 'src="figures/a b.png"' in text and "http" not in text
+    md = report.to_markdown(page)
+    assert "| <script>alert(1)</script> |" in md and "![a \"quoted\" caption](figures/a b.png)" in md
+
+
+def test_problem_plan_and_validation_stages_on_a_given_script(tmp_path: Path) -> None:
+    """The planning half of the pipeline on a skill script built here (the bundled Table 4 steps)."""
+    from perception.sim.demonstration import scenario_script
+
+    def given_script(run: demo.Run) -> str:
+        run.objects["script"] = scenario_script("paper")  # a test input, not the learner's output
+        return "given"
+
+    stages = [("scripts", "Scripts", given_script), *[s for s in demo.STAGES if s[0] in ("problem", "plan", "validate")]]
+    run = demo.run_demo(demo.DemoConfig(out=tmp_path / "r"), stages=stages)
+    assert demo.exit_code(run) == 0, run.stopped
+    assert "(:constraints" in (tmp_path / "r" / "problem.pddl").read_text()
+    plan_text = (tmp_path / "r" / "plan.pddl").read_text()
+    assert "(inserting bolt baseboard left-gripper)" in plan_text
+    assert plan_text.index("(hammering bolt") < plan_text.index("(wrenching bolt")
+    assert run.data["validation"]["valid"] is True
+    md = (tmp_path / "r" / "index.md").read_text()
+    assert "## 6. Plan" in md and "valid: **yes**" in md
+
+
+@pytest.mark.slow
+def test_quick_demo_exits_0_and_writes_every_artefact(tmp_path: Path) -> None:
+    out = tmp_path / "demo"
+    res = runner.invoke(app, ["demo", "--quick", "--out", str(out), "--json"])
+    summary = json.loads((out / "demo.json").read_text())
+    assert res.exit_code == 0, summary["stopped"]
+    for name in demo.ARTEFACTS:
+        assert (out / name).is_file(), name
+    figures = {Path(p).name for ps in summary["figures"].values() for p in ps}
+    assert {"recognition-overlays.png", "confusion-objects.png", "confusion-actions.png",
+            "registration-overlays.png"} <= figures
+    assert any(f.startswith("gmr-") for f in figures) and any(f.startswith("keyframe-") for f in figures)
+    execution = json.loads((out / "execution.json").read_text())
+    assert execution["success"] and all(s["success"] for s in execution["steps"])
