@@ -44,6 +44,10 @@ class DepthErrorModel:
     dark_dropout: float = 0.7  # ...with up to this probability
     shiny_dropout: float = 0.5  # a fully shiny surface seen head-on loses depth this often
     color_sigma: float = 0.012  # colour noise std (fraction of full scale)
+    # the IR projector sits beside the IR camera (Kinect v1: 7.5 cm along -x of the depth
+    # camera): surfaces it cannot light have no depth, a band a few pixels wide beside every
+    # occluding edge. Off by default: the random edge dropout above stands in for it.
+    projector_shadow: bool = False
 
     def depth_std(self, z: np.ndarray | float) -> np.ndarray:
         """Std of the depth error (m) at depth ``z`` (m), quantisation included."""
@@ -193,10 +197,32 @@ class RGBDCamera:
 
         if self.noise is not None:
             rng = np.random.default_rng(seed)
+            if self.noise.projector_shadow:
+                valid = valid & ~self._shadowed(scene, rays, z, valid, T_world_cam)
             depth, color = self._apply_noise(rng, depth, color, albedo, shiny, cos_inc, valid)
         labels = np.where(np.isfinite(depth), gid, -1).astype(np.int32)
         color8 = np.clip(color * 255.0 + 0.5, 0, 255).astype(np.uint8)
         return RGBDFrame(depth=depth, color=color8, labels=labels, intrinsics=k, T_world_cam=T_world_cam)
+
+    def _shadowed(
+        self, scene: o3d.t.geometry.RaycastingScene, rays: o3d.core.Tensor, z: np.ndarray, valid: np.ndarray,
+        T_world_cam: np.ndarray,
+    ) -> np.ndarray:
+        """(H,W) bool: hit points the projector cannot see (something lies between them)."""
+        n = self.noise
+        assert n is not None
+        r = rays.numpy().reshape(-1, 6)
+        idx = np.flatnonzero(valid)
+        hit = r[idx, :3] + r[idx, 3:6] * z.ravel()[idx, None]
+        proj = (T_world_cam @ np.array([-n.baseline_m, 0.0, 0.0, 1.0]))[:3].astype(np.float32)
+        seg = hit - proj
+        q = np.hstack([np.broadcast_to(proj, seg.shape), seg]).astype(np.float32)
+        # segment parameter t in [0, 1]; stop 2 mm short of the surface so it does not hit itself
+        tfar = 1.0 - 0.002 / max(float(np.linalg.norm(seg, axis=1).max()), 1e-6)
+        occ = scene.test_occlusions(o3d.core.Tensor.from_numpy(np.ascontiguousarray(q)), tnear=0.0, tfar=tfar).numpy()
+        out = np.zeros(z.size, dtype=bool)
+        out[idx] = occ.astype(bool)
+        return out.reshape(z.shape)
 
     def _apply_noise(
         self, rng: np.random.Generator, depth: np.ndarray, color: np.ndarray, albedo: np.ndarray,

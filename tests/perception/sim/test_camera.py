@@ -115,3 +115,24 @@ def test_frame_written_as_depth_folder_reads_back_as_the_same_cloud(tmp_path) ->
     ok = np.isfinite(ref[..., 2])
     assert np.abs(back[ok][:, 2] - ref[ok][:, 2]).max() <= 0.0005 + 1e-9  # mm rounding
     assert np.allclose(back[ok][:, 3:], ref[ok][:, 3:])
+
+
+def test_projector_shadow_removes_a_band_beside_a_tall_object_only() -> None:
+    from dataclasses import replace
+
+    base = RGBDCamera().scaled(320, 240)
+    shadow = replace(base, noise=replace(DepthErrorModel(), projector_shadow=True))
+    bodies = [Body(_plane(color=(0.8, 0.7, 0.6))), Body(_cube(size=0.1, color=(0.6, 0.6, 0.6)))]
+    T = _top_view(0.7)
+    a = base.render(bodies, T, seed=4).depth
+    b = shadow.render(bodies, T, seed=4).depth
+    extra = np.isnan(b) & ~np.isnan(a)
+    assert extra.sum() > 50  # a visible shadow band ...
+    ideal = RGBDCamera(noise=None).scaled(320, 240).render(bodies, T)
+    assert not (extra & (ideal.labels == 1)).any()  # ... on the floor, never on the cube's top
+    cols = np.nonzero(extra.any(axis=0))[0]
+    cube_cols = np.nonzero((ideal.labels == 1).any(axis=0))[0]
+    # the projector sits at -x (image left): the shadow falls on the right (+u) of the cube
+    assert cols.min() >= cube_cols.max() - 2
+    # band width ~ f_ir * b * (1/z_top - 1/z_floor) ~ 580 * 0.075 * (1/0.6 - 1/0.7) / 2 px at half resolution
+    assert 2 <= len(cols) <= 12
