@@ -188,7 +188,7 @@ def recognise_objects(
 
     The decision is the id with the largest summed best score over the views; confidence is
     its share of all summed scores. Two folders never get the same id: the less confident one
-    takes its next best.
+    takes its next best. Folders nothing matched are left out (RecognitionError if all are).
     """
     ranked: list[tuple[str, list[tuple[str, float]], float]] = []
     for obj in demo.objects:
@@ -200,7 +200,7 @@ def recognise_objects(
             for k, v in best.items():
                 totals[k] = totals.get(k, 0.0) + v
         if not totals:
-            raise RecognitionError(f"turntable object '{obj.folder}': no known object recognised in its scans")
+            continue  # nothing matched: the object takes no part (reported by the caller)
         order = sorted(totals.items(), key=lambda kv: -kv[1])
         ranked.append((obj.folder, order, sum(totals.values())))
     taken: set[str] = set()
@@ -212,7 +212,9 @@ def recognise_objects(
         taken.add(choice[0])
         kind = catalogue.get(choice[0]).kind
         out[folder] = RecognisedObject(folder, choice[0], kind, choice[1] / total, dict(order))
-    return [out[o.folder] for o in demo.objects]
+    if not out:
+        raise RecognitionError("no turntable object was recognised in its scans")
+    return [out[o.folder] for o in demo.objects if o.folder in out]
 
 
 # ------------------------------------------------------------------------------ actions
@@ -363,11 +365,13 @@ def induce(
         ))
         previous_model, prev_part = model, part
     objs: dict[str, str] = {o.name: o.kind for o in objects}
+    by_name_folder = {o.folder for o in objects}
     for st in steps:
         if st.tool is not None:
             objs.setdefault(st.tool, "tool")
     unknown_tools = sorted(t for t in {st.tool for st in steps if st.tool} if t not in tools)
-    meta = {"source": str(demo.path), "base": base, "seed": seed,
+    unseen = sorted(o.folder for o in demo.objects if o.folder not in by_name_folder)
+    meta = {"source": str(demo.path), "base": base, "seed": seed, "folders_not_recognised": unseen,
             "objects_recognised": {o.folder: {"id": o.name, "confidence": round(o.confidence, 4)} for o in objects}}
     if unknown_tools:
         meta["tools_not_seen"] = unknown_tools

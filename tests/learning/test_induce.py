@@ -246,8 +246,20 @@ def test_rejects_nan_and_mismatched_skeleton_streams(tmp_path) -> None:
 
 def test_rejects_unrecognisable_objects_and_too_few_parts(tmp_path) -> None:
     demo = read_demo_folder(_write_folder(tmp_path))
-    with pytest.raises(RecognitionError, match="no known object"):
+    with pytest.raises(RecognitionError, match="no turntable object was recognised"):
         recognise_objects(demo, lambda view: [], CAT)
+
+
+
+def test_unrecognised_objects_are_left_out_and_reported(tmp_path) -> None:
+    demo = read_demo_folder(_write_folder(tmp_path))
+    finder = _FakeFinder()
+    blind = lambda view: [] if np.ptp(view[:, 1]) > 0.11 else finder(view)  # noqa: E731 - misses the hammer
+    objs = recognise_objects(demo, blind, CAT)
+    assert [o.folder for o in objs] == ["obj0", "obj1", "obj2"]
+    script = induce(demo, objs, ACTIONS, CAT, register=_icp_translation, estimate=_fake_estimate)
+    assert script.steps[1].tool == "hammer" and script.steps[1].confidence["tool"] == 0.0
+    assert script.meta["folders_not_recognised"] == ["obj3"] and script.meta["tools_not_seen"] == ["hammer"]
     objs = [o for o in _objects(demo) if o.name in ("baseboard", "hammer")]
     with pytest.raises(InputError, match="at least two"):
         induce(demo, objs, ACTIONS, CAT, register=_icp_translation, estimate=_fake_estimate)
