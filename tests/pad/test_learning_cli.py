@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from learning.kinesthetic import write_demonstrations
@@ -89,3 +90,18 @@ def test_learn_rejects_bad_demonstration_folders_before_any_training(tmp_path) -
         lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
         assert len(lines) == 1 and lines[0].startswith("error: ") and msg in lines[0], lines
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_learn_recovers_the_paper_task_from_a_simulated_demonstration(tmp_path) -> None:
+    demo = tmp_path / "demo"
+    r = _run(["demonstrate", "--out", str(demo), "--seed", "1", "--json"])
+    assert r.exit_code == 0, r.output
+    r = _run(["learn", str(demo), "--out", str(tmp_path / "out"), "--json"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout.strip().splitlines()[-1])
+    steps = [(s["action"], s["part"], s["reference"]) for s in doc["demonstrations"][0]["steps"]]
+    assert steps == [("inserting", "bolt", "baseboard"), ("hammering", "bolt", "baseboard"),
+                     ("wrenching", "bolt", "baseboard"), ("aligning", "nut", "cp3"),
+                     ("inserting", "screw", "cp4"), ("screwing", "screw", "cp4")]
+    assert (tmp_path / "out" / "problem.pddl").read_text().startswith("(define (problem demo)")
