@@ -114,7 +114,7 @@ def stage_recognition(run: Run) -> str:
     demo = ind.read_demo_folder(run.objects["demo_dir"])
     # the rig's template library holds every catalogue object, so look-alikes compete
     templates = rig_templates(cat.ids())
-    finder = Recognizer(templates, seed=run.config.seed)
+    finder = Recognizer(dict[str, object | list[object]](templates), seed=run.config.seed)
     seen: list[tuple[Any, Any]] = []
 
     def find(view: Any) -> Any:  # the recogniser, recording its detections for the overlays
@@ -132,9 +132,9 @@ def stage_recognition(run: Run) -> str:
         if hit is not None:
             overlays.append((obj.folder, hit[0], templates[rec.name][0], hit[1].transform, rec.name, hit[1].score))
     run.objects["recognition_overlays"] = overlays
-    rows = [{"shown": o.folder, "kind": o.kind, "recognised": o.name, "confidence": round(float(o.confidence), 3),
+    rows: list[dict[str, Any]] = [{"shown": o.folder, "kind": o.kind, "recognised": o.name, "confidence": round(float(o.confidence), 3),
              "views": len(d.views), "correct": o.name == o.folder,
-             "runner_up": next((n for n in o.scores if n != o.name), None)}
+             "runner_up": next((str(n) for n in o.scores if n != o.name), None)}
             for o, d in zip(objects, demo.objects, strict=True)]
     run.data["recognition"] = {"library": list(cat.ids()), "objects": rows,
                                "accuracy": round(float(np.mean([r["correct"] for r in rows])), 3)}
@@ -258,7 +258,7 @@ def stage_execute(run: Run) -> str:
     setup = random_setup(cat, list(script.objects), np.random.default_rng([run.config.seed, 6]))
     executor = Executor(cat, setup, prims, robot=robots.load("baxter"), seed=run.config.seed)
     frames = _KeyFrames(executor, run.out / "figures", small=run.config.quick)
-    executor.on_keyframe = frames
+    executor.on_keyframe = frames  # type: ignore[assignment]  # the executor types it None, calls it with a label
     try:
         report = executor.execute(steps)
     finally:

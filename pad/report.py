@@ -63,7 +63,7 @@ def blocks(run: Run) -> list[Block]:
         out.append(Block("p", f"stopped at stage {run.stopped.name}: {run.stopped.error} "
                               f"(exit code {run.stopped.exit_code}). The sections below show what ran before."))
     out.append(Block("h2", "Stages"))
-    rows = [("stage", "status", "wall s", "CPU s", "result")]
+    rows: list[tuple[str, ...]] = [("stage", "status", "wall s", "CPU s", "result")]
     for r in run.records:
         rows.append((r.title, r.status, f"{r.seconds:.1f}", f"{r.cpu_seconds:.1f}", r.summary or r.error))
     rows.append(("total", "", f"{sum(r.seconds for r in run.records):.1f}",

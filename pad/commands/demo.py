@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import typer
@@ -34,9 +35,8 @@ def demo_cmd(
     config = demo.DemoConfig(out=out, quick=quick, seed=seed, planner=planner, timeout=timeout)
     rows: list[tuple[str, str, str, str]] = []
     show = not json_out and verbosity.level >= 0
-    with Live(_table(rows), console=stderr, refresh_per_second=4, transient=False, auto_refresh=show) as live:
-        if not show:
-            live.stop()
+    live = Live(_table(rows), console=stderr, refresh_per_second=4, transient=False)
+    with live if show else contextlib.nullcontext():
 
         def start(name: str, title: str) -> None:
             rows.append((title, "[yellow]running[/yellow]", "", ""))
