@@ -243,36 +243,41 @@ def stage_validate(run: Run) -> str:
 def stage_execute(run: Run) -> str:
     """Execute the plan on the simulated Baxter (teacher primitives, cached); execution.json + key frames."""
     import robots
-    from domains.catalogue import load_catalogue
-    from executor.grounding import SKILL_ACTIONS, check_primitives, ground
+    from executor.grounding import check_primitives, ground
     from executor.run import Executor
     from executor.scene import random_setup
     from executor.teaching import cached, primitives_summary
 
     script = run.objects["script"]
-    cat = load_catalogue()
+    cat = run.objects.get("catalogue") or _catalogue()
     steps = ground(run.objects["plan"], script)
-    prims = cached(cat, SKILL_ACTIONS)
+    prims = cached(cat)
     check_primitives(steps, prims)
     run.objects["primitives"] = prims
-    setup = random_setup(cat, list(script.objects), np.random.default_rng([run.config.seed, 6]))
+    objects = [o for o in dict.fromkeys([*script.objects, *(s.tool for s in steps if s.tool)]) if o in cat]
+    setup = random_setup(cat, objects, np.random.default_rng([run.config.seed, 6]))
     executor = Executor(cat, setup, prims, robot=robots.load("baxter"), seed=run.config.seed)
-    frames = _KeyFrames(executor, run.out / "figures", small=run.config.quick)
+    executor.check_reachable(steps)
+    frames = _KeyFrames(executor, run.out / "figures" / "keyframes", small=run.config.quick)
     executor.on_keyframe = frames  # type: ignore[assignment]  # the executor types it None, calls it with a label
+    frames("start")
     try:
         report = executor.execute(steps)
+        frames("end")
     finally:
         frames.close()
-    doc = {**report.to_json(), "primitives": primitives_summary(prims), "key_frames": frames.written}
+    doc = {**report.to_json(), "seed": run.config.seed, "primitives": primitives_summary(prims),
+           "key_frames": [p.relative_to(run.out).as_posix() for p in frames.paths],
+           "render_error": frames.error or None}
     write_atomic(run.out / "execution.json", json.dumps(doc, indent=2) + "\n")
     run.data["execution"] = doc
-    for p in frames.paths:
+    for p in frames.shown():
         run.figure("execute", p)
     done = sum(s.success for s in report.steps)
     if not report.success:
         f = report.failure or {}
         raise ExecutionFailed(f"execution failed at plan step {f.get('step')} ({f.get('action')}): "
-                             f"{f.get('cause')}: {f.get('detail')}")
+                              f"{f.get('cause')}: {f.get('detail')}")
     return f"{done}/{len(steps)} plan steps reached their postcondition; real-time factor {report.real_time_factor:.2f}"
 
 
@@ -448,55 +453,45 @@ def _compare_with_truth(script: Any, truth: dict[str, Any] | None) -> list[dict[
     return rows
 
 
+def _catalogue() -> Any:
+    from domains.catalogue import load_catalogue
+
+    return load_catalogue()
+
+
 class _KeyFrames:
-    """Executor key-frame callback: renders the robot off-screen, keeping the last frame of each plan step."""
+    """Executor key-frame callback around executor.render.KeyframeRenderer; a missing GL is noted, not fatal."""
 
     def __init__(self, executor: Any, folder: Path, *, small: bool) -> None:
         self.executor = executor
         self.folder = folder
         self.size = (320, 240) if small else (640, 480)
-        self.written: list[str] = []
         self.paths: list[Path] = []
         self.error = ""
         self._renderer: Any = None
-        self._last: dict[str, Any] = {}
 
     def __call__(self, label: str) -> None:
         if self.error:
             return
         try:
-            import mujoco
-
-            world = self.executor.world
             if self._renderer is None:
-                self._renderer = mujoco.Renderer(world.model, height=self.size[1], width=self.size[0])
-            cam = mujoco.MjvCamera()
-            cam.lookat[:] = (0.6, 0.0, -0.05)
-            cam.distance, cam.azimuth, cam.elevation = 1.9, 200.0, -28.0
-            self._renderer.update_scene(world.data, camera=cam)
-            step = label.split("-", 1)[0]
-            self._last[step] = (label, self._renderer.render().copy())
-        except Exception as err:  # noqa: BLE001 - no display/EGL: the run goes on without key frames
+                from executor.render import KeyframeRenderer
+
+                self._renderer = KeyframeRenderer(self.executor.world, self.folder, *self.size)
+            self.paths.append(self._renderer(label))
+        except (PadError, OSError, RuntimeError) as err:  # no EGL/OSMesa here: the run goes on without frames
             self.error = f"{type(err).__name__}: {err}"
 
+    def shown(self) -> list[Path]:
+        """The frames the report shows: the start, the last attempt of each plan step, the end."""
+        last: dict[str, Path] = {}
+        for p in self.paths:
+            key = p.stem.split("-", 1)[1].split("-", 1)[0]  # NNN-step3-hammering-2 -> step3
+            last[key] = p
+        return list(last.values())
+
     def close(self) -> None:
-        """Write the kept frames as PNG."""
-        if self._last:
-            import matplotlib
-
-            matplotlib.use("Agg")
-            import io
-
-            import matplotlib.image as mpimg
-
-            self.folder.mkdir(parents=True, exist_ok=True)
-            for label, img in self._last.values():
-                buf = io.BytesIO()
-                mpimg.imsave(buf, img, format="png")
-                p = self.folder / f"keyframe-{label}.png"
-                write_atomic(p, buf.getvalue())
-                self.paths.append(p)
-                self.written.append(p.name)
+        """Free the GL context."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

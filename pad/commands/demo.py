@@ -31,7 +31,12 @@ def demo_cmd(
 ) -> None:
     """Run the paper's scenario end to end: demonstration -> recognition -> skill scripts -> plan -> Baxter -> report."""
     from pad import demo
+    from pad.commands import execution
 
+    # MuJoCo fixes its GL backend at import: choose EGL or OSMesa first, as `pad execute` does
+    choose_gl = getattr(execution, "_choose_gl", None)
+    if choose_gl is not None:
+        choose_gl()
     config = demo.DemoConfig(out=out, quick=quick, seed=seed, planner=planner, timeout=timeout)
     rows: list[tuple[str, str, str, str]] = []
     show = not json_out and verbosity.level >= 0
