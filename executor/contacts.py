@@ -32,8 +32,9 @@ LOG = logging.getLogger("pad.executor")
 SEAT_TILT = np.deg2rad(8.0)
 #: A part stands in/over a hole when its lowest point is between the hole bottom and this height (m).
 SEAT_ABOVE = 0.004
-#: An engaged tool slips off when pulled this far (m) from where it engaged.
-SLIP = 0.003
+#: An engaged tool slips off once it strays this many times its engagement tolerances (the
+#: jaw / blade is seated on the head and the arm's compliance keeps it there).
+SLIP_SLACK = 2.0
 
 
 @dataclass(frozen=True)
@@ -163,8 +164,15 @@ class AssemblyPhysics:
             w.data.xfrc_applied[body] = 0.0
             if tool in w.engaged:
                 part = w.engaged[tool]
-                if not self._engages(tool, rule, part, T_tcp, slack=1.5, angle=False):
-                    LOG.debug("%s slipped off %s at t=%.2f", tool, part, w.data.time)
+                if not self._engages(tool, rule, part, T_tcp, slack=SLIP_SLACK, angle=False):
+                    Tp = inv(w.pose(part)) @ T_tcp
+                    LOG.debug(
+                        "%s slipped off %s at t=%.2f: TCP at %s mm in the part",
+                        tool,
+                        part,
+                        w.data.time,
+                        np.round(Tp[:3, 3] * 1e3, 1),
+                    )
                     self.disengage(tool)
                     continue
                 # the jaw / blade drives the head: the part turns as much as the tool about its axis

@@ -35,7 +35,7 @@ class MarkerNoise:
     sigma_rot: float = float(np.deg2rad(1.5))
     bias_share: float = 0.5  # fraction of the variance that does not average out within a look
     frames: int = 10  # frames averaged per look
-    looks: int = 3  # looks (each with its own bias) averaged per observation
+    looks: int = 5  # looks (each with its own bias) averaged per observation
 
 
 class MarkerTracker:

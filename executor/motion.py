@@ -8,7 +8,9 @@ logged at the control rate for ``--export``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import logging
 
@@ -98,6 +100,7 @@ class Driver:
         self.T_grasp_site = inv(world.grasp_frame(arm)) @ world.site_pose(self.site)
         m = world.model
         self.sim_time = 0.0
+        self.on_tick: Callable[[], Any] | None = None  # e.g. an interactive viewer's sync
         self._substeps = max(1, int(round(1.0 / (CONTROL_HZ * m.opt.timestep))))
         robot = world.robot
         if robot is not None:
@@ -207,6 +210,22 @@ class Driver:
                 return out
         return Outcome(True)
 
+    def move_joints(self, q_goal: FloatArray, duration: float) -> Outcome:
+        """A joint-space move to ``q_goal`` (rad) in at least ``duration`` s (slower if speed-limited)."""
+        if self.world.robot is None:
+            return Outcome(True)
+        q0 = self.q()
+        need = float((np.abs(q_goal - q0) / (self.limits.speed_share * self.vmax)).max())
+        T = max(duration, 1.5 * need, 0.05)
+        n = int(np.ceil(T * CONTROL_HZ))
+        for k in range(1, n + 1):
+            s = k / n
+            b = 10 * s**3 - 15 * s**4 + 6 * s**5
+            out = self._tick(q0 + b * (q_goal - q0))
+            if not out.ok:
+                return out
+        return Outcome(True)
+
     def hold(self, duration: float) -> Outcome:
         """Keep the current command for ``duration`` s (let things settle)."""
         if self.world.robot is None:
@@ -274,6 +293,8 @@ class Driver:
         self.sim_time += self._substeps * m.opt.timestep
         self.physics.update()
         self._record()
+        if self.on_tick is not None:
+            self.on_tick()
 
     def _record(self) -> None:
         robot = self.world.robot

@@ -43,7 +43,7 @@ T_PART_TCP = rot_x(np.pi)
 #: turns with the last wrist joint, as in the paper's Fig. 27. Others use their catalogue grasp.
 AXIAL_MOUNT = ("screwdriver",)
 #: The robot replays some primitives slower than the teacher showed them (its servos lag).
-SLOWDOWN = {"wrenching": 2.0, "screwing": 2.0, "inserting": 1.5, "aligning": 1.5}
+SLOWDOWN = {"wrenching": 3.0, "screwing": 2.0, "inserting": 1.5, "aligning": 1.5}
 #: Tools are fixed this far (m) beyond the grasp centre: at the finger tips.
 TOOL_GRIP_DEPTH = 0.03
 
@@ -83,6 +83,15 @@ class Setup:
     rests: Mapping[str, FloatArray] = field(
         default_factory=dict
     )  # where the operator puts tools back
+
+
+def upright(T_obs: FloatArray, T_nominal: FloatArray) -> FloatArray:
+    """``T_obs`` with the tilt of ``T_nominal`` kept: only position and yaw (about the nominal z) observed."""
+    R_rel = T_nominal[:3, :3].T @ T_obs[:3, :3]
+    yaw = float(np.arctan2(R_rel[1, 0], R_rel[0, 0]))
+    out = T_nominal @ rot_z(yaw)
+    out[:3, 3] = T_obs[:3, 3]
+    return out
 
 
 class StepFailed(Exception):
@@ -139,6 +148,7 @@ class Executor:
         for arm in self.world.arms:
             if arm != active_arm:
                 self.world.park(arm)
+        self._grasp_of: dict[str, FloatArray] = {}  # part -> nominal T_grasp_part of its grasp
         self.keyframes: list[tuple[str, float]] = []  # (label, sim time) for renders
         self.on_keyframe = None  # optional callback(label) set by renderers
 
@@ -209,6 +219,7 @@ class Executor:
                         t0,
                     )
                 attempts += 1
+                self._ready(st.arm)
                 ACTIONS[st.action](self, st)
                 self._keyframe(f"step{st.index}-{st.action}-{attempts}")
                 err = self._observed_error(st)
@@ -252,6 +263,33 @@ class Executor:
         seated = self.physics.try_seat(part) is not None
         self._do(self.drivers[self.world.arms[0]].hold(0.2))
         return seated
+
+    def check_reachable(self, steps: Sequence[GroundedStep]) -> None:
+        """Before anything moves: ExecutionError (bad input) when a step's part or goal is out of reach.
+
+        Checks an overhead gripper pose above each part where it stands and above its goal.
+        """
+        if self.world.robot is None:
+            return
+        for st in steps:
+            if st.part is None or st.frame is None or st.goal is None:
+                continue
+            drv = self.drivers[st.arm]
+            spec = self.objects[st.part]
+            G = spec.grasps[0] if spec.grasps else rot_x(np.pi)
+            checks = {"goal": self.world.pose(st.frame) @ st.goal @ G}
+            if st.action in ("inserting", "aligning"):
+                checks["part"] = self.world.pose(st.part) @ G
+            for what, T in checks.items():
+                hover = trans(0, 0, 0.05) @ T
+                try:
+                    drv.solve_path(hover[None])
+                except Unreachable as err:
+                    where = np.round(hover[:3, 3], 3).tolist()
+                    raise ExecutionError(
+                        f"step {st.index} {st.text}: the {what} of {st.part} at {where} m is out of the "
+                        f"{st.arm} arm's reach ({err})"
+                    ) from None
 
     # ---- observation ------------------------------------------------------------------------
     def _state(self, st: GroundedStep, observed: bool) -> FloatArray:
@@ -313,6 +351,16 @@ class Executor:
         self.physics.disengage()
         if arm in self.world.grasped:
             self.world.release(arm)
+
+    def _ready(self, arm: str) -> None:
+        """Back to the arm's home joints (a joint-space move): every attempt starts from there."""
+        robot = self.world.robot
+        if robot is None:
+            return
+        drv = self.drivers[arm]
+        home = np.array(robot.arms[arm].home)
+        if np.abs(drv.q() - home).max() > 0.05:
+            self._do(drv.move_joints(home, 1.0))
 
     def _move(self, arm: str, T: FloatArray, duration: float) -> None:
         self._do(self.drivers[arm].move_to(T, duration))
@@ -403,6 +451,7 @@ class Executor:
         self._move(arm, T_grasp, 0.8)
         self._do(self.drivers[arm].hold(0.1))
         self.world.grasp(arm, part)
+        self._grasp_of[part] = inv(G)
         LOG.debug(
             "grasped %s at t=%.2f: grasp centre off by %s mm",
             part,
@@ -412,6 +461,13 @@ class Executor:
             ),
         )
         self._lift(arm, 0.10, 0.8)
+
+    def _observe_on_table(self, oid: str) -> FloatArray:
+        """A fixed object's observed pose, levelled: it lies flat on the table the robot knows."""
+        T = self.tracker.observe(oid)
+        if oid in self.world.fixed:
+            T = upright(T, np.eye(4))
+        return T
 
     def _best_grasp(self, arm: str, part: str, T_obs: FloatArray) -> FloatArray:
         """The grasp (modulo the part's symmetry) needing the least wrist turn from the current gripper."""
@@ -434,18 +490,28 @@ class Executor:
             if arm in self.world.grasped:
                 self.world.release(arm)
             self.pick(arm, part)
-        T_grip_part = inv(self.drivers[arm].gripper_pose()) @ self.tracker.observe(
-            part
-        )  # the part in hand
+        # the part in hand: where the marker says, but upright in the gripper (an overhead grasp
+        # of a part standing upright: only its position and yaw in the hand are uncertain)
+        T_grip_part = upright(
+            inv(self.drivers[arm].gripper_pose()) @ self.tracker.observe(part), self._grasp_of[part]
+        )
         T_tcp_gripper = inv(T_grip_part @ T_PART_TCP)
         # a symmetric part may end in any of its symmetric poses: take the one nearest the wrist
-        T_ref = self.tracker.observe(st.frame)
+        T_ref = self._observe_on_table(st.frame)
         here = self.drivers[arm].gripper_pose()
         goals = [st.goal @ np.asarray(G) for G in self.catalogue.get(part).symmetry.rotations()]
         goal = min(
             goals, key=lambda S: angle_between(here[:3, :3], (T_ref @ S @ inv(T_grip_part))[:3, :3])
         )
         anchor = T_ref @ goal
+        if LOG.isEnabledFor(logging.DEBUG):
+            true_gp = inv(self.drivers[arm].gripper_pose()) @ self.world.pose(part)
+            LOG.debug(
+                "in-hand error %s mm; %s frame error %s mm",
+                np.round((true_gp[:3, 3] - T_grip_part[:3, 3]) * 1e3, 2),
+                st.frame,
+                np.round(((inv(self.world.pose(st.frame)) @ T_ref)[:3, 3]) * 1e3, 2),
+            )
         T_end = self._follow_primitive(arm, st.action, anchor, T_tcp_gripper)
         LOG.debug(
             "carry end: gripper %s, commanded %s",
@@ -481,8 +547,13 @@ class Executor:
         """hammering: strikes on the bolt's head where it is observed now."""
         assert st.part is not None
         tool = self._need_tool(st)
-        anchor = self.tracker.observe(st.part)
-        self._follow_primitive(st.arm, st.action, anchor, self._tool_tcp_gripper(st.arm, tool))
+        T_part = self.tracker.observe(st.part)
+        # the hammer may come from any side of the bolt (the demos' loose yaw): take the side
+        # where the arm has most room
+        T_tcp_gripper = self._tool_tcp_gripper(st.arm, tool)
+        options = [T_part @ rot_z(k * np.pi / 4) for k in range(8)]
+        anchor = self._roomiest(st.arm, st.action, options, T_tcp_gripper)
+        self._follow_primitive(st.arm, st.action, anchor, T_tcp_gripper)
         self._lift(st.arm, 0.05)
 
     def turn(self, st: GroundedStep) -> None:
