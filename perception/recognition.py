@@ -35,6 +35,8 @@ from perception.registration import (
 MIN_SCORE = 0.45
 #: ...and (when its cluster is isolated) this share of the cluster's points explained.
 MIN_COVERAGE = 0.6
+#: Largest share of template points that lie, unexplained, in space the sensor saw through.
+MAX_FREE_SPACE = 0.2
 #: Largest mean colour difference (rgb, [0,1]) between matched template and scene points.
 MAX_COLOUR_GAP = 0.18
 
@@ -108,11 +110,16 @@ class Recognizer:
         """The object ids this recogniser knows."""
         return sorted({t.name for t in self._templates})
 
-    def find(self, scene: object) -> list[Detection]:
-        """Every known object instance in `scene`, best first; [] when none is there."""
+    def find(self, scene: object, *, viewpoint: object = (0.0, 0.0, 0.0)) -> list[Detection]:
+        """Every known object instance in `scene`, best first; [] when none is there.
+
+        viewpoint: sensor position (m) in the scene's frame (the origin for camera-frame
+        clouds, as PCL's sensor origin); None skips the free-space check.
+        """
         pcd = clean_pcd(scene, "scene")
         pts = np.asarray(pcd.points)
         rgb = np.asarray(pcd.colors) if pcd.has_colors() else None
+        free = None if viewpoint is None else _FreeSpace(pts, np.asarray(viewpoint, dtype=np.float64))
         above = _above_support(pts, self.seed)
         pts, rgb = pts[above], (rgb[above] if rgb is not None else None)
         if len(pts) < 10:
@@ -120,20 +127,22 @@ class Recognizer:
         spacing = point_spacing(pts)
         out: list[Detection] = []
         for cluster in _clusters(pts, spacing):
-            out.extend(self._in_cluster(pts[cluster], None if rgb is None else rgb[cluster]))
+            out.extend(self._in_cluster(pts[cluster], None if rgb is None else rgb[cluster], free))
         out.sort(key=lambda d: -d.score * (0.5 + 0.5 * d.coverage))
         return out
 
     # ------------------------------------------------------------------ per cluster
 
-    def _in_cluster(self, pts: np.ndarray, rgb: np.ndarray | None) -> list[Detection]:
+    def _in_cluster(
+        self, pts: np.ndarray, rgb: np.ndarray | None, free: _FreeSpace | None
+    ) -> list[Detection]:
         found: list[Detection] = []
         remaining = np.ones(len(pts), dtype=bool)
         for _ in range(4):  # at most a few instances share one cluster
             idx = np.flatnonzero(remaining)
             if len(idx) < 30:
                 break
-            best = self._best(pts[idx], None if rgb is None else rgb[idx], len(pts))
+            best = self._best(pts[idx], None if rgb is None else rgb[idx], len(pts), free)
             if best is None:
                 break
             det, explained = best
@@ -142,7 +151,7 @@ class Recognizer:
         return found
 
     def _best(
-        self, pts: np.ndarray, rgb: np.ndarray | None, cluster_size: int
+        self, pts: np.ndarray, rgb: np.ndarray | None, cluster_size: int, free: _FreeSpace | None
     ) -> tuple[Detection, np.ndarray] | None:
         ext = float(np.linalg.norm(pts.max(0) - pts.min(0)))
         mean_col = rgb.mean(0) if rgb is not None else None
@@ -165,7 +174,7 @@ class Recognizer:
                 except Exception:  # too few points at this resolution
                     continue
             sprep = cache[voxel]
-            res = self._match(tpl, sprep, scene_tree, pts, rgb, cluster_size)
+            res = self._match(tpl, sprep, scene_tree, pts, rgb, cluster_size, free)
             if res is None:
                 continue
             det, explained = res
@@ -182,6 +191,7 @@ class Recognizer:
         pts: np.ndarray,
         rgb: np.ndarray | None,
         cluster_size: int,
+        free: _FreeSpace | None,
     ) -> tuple[Detection, np.ndarray] | None:
         voxel = tpl.prep.voxel
         rng = np.random.default_rng(self.seed)
@@ -222,8 +232,41 @@ class Recognizer:
             return None
         if rmse > 0.75 * voxel or not math.isfinite(rmse):
             return None
+        # Template points the sensor should have seen (nothing in front of them) but did not:
+        # a red block is half a board, the other half would lie where the camera sees through.
+        if free is not None and free.violations(moved[~inl], voxel) > MAX_FREE_SPACE * len(moved):
+            return None
         det = Detection(tpl.name, t, float(fit), tpl.index, float(rmse), coverage)
         return det, explained
+
+
+class _FreeSpace:
+    """Line-of-sight test against a whole scene seen from `viewpoint`."""
+
+    def __init__(self, pts: np.ndarray, viewpoint: np.ndarray) -> None:
+        rel = pts - viewpoint
+        self.range = np.linalg.norm(rel, axis=1)
+        self.view = viewpoint
+        self.tree = cKDTree(rel / np.maximum(self.range, 1e-9)[:, None])
+        # Angular spacing of the scene's rays: a few of it is "the same ray".
+        self.step = 3.0 * point_spacing(pts) / max(float(np.median(self.range)), 1e-6)
+
+    def violations(self, pts: np.ndarray, margin: float) -> int:
+        """How many of `pts` lie in space the sensor saw through (a return behind, none before)."""
+        if len(pts) == 0:
+            return 0
+        rel = pts - self.view
+        r = np.linalg.norm(rel, axis=1)
+        hits = self.tree.query_ball_point(rel / np.maximum(r, 1e-9)[:, None], self.step)
+        count = 0
+        for ri, h in zip(r, hits, strict=True):
+            # Seen through: the sensor measured something farther along this ray and nothing
+            # nearer. A ray without any return (dropout, sky) is no evidence either way.
+            if h:
+                rng = self.range[h]
+                if float(rng.min()) > ri - margin and float(rng.max()) > ri + margin:
+                    count += 1
+        return count
 
 
 def object_voxel(pts: np.ndarray) -> float:

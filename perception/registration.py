@@ -307,12 +307,20 @@ def icp_point_to_plane(
         if m.sum() < 6:
             break
         p, q, n = moved[m], tgt[j[m]], normals[j[m]]
-        a = np.hstack([np.cross(p, n), n])
+        # Linearise about the matched points' centroid: far from the origin (camera-frame
+        # clouds) rotation and translation columns are nearly collinear otherwise.
+        c = p.mean(axis=0)
+        pc = p - c
+        a = np.hstack([np.cross(pc, n), n])
         b = np.einsum("ij,ij->i", q - p, n)
-        x, *_ = np.linalg.lstsq(a.T @ a + 1e-12 * np.eye(6), a.T @ b, rcond=None)
+        h = a.T @ a
+        # A little damping keeps steps bounded along directions the geometry does not fix.
+        h += 1e-6 * (np.trace(h) / 6.0 + 1e-12) * np.eye(6)
+        x = np.linalg.solve(h, a.T @ b)
+        r = _rotvec(x[:3])
         step = np.eye(4)
-        step[:3, :3] = _rotvec(x[:3])
-        step[:3, 3] = x[3:]
+        step[:3, :3] = r
+        step[:3, 3] = c - r @ c + x[3:]
         t = step @ t
         if np.linalg.norm(x[:3]) < 1e-6 and np.linalg.norm(x[3:]) < 1e-7:
             break

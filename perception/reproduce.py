@@ -260,7 +260,7 @@ def run_table1(spec: Trial) -> dict[str, Any]:
     from perception.meshes import object_mesh, resting_pose
     from perception.recognition import Recognizer
     from perception.sim.camera import Body
-    from perception.sim.turntable import Turntable, object_views
+    from perception.sim.turntable import Turntable
 
     cat = load_catalogue()
     rng = np.random.default_rng(spec.seed)
@@ -278,9 +278,10 @@ def run_table1(spec: Trial) -> dict[str, Any]:
             bodies.append(Body(_red_block(size), _pose(0.11 * math.cos(ang), 0.11 * math.sin(ang), 0, float(rng.uniform(0, 360))), f"block{k}"))
     angle = float(rng.uniform(0, 2 * math.pi))
     frame = tt.view(bodies, angle, seed=spec.seed)
-    views = object_views(tt, [frame], [angle])
     rec = Recognizer(_templates(), seed=0)
-    dets = rec.find(views[0]) if len(views[0]) >= 10 else []
+    # The whole camera-frame cloud: the recogniser removes desk and turntable itself, and
+    # uses what lies behind the objects for its free-space check.
+    dets = rec.find(frame.cloud())
     names = [d.name for d in dets]
     # A board reported in a scene whose only red things are the blocks is a misclassification.
     board_fp = spec.obj != "baseboard" and "baseboard" in names
