@@ -4,9 +4,9 @@ negative preconditions away, keeping what is needed to map plans back to the ori
 ``sometime-before φ ψ`` over ground atoms (the demonstrated orderings of PAD problems) is
 compiled with a monitor fluent instead of a generic automaton: ``seen(ψ)`` is added by every
 action that adds ψ's predicate, and every action that adds φ's predicate needs
-``need(φ-args, w) ∧ seen(w)``, a static table pairing each ordered φ with its ψ (unordered
-φ atoms pair with a dummy that is always seen). That is one precondition and one effect per
-ordering: the task grows linearly with the number of orderings.
+``free(φ-args) ∨ ∃w: need(φ-args, w) ∧ seen(w)``, with static tables ``need`` (each ordered
+φ with its ψ) and ``free`` (the φ atoms no ordering constrains). That is one precondition and
+one effect per action and ordering group: the task grows linearly with the orderings.
 """
 
 from __future__ import annotations
@@ -39,7 +39,6 @@ from planner.model import (
 )
 from planner.world import World, _substitute
 
-NONE_OBJECT = "pad-none"
 MAX_TUPLES = 200_000
 
 
@@ -163,29 +162,24 @@ def compile_constraints(domain: Domain, problem: Problem) -> Compiled:
     new_preds: list[Predicate] = []
     new_init: list[Atom] = []
     extra_pre: dict[str, list[Formula]] = {}
-    extra_params: dict[str, list[Typed]] = {}
     extra_eff: dict[str, list[Effect]] = {}
     for gi, ((phi_pred, psi_pred, _slot), pairs) in enumerate(sorted(groups.items())):
         pp, qp = preds[phi_pred], preds[psi_pred]
-        seen, need = f"pad-sb{gi}-seen", f"pad-sb{gi}-need"
-        wvars = tuple(Typed(f"?pad-w{gi}-{k}", ("object",)) for k in range(len(qp.params)))
-        new_preds.append(Predicate(seen, tuple(Typed(f"?w{k}", ("object",)) for k in range(len(qp.params)))))
-        new_preds.append(Predicate(need, tuple(Typed(f"?x{k}", ("object",)) for k in range(len(pp.params) + len(qp.params)))))
-        none = tuple(NONE_OBJECT for _ in qp.params)
-        new_init.append(Atom(seen, none))
-        new_init += [Atom(seen, (psi.args)) for _, psi in pairs if (psi.pred, *psi.args) in init]
+        seen, need, free = f"pad-sb{gi}-seen", f"pad-sb{gi}-need", f"pad-sb{gi}-free"
+        xs = tuple(Typed(f"?x{k}", p.types) for k, p in enumerate(pp.params))
+        ws = tuple(Typed(f"?w{k}", p.types) for k, p in enumerate(qp.params))
+        new_preds += [Predicate(seen, ws), Predicate(need, xs + ws), Predicate(free, xs)]
+        new_init += [Atom(seen, psi.args) for _, psi in pairs if (psi.pred, *psi.args) in init]
         constrained = {phi.args: psi.args for phi, psi in pairs}
         new_init += [Atom(need, phi_args + psi_args) for phi_args, psi_args in constrained.items()]
-        for combo in itertools.product(*(world.objects_of(p.types) for p in pp.params)):
-            if combo not in constrained:
-                new_init.append(Atom(need, combo + none))
+        new_init += [Atom(free, combo) for combo in itertools.product(*(world.objects_of(p.types) for p in pp.params))
+                     if combo not in constrained]
         for act in domain.actions:
             for k, (atom, _top) in enumerate(a for a in _adds(act.effect) if a[0].pred == phi_pred):
-                ws = tuple(Typed(f"{w.name}-{k}", w.types) for w in wvars)
-                extra_params.setdefault(act.name, []).extend(ws)
-                extra_pre.setdefault(act.name, []).extend(
-                    [Atom(need, atom.args + tuple(w.name for w in ws)), Atom(seen, tuple(w.name for w in ws))]
-                )
+                w = tuple(Typed(f"?pad-w{gi}-{k}-{j}", t.types) for j, t in enumerate(ws))
+                names = tuple(v.name for v in w)
+                ordered = Quantified("exists", w, And((Atom(need, atom.args + names), Atom(seen, names))))
+                extra_pre.setdefault(act.name, []).append(Or((Atom(free, atom.args), ordered)))
             for atom, _top in _adds(act.effect):
                 if atom.pred == psi_pred:
                     extra_eff.setdefault(act.name, []).append(Atom(seen, atom.args))
@@ -193,20 +187,14 @@ def compile_constraints(domain: Domain, problem: Problem) -> Compiled:
     for act in domain.actions:
         pre_parts = [p for p in (act.precondition,) if p is not None] + extra_pre.get(act.name, [])
         eff_parts = [e for e in (act.effect,) if e is not None] + extra_eff.get(act.name, [])
-        actions.append(replace(
-            act,
-            params=act.params + tuple(extra_params.get(act.name, [])),
-            precondition=conjoin(pre_parts),
-            effect=_effects(eff_parts),
-        ))
+        actions.append(replace(act, precondition=conjoin(pre_parts), effect=_effects(eff_parts)))
     goal_parts = [g for g in (problem.goal,) if g is not None] + goal_extra
-    objects = problem.objects
+    reqs = [r for r in domain.requirements if r != ":constraints"]
     if groups:
-        objects = objects + (Typed(NONE_OBJECT, ("object",)),)
+        reqs += [r for r in (":disjunctive-preconditions", ":existential-preconditions") if r not in reqs]
     new_domain = replace(domain, predicates=domain.predicates + tuple(new_preds), actions=tuple(actions),
-                         constraints=None,
-                         requirements=tuple(r for r in domain.requirements if r != ":constraints"))
-    new_problem = replace(problem, objects=objects, init=problem.init + tuple(new_init),
+                         constraints=None, requirements=tuple(reqs))
+    new_problem = replace(problem, init=problem.init + tuple(new_init),
                           goal=conjoin(goal_parts), constraints=None,
                           requirements=tuple(r for r in problem.requirements if r != ":constraints"))
     return Compiled(new_domain, new_problem, {a.name: len(a.params) for a in domain.actions}, tuple(general),

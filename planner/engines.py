@@ -67,10 +67,14 @@ def _read_steps(text: str) -> tuple[tuple[str, tuple[str, ...]], ...]:
     return tuple(out)
 
 
-def _run(cmd: list[str], cwd: Path, timeout: float) -> tuple[int | None, str]:
+def _run(cmd: list[str], cwd: Path, timeout: float, *, pythonpath: str | None = None) -> tuple[int | None, str]:
     """Run a command in its own process group; (exit code or None on time-out, output)."""
+    env = None
+    if pythonpath is not None:
+        env = dict(os.environ)
+        env["PYTHONPATH"] = pythonpath + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True)
+                            start_new_session=True, env=env)
     try:
         out, _ = proc.communicate(timeout=timeout)
         return proc.returncode, out
@@ -173,35 +177,60 @@ class UPEngine(Engine):
     def __init__(self, up_name: str) -> None:
         self.up_name = up_name
         self.name = f"up:{up_name}"
-        self.features = ADL
+        self.features = _up_features(up_name)
 
     def installed(self) -> bool:
         """Whether unified-planning knows the engine."""
         return self.up_name in up_oneshot_engines()
 
     def solve(self, domain_text: str, problem_text: str, timeout: float) -> RawResult:
-        """Parse with UP's PDDLReader and solve with ``OneshotPlanner(name=...)``."""
-        from unified_planning.engines import PlanGenerationResultStatus as S
-        from unified_planning.io import PDDLReader
-        from unified_planning.shortcuts import OneshotPlanner
+        """Parse with UP's PDDLReader and solve with ``OneshotPlanner(name=...)`` in a child process."""
+        import json
 
+        with tempfile.TemporaryDirectory(prefix="pad-up-") as tmp:
+            d = Path(tmp)
+            (d / "domain.pddl").write_text(domain_text, encoding="utf-8")
+            (d / "problem.pddl").write_text(problem_text, encoding="utf-8")
+            t0 = time.perf_counter()
+            cmd = [sys.executable, "-m", "planner.up_runner", self.up_name, "domain.pddl", "problem.pddl",
+                   str(timeout)]
+            # the child imports planner from this checkout/installation
+            env_root = str(Path(__file__).resolve().parents[1])
+            code, log = _run(cmd, d, timeout + 10, pythonpath=env_root)
+            elapsed = time.perf_counter() - t0
+        if code is None:
+            return RawResult("timeout", (), elapsed, log)
         try:
-            problem = PDDLReader().parse_problem_string(domain_text, problem_text)
-        except Exception as err:  # UP's reader raises many types
-            raise EngineError(f"unified-planning could not read the compiled task: {err}") from None
-        t0 = time.perf_counter()
-        with OneshotPlanner(name=self.up_name) as planner:
-            res = planner.solve(problem, timeout=timeout)
-        elapsed = time.perf_counter() - t0
-        if res.status in (S.SOLVED_SATISFICING, S.SOLVED_OPTIMALLY) and res.plan is not None:
-            steps = tuple((ai.action.name.lower(), tuple(str(p).lower() for p in ai.actual_parameters))
-                          for ai in res.plan.actions)
-            return RawResult("solved", steps, elapsed)
-        if res.status == S.TIMEOUT:
-            return RawResult("timeout", (), elapsed)
-        if res.status in (S.UNSOLVABLE_PROVEN, S.UNSOLVABLE_INCOMPLETELY):
-            return RawResult("unsolvable", (), elapsed)
-        raise EngineError(f"{self.name} failed: {res.status.name}")
+            obj = json.loads(log.strip().splitlines()[-1])
+        except (json.JSONDecodeError, IndexError):
+            raise EngineError(f"{self.name} failed (exit {code}): {log.strip()[-200:]}") from None
+        if obj["status"] == "error":
+            raise EngineError(f"{self.name} failed: {obj.get('message', '')}")
+        steps = tuple((n, tuple(a)) for n, a in obj["steps"])
+        return RawResult(obj["status"], steps, elapsed, log)
+
+
+_UP_KINDS = {
+    "NEGATIVE_CONDITIONS": ":negative-preconditions",
+    "DISJUNCTIVE_CONDITIONS": ":disjunctive-preconditions",
+    "EQUALITIES": ":equality",
+    "EXISTENTIAL_CONDITIONS": ":existential-preconditions",
+    "UNIVERSAL_CONDITIONS": ":universal-preconditions",
+    "CONDITIONAL_EFFECTS": ":conditional-effects",
+    "ACTIONS_COST": ":action-costs",
+}
+
+
+def _up_features(up_name: str) -> tuple[str, ...]:
+    """PDDL requirements a unified-planning engine declares (from its supported ProblemKind)."""
+    try:
+        from unified_planning.shortcuts import get_environment
+
+        kind = get_environment().factory.engine(up_name).supported_kind()
+    except Exception:  # an engine that cannot say takes plain STRIPS
+        return STRIPS[:2]
+    declared = {str(f) for f in kind.features}
+    return (":strips", ":typing", *(req for flag, req in _UP_KINDS.items() if flag in declared))
 
 
 def up_oneshot_engines() -> tuple[str, ...]:
