@@ -111,6 +111,32 @@ def run_pad_inprocess(problem: Path, timeout: float) -> Result:
 
 
 def run_baseline(problem: Path, timeout: float) -> Result:
+    """The baseline in a child process (its own session), killed with its planner at ``timeout``."""
+    import multiprocessing as mp
+    import os
+    import signal
+
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    t0, c0 = time.perf_counter(), _cpu()
+
+    def child() -> None:
+        os.setsid()
+        queue.put(_baseline(problem, timeout))
+
+    proc = ctx.Process(target=child)
+    proc.start()
+    proc.join(timeout + 5)
+    if proc.is_alive():
+        assert proc.pid is not None
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.join()
+        return "timeout", time.perf_counter() - t0, _cpu() - c0, None
+    status, wall, cpu, length = queue.get()
+    return status, wall, cpu, length
+
+
+def _baseline(problem: Path, timeout: float) -> Result:
     """unified-planning PDDLReader + TrajectoryConstraintsRemover + OneshotPlanner(fast-downward)."""
     from unified_planning.engines import CompilationKind, PlanGenerationResultStatus
     from unified_planning.engines.compilers.trajectory_constraints_remover import (
