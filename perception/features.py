@@ -24,7 +24,7 @@ COLOUR_WEIGHT = 0.35
 
 def fpfh(cloud: o3d.geometry.PointCloud, radius: float) -> np.ndarray:
     """Fast Point Feature Histograms (Rusu 2009), (N, 33), each 11-bin block sums to 1."""
-    feat = o3d.pipelines.registration.compute_fpfh_feature(
+    feat = o3d.pipelines.registration.compute_fpfh_feature(  # type: ignore[call-arg]
         cloud, o3d.geometry.KDTreeSearchParamHybrid(radius=radius, max_nn=100)
     )
     data = np.asarray(feat.data, dtype=np.float64).T  # open3d stores (33, N)

@@ -11,7 +11,9 @@ cluster explained) -> several instances per object by removing what a detection 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import open3d as o3d
@@ -56,6 +58,8 @@ class Detection:
     inlier_rmse: float = 0.0
     #: Share of the scene cluster's points explained by this instance.
     coverage: float = 0.0
+    #: Centroid (m, scene frame) of the template points placed in the scene.
+    centre: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -73,7 +77,7 @@ class Recognizer:
 
     def __init__(
         self,
-        templates: dict[str, object | list[object]],
+        templates: Mapping[str, Any],
         *,
         descriptor: str = "fpfh-colour",
         seed: int = 0,
@@ -82,7 +86,7 @@ class Recognizer:
         max_iter: int = 20_000,
     ) -> None:
         """templates: object id -> one cloud or a list of clouds (views), CONTRACTS.md §6."""
-        if not isinstance(templates, dict) or not templates:
+        if not isinstance(templates, Mapping) or not templates:
             raise RecognitionError("Recognizer needs a non-empty dict: object id -> template cloud(s)")
         self.seed = seed
         self.min_score = min_score
@@ -236,7 +240,10 @@ class Recognizer:
         # a red block is half a board, the other half would lie where the camera sees through.
         if free is not None and free.violations(moved[~inl], voxel) > MAX_FREE_SPACE * len(moved):
             return None
-        det = Detection(tpl.name, t, float(fit), tpl.index, float(rmse), coverage)
+        c = moved.mean(axis=0)
+        det = Detection(
+            tpl.name, t, float(fit), tpl.index, float(rmse), coverage, (float(c[0]), float(c[1]), float(c[2]))
+        )
         return det, explained
 
 

@@ -322,7 +322,8 @@ def icp_point_to_plane(
         step[:3, :3] = r
         step[:3, 3] = c - r @ c + x[3:]
         t = step @ t
-        if np.linalg.norm(x[:3]) < 1e-6 and np.linalg.norm(x[3:]) < 1e-7:
+        # Converged: the step turns < 0.003 deg and shifts < 5 um.
+        if np.linalg.norm(x[:3]) < 5e-5 and np.linalg.norm(x[3:]) < 5e-6:
             break
     return t
 

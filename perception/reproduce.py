@@ -215,14 +215,15 @@ CONDITIONS = ("plain", "occlusion", "clutter")
 def _t1_trials(quick: bool, seed: int) -> list[Trial]:
     per = 1 if quick else 100
     objs = list(PAPER_TABLE1)
-    specs = []
+    specs: list[Trial] = []
     rng = np.random.default_rng(seed)
-    for o in objs:
+    for i, o in enumerate(objs):
         for k in range(per):
-            cond = "plain" if quick else CONDITIONS[k % 3]
+            cond = CONDITIONS[(i + k) % 3]
             specs.append(Trial("table1", len(specs), int(rng.integers(0, 2**31 - 1)), o, cond))
-    if quick:  # one clutter trial with the look-alike red blocks
-        specs.append(Trial("table1", len(specs), int(rng.integers(0, 2**31 - 1)), "bolt", "clutter"))
+    if quick:  # two more scenes with the look-alike red blocks
+        for o in ("bolt", "baseboard"):
+            specs.append(Trial("table1", len(specs), int(rng.integers(0, 2**31 - 1)), o, "clutter"))
     return specs
 
 
@@ -283,11 +284,21 @@ def run_table1(spec: Trial) -> dict[str, Any]:
     # uses what lies behind the objects for its free-space check.
     dets = rec.find(frame.cloud())
     names = [d.name for d in dets]
+    # Where the target really is (camera frame): its mesh centre, and how far a detection of it
+    # may lie (templates are partial views: their centroid is off the mesh centre).
+    mesh = object_mesh(target)
+    verts = np.asarray(mesh.vertices)
+    t_cam_obj = tt.T_cam_top(angle) @ bodies[0].T_world_body
+    centre = verts.mean(0) @ t_cam_obj[:3, :3].T + t_cam_obj[:3, 3]
+    tol = max(0.02, 0.5 * float(np.linalg.norm(verts.max(0) - verts.min(0))))
+    near = sorted((float(np.linalg.norm(np.asarray(d.centre) - centre)), d.name) for d in dets)
+    # Correct: the detection nearest the target is the target, and within its size of it.
+    correct = bool(near) and near[0][1] == spec.obj and near[0][0] <= tol
     # A board reported in a scene whose only red things are the blocks is a misclassification.
     board_fp = spec.obj != "baseboard" and "baseboard" in names
     return {"index": spec.index, "object": spec.obj, "condition": spec.condition,
             "found": names[:3], "scores": [round(d.score, 3) for d in dets[:3]],
-            "correct": bool(names) and names[0] == spec.obj, "board_false_positive": board_fp}
+            "correct": correct, "board_false_positive": board_fp}
 
 
 def _t1_summary(results: list[dict[str, Any]]) -> dict[str, Any]:
