@@ -16,6 +16,7 @@ from planner.validate import validate
 
 FIXTURES = Path(__file__).parent / "fixtures"
 MINI = FIXTURES / "mini"
+TIMED = FIXTURES / "timed"
 
 
 def val(domain: Path, problem: Path, plan: Path) -> tuple[bool, float | None]:
@@ -37,6 +38,24 @@ def test_agrees_with_val_on_mini_plans(plan: Path) -> None:
     ours = validate(d, p, read_plan(plan))
     assert (ours.valid, ours.metric) == val(MINI / "domain.pddl", MINI / "problem.pddl", plan)
     assert ours.valid == plan.stem.startswith(("good", "violates"))
+
+
+@pytest.mark.parametrize("plan", sorted(TIMED.glob("*.plan")), ids=lambda p: p.stem)
+def test_agrees_with_val_on_timed_constraints(plan: Path) -> None:
+    d, p = load_task(TIMED / "domain.pddl", TIMED / "problem.pddl")
+    ours = validate(d, p, read_plan(plan))
+    assert ours.valid
+    assert (ours.valid, ours.metric) == val(TIMED / "domain.pddl", TIMED / "problem.pddl", plan)
+
+
+def test_hold_after_is_true_when_formula_holds_after_the_time(tmp_path: Path) -> None:
+    text = (TIMED / "problem.pddl").read_text().replace(
+        "(preference ae", "(preference ha2 (hold-after 2 (at l3)))\n(preference ha3 (hold-after 3 (at l3)))\n(preference ae"
+    )
+    (tmp_path / "p.pddl").write_text(text)
+    d, p = load_task(TIMED / "domain.pddl", tmp_path / "p.pddl")
+    ours = validate(d, p, read_plan(TIMED / "straight.plan"))  # (at l3) from state 3, time 3, on
+    assert ours.violations["ha2"] == 0 and ours.violations["ha3"] == 1
 
 
 def test_counts_precondition_preference_once_per_occurrence() -> None:
