@@ -43,6 +43,8 @@ CHANGE_DISTANCE = 0.003
 MIN_CHANGE_SHARE = 0.15
 #: Two spotted segments of one action closer than this (s) are one action.
 MERGE_GAP_S = 1.0
+#: Shortest action the spotter may report (s); shorter runs join a neighbour.
+MIN_ACTION_S = 2.0
 _STEP_RE = re.compile(r"^step_([1-9][0-9]*)\.ply$")
 
 
@@ -232,8 +234,14 @@ def spot_actions(
     Segments of one action separated by less than MERGE_GAP_S are one action; with more
     actions than steps the least supported (posterior x length) are dropped.
     """
-    segs = [s for s in recognizer.spot(stream, part_probs, tool_probs) if s.action is not None]
     rate = float(getattr(stream, "rate_hz", 20.0))
+    # an assembly action lasts seconds: runs shorter than MIN_ACTION_S are merged into neighbours
+    min_frames = max(int(round(MIN_ACTION_S * rate)), 1)
+    try:
+        raw = recognizer.spot(stream, part_probs, tool_probs, min_frames=min_frames)
+    except TypeError:  # a recogniser without the option
+        raw = recognizer.spot(stream, part_probs, tool_probs)
+    segs = [s for s in raw if s.action is not None]
     merged: list[SpottedAction] = []
     for s in segs:
         if merged and merged[-1].action == s.action and (s.start - merged[-1].end) / rate < MERGE_GAP_S:
@@ -301,9 +309,14 @@ def induce(
     *,
     register: RegisterFn = default_register,
     estimate: EstimateFn = default_estimate,
+    relabel: Callable[[int, int, str], tuple[str, float]] | None = None,
     seed: int = 0,
 ) -> SkillScript:
-    """The skill script of one demonstration from its recognised objects and spotted actions."""
+    """The skill script of one demonstration from its recognised objects and spotted actions.
+
+    relabel(start, end, part) -> (action, posterior): re-decides each step's action once its
+    part is known (the CLI fuses the HMMs with that part as evidence); None keeps the spotted one.
+    """
     if len(actions) != len(demo.states):
         raise InputError(f"{len(actions)} actions for {len(demo.states)} state models")
     by_folder = {o.folder: o for o in demo.objects}
@@ -317,6 +330,11 @@ def induce(
     base = max(parts, key=lambda o: _extent(models[o.name])).name
     min_change = MIN_CHANGE_SHARE * min(len(m) for m in models.values())
 
+    def _centre_in_base(p: str) -> FloatArray:
+        """Centre of part p's model in the base frame, at its last estimated state."""
+        T = state_of[p] @ np.linalg.inv(frames[p])
+        return np.asarray(T[:3, :3] @ _xyz(models[p]).mean(axis=0) + T[:3, 3])
+
     placed_ref: dict[str, str] = {}  # part -> reference of the step that placed it
     state_of: dict[str, FloatArray] = {}
     composite_frame: dict[str, FloatArray] = {}  # cp<i> -> T_turntable_base within state model i
@@ -326,10 +344,25 @@ def induce(
         s = seed + 97 * i
         # what changed: register the model before this step into the one after it
         T_ab, _ = register(previous_model, model, s)
-        new = changed_points(previous_model, model, T_ab)
-        candidates = [p.name for p in parts if p.name != base]
-        if len(new) >= min_change:
-            fits = {c: register(models[c], new, s + 1)[1] for c in candidates}
+        grown = changed_points(previous_model, model, T_ab)  # points that are new after step i
+        gone = changed_points(model, previous_model, np.asarray(np.linalg.inv(T_ab), dtype=float))  # points no longer there
+        placed = list(placed_ref)
+        moved = None
+        if i > 1 and placed and len(gone) >= min_change:
+            # a part of the assembly moved: the one whose estimated place is nearest what vanished
+            T_tt_base = composite_frame[f"cp{i - 1}"]
+            c = np.linalg.inv(T_tt_base) @ np.r_[_xyz(gone).mean(axis=0), 1.0]
+            near = {p: float(np.linalg.norm(_centre_in_base(p) - c[:3])) for p in placed}
+            best = min(near, key=lambda p: near[p])
+            if near[best] < max(0.03, _extent(models[best])):
+                moved = best
+        if moved is not None:
+            part = moved
+        elif len(grown) >= min_change:
+            # a part joined: the unplaced part whose model best explains the new points
+            candidates = [p.name for p in parts if p.name != base and p.name not in placed_ref]
+            candidates = candidates or [p.name for p in parts if p.name != base]
+            fits = {c: register(models[c], grown, s + 1)[1] for c in candidates}
             part = max(fits, key=lambda c: fits[c])
         elif prev_part is not None:
             part = prev_part
@@ -353,6 +386,10 @@ def induce(
         state_of[part] = matrix
         T_base, _ = register(models[base], model, s + 3)
         composite_frame[f"cp{i}"] = T_base @ frames[base]
+        if relabel is not None:
+            # Eq. 8-13 again with the step's own part evidence (the part the models show acted on)
+            label, post = relabel(act.start, act.end, part)
+            act = SpottedAction(act.start, act.end, label, post)
         tool = TOOL_FOR_ACTION.get(act.action)
         rate = float(getattr(demo.stream, "rate_hz", 20.0))
         steps.append(Skill(
@@ -429,3 +466,17 @@ def object_evidence(objects: Sequence[RecognisedObject]) -> tuple[dict[str, floa
                                       if o.kind == "tool" and o.name in TOOL_IDS}
     tools[None] = 1.0
     return parts, tools
+
+
+def part_relabeler(
+    recognizer: Any, stream: Any, tool_probs: Mapping[str | None, float] | None
+) -> Callable[[int, int, str], tuple[str, float]]:
+    """relabel(start, end, part) for :func:`induce`: the posterior of the segment given its part."""
+    angles = np.asarray(getattr(stream, "angles", stream), dtype=float)
+
+    def relabel(start: int, end: int, part: str) -> tuple[str, float]:
+        post = recognizer.posterior(angles[start:end], {part: 1.0}, tool_probs)
+        best = max(post, key=lambda a: post[a])
+        return best, float(post[best])
+
+    return relabel
