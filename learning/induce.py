@@ -8,11 +8,15 @@ Which part and reference a step has (the rule, also in docs/primitives.md):
 
 1. The *base* is the largest recognised part (by model extent): everything is assembled on it
    and a composite ``cp<i>`` has its frame (CONTRACTS.md §4).
-2. The part acted on in step i is the part whose model best explains the points of the model
-   after step i that the model before it does not (M_0 is the base alone). When too few
-   points changed, it is the part of step i-1 (e.g. wrenching right after hammering).
-3. A part that joins the assembly takes the latest composite ``cp<i-1>`` as reference (the base
-   in step 1); a part already in it keeps the reference of the step that placed it.
+2. Model i-1 is registered onto model i (model 0 = the base alone). If enough points of model
+   i-1 are gone and an assembled part's last estimated place is near them, that part moved
+   (hammered, wrenched, screwed): it is the part of step i. Otherwise, if enough points are
+   new, a part joined: the not yet assembled part whose model best explains the new points.
+   Otherwise (little changed, e.g. wrenching by a symmetric angle) the part of step i-1.
+3. A part that joins takes the latest composite ``cp<i-1>`` as reference (the base in step 1);
+   a part already assembled keeps the reference of the step that placed it.
+4. With the part known, the step's action is decided again by the Bayesian model with that part
+   as evidence (inserting and aligning look alike in motion; the part tells them apart).
 """
 
 from __future__ import annotations
