@@ -130,7 +130,9 @@ def stage_recognition(run: Run) -> str:
         k += len(obj.views)
         hit = next(((v, d) for v, ds in views for d in ds[:1] if d.name == rec.name), None)
         if hit is not None:
-            overlays.append((obj.folder, hit[0], templates[rec.name][0], hit[1].transform, rec.name, hit[1].score))
+            views_of = templates[rec.name]
+            tpl = views_of[min(int(getattr(hit[1], "template", 0)), len(views_of) - 1)]  # the view that matched
+            overlays.append((obj.folder, hit[0], tpl, hit[1].transform, rec.name, hit[1].score))
     run.objects["recognition_overlays"] = overlays
     rows: list[dict[str, Any]] = [{"shown": o.folder, "kind": o.kind, "recognised": o.name, "confidence": round(float(o.confidence), 3),
              "views": len(d.views), "correct": o.name == o.folder,
