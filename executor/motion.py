@@ -59,7 +59,9 @@ class Limits:
         2e-4  # m: a waypoint closer than this is reached (the servo is coarser anyway)
     )
     ik_tol_rot: float = 2e-3  # rad
-    ik_timeout: float = 0.02  # s per waypoint
+    ik_timeout: float = (
+        0.3  # s per waypoint: generous, so a wall-clock budget never decides the answer
+    )
     speed_share: float = 0.8  # of the joint velocity limits
 
 
@@ -181,6 +183,28 @@ class Driver:
             T_prev = T
             out.append(q)
         return np.array(out)
+
+    def self_collides(self, q: FloatArray) -> bool:
+        """Whether the arm at joints ``q`` (rad) touches the torso or the other arm (a scratch copy of the state)."""
+        if self.world.robot is None:
+            return False
+        m = self.world.model
+        if not hasattr(self, "_scratch"):
+            self._scratch = mujoco.MjData(m)
+        d = self._scratch
+        d.qpos[:] = self.world.data.qpos
+        d.qpos[self.qadr] = q
+        mujoco.mj_forward(m, d)
+        bit = 2 if self.arm == "left" else 4
+        for i in range(d.ncon):
+            c = d.contact[i]
+            t1, t2 = int(m.geom_contype[c.geom1]), int(m.geom_contype[c.geom2])
+            if c.dist < 0 and ((t1 == bit) != (t2 == bit)):
+                other = c.geom2 if t1 == bit else c.geom1
+                name = m.body(m.geom_bodyid[other]).name
+                if name not in self.world.objects and name != "table":
+                    return True
+        return False
 
     # ---- execution --------------------------------------------------------------------------
     def follow(self, times: FloatArray, poses: FloatArray) -> Outcome:

@@ -25,6 +25,7 @@ import numpy as np
 from domains.catalogue import Catalogue
 from domains.errors import ExecutionError
 from domains.state import AssemblyState
+from executor import ik
 from executor.contacts import AssemblyPhysics, no_contact_pairs
 from executor.frames import FloatArray, angle_between, inv, rot_x, rot_z, trans, yaw_about
 from executor.grounding import GroundedStep
@@ -282,14 +283,22 @@ class Executor:
                 checks["part"] = self.world.pose(st.part) @ G
             for what, T in checks.items():
                 hover = trans(0, 0, 0.05) @ T
-                try:
-                    drv.solve_path(hover[None])
-                except Unreachable as err:
+                assert self.world.robot is not None
+                r = ik.solve(
+                    self.world.robot,
+                    drv.site,
+                    hover @ drv.T_grasp_site,
+                    q_seed=drv.q(),
+                    tol_pos=1e-4,
+                    tol_rot=1e-3,
+                    timeout=0.5,
+                )
+                if not r.success:
                     where = np.round(hover[:3, 3], 3).tolist()
                     raise ExecutionError(
                         f"step {st.index} {st.text}: the {what} of {st.part} at {where} m is out of the "
-                        f"{st.arm} arm's reach ({err})"
-                    ) from None
+                        f"{st.arm} arm's reach (IK {r.error_pos * 1e3:.0f} mm off)"
+                    )
 
     # ---- observation ------------------------------------------------------------------------
     def _state(self, st: GroundedStep, observed: bool) -> FloatArray:
@@ -403,6 +412,8 @@ class Executor:
             try:
                 qs = drv.solve_path(poses[[0, len(poses) // 2, -1]])
             except Unreachable:
+                continue
+            if any(drv.self_collides(q) for q in qs):
                 continue
             margin = float(np.min(np.minimum(qs - drv.q_lo, drv.q_hi - qs)))
             if margin > best_margin:
