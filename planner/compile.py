@@ -51,6 +51,7 @@ class Compiled:
     arity: dict[str, int] = field(default_factory=dict)  # original arity of each action
     general: tuple[Formula, ...] = ()  # hard constraints left for a generic compilation
     impossible: str | None = None  # a reason the task has no plan (known before search)
+    monitored: int = 0  # orderings compiled to monitors
 
 
 def strip_preferences(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
@@ -198,7 +199,7 @@ def compile_constraints(domain: Domain, problem: Problem) -> Compiled:
                           goal=conjoin(goal_parts), constraints=None,
                           requirements=tuple(r for r in problem.requirements if r != ":constraints"))
     return Compiled(new_domain, new_problem, {a.name: len(a.params) for a in domain.actions}, tuple(general),
-                    impossible)
+                    impossible, sum(len(v) for v in groups.values()))
 
 
 def conjoin(parts: list[Formula]) -> Formula | None:

@@ -16,7 +16,8 @@ def _load(path: str | Path, kind: type, errors: list[PDDLError]) -> Domain | Pro
     if model is not None and not isinstance(model, kind):
         want = "domain" if kind is Domain else "problem"
         got = "problem" if isinstance(model, Problem) else "domain"
-        errors.append(PDDLSemanticError(f"expected a {want} file, got a {got}", file=str(path), line=1, column=1))
+        line, col = (model.pos.line, model.pos.col) if model.pos else (1, 1)
+        errors.append(PDDLSemanticError(f"expected a {want} file, got a {got}", file=str(path), line=line, column=col))
         return None
     return model
 

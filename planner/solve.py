@@ -18,7 +18,7 @@ from planner.compile import (
     original_action,
     strip_preferences,
 )
-from planner.engines import RawResult, get_engine
+from planner.engines import Engine, RawResult, get_engine
 from planner.model import Domain, Problem, Typed
 from planner.pddl_bridge import to_pddl_package
 from planner.plans import Plan, PlanStep
@@ -60,8 +60,12 @@ class PlanResult:
 
 
 def plan(domain: Domain, problem: Problem, *, planner: str = "fast-downward", timeout: float = 60.0,
-         domain_file: str = "<domain>", problem_file: str = "<problem>") -> PlanResult:
-    """Solve ``problem``: hard constraints are enforced, preferences are reported (not optimised)."""
+         optimise: bool = True, domain_file: str = "<domain>", problem_file: str = "<problem>") -> PlanResult:
+    """Solve ``problem`` within ``timeout`` s: hard constraints enforced, violated preferences reported.
+
+    With ``optimise`` the violated preferences are then made hard one by one, heaviest metric
+    weight first, keeping each one whose plan improves the metric (greedy, within the time-out).
+    """
     t0 = time.perf_counter()
     raise_errors(check(domain, problem, domain_file=domain_file, problem_file=problem_file))
     engine = get_engine(planner)
@@ -69,7 +73,19 @@ def plan(domain: Domain, problem: Problem, *, planner: str = "fast-downward", ti
         from domains.errors import BackendMissing
 
         raise BackendMissing(f"planner '{planner}' is not installed; install it with: {engine.install_hint}")
-    hard_d, hard_p = strip_preferences(domain, problem)
+    result = _solve(domain, problem, domain, problem, engine, planner, timeout, t0)
+    if optimise and result.status == "solved" and result.validation and result.validation.violated:
+        from planner.preferences import improve
+
+        result = improve(domain, problem, result, lambda d, p, left: _solve(domain, problem, d, p, engine, planner,
+                                                                             left, t0), t0 + timeout)
+    return dataclasses.replace(result, time_s=time.perf_counter() - t0)
+
+
+def _solve(domain: Domain, problem: Problem, task_d: Domain, task_p: Problem, engine: Engine, planner: str,
+           timeout: float, t0: float) -> PlanResult:
+    """Plan for the hard part of (task_d, task_p); validate against the original (domain, problem)."""
+    hard_d, hard_p = strip_preferences(task_d, task_p)
     compiled = compile_constraints(hard_d, hard_p)
     if compiled.impossible:
         return PlanResult("unsolvable", planner, None, time.perf_counter() - t0, None, "monitor")
@@ -95,7 +111,7 @@ def plan(domain: Domain, problem: Problem, *, planner: str = "fast-downward", ti
             to_pddl_package(d, p)
         raw = engine.solve(write_domain(d), write_problem(p), timeout)
         raw = dataclasses.replace(raw, steps=tuple((n, tuple(back.get(a, a) for a in args)) for n, args in raw.steps))
-        arity, how = compiled.arity, ("monitor" if compiled.domain is not hard_d else "direct")
+        arity, how = compiled.arity, ("monitor" if compiled.monitored else "direct")
     elapsed = time.perf_counter() - t0
     if raw.status != "solved":
         return PlanResult(raw.status, planner, None, elapsed, None, how)

@@ -96,6 +96,8 @@ def plan_cmd(
     planner: str = typer.Option("fast-downward", "--planner", help="Engine (see `pad planners`)."),
     timeout: float = typer.Option(60.0, "--timeout", help="Seconds before giving up (status timeout, exit 3)."),
     out: Path | None = typer.Option(None, "-o", "--out", help="Write the plan (IPC format) here."),
+    optimise: bool = typer.Option(True, "--optimise/--no-optimise",
+                                  help="Try to satisfy violated preferences (greedy, within --timeout)."),
     json_out: bool = JsonOpt,
     seed: int = SeedOpt,
 ) -> None:
@@ -109,7 +111,8 @@ def plan_cmd(
     if timeout <= 0:
         raise InputError(f"--timeout must be positive, got {timeout}")
     d, p = load_task(domain, problem)
-    result = plan(d, p, planner=planner, timeout=timeout, domain_file=str(domain), problem_file=str(problem))
+    result = plan(d, p, planner=planner, timeout=timeout, optimise=optimise, domain_file=str(domain),
+                  problem_file=str(problem))
     text = format_plan(result.plan) if result.plan is not None else ""
     if out is not None and result.plan is not None:
         write_atomic(out, text)

@@ -99,6 +99,19 @@ def test_reports_violated_preferences_of_plan(tmp_path: Path) -> None:
     assert "light" in res.validation.violated  # c (heavy) must be picked to free a
 
 
+def test_optimising_preferences_lowers_the_metric(tmp_path: Path) -> None:
+    text = (MINI / "problem.pddl").read_text()
+    (tmp_path / "p.pddl").write_text(text[: text.index("(always")] + text[text.index("(forall (?x"):])
+    d, p = load_task(MINI / "domain.pddl", tmp_path / "p.pddl")
+    plain = plan(d, p, planner="fast-downward", timeout=60, optimise=False)
+    better = plan(d, p, planner="fast-downward", timeout=60, optimise=True)
+    assert plain.validation is not None and better.validation is not None
+    assert better.validation.valid
+    assert better.validation.metric is not None and plain.validation.metric is not None
+    assert better.validation.metric < plain.validation.metric
+    assert "painted-a" not in better.validation.violated  # reachable: mount the brush, paint, stack
+
+
 def test_pyperplan_refuses_universal_preconditions_with_hint() -> None:
     d, p = load_task(MINI / "domain.pddl", MINI / "problem.pddl")
     with pytest.raises(UnsupportedFeature):
