@@ -132,3 +132,23 @@ def test_quick_demo_exits_0_and_writes_every_artefact(tmp_path: Path) -> None:
     assert any(f.startswith("gmr-") for f in figures) and any(f.startswith("keyframe-") for f in figures)
     execution = json.loads((out / "execution.json").read_text())
     assert execution["success"] and all(s["success"] for s in execution["steps"])
+
+
+def test_figures_are_drawn_from_the_stages_data(tmp_path: Path) -> None:
+    import numpy as np
+
+    run = demo.Run(demo.DemoConfig(out=tmp_path))
+    run.data["recognition"] = {"objects": [{"shown": "bolt", "recognised": "bolt"}, {"shown": "nut", "recognised": "bolt"}]}
+    run.data["actions"] = {"segments": [{"start": 0, "end": 10, "action": "inserting"},
+                                        {"start": 20, "end": 30, "action": "screwing"}]}
+    run.objects["truth"] = {"segments": [{"start": 1, "end": 9, "action": "inserting"},
+                                         {"start": 21, "end": 29, "action": "aligning"},
+                                         {"start": 50, "end": 60, "action": "hammering"}]}
+    pts = np.random.default_rng(0).uniform(-0.05, 0.05, (200, 3))
+    run.objects["recognition_overlays"] = [("bolt", pts, pts, np.eye(4), "bolt", 0.9)]
+    run.objects["registrations"] = [("step 1", pts, pts + 0.01)]
+    assert report.write_figures(run) == 4
+    names = {Path(p).name for ps in run.figures.values() for p in ps}
+    assert names == {"recognition-overlays.png", "confusion-objects.png", "confusion-actions.png",
+                     "registration-overlays.png"}
+    assert all((tmp_path / p).read_bytes()[:4] == b"\x89PNG" for ps in run.figures.values() for p in ps)
