@@ -10,6 +10,7 @@ that stops half way still leaves a readable (partial) report.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import time
 from collections.abc import Callable
@@ -352,6 +353,7 @@ def run_demo(
 
     prepare_out(config.out)
     run = Run(config)
+    run.data["host"] = {"cpus": os.cpu_count(), "load_start": _load()}
     for name, title, fn in stages if stages is not None else STAGES:
         if on_start is not None:
             on_start(name, title)
@@ -366,6 +368,7 @@ def run_demo(
             rec = StageRecord(name, title, "failed", time.perf_counter() - t0, time.process_time() - c0,
                               error="out of memory", exit_code=3)
         run.records.append(rec)
+        run.data["host"]["load_now"] = _load()
         if rec.status != "ok":
             run.stopped = rec
         report.write_report(run)
@@ -412,6 +415,13 @@ def summary_json(run: Run) -> dict[str, Any]:
         "total_seconds": round(sum(r.seconds for r in run.records), 3),
         "artefacts": [a for a in ARTEFACTS if (out / a).is_file()],
     }
+
+
+def _load() -> list[float] | None:
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:  # not on this platform
+        return None
 
 
 def _one_line(text: str) -> str:

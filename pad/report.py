@@ -69,6 +69,11 @@ def blocks(run: Run) -> list[Block]:
     rows.append(("total", "", f"{sum(r.seconds for r in run.records):.1f}",
                  f"{sum(r.cpu_seconds for r in run.records):.1f}", ""))
     out.append(Block("table", rows=tuple(rows)))
+    load = d.get("host", {})
+    if load:
+        out.append(Block("p", f"Host: {load.get('cpus')} CPUs, load average {_fmt(load.get('load_start'))} at the start "
+                              f"and {_fmt(load.get('load_now'))} at the last stage (a CPU time below the wall time "
+                              "means the machine was shared). Target for the full run: under 3 minutes on 2 cores."))
 
     if "demonstration" in d:
         dm = d["demonstration"]
