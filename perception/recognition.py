@@ -39,8 +39,8 @@ MIN_SCORE = 0.45
 MIN_COVERAGE = 0.6
 #: Largest share of template points that lie, unexplained, in space the sensor saw through.
 MAX_FREE_SPACE = 0.2
-#: Largest mean colour difference (rgb, [0,1]) between matched template and scene points.
-MAX_COLOUR_GAP = 0.18
+#: Largest difference (rgb, [0,1]) of the mean colours of matched template and scene points.
+MAX_COLOUR_GAP = 0.12
 
 
 @dataclass(frozen=True)
@@ -223,7 +223,9 @@ class Recognizer:
         d_t, nn = scene_tree.query(moved, k=1, distance_upper_bound=voxel)
         inl = np.isfinite(d_t)
         if rgb is not None and tpl.prep.fine.has_colors():
-            gap = np.abs(np.asarray(tpl.prep.fine.colors)[inl] - rgb[nn[inl]]).mean(0).max()
+            # Means of the matched points, not per-point gaps: texture and the fine copy's
+            # averaged colours make single points differ while the surfaces agree.
+            gap = np.abs(np.asarray(tpl.prep.fine.colors)[inl].mean(0) - rgb[nn[inl]].mean(0)).max()
             if float(gap) > MAX_COLOUR_GAP:
                 return None
         d_s, _ = cKDTree(moved).query(pts, k=1, distance_upper_bound=1.5 * voxel)

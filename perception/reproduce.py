@@ -296,9 +296,13 @@ def run_table1(spec: Trial) -> dict[str, Any]:
     correct = bool(near) and near[0][1] == spec.obj and near[0][0] <= tol
     # A board reported in a scene whose only red things are the blocks is a misclassification.
     board_fp = spec.obj != "baseboard" and "baseboard" in names
+    present = {b.name for b in bodies} | {spec.obj}
+    if spec.condition == "occlusion":
+        present.add("nut" if spec.obj != "nut" else "bolt")
+    false_pos = [n for n in names if n not in present]
     return {"index": spec.index, "object": spec.obj, "condition": spec.condition,
-            "found": names[:3], "scores": [round(d.score, 3) for d in dets[:3]],
-            "correct": correct, "board_false_positive": board_fp}
+            "found": names[:4], "scores": [round(d.score, 3) for d in dets[:4]],
+            "correct": correct, "board_false_positive": board_fp, "false_positives": false_pos}
 
 
 def _t1_summary(results: list[dict[str, Any]]) -> dict[str, Any]:
@@ -310,8 +314,14 @@ def _t1_summary(results: list[dict[str, Any]]) -> dict[str, Any]:
         rows.append({"object": o, "trials": len(rs), "accuracy": acc, "paper": paper})
         lines.append(f"| {o} | {len(rs)} | {acc:.2f} | {paper:.2f} |")
     fps = sum(r["board_false_positive"] for r in results)
-    lines.append(f"\nDistractors (red blocks or other parts) reported as the board: {fps}")
-    return {"rows": rows, "board_false_positives": fps, "markdown": "\n".join(lines)}
+    other = sum(len(r.get("false_positives", [])) for r in results)
+    by_cond = {c: float(np.mean([r["correct"] for r in results if r.get("condition") == c]))
+               for c in CONDITIONS if any(r.get("condition") == c for r in results)}
+    lines.append("\nAccuracy per condition: " + ", ".join(f"{c} {a:.2f}" for c, a in by_cond.items()))
+    lines.append(f"Distractors (red blocks or other parts) reported as the board: {fps}")
+    lines.append(f"Detections of objects not in the scene (any name): {other}")
+    return {"rows": rows, "board_false_positives": fps, "other_false_positives": other,
+            "by_condition": by_cond, "markdown": "\n".join(lines)}
 
 
 def _t1_plot(summary: dict[str, Any], out: Path) -> list[Path]:

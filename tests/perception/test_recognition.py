@@ -100,3 +100,15 @@ def test_finds_several_instances(recognizer: Recognizer) -> None:
 def test_rejects_empty_template_dict() -> None:
     with pytest.raises(RecognitionError, match="non-empty"):
         Recognizer({})
+
+
+@pytest.mark.slow
+def test_finds_the_mug_in_the_real_pcl_cloud(reference_dir) -> None:  # type: ignore[no-untyped-def]
+    from perception.extraction import extract_objects
+    from perception.io import read_cloud
+
+    cloud = read_cloud(reference_dir / "pointclouds" / "table_scene_mug_stereo_textured.pcd")
+    mug = max(extract_objects(cloud), key=len)
+    dets = Recognizer({"mug": [mug]}).find(cloud)
+    assert [d.name for d in dets] == ["mug"]
+    assert np.linalg.norm(np.asarray(dets[0].centre) - mug[:, :3].mean(0)) < 0.01

@@ -123,3 +123,15 @@ def test_accepts_open3d_and_organized_clouds() -> None:
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(model))
     res = register(pcd, organized, seed=0)
     assert np.linalg.norm(res.transform[:3, 3] - t[:3, 3]) < 0.003
+
+
+def test_registers_real_stereo_mug_onto_moved_copy(reference_dir) -> None:  # type: ignore[no-untyped-def]
+    from perception.extraction import extract_objects
+    from perception.io import read_cloud
+
+    cloud = read_cloud(reference_dir / "pointclouds" / "table_scene_mug_stereo_textured.pcd")
+    mug = max(extract_objects(cloud), key=len)
+    t = _pose(11)
+    moved = np.hstack([_move(mug[:, :3], t), mug[:, 3:]])
+    res = register(mug, moved, seed=0)
+    assert np.abs(res.transform - t).max() < 2e-3 and res.confident
