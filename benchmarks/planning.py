@@ -159,6 +159,60 @@ def _baseline(problem: Path, timeout: float) -> Result:
             else res.status.name.lower()), wall, cpu, None
 
 
+def ablation(n_parts: int, seed: int, timeout: float, with_tcr: bool = True) -> str:
+    """Which part of PAD's pipeline buys what, on one size: a markdown table of variants."""
+    from planner.compile import compile_constraints, compile_static_joins, strip_preferences
+    from planner.engines import FastDownward
+    from planner.load import load_task
+    from planner.writer import write_domain, write_problem
+
+    rows: list[tuple[str, Result]] = []
+    with tempfile.TemporaryDirectory(prefix="pad-ablation-") as tmp:
+        problem = Path(tmp) / "p.pddl"
+        problem.write_text(generate(n_parts, seed))
+        d, p = load_task(DOMAIN, problem)
+        lama = ["--alias", "lama-first"]
+
+        def run(name: str, joins: bool, search: list[str]) -> None:
+            t0, c0 = time.perf_counter(), _cpu()
+            c = compile_constraints(*strip_preferences(d, p))
+            cd, cp = compile_static_joins(c.domain, c.problem) if joins else (c.domain, c.problem)
+            engine = FastDownward()
+            engine.search = search
+            raw = engine.solve(write_domain(cd), write_problem(cp), timeout)
+            rows.append((name, (raw.status, time.perf_counter() - t0, _cpu() - c0, len(raw.steps) or None)))
+
+        run("PAD: monitors + static joins + lazy greedy FF", True, FastDownward.search)
+        run("PAD without static joins", False, FastDownward.search)
+        run("PAD with lama-first", True, lama)
+
+        def tcr(name: str, search: list[str]) -> None:
+            from unified_planning.engines import CompilationKind
+            from unified_planning.engines.compilers.trajectory_constraints_remover import (
+                TrajectoryConstraintsRemover,
+            )
+            from unified_planning.io import PDDLReader, PDDLWriter
+
+            t0, c0 = time.perf_counter(), _cpu()
+            up_problem = PDDLReader().parse_problem(str(DOMAIN), str(problem))
+            compiled = TrajectoryConstraintsRemover().compile(up_problem,
+                                                              CompilationKind.TRAJECTORY_CONSTRAINTS_REMOVING)
+            writer = PDDLWriter(compiled.problem)
+            engine = FastDownward()
+            engine.search = search
+            raw = engine.solve(writer.get_domain(), writer.get_problem(), timeout)
+            rows.append((name, (raw.status, time.perf_counter() - t0, _cpu() - c0, len(raw.steps) or None)))
+
+        if with_tcr:
+            tcr("UP TrajectoryConstraintsRemover + lazy greedy FF", FastDownward.search)
+            tcr("UP TrajectoryConstraintsRemover + lama-first", lama)
+    lines = [f"ablation, {n_parts} parts (wall / CPU s)", "| variant | time | plan length |", "|---|---|---|"]
+    for name, res in rows:
+        t, length = _cell(res)
+        lines.append(f"| {name} | {t} | {length} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the sizes and print one markdown table (and optionally JSON)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -168,7 +222,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-baseline", action="store_true")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, help="also write the rows here")
+    ap.add_argument("--ablation", type=int, metavar="PARTS", help="only the ablation table at this size")
     args = ap.parse_args(argv)
+    if args.ablation:
+        print(ablation(args.ablation, args.seed, args.timeout, with_tcr=not args.no_baseline))
+        return 0
     from rich.console import Console
     from rich.progress import Progress
 

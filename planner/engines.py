@@ -117,7 +117,9 @@ class FastDownward(Engine):
             (d / "domain.pddl").write_text(domain_text, encoding="utf-8")
             (d / "problem.pddl").write_text(problem_text, encoding="utf-8")
             t0 = time.perf_counter()
-            cmd = [sys.executable, str(driver), "--plan-file", "plan", "domain.pddl", "problem.pddl", *self.search]
+            alias = self.search[:1] == ["--alias"]  # driver options go before the files
+            cmd = [sys.executable, str(driver), "--plan-file", "plan", *(self.search if alias else []),
+                   "domain.pddl", "problem.pddl", *([] if alias else self.search)]
             code, log = _run(cmd, d, timeout)
             elapsed = time.perf_counter() - t0
             if code is None or code in (21, 23):
