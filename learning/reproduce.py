@@ -176,8 +176,9 @@ def run(spec: dict[str, Any]) -> dict[str, Any]:
             (hmm_only, out_hmm, None, None),
             (bayes, out_bayes, part_probs, tool_probs),
         ]
+        ll = trained.hmm.window_log_likelihoods(session.angles, window=SPOT_WINDOW)  # shared
         for rec, sink, pp, tp in runs:
-            dec, _ = rec.window_decisions(session.angles, pp, tp, window=SPOT_WINDOW)
+            dec, _ = rec.decisions_from_logliks(ll, pp, tp, window=SPOT_WINDOW)
             k = segment_vote(dec, start, end, n_frames, SPOT_WINDOW)
             sink.append(MISSED if k < 0 else labels[k])
         psi.append([part, psi_p, tool, psi_t])

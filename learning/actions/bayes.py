@@ -65,6 +65,15 @@ class Confusion:
         col = col / col.sum()
         return {k: float(v) for k, v in zip(self.labels, col, strict=True)}
 
+    def likelihood(self, decision: str | None, alpha: float = 0.5) -> dict[str, float]:
+        """P(decided = decision | true) for every true label (rows smoothed by `alpha`)."""
+        d = _tool_key(decision)
+        if d not in self.labels:
+            raise InputError(f"unknown decision '{d}'; known: {', '.join(self.labels)}")
+        m = self.matrix + alpha
+        rows = m / m.sum(axis=1, keepdims=True)
+        return {k: float(v) for k, v in zip(self.labels, rows[:, self.labels.index(d)], strict=True)}
+
     def accuracy(self) -> dict[str, float]:
         """Per true label, the share decided correctly."""
         rows = self.matrix.sum(axis=1)
@@ -186,13 +195,30 @@ class ActionPriors:
     def evidence(
         self, part_decision: str | None, tool_decision: str | None
     ) -> tuple[dict[str, float], dict[str | None, float]]:
-        """P(P | ψp), P(T | ψt) from the confusion matrices for the recognisers' decisions."""
+        """P(P | ψp), P(T | ψt) for the recognisers' decisions.
+
+        Bayes' rule on the confusion matrices' rows, P(ψ | P) P(P), with how often each part and
+        tool (or the bare hand) occurs in the training steps as P(P), P(T): calibration scans
+        show every object equally often, the task does not.
+        """
         if self.part_confusion is None or self.tool_confusion is None:
             raise InputError("these priors carry no recogniser confusion matrices")
-        tools: dict[str | None, float] = {
-            k: v for k, v in self.tool_confusion.given_decision(tool_decision).items()
-        }
-        return self.part_confusion.given_decision(part_decision), tools
+        parts = self._posterior(self.part_confusion, part_decision, self.parts, self.counts.sum(axis=(0, 2)))
+        tools_s = self._posterior(self.tool_confusion, tool_decision, self.tools, self.counts.sum(axis=(0, 1)))
+        tools: dict[str | None, float] = {k: v for k, v in tools_s.items()}
+        return parts, tools
+
+    @staticmethod
+    def _posterior(
+        conf: Confusion, decision: str | None, vocab: tuple[str, ...], counts: np.ndarray
+    ) -> dict[str, float]:
+        like = conf.likelihood(decision)
+        base = (counts + 1.0) / (counts.sum() + len(vocab))
+        post = {k: like[k] * float(base[i]) for i, k in enumerate(vocab) if k in like}
+        total = sum(post.values())
+        if total <= 0:
+            raise InputError("recogniser confusion matrix and priors share no label")
+        return {k: v / total for k, v in post.items()}
 
 
 class ActionRecognizer:
@@ -248,6 +274,16 @@ class ActionRecognizer:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Per sliding window (step 1): decided label index (-1 = no action) and posteriors."""
         ll = self.hmm.window_log_likelihoods(angles, window=window)
+        return self.decisions_from_logliks(ll, part_probs, tool_probs, window=window)
+
+    def decisions_from_logliks(
+        self,
+        ll: np.ndarray,
+        part_probs: Mapping[str, float] | None = None,
+        tool_probs: Mapping[str | None, float] | None = None,
+        window: int = SPOT_WINDOW,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """`window_decisions` from precomputed window log-likelihoods (n_windows, n_labels)."""
         thr = np.array([self.hmm.thresholds[a] for a in self.labels])
         missed = np.all(ll / window < thr[None, :], axis=1)
         post = self.posterior_from_logliks(ll, self.log_prior(part_probs, tool_probs)[None, :])

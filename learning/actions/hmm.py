@@ -33,8 +33,8 @@ TOPOLOGIES = ("ergodic", "left-right")
 EMISSION_FLOOR = 1e-3
 #: Spotting window of the paper (frames) used to learn the "no action" thresholds.
 SPOT_WINDOW = 15
-#: Percentile of a model's own training-window log-likelihoods (per frame) below which a window
-#: does not look like that action.
+#: A window does not look like an action when its per-frame log-likelihood is below this
+#: percentile of the model's own training windows minus (median - that percentile).
 THRESHOLD_PERCENTILE = 0.1
 
 
@@ -182,7 +182,10 @@ class HMMClassifier:
             for x in mine:
                 w = min(SPOT_WINDOW, x.shape[0])
                 per_frame.append(self._windows_z(x, label, w) / w)
-            self.thresholds[label] = float(np.percentile(np.concatenate(per_frame), THRESHOLD_PERCENTILE))
+            pf = np.concatenate(per_frame)
+            low, mid = np.percentile(pf, [THRESHOLD_PERCENTILE, 50.0])
+            # The low tail extended by its own spread: new people move a little differently.
+            self.thresholds[label] = float(low - (mid - low))
         self.temperature = 1.0 / SPOT_WINDOW
         if calibrate and len(self.labels) > 1:
             self.temperature = self._calibrate(seqs, labels)

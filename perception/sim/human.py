@@ -54,8 +54,8 @@ ACTION_PARTS: dict[str, dict[str, float]] = {
     "drilling": {"baseboard": 0.9, "nut": 0.1},
     "rasping": {"baseboard": 1.0},
     "fixing": {"baseboard": 1.0},
-    "inserting": {"bolt": 0.5, "screw": 0.45, "nut": 0.05},
-    "aligning": {"nut": 0.75, "baseboard": 0.2, "bolt": 0.05},
+    "inserting": {"bolt": 0.5, "screw": 0.5},
+    "aligning": {"nut": 0.85, "baseboard": 0.15},
 }
 
 UPPER_ARM_M = 0.30
@@ -187,7 +187,7 @@ def _motion(action: str, tau: np.ndarray, p: dict[str, float]) -> tuple[np.ndarr
     elif action == "wrenching":
         ang = 0.65 * a * np.sin(w)
         r = 0.18
-        hand = np.stack([r * np.sin(ang), r * (1 - np.cos(ang)) - 0.05, z + 0.06], axis=1)
+        hand = np.stack([r * np.sin(ang), r * (1 - np.cos(ang)) - 0.05, z + 0.11], axis=1)
         roll = 0.2 + 0.25 * np.sin(w)
     elif action == "drilling":
         push = 0.03 * prog
@@ -200,7 +200,7 @@ def _motion(action: str, tau: np.ndarray, p: dict[str, float]) -> tuple[np.ndarr
         # Hold the part above the hole, lower it, push it in with small twists.
         down = 0.5 - 0.5 * np.cos(np.pi * np.clip(prog * 1.4, 0, 1))
         hand = np.stack(
-            [0.006 * np.sin(w), 0.005 * np.cos(0.7 * w), 0.06 - 0.09 * a * down], axis=1
+            [0.006 * np.sin(w), 0.005 * np.cos(0.7 * w), 0.04 - 0.08 * a * down], axis=1
         )
         roll = 0.6 + 0.2 * a * np.sin(w) * down  # palm-down grasp of a small part
     elif action == "aligning":
@@ -210,7 +210,7 @@ def _motion(action: str, tau: np.ndarray, p: dict[str, float]) -> tuple[np.ndarr
             [
                 0.02 * a * np.sin(w) * down,
                 0.015 * a * np.sin(0.6 * w + 1.0) * down,
-                0.06 - 0.06 * a * down,
+                0.04 - 0.055 * a * down,
             ],
             axis=1,
         )

@@ -115,3 +115,18 @@ def test_confusion_evidence_is_seeded_and_follows_the_rows() -> None:
     assert ev.decide(None, "tool", 0) is None
     with pytest.raises(InputError, match="unknown evidence kind"):
         ev.decide("saw", "colour", 0)
+
+
+def test_evidence_weighs_confusion_rows_by_how_often_objects_occur() -> None:
+    tool = Confusion.from_pairs(
+        [("hammer", "hammer")] * 9 + [("hammer", None)] + [("screwdriver", "screwdriver")] * 10 + [(None, None)] * 10,
+        ["hammer", "screwdriver", NO_TOOL],
+    )
+    part = Confusion.from_pairs([(p, p) for p in ("bolt", "nut", "screw", "baseboard")] * 5,
+                                ["bolt", "nut", "screw", "baseboard", NO_TOOL])
+    p = _priors(part_confusion=part, tool_confusion=tool)
+    parts, tools = p.evidence("bolt", None)
+    assert max(parts, key=parts.get) == "bolt"
+    # Nothing recognised in the hand: most likely the bare hand, a missed hammer possible.
+    assert max(tools, key=tools.get) == NO_TOOL and tools["hammer"] > tools["screwdriver"]
+    assert sum(tools.values()) == pytest.approx(1.0)

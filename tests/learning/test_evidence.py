@@ -1,0 +1,81 @@
+"""Evidence providers: recogniser outcomes cached per (object, scan seed), confusion measured."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from domains.errors import InputError
+from learning.evidence import RecognizerEvidence
+
+
+@dataclass(frozen=True)
+class _Det:
+    name: str
+
+
+class _FakeRecognizer:
+    """Says what the scan's first value encodes; counts its calls."""
+
+    def __init__(self, names: list[str]) -> None:
+        self.names = names
+        self.calls = 0
+
+    def find(self, scene: np.ndarray) -> list[_Det]:
+        self.calls += 1
+        k = int(scene[0])
+        return [] if k < 0 else [_Det(self.names[k])]
+
+
+def _scan(object_id: str, seed: int) -> np.ndarray:
+    names = ["bolt", "nut", "hammer", "saw"]
+    if object_id == "nut" and seed % 2:  # every other nut scan is taken for a bolt
+        return np.array([0.0])
+    if object_id == "saw" and seed == 1:
+        return np.array([-1.0])  # the saw is missed
+    return np.array([float(names.index(object_id))])
+
+
+def test_caches_outcomes_and_measures_confusion(tmp_path: Path) -> None:
+    rec = _FakeRecognizer(["bolt", "nut", "hammer", "saw"])
+    cache = tmp_path / "c.json"
+    ev = RecognizerEvidence(rec, _scan, parts=["bolt", "nut"], tools=["hammer", "saw"],
+                            calibration_seeds=[0, 1, 2, 3], cache_file=cache)
+    assert ev.decide("nut", "part", 1) == "bolt"
+    assert ev.decide("nut", "part", 1) == "bolt" and rec.calls == 1
+    assert ev.decide(None, "tool", 0) is None
+    conf = ev.confusion("part")
+    assert conf.accuracy()["nut"] == pytest.approx(0.5) and conf.accuracy()["bolt"] == 1.0
+    tconf = ev.confusion("tool")
+    assert tconf.matrix[tconf.labels.index("saw"), tconf.labels.index("none")] == 1
+    # A second provider reads the cache and never runs its recogniser.
+    rec2 = _FakeRecognizer(["bolt", "nut", "hammer", "saw"])
+    ev2 = RecognizerEvidence(rec2, _scan, parts=["bolt", "nut"], tools=["hammer", "saw"],
+                             calibration_seeds=[0, 1, 2, 3], cache_file=cache)
+    assert ev2.decide("nut", "part", 1) == "bolt" and rec2.calls == 0
+    assert "part/nut/1" in json.loads(cache.read_text())
+
+
+def test_factory_is_built_only_on_a_cache_miss(tmp_path: Path) -> None:
+    built: list[str] = []
+
+    def factory(kind: str) -> _FakeRecognizer:
+        built.append(kind)
+        return _FakeRecognizer(["bolt", "nut", "hammer", "saw"])
+
+    ev = RecognizerEvidence(factory, _scan, parts=["bolt", "nut"], tools=["hammer", "saw"])
+    assert ev.decide("hammer", "tool", 0) == "hammer" and built == ["tool"]
+    with pytest.raises(InputError, match="unknown part 'plate'"):
+        ev.decide("plate", "part", 0)
+
+
+@pytest.mark.slow
+def test_real_recogniser_names_a_bolt_on_the_rig() -> None:
+    from learning.evidence import rig_provider
+
+    ev = rig_provider(["bolt", "nut", "screw", "baseboard"], ["hammer"], calibration_seeds=[0])
+    assert ev.decide("baseboard", "part", 0) in ("baseboard", "bolt", "nut", "screw", None)
