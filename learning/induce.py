@@ -9,7 +9,8 @@ Which part and reference a step has (the rule, also in docs/primitives.md):
 1. The *base* is the largest recognised part (by model extent): everything is assembled on it
    and a composite ``cp<i>`` has its frame (CONTRACTS.md §4).
 2. Model i-1 is registered onto model i (model 0 = the base alone). If enough points of model
-   i-1 are gone and an assembled part's last estimated place is near them, that part moved
+   i-1 are gone (and at least half as many as are new: a joining part only hides a little of
+   what it lands on) and an assembled part's last estimated place is near them, that part moved
    (hammered, wrenched, screwed): it is the part of step i. Otherwise, if enough points are
    new, a part joined: the not yet assembled part whose model best explains the new points.
    Otherwise (little changed, e.g. wrenching by a symmetric angle) the part of step i-1.
@@ -47,6 +48,8 @@ CHANGE_DISTANCE = 0.003
 MIN_CHANGE_SHARE = 0.15
 #: Two spotted segments of one action closer than this (s) are one action.
 MERGE_GAP_S = 1.0
+#: A part moved (not joined) when the points gone are at least this share of the points new.
+MOVED_SHARE = 0.5
 #: Shortest action the spotter may report (s); shorter runs join a neighbour.
 MIN_ACTION_S = 2.0
 _STEP_RE = re.compile(r"^step_([1-9][0-9]*)\.ply$")
@@ -352,7 +355,9 @@ def induce(
         gone = changed_points(model, previous_model, np.asarray(np.linalg.inv(T_ab), dtype=float))  # points no longer there
         placed = list(placed_ref)
         moved = None
-        if i > 1 and placed and len(gone) >= min_change:
+        # a joining part also hides a little of what it lands on; a moved part leaves about as
+        # much behind as it shows in its new place
+        if i > 1 and placed and len(gone) >= min_change and len(gone) >= MOVED_SHARE * len(grown):
             # a part of the assembly moved: the one whose estimated place is nearest what vanished
             T_tt_base = composite_frame[f"cp{i - 1}"]
             c = np.linalg.inv(T_tt_base) @ np.r_[_xyz(gone).mean(axis=0), 1.0]
