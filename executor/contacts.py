@@ -13,16 +13,15 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterable
 from dataclasses import dataclass
-
-import logging
 
 import mujoco
 import numpy as np
 
-from executor.frames import FloatArray, inv, wrap
 from domains.catalogue import ObjectSpec
+from executor.frames import FloatArray, inv, wrap
 from executor.geometry import Solid
 from executor.world import World, object_model
 

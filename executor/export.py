@@ -35,5 +35,5 @@ def export_npz(log: JointLog, robot: Robot, path: str | Path) -> Path:
         arrays[name] = np.column_stack([np.interp(grid, t, q[:, j]) for j in range(q.shape[1])])
         arrays[f"{name}_joints"] = np.array(arm.joints)
     buf = io.BytesIO()
-    np.savez(buf, **arrays)
+    np.savez(buf, **arrays)  # type: ignore[arg-type]
     return write_atomic(p, buf.getvalue())

@@ -8,11 +8,10 @@ logged at the control rate for ``--export``.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
-
-import logging
 
 import mujoco
 import numpy as np

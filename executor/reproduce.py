@@ -109,7 +109,7 @@ def run(trial: Trial) -> dict[str, Any]:
 
 def summarize(results: list[dict[str, Any]]) -> dict[str, Any]:
     """Per script: trials, success rate, failure causes, mean attempts; markdown beside the paper."""
-    rows = []
+    rows: list[dict[str, Any]] = []
     for number, action, part, _ref, paper in SCRIPTS:
         rs = [r for r in results if r["script"] == number]
         if not rs:

@@ -106,7 +106,10 @@ def execute_cmd(
                 f"{plan}: step {i} {step} is not an action of domain '{dom.name}'; known: {known}"
             )
     verdict = validate(dom, prob, the_plan)
-    if not verdict.valid:
+    partial = verdict.failure is not None and verdict.failure.step > len(the_plan.steps)
+    if partial:  # every step applicable, the goal just not reached yet (a part of a plan)
+        info(f"note: {plan} does not reach the goal of {problem}; executing its steps anyway")
+    elif not verdict.valid:
         why = f": step {verdict.failure.step}: {verdict.failure.reason}" if verdict.failure else ""
         raise InputError(f"{plan}: the plan is not valid for {problem}{why}")
     script = read_skill_script(scripts)
@@ -133,7 +136,7 @@ def execute_cmd(
             cat, random_setup(cat, objects, rng), prims, robot=robot, seed=int(rng.integers(2**31))
         )
         ex.check_reachable(steps)
-        renderer = None
+        renderer: Any = None
         if render is not None and k == 0:
             from executor.render import KeyframeRenderer
 

@@ -1,0 +1,105 @@
+"""Assembly physics with a stand-in hand: holes admit aligned parts only, tools engage aligned heads."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from domains.catalogue import load_catalogue
+from executor.contacts import AssemblyPhysics, no_contact_pairs
+from executor.frames import inv, rot_x, rot_z, trans
+from executor.world import World, object_model
+
+BOARD = trans(0.5, 0.0, 0.045)  # board model frame: centre of its top face
+
+
+@pytest.fixture(scope="module")
+def cat():
+    return load_catalogue()
+
+
+def _world(cat, ids):
+    objs = {i: object_model(cat.get(i)) for i in ids}
+    place = {"baseboard": BOARD, "bolt": trans(0.4, 0.15, 0.006), "wrench": trans(0.3, -0.2, 0.0)}
+    w = World(
+        objs,
+        {i: place[i] for i in ids},
+        no_contact=no_contact_pairs(objs, [i for i in ids if objs[i].kind == "tool"]),
+    )
+    return w, AssemblyPhysics(w)
+
+
+def _drive(w, ph, T_goal, seconds):
+    T0 = w.grasp_frame("left")
+    n = int(seconds / 0.01)
+    for k in range(1, n + 1):
+        a = k / n
+        T = T_goal.copy()
+        T[:3, 3] = (1 - a) * T0[:3, 3] + a * T_goal[:3, 3]
+        w.drive_standin("left", T @ inv(trans(0, 0, 0.035)))
+        for _ in range(5):
+            mujoco.mj_step(w.model, w.data)
+        ph.update()
+
+
+def _insert(cat, offset):
+    w, ph = _world(cat, ["baseboard", "bolt"])
+    G = np.asarray(cat.get("bolt").grasps[0])
+    hole = w.socket_pose(0)  # the square bolt hole at x = +43 mm
+    start = hole @ trans(offset, 0, 0.08) @ G
+    w.reset_standin("left", start @ inv(trans(0, 0, 0.035)))
+    w.set_object_pose("bolt", start @ inv(G))
+    w.grasp("left", "bolt")
+    _drive(w, ph, hole @ trans(offset, 0, -0.006) @ G, 1.0)  # the goal of S1: tip 6 mm in
+    bottom = (inv(hole) @ w.pose("bolt"))[2, 3] - 0.006
+    w.release("left")
+    return w, ph, bottom
+
+
+def test_aligned_bolt_goes_into_the_hole_and_sits_there(cat):
+    w, ph, bottom = _insert(cat, 0.0)
+    assert bottom < -0.003  # in the hole (the stand-in hand lags its target a little)
+    assert ph.try_seat("bolt") == 0
+    for _ in range(500):
+        mujoco.mj_step(w.model, w.data)
+    z = (inv(w.socket_pose(0)) @ w.pose("bolt"))[2, 3]
+    assert abs(z - 0.0) < 0.002  # friction holds it; it does not drop 34 mm through the hole
+
+
+def test_misaligned_bolt_is_stopped_by_the_board(cat):
+    _, ph, bottom = _insert(cat, 0.005)  # 5 mm off: the shank (r 5 mm) lands on the board top
+    assert bottom > -0.001
+
+
+def test_wrench_turns_the_bolt_only_when_engaged(cat):
+    w, ph = _world(cat, ["baseboard", "bolt", "wrench"])
+    w.set_object_pose("bolt", BOARD @ trans(0.043, 0, -0.034))
+    assert ph.try_seat("bolt") == 0
+    wrench = w.objects["wrench"]
+    tcp_on_head = w.pose("bolt") @ trans(0, 0, 0.039)  # half a head height below the top
+    for angle, expect in ((np.deg2rad(20.0), False), (0.0, True)):
+        # TCP z down the bolt axis, jaw at `angle` to the head's flats
+        T_tcp = tcp_on_head @ rot_z(angle) @ rot_x(np.pi)
+        T_mount = T_tcp @ inv(wrench.tcp) @ inv(trans(0, 0, 0.03) @ inv(wrench.grasps[0]))
+        w.reset_standin("left", T_mount @ inv(trans(0, 0, 0.035)))
+        w.unmount("left", trans(0.3, -0.2, 0.0))
+        w.mount("left", "wrench", trans(0, 0, 0.03) @ inv(wrench.grasps[0]))
+        ph.update()
+        assert ("wrench" in w.engaged) is expect
+    before = w.carrier_joints("bolt")[1]
+    ph.engaged_at["wrench"] -= np.deg2rad(10.0)  # as if the jaw had just turned 10 deg
+    ph.update()
+    assert w.carrier_joints("bolt")[1] - before == pytest.approx(np.deg2rad(10.0), abs=1e-3)
+
+
+def test_screw_thread_advances_with_the_turn(cat):
+    objs = {i: object_model(cat.get(i)) for i in ("baseboard", "screw")}
+    w = World(objs, {"baseboard": BOARD, "screw": BOARD @ trans(-0.045, 0, 0.0)})
+    w.set_object_pose("screw", BOARD @ trans(-0.045, 0, -0.015))  # tip 7 mm into the round hole
+    si = AssemblyPhysics(w).try_seat("screw")
+    assert si is not None
+    s0, _ = w.carrier_joints("screw")
+    w.turn_seated("screw", np.pi)
+    s1, _ = w.carrier_joints("screw")
+    assert s0 - s1 == pytest.approx(cat.get("screw").thread_pitch / 2, rel=1e-6)
