@@ -131,3 +131,11 @@ def test_check_json_lists_errors(tmp_path: Path) -> None:
     assert res.exit_code == 2
     obj = json.loads(res.stdout)
     assert obj["ok"] is False and obj["errors"][0]["line"] == 5
+
+
+def test_check_passes_on_bundled_domain_and_paper_problem(repo_root: Path) -> None:
+    prob = repo_root / "domains/assembly/problems/paper.pddl"
+    if not prob.exists():
+        pytest.skip("paper problem not in the repo yet")
+    res = runner.invoke(app, ["check", str(repo_root / "domains/assembly/domain.pddl"), str(prob)])
+    assert res.exit_code == 0, res.output

@@ -124,6 +124,16 @@ def test_unknown_planner_lists_known_ones() -> None:
         plan(d, p, planner="fdd")
 
 
+def test_missing_engine_says_how_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
+    from domains.errors import BackendMissing
+    from planner.engines import FastDownward
+
+    monkeypatch.setattr(FastDownward, "_driver", lambda self: None)
+    d, p = _task(CLASH_DOMAIN, CLASH_PROBLEM)
+    with pytest.raises(BackendMissing, match="pip install up-fast-downward"):
+        plan(d, p, planner="fast-downward")
+
+
 def test_timeout_is_a_status() -> None:
     d, p = _task(CLASH_DOMAIN, CLASH_PROBLEM)
     assert plan(d, p, planner="fast-downward", timeout=0.01).status == "timeout"
