@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import shutil
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
@@ -104,11 +106,16 @@ def cached(
     except (ExecutionError, OSError, ValueError):
         pass
     prims = train(catalogue, acts, n_demos=n_demos, seed=seed)
+    # written beside and renamed into place: parallel trials never read a half-written folder
+    tmp = folder.with_name(f"{folder.name}.tmp-{os.getpid()}")
     try:
         for a, p in prims.items():
-            p.save(folder / a)
+            p.save(tmp / a)
+        os.rename(tmp, folder)
     except OSError:
-        pass  # a read-only cache is no reason to fail: the primitives are in memory
+        pass  # another process won the race, or a read-only cache: the primitives are in memory
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     return prims
 
 
