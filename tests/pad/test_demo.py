@@ -152,3 +152,11 @@ def test_figures_are_drawn_from_the_stages_data(tmp_path: Path) -> None:
     assert names == {"recognition-overlays.png", "confusion-objects.png", "confusion-actions.png",
                      "registration-overlays.png"}
     assert all((tmp_path / p).read_bytes()[:4] == b"\x89PNG" for ps in run.figures.values() for p in ps)
+
+
+def test_cli_shows_stage_table_and_report_path(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(demo, "STAGES", [("demonstration", "Simulated demonstration", _ok("d"))])
+    res = runner.invoke(app, ["demo", "--out", str(tmp_path / "r")])
+    assert res.exit_code == 0
+    assert "Simulated demonstration" in res.stderr and "d done" in res.stderr
+    assert f"report: {tmp_path / 'r' / 'index.html'}" in res.stdout
