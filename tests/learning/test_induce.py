@@ -103,8 +103,13 @@ def _stream(n: int = 200) -> SkeletonStream:
     return SkeletonStream(t, np.column_stack([np.sin(t), np.cos(t), 0 * t, t / 10]), ("a", "b", "c", "d"))
 
 
-def _write_folder(root: Path, *, states=STATES, truth: bool = True) -> Path:
+SCREW = _cylinder(0.004, 0.050)
+
+
+def _write_folder(root: Path, *, states=STATES, truth: bool = True, screw: bool = False) -> Path:
     views = {"baseboard": BOARD, "bolt": BOLT, "nut": NUT, "hammer": _box(0.03, 0.12, 0.02)}
+    if screw:
+        views["screw"] = SCREW
     meta = {"format": "pad.demonstration/1", "camera": {"T_cam_turntable": np.eye(4).tolist()}, "views": {}}
     for k, pts in enumerate(views.values()):
         folder = f"obj{k}"  # folder names carry no identity: the recogniser decides
@@ -129,7 +134,8 @@ class _FakeFinder:
     """Recognises the synthetic objects by their point count and extent (a stand-in Recognizer)."""
 
     def __init__(self) -> None:
-        self.refs = {"baseboard": BOARD, "bolt": BOLT, "nut": NUT, "hammer": _box(0.03, 0.12, 0.02)}
+        self.refs = {"baseboard": BOARD, "bolt": BOLT, "nut": NUT, "hammer": _box(0.03, 0.12, 0.02),
+                     "screw": SCREW}
 
     def __call__(self, view: np.ndarray) -> list[_Det]:
         ext = np.ptp(np.asarray(view)[:, :3], axis=0)
@@ -265,3 +271,16 @@ def test_unrecognised_objects_are_left_out_and_reported(tmp_path) -> None:
         induce(demo, objs, ACTIONS, CAT, register=_icp_translation, estimate=_fake_estimate)
     with pytest.raises(InputError, match="2 actions for 3 state models"):
         induce(demo, _objects(demo), ACTIONS[:2], CAT, register=_icp_translation, estimate=_fake_estimate)
+
+
+def test_a_part_joining_onto_another_is_not_taken_for_moving_it(tmp_path) -> None:
+    # step 4: a screw goes into the nut and hides the nut's top face around it (occlusion)
+    top = _at(NUT, NUT_ON)
+    hidden = top[:, 2] > NUT_ON[2] + 0.003  # its upper half, hidden under the screw head
+    screw_at = (NUT_ON[0], NUT_ON[1], NUT_ON[2] + 0.002)
+    states = [*STATES, np.vstack([BOARD, _at(BOLT, BOLT_DOWN), top[~hidden], _at(SCREW, screw_at)])]
+    demo = read_demo_folder(_write_folder(tmp_path, states=states, screw=True))
+    acts = [*ACTIONS, SpottedAction(185, 199, "inserting", 0.6)]
+    script = induce(demo, _objects(demo), acts, CAT, register=_icp_translation, estimate=_fake_estimate)
+    assert hidden.sum() > 30
+    assert [(s.part, s.reference) for s in script.steps][-1] == ("screw", "cp3")
