@@ -152,6 +152,12 @@ def stage_actions(run: Run) -> str:
     from learning import induce as ind
 
     demo = run.objects["demo"]
+    pending = run.objects.pop("hmm_training", None)
+    if pending is not None:  # trained beside the demonstration stage; a failure there retrains here
+        try:
+            pending.result()
+        except Exception:  # noqa: BLE001 - any worker failure: fall back to training in this process
+            pass
     hmm = ind.trained_hmm(seed=0, cache_dir=Path(user_cache_dir("pad")) / "models")
     recognizer = ind.action_recognizer(hmm, seed=run.config.seed)
     part_probs, tool_probs = ind.object_evidence(run.objects["recognised"])
@@ -349,12 +355,55 @@ def run_demo(
     stages: list[tuple[str, str, Stage]] | None = None,
 ) -> Run:
     """Run every stage in order, writing the report after each; stops at the first failure (no raise)."""
-    from pad import report
-
     prepare_out(config.out)
     run = Run(config)
     run.data["host"] = {"cpus": os.cpu_count(), "load_start": _load()}
-    for name, title, fn in stages if stages is not None else STAGES:
+    todo = stages if stages is not None else STAGES
+    pool = _train_hmm_aside(run) if any(fn is stage_actions for _, _, fn in todo) else None
+    try:
+        _run_stages(run, todo, on_start, on_end)
+    finally:
+        if pool is not None:
+            if run.stopped is not None:  # stopped early: do not wait for the training to end
+                for proc in list(getattr(pool, "_processes", {}).values()):
+                    proc.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+    if run.stopped is not None and stages is None:
+        _salvage_figures(run)
+    return run
+
+
+def _train_hmm_aside(run: Run) -> Any:
+    """Train (or load) the cached HMMs in a second process while the demonstration renders (2 cores)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from platformdirs import user_cache_dir
+
+    try:
+        pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+        run.objects["hmm_training"] = pool.submit(_warm_hmm_cache, str(Path(user_cache_dir("pad")) / "models"))
+    except OSError:  # no processes here: stage_actions trains in this process
+        return None
+    return pool
+
+
+def _warm_hmm_cache(cache_dir: str) -> None:
+    """Worker: learning.induce.trained_hmm into the cache (the actions stage then loads it)."""
+    from learning import induce as ind
+
+    ind.trained_hmm(seed=0, cache_dir=cache_dir)
+
+
+def _run_stages(
+    run: Run,
+    stages: list[tuple[str, str, Stage]],
+    on_start: Callable[[str, str], None] | None,
+    on_end: Callable[[StageRecord], None] | None,
+) -> None:
+    from pad import report
+
+    for name, title, fn in stages:
         if on_start is not None:
             on_start(name, title)
         t0, c0 = time.perf_counter(), time.process_time()
@@ -376,9 +425,6 @@ def run_demo(
             on_end(rec)
         if run.stopped is not None:
             break
-    if run.stopped is not None and stages is None:
-        _salvage_figures(run)
-    return run
 
 
 def _salvage_figures(run: Run) -> None:
