@@ -1,10 +1,9 @@
-"""The STRIPS fragment of our model as the `pddl` package's model (and its formatter).
+"""The STRIPS fragment of our model as the `pddl` package's model, written by its formatter.
 
-Before a STRIPS-only engine (pyperplan) runs, the compiled task is rebuilt in the `pddl`
-package's typed model, whose own consistency checks (declared types, predicates, arities)
-are a second, independent opinion that the compilation produced plain STRIPS + typing.
-The text handed to engines is still ours: pyperplan misreads the `pddl` formatter's
-one-line typed lists that end in untyped names (measured: no plan on the paper task).
+STRIPS-only engines (pyperplan) get the compiled task as the `pddl` package models and writes
+it: its consistency checks (declared types, predicates, arities) are a second, independent
+opinion that the compilation produced plain STRIPS + typing, and its formatter writes the
+text. The problem carries no ``:requirements`` (pyperplan rejects them in a problem).
 """
 
 from __future__ import annotations
@@ -91,7 +90,7 @@ def to_pddl_package(domain: Domain, problem: Problem) -> tuple[object, object]:
         raise UnsupportedFeature(f"the compiled task is not valid STRIPS + typing: {err}") from None
     init = [atom(f, {}) for f in problem.init if isinstance(f, Atom)]
     try:
-        pproblem = PProblem(problem.name, domain_name=domain.name, requirements=reqs,
+        pproblem = PProblem(problem.name, domain_name=domain.name, requirements=None,
                             objects=list(objects.values()), init=init, goal=formula(problem.goal, {}))
     except PDDLValidationError as err:
         raise UnsupportedFeature(f"the compiled problem is not valid STRIPS + typing: {err}") from None

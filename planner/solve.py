@@ -20,7 +20,7 @@ from planner.compile import (
 )
 from planner.engines import Engine, RawResult, get_engine
 from planner.model import Domain, Problem, Typed
-from planner.pddl_bridge import to_pddl_package
+from planner.pddl_bridge import write_strips
 from planner.plans import Plan, PlanStep
 from planner.reader import raise_errors
 from planner.validate import Validation, validate
@@ -105,11 +105,11 @@ def _solve(domain: Domain, problem: Problem, task_d: Domain, task_p: Problem, en
             )
         d, p = compile_static_joins(d, p)
         d, p, back = avoid_name_clashes(d, p)
-        if ":disjunctive-preconditions" not in engine.features:
-            # STRIPS engines: the `pddl` package's model (an independent STRIPS + typing
-            # implementation with its own consistency checks) must accept the compiled task
-            to_pddl_package(d, p)
-        raw = engine.solve(write_domain(d), write_problem(p), timeout)
+        if ":disjunctive-preconditions" in engine.features:
+            texts = write_domain(d), write_problem(p)
+        else:  # STRIPS engines get the task as the `pddl` package models and writes it
+            texts = write_strips(d, p)
+        raw = engine.solve(*texts, timeout)
         raw = dataclasses.replace(raw, steps=tuple((n, tuple(back.get(a, a) for a in args)) for n, args in raw.steps))
         arity, how = compiled.arity, ("monitor" if compiled.monitored else "direct")
     elapsed = time.perf_counter() - t0
