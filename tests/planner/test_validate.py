@@ -40,6 +40,15 @@ def test_agrees_with_val_on_mini_plans(plan: Path) -> None:
     assert ours.valid == plan.stem.startswith(("good", "violates"))
 
 
+@pytest.mark.parametrize("plan", sorted((FIXTURES / "costs").glob("*.plan")), ids=lambda p: p.stem)
+def test_agrees_with_val_on_action_costs(plan: Path) -> None:
+    folder = FIXTURES / "costs"
+    d, p = load_task(folder / "domain.pddl", folder / "problem.pddl")
+    ours = validate(d, p, read_plan(plan))
+    assert (ours.valid, ours.metric) == val(folder / "domain.pddl", folder / "problem.pddl", plan)
+    assert ours.valid == plan.stem.startswith("good")
+
+
 @pytest.mark.parametrize("plan", sorted(TIMED.glob("*.plan")), ids=lambda p: p.stem)
 def test_agrees_with_val_on_timed_constraints(plan: Path) -> None:
     d, p = load_task(TIMED / "domain.pddl", TIMED / "problem.pddl")
