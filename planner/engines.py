@@ -7,6 +7,7 @@ reached through unified-planning.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import os
 import re
@@ -49,8 +50,8 @@ class Engine:
         """Whether the engine can run here."""
         raise NotImplementedError
 
-    def solve(self, domain_text: str, problem_text: str, timeout: float) -> RawResult:
-        """Solve a classical task given as PDDL text within ``timeout`` seconds."""
+    def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False) -> RawResult:
+        """Solve a classical task given as PDDL text within ``timeout`` seconds (``costs``: minimise cost)."""
         raise NotImplementedError
 
 
@@ -91,6 +92,9 @@ class FastDownward(Engine):
     features = ADL
     install_hint = "pip install up-fast-downward"
     search = ["--evaluator", "h=ff()", "--search", "lazy_greedy([h], preferred=[h])"]
+    # with a total-cost metric: LAMA's first iteration, which takes costs into account
+    cost_search = ["--alias", "lama-first"]
+    optimal_search = ["--search", "astar(lmcut())"]
 
     def _driver(self) -> Path | None:
         # locate the package without importing it (importing pulls in unified-planning: seconds)
@@ -107,8 +111,8 @@ class FastDownward(Engine):
         """Whether the Fast Downward driver is present."""
         return self._driver() is not None
 
-    def solve(self, domain_text: str, problem_text: str, timeout: float) -> RawResult:
-        """Run translate + search; exit codes per fast-downward.org/ExitCodes."""
+    def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False) -> RawResult:
+        """Run translate + search; with ``costs`` then A* with LM-cut on what time is left (optimal)."""
         driver = self._driver()
         if driver is None:
             raise BackendMissing(f"planner 'fast-downward' is not installed; install it with: {self.install_hint}")
@@ -117,24 +121,37 @@ class FastDownward(Engine):
             (d / "domain.pddl").write_text(domain_text, encoding="utf-8")
             (d / "problem.pddl").write_text(problem_text, encoding="utf-8")
             t0 = time.perf_counter()
-            alias = self.search[:1] == ["--alias"]  # driver options go before the files
-            cmd = [sys.executable, str(driver), "--plan-file", "plan", *(self.search if alias else []),
-                   "domain.pddl", "problem.pddl", *([] if alias else self.search)]
-            code, log = _run(cmd, d, timeout)
-            elapsed = time.perf_counter() - t0
-            if code is None or code in (21, 23):
-                return RawResult("timeout", (), elapsed, log)
-            if code in (10, 11, 12):
-                return RawResult("unsolvable", (), elapsed, log)
-            plan = d / "plan"
-            if code in (0, 1, 2, 3) and plan.exists():
-                return RawResult("solved", _read_steps(plan.read_text(encoding="utf-8")), elapsed, log)
-            if code in (20, 22, 24):
-                raise EngineError("fast-downward ran out of memory")
-            if code in (30, 31, 32, 33, 34, 35, 36, 37):
-                last = [x for x in log.splitlines() if x.strip()][-3:]
-                raise EngineError(f"fast-downward failed (exit {code}): {' | '.join(last)}")
-            raise EngineError(f"fast-downward failed (exit {code})")
+            first = self._once(driver, d, self.cost_search if costs else self.search, timeout)
+            left = timeout - (time.perf_counter() - t0)
+            if costs and first.status == "solved" and left > 1.0:
+                try:
+                    best = self._once(driver, d, self.optimal_search, left)
+                except EngineError:  # e.g. LM-cut does not take conditional effects: keep the first plan
+                    best = first
+                if best.status == "solved":
+                    first = best
+            return dataclasses.replace(first, time_s=time.perf_counter() - t0)
+
+    def _once(self, driver: Path, d: Path, search: list[str], timeout: float) -> RawResult:
+        """One driver run in folder ``d``; exit codes per fast-downward.org/ExitCodes."""
+        plan = d / "plan"
+        plan.unlink(missing_ok=True)
+        t0 = time.perf_counter()
+        alias = search[:1] == ["--alias"]  # driver options go before the files
+        cmd = [sys.executable, str(driver), "--plan-file", "plan", *(search if alias else []),
+               "domain.pddl", "problem.pddl", *([] if alias else search)]
+        code, log = _run(cmd, d, timeout)
+        elapsed = time.perf_counter() - t0
+        if code is None or code in (21, 23):
+            return RawResult("timeout", (), elapsed, log)
+        if code in (10, 11, 12):
+            return RawResult("unsolvable", (), elapsed, log)
+        if code in (0, 1, 2, 3) and plan.exists():
+            return RawResult("solved", _read_steps(plan.read_text(encoding="utf-8")), elapsed, log)
+        if code in (20, 22, 24):
+            raise EngineError("fast-downward ran out of memory")
+        last = [x for x in log.splitlines() if x.strip()][-3:]
+        raise EngineError(f"fast-downward failed (exit {code}): {' | '.join(last)}")
 
 
 class Pyperplan(Engine):
@@ -148,7 +165,7 @@ class Pyperplan(Engine):
         """Whether pyperplan is importable."""
         return importlib.util.find_spec("pyperplan") is not None
 
-    def solve(self, domain_text: str, problem_text: str, timeout: float) -> RawResult:
+    def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False) -> RawResult:
         """Run ``python -m pyperplan -s gbf -H hff`` and read its ``.soln`` file."""
         if not self.installed():
             raise BackendMissing(f"planner 'pyperplan' is not installed; install it with: {self.install_hint}")
@@ -185,7 +202,7 @@ class UPEngine(Engine):
         """Whether unified-planning knows the engine."""
         return self.up_name in up_oneshot_engines()
 
-    def solve(self, domain_text: str, problem_text: str, timeout: float) -> RawResult:
+    def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False) -> RawResult:
         """Parse with UP's PDDLReader and solve with ``OneshotPlanner(name=...)`` in a child process."""
         import json
 

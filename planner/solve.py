@@ -109,7 +109,8 @@ def _solve(domain: Domain, problem: Problem, task_d: Domain, task_p: Problem, en
             texts = write_domain(d), write_problem(p)
         else:  # STRIPS engines get the task as the `pddl` package models and writes it
             texts = write_strips(d, p)
-        raw = engine.solve(*texts, timeout)
+        costs = p.metric is not None and "total-cost" in repr(p.metric.expr)
+        raw = engine.solve(*texts, timeout, costs=costs)
         raw = dataclasses.replace(raw, steps=tuple((n, tuple(back.get(a, a) for a in args)) for n, args in raw.steps))
         arity, how = compiled.arity, ("monitor" if compiled.monitored else "direct")
     elapsed = time.perf_counter() - t0

@@ -124,6 +124,13 @@ def test_unknown_planner_lists_known_ones() -> None:
         plan(d, p, planner="fdd")
 
 
+def test_total_cost_metric_gets_the_cheapest_plan() -> None:
+    folder = Path(__file__).parent / "fixtures" / "costs"
+    d, p = load_task(folder / "domain.pddl", folder / "problem.pddl")
+    res = plan(d, p, planner="fast-downward", timeout=60)
+    assert res.status == "solved" and res.cost == 16  # via 'far' (2 + 3 + 1 + 10), not 10 + 1 + 10
+
+
 def test_missing_engine_says_how_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
     from domains.errors import BackendMissing
     from planner.engines import FastDownward
