@@ -229,6 +229,21 @@ def recognise_objects(
 # ------------------------------------------------------------------------------ actions
 
 
+def _merge(segs: Sequence[Any], rate: float) -> list[SpottedAction]:
+    """Action segments (None dropped) with same-label neighbours closer than MERGE_GAP_S joined."""
+    merged: list[SpottedAction] = []
+    for s in segs:
+        if s.action is None:
+            continue
+        if merged and merged[-1].action == s.action and (s.start - merged[-1].end) / rate < MERGE_GAP_S:
+            m = merged[-1]
+            w0, w1 = m.end - m.start, s.end - s.start
+            merged[-1] = SpottedAction(m.start, s.end, m.action, (m.confidence * w0 + s.posterior * w1) / (w0 + w1))
+        else:
+            merged.append(SpottedAction(s.start, s.end, s.action, float(s.posterior)))
+    return merged
+
+
 def spot_actions(
     stream: Any,
     recognizer: Any,
@@ -238,33 +253,28 @@ def spot_actions(
 ) -> list[SpottedAction]:
     """The ``n_steps`` actions of a stream: spotted segments, same-label neighbours merged.
 
-    Segments of one action separated by less than MERGE_GAP_S are one action; with more
-    actions than steps the least supported (posterior x length) are dropped.
+    Runs shorter than MIN_ACTION_S are first merged into neighbours by the spotter (an assembly
+    action lasts seconds); when that leaves fewer actions than steps, shorter minimums are
+    tried (1 s, 0.5 s). Segments of one action less than MERGE_GAP_S apart are one action;
+    with more actions than steps the least supported (posterior x length) are dropped.
     """
     rate = float(getattr(stream, "rate_hz", 20.0))
-    # an assembly action lasts seconds: runs shorter than MIN_ACTION_S are merged into neighbours
-    min_frames = max(int(round(MIN_ACTION_S * rate)), 1)
-    try:
-        raw = recognizer.spot(stream, part_probs, tool_probs, min_frames=min_frames)
-    except TypeError:  # a recogniser without the option
-        raw = recognizer.spot(stream, part_probs, tool_probs)
-    segs = [s for s in raw if s.action is not None]
-    merged: list[SpottedAction] = []
-    for s in segs:
-        if merged and merged[-1].action == s.action and (s.start - merged[-1].end) / rate < MERGE_GAP_S:
-            m = merged[-1]
-            w0, w1 = m.end - m.start, s.end - s.start
-            merged[-1] = SpottedAction(m.start, s.end, m.action, (m.confidence * w0 + s.posterior * w1) / (w0 + w1))
-        else:
-            merged.append(SpottedAction(s.start, s.end, s.action, float(s.posterior)))
-    while len(merged) > n_steps:
-        weakest = min(range(len(merged)), key=lambda i: merged[i].confidence * (merged[i].end - merged[i].start))
-        del merged[weakest]
-    if len(merged) < n_steps:
-        raise InputError(
-            f"spotted {len(merged)} actions in the skeleton stream but the folder has {n_steps} state models"
-        )
-    return merged
+    found = 0
+    for min_s in (MIN_ACTION_S, 1.0, 0.5):
+        min_frames = max(int(round(min_s * rate)), 1)
+        try:
+            raw = recognizer.spot(stream, part_probs, tool_probs, min_frames=min_frames)
+        except TypeError:  # a recogniser without the option
+            raw = recognizer.spot(stream, part_probs, tool_probs)
+        merged = _merge(raw, rate)
+        found = max(found, len(merged))
+        if len(merged) >= n_steps:
+            while len(merged) > n_steps:
+                weakest = min(range(len(merged)),
+                              key=lambda i: merged[i].confidence * (merged[i].end - merged[i].start))
+                del merged[weakest]
+            return merged
+    raise InputError(f"spotted {found} actions in the skeleton stream but the folder has {n_steps} state models")
 
 
 # ------------------------------------------------------------------------------ states
