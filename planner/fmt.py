@@ -68,6 +68,8 @@ class _Printer:
         return self.broken(n, head, indent)
 
     def broken(self, n: SList, head: str, indent: int) -> list[str]:
+        if head == ":requirements" and not self.has_comment(n):
+            return self.filled(n, indent)
         items = list(n.items)
         first: list[Node] = []
         # Keep on the opening line: the head, following names, and a quantifier's variable list.
@@ -98,6 +100,20 @@ class _Printer:
         else:
             out[-1] += ")"
         return out
+
+    def filled(self, n: SList, indent: int) -> list[str]:
+        """Words packed into lines of at most WIDTH columns (for ':requirements')."""
+        words = [self.flat(x) for x in n.items]
+        lines = ["(" + words[0]]
+        pad = " " * (indent + len(words[0]) + 2)
+        for w in words[1:]:
+            used = len(lines[-1]) + (indent if len(lines) == 1 else 0)
+            if used + 1 + len(w) + 1 <= WIDTH or lines[-1] == "(" + words[0]:
+                lines[-1] += " " + w
+            else:
+                lines.append(pad + w)
+        lines[-1] += ")"
+        return lines
 
     def groups(self, items: list[Node], head: str) -> list[tuple[str, list[Node]]]:
         """Entries printed together: ('pair', [':key', value]), ('typed', names - type), ('one', [x])."""
