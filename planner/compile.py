@@ -37,7 +37,7 @@ from planner.model import (
     Typed,
     When,
 )
-from planner.world import World, _substitute
+from planner.world import World, substitute
 
 MAX_TUPLES = 200_000
 
@@ -103,9 +103,9 @@ def hard_constraints(world: World) -> list[Formula]:
             for x in world.bindings(f.vars, b):
                 walk(f.body, x)
         elif isinstance(f, Trajectory):
-            out.append(Trajectory(f.op, f.times, tuple(_substitute(g, b) for g in f.args)))
+            out.append(Trajectory(f.op, f.times, tuple(substitute(g, b) for g in f.args)))
         else:
-            out.append(Trajectory("at-end", (), (_substitute(f, b),)))
+            out.append(Trajectory("at-end", (), (substitute(f, b),)))
 
     walk(world.domain.constraints, {})
     walk(world.problem.constraints, {})
@@ -381,7 +381,7 @@ def _dnf(f: Formula, counter: list[int]) -> list[tuple[tuple[Typed, ...], tuple[
         counter[0] += 1
         fresh = {v.name: f"{v.name}-pad{counter[0]}" for v in f.vars}
         vars_ = tuple(Typed(fresh[v.name], v.types) for v in f.vars)
-        out = [(vars_ + v, lits) for v, lits in _dnf(_substitute(f.body, fresh), counter)]
+        out = [(vars_ + v, lits) for v, lits in _dnf(substitute(f.body, fresh), counter)]
     if len(out) > MAX_DISJUNCTS:
         raise UnsupportedFeature(f"a precondition has more than {MAX_DISJUNCTS} disjuncts; cannot compile to STRIPS")
     return out

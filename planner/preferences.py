@@ -22,8 +22,8 @@ from planner.model import (
     Quantified,
     Trajectory,
 )
-from planner.validate import _instances
-from planner.world import World, _substitute
+from planner.validate import instances
+from planner.world import World, substitute
 
 if TYPE_CHECKING:
     from planner.solve import PlanResult
@@ -74,14 +74,14 @@ def _harden_pre(f: Formula | None, name: str) -> Formula | None:
 def harden(domain: Domain, problem: Problem, name: str) -> tuple[Domain, Problem]:
     """The task with every instance of preference ``name`` turned into a hard requirement."""
     world = World(domain, problem)
-    goals = [_substitute(body, b) for n, body, b in _instances(problem.goal, {}, world) if n == name]
+    goals = [substitute(body, b) for n, body, b in instances(problem.goal, {}, world) if n == name]
     constraints: list[Formula] = []
     for source in (domain.constraints, problem.constraints):
-        for n, body, b in _instances(source, {}, world):
+        for n, body, b in instances(source, {}, world):
             if n == name:
                 constraints.append(
-                    Trajectory(body.op, body.times, tuple(_substitute(g, b) for g in body.args))
-                    if isinstance(body, Trajectory) else Trajectory("at-end", (), (_substitute(body, b),))
+                    Trajectory(body.op, body.times, tuple(substitute(g, b) for g in body.args))
+                    if isinstance(body, Trajectory) else Trajectory("at-end", (), (substitute(body, b),))
                 )
     actions = tuple(dataclasses.replace(a, precondition=_harden_pre(a.precondition, name)) for a in domain.actions)
     goal = And(tuple(g for g in (problem.goal, *goals) if g is not None))

@@ -63,16 +63,16 @@ class Validation:
 Binding = Mapping[str, str]
 
 
-def _instances(f: Formula | None, b: Binding, world: World) -> Iterator[tuple[str | None, Formula, Binding]]:
+def instances(f: Formula | None, b: Binding, world: World) -> Iterator[tuple[str | None, Formula, Binding]]:
     """(preference name or None for hard, formula, binding) of a goal or constraint formula."""
     if f is None:
         return
     if isinstance(f, And):
         for g in f.args:
-            yield from _instances(g, b, world)
+            yield from instances(g, b, world)
     elif isinstance(f, Quantified) and f.kind == "forall" and _has_pref_or_traj(f.body):
         for x in world.bindings(f.vars, b):
-            yield from _instances(f.body, x, world)
+            yield from instances(f.body, x, world)
     elif isinstance(f, Preference):
         yield f.name, f.body, b
     else:
@@ -89,7 +89,7 @@ def _has_pref_or_traj(f: Formula) -> bool:
     return False
 
 
-class Trajectory_:  # noqa: N801 - internal helper, named for what it wraps
+class Timeline:
     """Truth of state formulas along S0..Sn, cached per ground atom (constraints repeat atoms)."""
 
     def __init__(self, world: World, states: list[State]) -> None:
@@ -125,10 +125,10 @@ class Trajectory_:  # noqa: N801 - internal helper, named for what it wraps
 
 
 def trajectory_holds(world: World, f: Formula, states: list[State], b: Binding,
-                     cache: Trajectory_ | None = None) -> tuple[bool, int]:
+                     cache: Timeline | None = None) -> tuple[bool, int]:
     """Truth of a constraint over S0..Sn and the index of the state where it first fails."""
     n = len(states) - 1
-    cache = cache or Trajectory_(world, states)
+    cache = cache or Timeline(world, states)
     if not isinstance(f, Trajectory):  # a plain formula among the constraints must hold at the end
         return world.holds(f, states[-1], b), n
     h = [cache.vector(g, b) for g in f.args]
@@ -169,14 +169,14 @@ def trajectory_holds(world: World, f: Formula, states: list[State], b: Binding,
 
 def _describe(f: Formula, b: Binding) -> str:
     from planner.fmt import format_tree
-    from planner.world import _substitute
+    from planner.world import substitute
     from planner.writer import formula_node
 
     inner = f
     if isinstance(f, Trajectory):
-        inner = Trajectory(f.op, f.times, tuple(_substitute(g, b) for g in f.args))
+        inner = Trajectory(f.op, f.times, tuple(substitute(g, b) for g in f.args))
     else:
-        inner = _substitute(f, b)
+        inner = substitute(f, b)
     return " ".join(format_tree((formula_node(inner),)).split())
 
 
@@ -208,7 +208,7 @@ def validate(domain: Domain, problem: Problem, plan: Plan) -> Validation:
                 why = world.first_false(action.precondition, state, binding)
                 failure = Failure(index, f"precondition of {shown} not satisfied: {why}")
                 break
-            for name, body, b in _instances(action.precondition, binding, world):
+            for name, body, b in instances(action.precondition, binding, world):
                 if name is not None:
                     count(name, not world.holds(body, state, b))
         try:
@@ -224,12 +224,12 @@ def validate(domain: Domain, problem: Problem, plan: Plan) -> Validation:
         goal = problem.goal
         if goal is not None and not world.holds(goal, state, {}):
             found.append(Failure(n + 1, f"goal not satisfied: {world.first_false(goal, state, {})}"))
-        for name, body, b in _instances(goal, {}, world):
+        for name, body, b in instances(goal, {}, world):
             if name is not None:
                 count(name, not world.holds(body, state, b))
-        along = Trajectory_(world, states)
+        along = Timeline(world, states)
         for source in (domain.constraints, problem.constraints):
-            for name, body, b in _instances(source, {}, world):
+            for name, body, b in instances(source, {}, world):
                 ok, where = trajectory_holds(world, body, states, b, along)
                 if name is not None:
                     count(name, not ok)

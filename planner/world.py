@@ -133,7 +133,7 @@ class World:
         from planner.fmt import format_tree
         from planner.writer import formula_node
 
-        return format_tree((formula_node(_substitute(f, b)),)).strip() + " is false"
+        return format_tree((formula_node(substitute(f, b)),)).strip() + " is false"
 
     def value(self, e: NumExpr, s: State, b: Mapping[str, str], violations: Mapping[str, int] | None = None,
               steps: int = 0) -> float:
@@ -208,16 +208,17 @@ class World:
             updates.append((e.op, key, self.value(e.value, s, b)))
 
 
-def _substitute(f: Formula, b: Mapping[str, str]) -> Formula:
+def substitute(f: Formula, b: Mapping[str, str]) -> Formula:
+    """``f`` with the variables bound in ``b`` replaced by their objects (bound ones shadowed)."""
     if isinstance(f, Atom):
         return Atom(f.pred, tuple(b.get(t, t) if t.startswith("?") else t for t in f.args))
     if isinstance(f, Not):
-        return Not(_substitute(f.arg, b))
+        return Not(substitute(f.arg, b))
     if isinstance(f, (And, Or)):
-        return type(f)(tuple(_substitute(g, b) for g in f.args))
+        return type(f)(tuple(substitute(g, b) for g in f.args))
     if isinstance(f, Imply):
-        return Imply(_substitute(f.left, b), _substitute(f.right, b))
+        return Imply(substitute(f.left, b), substitute(f.right, b))
     if isinstance(f, Quantified):
         inner = {k: v for k, v in b.items() if k not in {x.name for x in f.vars}}
-        return Quantified(f.kind, f.vars, _substitute(f.body, inner))
+        return Quantified(f.kind, f.vars, substitute(f.body, inner))
     return f
