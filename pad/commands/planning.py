@@ -31,15 +31,22 @@ def _error_json(e: object) -> dict[str, object]:
 def check_cmd(
     domain: Path = typer.Argument(..., help="Domain file."),
     problem: Path | None = typer.Argument(None, help="Problem file."),
+    out: Path | None = typer.Option(None, "-o", "--out", help="Write the JSON report here."),
     json_out: bool = JsonOpt,
     seed: int = SeedOpt,
 ) -> None:
     """Parse and lint; prints file:line:col: error: message per problem found."""
+    import json
+
+    from domains.files import write_atomic
     from planner.load import diagnose
 
     _, _, errors = diagnose(domain, problem)
+    report = {"ok": not errors, "errors": [_error_json(e) for e in errors]}
+    if out is not None:
+        write_atomic(out, json.dumps(report, indent=2) + "\n")
     if json_out:
-        emit_json({"ok": not errors, "errors": [_error_json(e) for e in errors]})
+        emit_json(report)
     for e in errors:
         stderr.print(str(e), markup=False)
     if errors:
@@ -161,8 +168,15 @@ def validate_cmd(
 
 
 @guard
-def planners_cmd(json_out: bool = JsonOpt, seed: int = SeedOpt) -> None:
+def planners_cmd(
+    out: Path | None = typer.Option(None, "-o", "--out", help="Write the JSON list here."),
+    json_out: bool = JsonOpt,
+    seed: int = SeedOpt,
+) -> None:
     """The registry: each engine, whether it is installed, what PDDL features it takes."""
+    import json
+
+    from domains.files import write_atomic
     from planner.engines import engine_names, get_engine
 
     rows = []
@@ -170,6 +184,8 @@ def planners_cmd(json_out: bool = JsonOpt, seed: int = SeedOpt) -> None:
         engine = get_engine(name)
         rows.append({"name": name, "installed": engine.installed(), "features": list(engine.features),
                      "install": engine.install_hint})
+    if out is not None:
+        write_atomic(out, json.dumps(rows, indent=2) + "\n")
     if json_out:
         emit_json(rows)
         return
