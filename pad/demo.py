@@ -499,7 +499,9 @@ def _compare_with_truth(script: Any, truth: dict[str, Any] | None) -> list[dict[
             T = AssemblyState.from_matrix(np.asarray(t["state"], dtype=float))
             sym = cat.get(s.part).symmetry if s.part in cat else None
             e_mm, e_deg = s.state.error_to(T, sym)
-            same = all(row[k] == t[k] for k in ("action", "tool", "part", "reference"))
+            differs = {k: t[k] for k in ("action", "tool", "part", "reference") if row[k] != t[k]}
+            same = not differs
+            row["differs_from_truth"] = differs
             row["truth"] = {"action": t["action"], "tool": t["tool"], "part": t["part"], "reference": t["reference"],
                             "translation_mm": [round(v, 2) for v in T.translation_mm],
                             "euler_deg": [round(v, 2) for v in T.euler_deg]}

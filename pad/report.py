@@ -43,6 +43,16 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def _matches(step: dict[str, Any]) -> str:
+    """'yes', or which of action/tool/part/reference differ and what the truth has."""
+    if step.get("matches_truth") is None:
+        return "N/A"
+    if step["matches_truth"]:
+        return "yes"
+    diff = step.get("differs_from_truth") or {}
+    return "**no**: " + ", ".join(f"{k} is {_fmt(v)}" for k, v in diff.items())
+
+
 def _yes(b: Any) -> str:
     return "N/A" if b is None else ("yes" if b else "**no**")
 
@@ -115,7 +125,7 @@ def blocks(run: Run) -> list[Block]:
                               "Euler angles (Eq. 15) in degrees; error modulo the part's symmetry. "
                               "Target: within 3 mm and 3 deg. File: `scripts.json`."))
         rows = [("step", "action", "tool", "part", "reference", "learned S (mm; deg)", "truth S (mm; deg)",
-                 "error mm", "error deg", "within 3 mm / 3 deg", "matches truth", "confidence")]
+                 "error mm", "error deg", "within 3 mm / 3 deg", "matches the truth", "confidence")]
         for s in d["scripts"]["steps"]:
             t = s.get("truth") or {}
             conf = ", ".join(f"{k} {_fmt(v)}" for k, v in s.get("confidence", {}).items())
@@ -123,7 +133,7 @@ def blocks(run: Run) -> list[Block]:
                          f"{_fmt(s['translation_mm'])}; {_fmt(s['euler_deg'])}",
                          f"{_fmt(t.get('translation_mm'))}; {_fmt(t.get('euler_deg'))}" if t else "N/A",
                          _fmt(s.get("error_mm")), _fmt(s.get("error_deg")), _yes(s.get("within_3mm_3deg")),
-                         _yes(s.get("matches_truth")), conf))
+                         _matches(s), conf))
         out.append(Block("table", rows=tuple(rows)))
         out.extend(_images(run, "scripts"))
     if "problem" in d:

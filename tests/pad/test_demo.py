@@ -160,3 +160,29 @@ def test_cli_shows_stage_table_and_report_path(tmp_path: Path, monkeypatch: pyte
     assert res.exit_code == 0
     assert "Simulated demonstration" in res.stderr and "d done" in res.stderr
     assert f"report: {tmp_path / 'r' / 'index.html'}" in res.stdout
+
+
+def test_learned_steps_are_compared_with_the_truth_in_mm_and_deg() -> None:
+    import numpy as np
+
+    from perception.sim.demonstration import scenario_script
+
+    script = scenario_script("paper")
+    truth = {"steps": [{"action": s.action, "tool": s.tool, "part": s.part, "reference": s.reference,
+                        "state": s.state.matrix.tolist()} for s in script.steps]}
+    moved = np.array(truth["steps"][0]["state"])
+    moved[0, 3] += 0.004  # 4 mm off in x
+    truth["steps"][0]["state"] = moved.tolist()
+    truth["steps"][1]["part"] = "screw"
+    rows = demo._compare_with_truth(script, truth)
+    assert rows[0]["error_mm"] == pytest.approx(4.0, abs=1e-6) and rows[0]["within_3mm_3deg"] is False
+    assert rows[1]["matches_truth"] is False and rows[1]["differs_from_truth"] == {"part": "screw"}
+    assert all(r["within_3mm_3deg"] and r["error_deg"] == pytest.approx(0.0, abs=1e-6) for r in rows[1:])
+    assert "part is screw" in report.to_markdown(
+        [b for b in report.blocks(_run_with_scripts(rows)) if b.kind == "table"][-1:])
+
+
+def _run_with_scripts(rows: list[dict]) -> demo.Run:
+    run = demo.Run(demo.DemoConfig(out=Path(".")))
+    run.data["scripts"] = {"steps": rows}
+    return run
