@@ -34,11 +34,13 @@ from perception.registration import (
 )
 
 #: A detection needs this share of its template's points explained...
-MIN_SCORE = 0.45
+MIN_SCORE = 0.5
 #: ...and (when its cluster is isolated) this share of the cluster's points explained.
 MIN_COVERAGE = 0.6
+#: Share of the scene points within half the object's size of an instance it must explain.
+MIN_LOCAL_COVERAGE = 0.5
 #: Largest share of template points that lie, unexplained, in space the sensor saw through.
-MAX_FREE_SPACE = 0.2
+MAX_FREE_SPACE = 0.15
 #: Largest difference (rgb, [0,1]) of the mean colours of matched template and scene points.
 MAX_COLOUR_GAP = 0.12
 
@@ -161,6 +163,7 @@ class Recognizer:
         mean_col = rgb.mean(0) if rgb is not None else None
         scene_pcd = to_pcd(pts, rgb)
         scene_tree = cKDTree(pts)
+        spacing = point_spacing(pts)
         cache: dict[float, Prepared] = {}
         best: tuple[float, Detection, np.ndarray] | None = None
         for tpl in self._templates:
@@ -178,7 +181,7 @@ class Recognizer:
                 except Exception:  # too few points at this resolution
                     continue
             sprep = cache[voxel]
-            res = self._match(tpl, sprep, scene_tree, pts, rgb, cluster_size, free)
+            res = self._match(tpl, sprep, scene_tree, pts, rgb, cluster_size, free, spacing)
             if res is None:
                 continue
             det, explained = res
@@ -196,8 +199,12 @@ class Recognizer:
         rgb: np.ndarray | None,
         cluster_size: int,
         free: _FreeSpace | None,
+        spacing: float,
     ) -> tuple[Detection, np.ndarray] | None:
         voxel = tpl.prep.voxel
+        # Inlier distance: the keypoint spacing, but never below twice the scene's point
+        # spacing (sensor noise): small parts would otherwise score low for noise alone.
+        tol = max(voxel, 2.0 * spacing)
         rng = np.random.default_rng(self.seed)
         corr = match_features(tpl.prep.feats, sprep.feats)
         hyps = sample_consensus(
@@ -213,14 +220,14 @@ class Recognizer:
         best: tuple[float, np.ndarray, float] | None = None
         for t0, _ in hyps:
             t = refine_icp(tpl.prep, sprep, t0, voxel)
-            fit, rmse = evaluate(tpl.prep.fine, scene_tree, t, voxel)
+            fit, rmse = evaluate(tpl.prep.fine, scene_tree, t, tol)
             if best is None or fit > best[0]:
                 best = (fit, t, rmse)
         if best is None or best[0] < self.min_score:
             return None
         fit, t, rmse = best
         moved = tpl_pts @ t[:3, :3].T + t[:3, 3]
-        d_t, nn = scene_tree.query(moved, k=1, distance_upper_bound=voxel)
+        d_t, nn = scene_tree.query(moved, k=1, distance_upper_bound=tol)
         inl = np.isfinite(d_t)
         if rgb is not None and tpl.prep.fine.has_colors():
             # Means of the matched points, not per-point gaps: texture and the fine copy's
@@ -228,7 +235,7 @@ class Recognizer:
             gap = np.abs(np.asarray(tpl.prep.fine.colors)[inl].mean(0) - rgb[nn[inl]].mean(0)).max()
             if float(gap) > MAX_COLOUR_GAP:
                 return None
-        d_s, _ = cKDTree(moved).query(pts, k=1, distance_upper_bound=1.5 * voxel)
+        d_s, _ = cKDTree(moved).query(pts, k=1, distance_upper_bound=1.5 * tol)
         explained = np.isfinite(d_s)
         coverage = float(explained.sum()) / max(1, len(pts))
         # An isolated cluster this instance does not mostly explain is another object
@@ -236,11 +243,16 @@ class Recognizer:
         isolated = len(pts) == cluster_size and len(pts) < 1.5 * len(tpl_pts)
         if isolated and coverage < self.min_coverage:
             return None
-        if rmse > 0.75 * voxel or not math.isfinite(rmse):
+        if rmse > 0.75 * tol or not math.isfinite(rmse):
+            return None
+        # Around the instance, the scene must mostly be the instance: a small part's template
+        # also fits on a patch of a bigger object (a screw on a red block's face).
+        local = np.linalg.norm(pts - moved.mean(axis=0), axis=1) < 0.5 * tpl.extent
+        if local.sum() >= 10 and float(explained[local].mean()) < MIN_LOCAL_COVERAGE:
             return None
         # Template points the sensor should have seen (nothing in front of them) but did not:
         # a red block is half a board, the other half would lie where the camera sees through.
-        if free is not None and free.violations(moved[~inl], voxel) > MAX_FREE_SPACE * len(moved):
+        if free is not None and free.violations(moved[~inl], tol) > MAX_FREE_SPACE * len(moved):
             return None
         c = moved.mean(axis=0)
         det = Detection(

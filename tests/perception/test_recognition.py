@@ -73,7 +73,7 @@ def test_finds_board_and_bolt_and_rejects_red_blocks(recognizer: Recognizer) -> 
         Body(DESK), Body(BOARD, pb), Body(BLOCK, _pose(0.14, 0.1, 0.3)),
         Body(BLOCK, _pose(-0.15, 0.08, 1.1)), Body(BOLT, _pose(0.0, -0.15, 0.0)),
     ]
-    dets = recognizer.find(_scan(bodies, 200.0, 3, 50.0))
+    dets = recognizer.find(_scan(bodies, 200.0, 3, 50.0), viewpoint=_view(200.0, 50.0)[:3, 3])
     names = [d.name for d in dets]
     assert names.count("baseboard") == 1 and names.count("bolt") == 1
     board = next(d for d in dets if d.name == "baseboard")
@@ -86,12 +86,12 @@ def test_finds_board_and_bolt_and_rejects_red_blocks(recognizer: Recognizer) -> 
 
 def test_returns_empty_list_when_no_known_object(recognizer: Recognizer) -> None:
     bodies = [Body(DESK), Body(BLOCK, _pose(0.0, 0.0, 0.4)), Body(_box(0.05, 0.05, 0.05, (0.1, 0.3, 0.8)), _pose(0.1, 0.05, 0))]
-    assert recognizer.find(_scan(bodies, 30.0, 5)) == []
+    assert recognizer.find(_scan(bodies, 30.0, 5), viewpoint=_view(30.0)[:3, 3]) == []
 
 
 def test_finds_several_instances(recognizer: Recognizer) -> None:
     bodies = [Body(DESK), Body(BOLT, _pose(-0.08, 0.0, 0.0)), Body(BOLT, _pose(0.08, 0.02, 0.5))]
-    dets = [d for d in recognizer.find(_scan(bodies, -90.0, 7)) if d.name == "bolt"]
+    dets = [d for d in recognizer.find(_scan(bodies, -90.0, 7), viewpoint=_view(-90.0)[:3, 3]) if d.name == "bolt"]
     assert len(dets) == 2
     xs = sorted(d.transform[0, 3] for d in dets)
     assert xs[1] - xs[0] > 0.1
