@@ -98,6 +98,8 @@ class SpottedAction:
     end: int
     action: str
     confidence: float
+    #: mean posterior of every action over the segment's windows (empty if unknown)
+    posteriors: Mapping[str, float] = field(default_factory=dict)
 
 
 # ------------------------------------------------------------------------------ reading
@@ -235,12 +237,16 @@ def _merge(segs: Sequence[Any], rate: float) -> list[SpottedAction]:
     for s in segs:
         if s.action is None:
             continue
+        post = dict(getattr(s, "posteriors", {}) or {})
         if merged and merged[-1].action == s.action and (s.start - merged[-1].end) / rate < MERGE_GAP_S:
             m = merged[-1]
             w0, w1 = m.end - m.start, s.end - s.start
-            merged[-1] = SpottedAction(m.start, s.end, m.action, (m.confidence * w0 + s.posterior * w1) / (w0 + w1))
+            mixed = {a: (m.posteriors.get(a, 0.0) * w0 + post.get(a, 0.0) * w1) / (w0 + w1)
+                     for a in set(m.posteriors) | set(post)}
+            merged[-1] = SpottedAction(m.start, s.end, m.action,
+                                       (m.confidence * w0 + s.posterior * w1) / (w0 + w1), mixed)
         else:
-            merged.append(SpottedAction(s.start, s.end, s.action, float(s.posterior)))
+            merged.append(SpottedAction(s.start, s.end, s.action, float(s.posterior), post))
     return merged
 
 
@@ -326,13 +332,13 @@ def induce(
     *,
     register: RegisterFn = default_register,
     estimate: EstimateFn = default_estimate,
-    relabel: Callable[[int, int, str], tuple[str, float]] | None = None,
+    relabel: Callable[[SpottedAction, str], tuple[str, float]] | None = None,
     seed: int = 0,
 ) -> SkillScript:
     """The skill script of one demonstration from its recognised objects and spotted actions.
 
-    relabel(start, end, part) -> (action, posterior): re-decides each step's action once its
-    part is known (the CLI fuses the HMMs with that part as evidence); None keeps the spotted one.
+    relabel(action, part) -> (action, posterior): re-decides each step's action once its part
+    is known (see :func:`part_relabeler`); None keeps the spotted one.
     """
     if len(actions) != len(demo.states):
         raise InputError(f"{len(actions)} actions for {len(demo.states)} state models")
@@ -407,8 +413,8 @@ def induce(
         composite_frame[f"cp{i}"] = T_base @ frames[base]
         if relabel is not None:
             # Eq. 8-13 again with the step's own part evidence (the part the models show acted on)
-            label, post = relabel(act.start, act.end, part)
-            act = SpottedAction(act.start, act.end, label, post)
+            label, post = relabel(act, part)
+            act = SpottedAction(act.start, act.end, label, post, act.posteriors)
         tool = TOOL_FOR_ACTION.get(act.action)
         rate = float(getattr(demo.stream, "rate_hz", 20.0))
         steps.append(Skill(
@@ -487,15 +493,28 @@ def object_evidence(objects: Sequence[RecognisedObject]) -> tuple[dict[str, floa
     return parts, tools
 
 
-def part_relabeler(
-    recognizer: Any, stream: Any, tool_probs: Mapping[str | None, float] | None
-) -> Callable[[int, int, str], tuple[str, float]]:
-    """relabel(start, end, part) for :func:`induce`: the posterior of the segment given its part."""
-    angles = np.asarray(getattr(stream, "angles", stream), dtype=float)
+def part_relabeler(priors: Any) -> Callable[[SpottedAction, str], tuple[str, float]]:
+    """relabel(action, part) for :func:`induce`: bare-hand actions re-decided with the step's part.
 
-    def relabel(start: int, end: int, part: str) -> tuple[str, float]:
-        post = recognizer.posterior(angles[start:end], {part: 1.0}, tool_probs)
-        best = max(post, key=lambda a: post[a])
-        return best, float(post[best])
+    Only an action without a tool (inserting, aligning: they move alike) is re-decided, among
+    the bare-hand actions, by its segment's mean window posterior times P(A | part, by hand)
+    from the priors (Eq. 10 with the part now known); a tool action keeps its label, the tool
+    evidence having decided it already.
+    """
+    bare = [a for a, t in TOOL_FOR_ACTION.items() if t is None]
+
+    def relabel(act: SpottedAction, part: str) -> tuple[str, float]:
+        if TOOL_FOR_ACTION.get(act.action) is not None or not act.posteriors:
+            return act.action, act.confidence
+        try:
+            p_a = priors.p_action(part, None)
+        except InputError:  # a part the priors do not know: no new evidence
+            return act.action, act.confidence
+        score = {a: act.posteriors.get(a, 0.0) * p_a.get(a, 0.0) for a in bare}
+        total = sum(score.values())
+        if total <= 0:
+            return act.action, act.confidence
+        best = max(score, key=lambda a: score[a])
+        return best, float(score[best] / total)
 
     return relabel

@@ -197,7 +197,7 @@ def learn(
             spotted = ind.spot_actions(demo.stream, recognizer, len(demo.states), part_probs, tool_probs)
             bar.advance(task)
             bar.update(task, description=f"{demo.path.name}: estimating {len(demo.states)} assembly states")
-            relabel = ind.part_relabeler(recognizer, demo.stream, tool_probs)
+            relabel = ind.part_relabeler(recognizer.priors)
             script = ind.induce(demo, objects, spotted, cat, relabel=relabel, seed=seed + 1000 * k)
             bar.advance(task)
             scripts.append(script)
