@@ -220,8 +220,8 @@ class _Reader:
             word, args = "at-end", args[1:]
         if word in TRAJECTORY_OPS:
             return self.trajectory(word, node, args, pos, traj)
-        if word in _HINTS and not traj:
-            pass  # an ordinary predicate may be called 'before'; checked against the domain later
+        # where a trajectory constraint is expected, Fig. 10's `before` is a misspelt operator;
+        # elsewhere a predicate may be called 'before' (the checker says if it is undeclared)
         if word in _HINTS and traj:
             self.err(node, f"'{word}' is not PDDL 3.0; did you mean '{_HINTS[word]}'?")
             return None
@@ -415,7 +415,7 @@ class _Reader:
         while i < len(body):
             node = body[i]
             ftype = "number"
-            if i + 2 < len(body) + 1 and i + 1 < len(body) and _is(body[i + 1], "-"):
+            if i + 1 < len(body) and _is(body[i + 1], "-"):  # '(f ?x) - number'
                 t = body[i + 2] if i + 2 < len(body) else body[i + 1]
                 ftype = t.text if isinstance(t, Sym) else "?"
                 if ftype != "number":
