@@ -284,3 +284,20 @@ def test_a_part_joining_onto_another_is_not_taken_for_moving_it(tmp_path) -> Non
     script = induce(demo, _objects(demo), acts, CAT, register=_icp_translation, estimate=_fake_estimate)
     assert hidden.sum() > 30
     assert [(s.part, s.reference) for s in script.steps][-1] == ("screw", "cp3")
+
+
+def test_bare_hand_actions_are_re_decided_by_the_steps_part() -> None:
+    from learning.actions.bayes import ActionPriors
+    from learning.induce import part_relabeler
+
+    priors = ActionPriors.from_sequences(
+        [[("inserting", "bolt", None), ("aligning", "nut", None), ("hammering", "bolt", "hammer")]] * 5
+    )
+    relabel = part_relabeler(priors)
+    alike = {"inserting": 0.5, "aligning": 0.45, "hammering": 0.05}
+    act = SpottedAction(0, 40, "inserting", 0.5, alike)
+    assert relabel(act, "nut")[0] == "aligning"
+    assert relabel(act, "bolt")[0] == "inserting"
+    tool_act = SpottedAction(0, 40, "hammering", 0.7, {"hammering": 0.7, "inserting": 0.3})
+    assert relabel(tool_act, "nut") == ("hammering", 0.7)  # a tool action keeps its label
+    assert relabel(act, "unknown-part") == ("inserting", 0.5)
