@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from domains.catalogue import Symmetry
 from domains.errors import CloudError, InputError
+from domains.state import AssemblyState
 from perception.registration import Registration, choose_voxel, points_colours, register
 
 
@@ -48,11 +48,17 @@ class StateEstimate:
         return euler_deg(self.matrix)
 
     @property
-    def state(self) -> Any:
+    def state(self) -> AssemblyState:
         """The state as `domains.state.AssemblyState` (the skill-script type)."""
-        from domains.state import AssemblyState  # the skill-script type lives in domains
-
         return AssemblyState(self.matrix)
+
+
+#: Pose-distance handicap (rad-equivalent) of a reference registration other than the best.
+REFERENCE_PENALTY = 0.3
+
+
+#: Pose-distance handicap (rad-equivalent) of a reference registration other than the best.
+REFERENCE_PENALTY = 0.3
 
 
 def euler_deg(t: np.ndarray) -> tuple[float, float, float]:
@@ -112,7 +118,12 @@ def estimate_state(
         reg_p = register(part_model, residual, voxel=v_p, seed=seed, rank="both")
     except CloudError:  # the reference explains (almost) everything: search the whole model
         reg_p = register(part_model, assembled_model, voxel=v_p, seed=seed)
-    t_c_ref = reg_r.transform @ f_r
+    # A nearly symmetric reference (the board turned by 180 degrees differs only by small
+    # holes) may register either way: alternatives as good are kept, at a small penalty, and
+    # the previous state decides (the paper's "solution consistent with the action").
+    refs = [(reg_r.transform, 0.0)] + [
+        (t, REFERENCE_PENALTY) for t, fit in reg_r.candidates if fit >= reg_r.fitness - 0.01
+    ]
     # A symmetric part's registration may land on any equivalent pose: consider them all.
     options = [reg_p.transform]
     sym = [np.eye(4)]
@@ -120,8 +131,13 @@ def estimate_state(
         options += [t for t, fit in reg_p.candidates if fit >= 0.9 * reg_p.fitness]
         sym = symmetry.rotations()
     # g acts in the part model's frame: the part looks the same after t_p @ g.
-    states = [np.linalg.inv(t_c_ref) @ t_p @ g @ f_p for t_p in options for g in sym]
-    best = min(states, key=lambda s: pose_distance(s, prev))
+    scored = [
+        (pose_distance(st, prev) + pen, st)
+        for t_r, pen in refs
+        for st in (np.linalg.inv(t_r @ f_r) @ t_p @ g @ f_p for t_p in options for g in sym)
+    ]
+    states = [st for _, st in scored]
+    best = min(scored, key=lambda x: x[0])[1]
     rms = math.sqrt((reg_r.inlier_rmse**2 + reg_p.inlier_rmse**2) / 2.0)
     return StateEstimate(
         matrix=best,

@@ -10,6 +10,7 @@ import pytest
 
 from domains.catalogue import Symmetry
 from domains.errors import InputError
+from domains.state import AssemblyState
 from perception.state import estimate_state, euler_deg, rotation_angle
 
 
@@ -47,6 +48,8 @@ def test_estimates_pose_of_part_on_board() -> None:
     assert math.degrees(rotation_angle(est.matrix, truth)) < 2.0
     assert est.rms_m < 0.002 and est.fitness > 0.3
     assert est.translation_mm[0] == pytest.approx(43.0, abs=2.0)
+    assert isinstance(est.state, AssemblyState)
+    assert np.allclose(est.state.matrix, est.matrix)
 
 
 def test_symmetric_part_takes_solution_nearest_previous_state() -> None:
