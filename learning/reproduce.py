@@ -45,7 +45,7 @@ TRIALS = 50
 QUICK_TRIALS = 6
 SCAN_SEEDS = 6  # distinct evaluation scans per object; outcomes are reused across trials
 #: Scans on which the recogniser's confusion matrices are measured (disjoint from evaluation).
-CALIBRATION_SEEDS: tuple[int, ...] = tuple(range(1000, 1006))
+CALIBRATION_SEEDS: tuple[int, ...] = tuple(range(1000, 1020))
 #: Evidence providers by name: the real recogniser on the simulated rig, or (when it cannot
 #: run) decisions drawn from the paper's Table 1 accuracies.
 EVIDENCE = ("recognizer", "paper-table1")
@@ -288,7 +288,7 @@ def _plot(summary: dict[str, Any], out_dir: Path, name: str) -> list[Path]:
     _heatmap(axes[0], summary["hmm"], "HMM only (Table 2)")
     _heatmap(axes[1], summary["bayes"], "HMM + Bayesian objects (Table 3)")
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
+    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
     plt.close(fig)
     path = Path(out_dir) / f"{name}.png"
     write_atomic(path, buf.getvalue())
