@@ -58,6 +58,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", type=int, default=2, help="trials per object")
     ap.add_argument("--verbose", action="store_true", help="one line per registration")
+    ap.add_argument("--recognition", action="store_true", help="also time recognition per scene")
     args = ap.parse_args()
     cat = load_catalogue()
     tt = Turntable()
@@ -103,6 +104,57 @@ def main() -> None:
         a = sum(r[2] for r in rows["pad"] if r[0] == obj)
         b = sum(r[2] for r in rows["tutorial"] if r[0] == obj)
         print(f"  {obj}: {a} / {b}")
+    if args.recognition:
+        recognition(args.trials)
+
+
+def recognition(trials: int) -> None:
+    """Per scene: PAD's Recognizer vs the tutorial pipeline run template by template."""
+    from perception.recognition import Recognizer
+    from perception.reproduce import TABLE1, _templates
+
+    templates = _templates()
+    rec = Recognizer(templates, seed=0)
+    specs = [s for s in TABLE1.trials(False, 1) if s.condition == "plain" and s.index % 100 < 3 * trials]
+    stats = {"pad": [0, 0.0], "tutorial": [0, 0.0]}
+    tt = Turntable()
+    cat = load_catalogue()
+    for spec in specs:
+        rng = np.random.default_rng(spec.seed)
+        target = cat.get(spec.obj)
+        yaw = float(rng.uniform(0, 360))
+        off = rng.uniform(-0.03, 0.03, size=2)
+        pose = np.eye(4)
+        c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+        pose[:2, :2] = [[c, -s], [s, c]]
+        pose[:2, 3] = off
+        angle = float(rng.uniform(0, 2 * math.pi))
+        frame = tt.view([Body(object_mesh(target), pose @ resting_pose(target), spec.obj)], angle, seed=spec.seed)
+        t0 = time.perf_counter()
+        dets = rec.find(frame.cloud())
+        stats["pad"][1] += time.perf_counter() - t0
+        stats["pad"][0] += bool(dets) and dets[0].name == spec.obj
+        view = object_views(tt, [frame], [angle])[0][:, :3]
+        t0 = time.perf_counter()
+        best = ("", -1.0)
+        reg = o3d.pipelines.registration
+        for name, views in templates.items():
+            for tpl in views:
+                voxel = choose_voxel(tpl[:, :3], view)
+                t = tutorial(tpl[:, :3], view, voxel, 0)
+                fit = reg.evaluate_registration(
+                    o3d.geometry.PointCloud(o3d.utility.Vector3dVector(tpl[:, :3])),
+                    o3d.geometry.PointCloud(o3d.utility.Vector3dVector(view)), voxel, t,
+                ).fitness
+                if fit > best[1]:
+                    best = (name, fit)
+        stats["tutorial"][1] += time.perf_counter() - t0
+        stats["tutorial"][0] += best[0] == spec.obj
+    n = len(specs)
+    print("\n| recognition | scenes | correct | mean time per scene (s) |")
+    print("|---|---|---|---|")
+    for name, (ok, tsum) in stats.items():
+        print(f"| {name} | {n} | {ok}/{n} | {tsum / max(1, n):.2f} |")
 
 
 if __name__ == "__main__":
