@@ -40,7 +40,9 @@ def tutorial(src: np.ndarray, tgt: np.ndarray, voxel: float, seed: int) -> np.nd
     def prep(p: np.ndarray) -> tuple[o3d.geometry.PointCloud, reg.Feature]:
         pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p)).voxel_down_sample(voxel)
         pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=voxel * 2, max_nn=30))
-        f = reg.compute_fpfh_feature(pcd, o3d.geometry.KDTreeSearchParamHybrid(radius=voxel * 5, max_nn=100))
+        f = reg.compute_fpfh_feature(  # type: ignore[call-arg]
+            pcd, o3d.geometry.KDTreeSearchParamHybrid(radius=voxel * 5, max_nn=100)
+        )
         return pcd, f
 
     (s, fs), (t, ft) = prep(src), prep(tgt)
@@ -63,7 +65,7 @@ def main() -> None:
     cat = load_catalogue()
     tt = Turntable()
     rng = np.random.default_rng(0)
-    rows = {"pad": [], "tutorial": []}
+    rows: dict[str, list[tuple[str, float, bool, float, float]]] = {"pad": [], "tutorial": []}
     for obj in OBJECTS:
         spec = cat.get(obj)
         mesh = object_mesh(spec)
