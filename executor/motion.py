@@ -264,6 +264,12 @@ class Driver:
 
     def move_to(self, T_goal: FloatArray, duration: float, n: int = 10) -> Outcome:
         """A straight Cartesian move of the gripper (position lerp, orientation slerp) in ``duration`` s."""
+
+        s = np.linspace(0.0, 1.0, n + 1)[1:]
+        return self.follow(s * duration, self.line_poses(T_goal, n))
+
+    def line_poses(self, T_goal: FloatArray, n: int = 10) -> FloatArray:
+        """``n`` poses (n,4,4) of a minimum-jerk straight move from the gripper's pose to ``T_goal``."""
         from scipy.spatial.transform import Rotation, Slerp
 
         T0 = self.gripper_pose()
@@ -275,7 +281,7 @@ class Driver:
         poses = np.tile(np.eye(4), (n, 1, 1))
         poses[:, :3, :3] = rots
         poses[:, :3, 3] = T0[:3, 3] + b[:, None] * (T_goal[:3, 3] - T0[:3, 3])
-        return self.follow(s * duration, poses)
+        return poses
 
     def _tick(self, cmd: FloatArray) -> Outcome:
         d = self.world.data

@@ -27,7 +27,16 @@ from domains.errors import ExecutionError
 from domains.state import AssemblyState
 from executor import ik
 from executor.contacts import AssemblyPhysics, no_contact_pairs
-from executor.frames import FloatArray, angle_between, inv, rot_x, rot_z, trans, yaw_about
+from executor.frames import (
+    FloatArray,
+    angle_between,
+    inv,
+    rot_x,
+    rot_z,
+    trans,
+    wrap,
+    yaw_about,
+)
 from executor.grounding import GroundedStep
 from executor.markers import MarkerNoise, MarkerTracker, PerceptionLost
 from executor.motion import Driver, JointLog, Limits, Outcome, Unreachable
@@ -45,6 +54,9 @@ T_PART_TCP = rot_x(np.pi)
 AXIAL_MOUNT = ("screwdriver",)
 #: The robot replays some primitives slower than the teacher showed them (its servos lag).
 SLOWDOWN = {"wrenching": 3.0, "screwing": 2.0, "inserting": 1.5, "aligning": 1.5}
+#: Before releasing a carried part the robot corrects lateral errors larger than this (m), seen
+#: by looking at the part against its reference (a visual servoing step).
+CORRECT_TOL = 0.0008
 #: Tools are fixed this far (m) beyond the grasp centre: at the finger tips.
 TOOL_GRIP_DEPTH = 0.03
 
@@ -409,12 +421,15 @@ class Executor:
         for A in anchors:
             traj = self.primitives[action].generalize(A)
             poses = np.asarray(traj.poses) @ T_tcp_gripper
+            # the way there (as _follow_primitive will move) and the primitive's key poses
+            path = np.concatenate([drv.line_poses(poses[0]), poses[[len(poses) // 2, -1]]])
             try:
-                qs = drv.solve_path(poses[[0, len(poses) // 2, -1]])
+                qs = drv.solve_path(path)
             except Unreachable:
                 continue
             if any(drv.self_collides(q) for q in qs):
                 continue
+            qs = qs[-3:]
             margin = float(np.min(np.minimum(qs - drv.q_lo, drv.q_hi - qs)))
             if margin > best_margin:
                 best, best_margin = A, margin
@@ -531,11 +546,26 @@ class Executor:
         )
         if st.action == "inserting":
             self._search(arm, T_end)
+        self._correct(st, arm, T_ref, goal)
         self._do(self.drivers[arm].hold(0.15))
         self.world.release(arm)
         self.physics.try_seat(part)
         self._do(self.drivers[arm].hold(0.1))
         self._lift(arm, 0.08)
+
+    def _correct(
+        self, st: GroundedStep, arm: str, T_ref: FloatArray, goal: FloatArray, rounds: int = 2
+    ) -> None:
+        """Before letting go: look at the part in hand against the reference, shift by the lateral error."""
+        assert st.part is not None
+        for _ in range(rounds):
+            S_obs = inv(T_ref) @ self.tracker.observe(st.part)
+            d_ref = np.array([goal[0, 3] - S_obs[0, 3], goal[1, 3] - S_obs[1, 3], 0.0])
+            if np.linalg.norm(d_ref) <= CORRECT_TOL:
+                return
+            d = T_ref[:3, :3] @ d_ref
+            self._move(arm, trans(*d) @ self.drivers[arm].gripper_pose(), 0.4)
+            self._do(self.drivers[arm].hold(0.1))
 
     def _search(
         self, arm: str, T_end: FloatArray, blocked: float = 0.002, points: int = 30
@@ -580,9 +610,17 @@ class Executor:
         else:
             # the teacher's half turn starts 90 deg before the goal frame and half a pitch above it;
             # the slot repeats every 180 deg: start on whichever copy keeps the wrist in range
-            advance = float(self.catalogue.get(st.part).thread_pitch or 0.0) / 2.0
+            # the turn left to the goal: whole half turns from the depth, the fine angle from
+            # the slot's observed yaw; the last attempt turns only what remains (the blade comes
+            # down off the slot and engages part-way through the primitive's half turn)
+            pitch = float(self.catalogue.get(st.part).thread_pitch or 0.0)
+            S_obs = inv(self._observe_on_table(st.frame)) @ T_part
+            coarse = 2 * np.pi * (S_obs[2, 3] - st.goal[2, 3]) / pitch if pitch > 0 else np.pi
+            fine = wrap(yaw_about(inv(S_obs) @ st.goal), np.pi)
+            left = float(np.clip(round((coarse - fine) / np.pi) * np.pi + fine, 0.0, np.pi))
+            advance = pitch / 2.0 * left / np.pi
             options = [
-                T_part @ trans(0, 0, -advance) @ rot_z(np.pi / 2 + k * np.pi) for k in (0, 1)
+                T_part @ trans(0, 0, -advance) @ rot_z(left - np.pi / 2 + k * np.pi) for k in (0, 1)
             ]
             anchor = self._roomiest(
                 st.arm, st.action, options, self._tool_tcp_gripper(st.arm, tool)
