@@ -266,7 +266,16 @@ def stage_execute(run: Run) -> str:
     objects = [o for o in dict.fromkeys([*script.objects, *(s.tool for s in steps if s.tool)]) if o in cat]
     setup = random_setup(cat, objects, np.random.default_rng([run.config.seed, 6]))
     executor = Executor(cat, setup, prims, robot=robots.load("baxter"), seed=run.config.seed)
-    executor.check_reachable(steps)
+    try:
+        executor.check_reachable(steps)
+    except ExecutionError as err:
+        # the goals are the learned scripts', not the user's input: in the demo this is a failed execution
+        doc = {"format": "pad.execution-report/1", "success": False, "steps": [], "seed": run.config.seed,
+               "failure": {"step": None, "cause": "unreachable", "detail": _one_line(str(err)),
+                           "when": "reachability check before execution"}}
+        write_atomic(run.out / "execution.json", json.dumps(doc, indent=2) + "\n")
+        run.data["execution"] = doc
+        raise ExecutionFailed(f"execution not started: {_one_line(str(err))}") from None
     frames = _KeyFrames(executor, run.out / "figures" / "keyframes", small=run.config.quick)
     executor.on_keyframe = frames  # type: ignore[assignment]  # the executor types it None, calls it with a label
     frames("start")

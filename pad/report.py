@@ -157,9 +157,10 @@ def blocks(run: Run) -> list[Block]:
     if "execution" in d:
         ex = d["execution"]
         out.append(Block("h2", "8. Execution on the simulated Baxter"))
-        out.append(Block("p", f"success: **{_fmt(bool(ex['success']))}**; simulated {ex['sim_time_s']:.1f} s in "
-                              f"{ex['wall_time_s']:.1f} s wall (real-time factor {ex['real_time_factor']:.2f}). "
-                              "Errors are the simulator's true final state against S'i. File: `execution.json`."))
+        timing = (f"simulated {ex['sim_time_s']:.1f} s in {ex['wall_time_s']:.1f} s wall (real-time factor "
+                  f"{ex['real_time_factor']:.2f})" if "sim_time_s" in ex else "nothing was simulated")
+        out.append(Block("p", f"success: **{_fmt(bool(ex['success']))}**; {timing}. Errors are the simulator's true "
+                              "final state against S'i. File: `execution.json`."))
         rows = [("#", "plan step", "attempts", "reached postcondition", "error mm", "error deg", "cause", "sim s")]
         for s in ex["steps"]:
             rows.append((str(s["step"]), s["text"], str(s["attempts"]), _yes(s["success"]), _fmt(s.get("error_mm")),
@@ -168,8 +169,8 @@ def blocks(run: Run) -> list[Block]:
         out.append(Block("table", rows=tuple(rows)))
         if ex.get("failure"):
             f = ex["failure"]
-            out.append(Block("p", f"Failure at plan step {f.get('step')} ({f.get('action')}): {f.get('cause')}: "
-                                  f"{f.get('detail')}; later steps did not run."))
+            where = f"plan step {f.get('step')} ({f.get('action')})" if f.get("step") else str(f.get("when", "start"))
+            out.append(Block("p", f"Failure at {where}: {f.get('cause')}: {f.get('detail')}; later steps did not run."))
         out.extend(_images(run, "execute"))
     if "figures" in run.figures or run.figures.get("gmr"):
         out.append(Block("h2", "9. Primitive actions (GMR, like Figs. 22-23)"))

@@ -186,3 +186,12 @@ def _run_with_scripts(rows: list[dict]) -> demo.Run:
     run = demo.Run(demo.DemoConfig(out=Path(".")))
     run.data["scripts"] = {"steps": rows}
     return run
+
+
+def test_report_explains_an_execution_refused_before_it_started() -> None:
+    run = demo.Run(demo.DemoConfig(out=Path(".")))
+    run.data["execution"] = {"success": False, "steps": [], "failure": {
+        "step": None, "cause": "unreachable", "detail": "goal out of reach", "when": "reachability check"}}
+    md = report.to_markdown(report.blocks(run))
+    assert "success: **no**; nothing was simulated" in md
+    assert "Failure at reachability check: unreachable: goal out of reach" in md
