@@ -69,11 +69,12 @@ def guard(fn: F) -> F:
 
 def emit_json(obj: Any) -> None:
     """Print one JSON object on stdout."""
-    sys.stdout.write(json.dumps(obj, indent=None, sort_keys=False, default=_json_default) + "\n")
+    sys.stdout.write(json.dumps(obj, indent=None, sort_keys=False, default=json_default) + "\n")
     sys.stdout.flush()
 
 
-def _json_default(o: Any) -> Any:
+def json_default(o: Any) -> Any:
+    """JSON encoder fallback: numpy scalars and arrays, paths."""
     try:
         import numpy as np
 

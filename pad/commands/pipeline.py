@@ -12,7 +12,16 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from domains.errors import InputError
 from domains.files import write_atomic
 from pad import runner
-from pad.commands._common import JsonOpt, SeedOpt, emit_json, guard, stderr, stdout, verbosity
+from pad.commands._common import (
+    JsonOpt,
+    SeedOpt,
+    emit_json,
+    guard,
+    json_default,
+    stderr,
+    stdout,
+    verbosity,
+)
 
 
 def reproduce_tables(
@@ -51,23 +60,10 @@ def reproduce_tables(
         out.mkdir(parents=True, exist_ok=True)
         pngs = table.plot(summary, out)
         summary["figures"] = [str(p) for p in pngs]
-        write_atomic(out / f"{name}.json", json.dumps(summary, indent=2, default=_plain) + "\n")
+        write_atomic(out / f"{name}.json", json.dumps(summary, indent=2, default=json_default) + "\n")
         write_atomic(out / f"{name}.md", str(summary.get("markdown", "")) + "\n")
         summaries[name] = summary
     return summaries
-
-
-def _plain(o: Any) -> Any:
-    try:
-        import numpy as np
-
-        if isinstance(o, np.generic):
-            return o.item()
-        if isinstance(o, np.ndarray):
-            return o.tolist()
-    except ImportError:  # pragma: no cover
-        pass
-    return str(o)
 
 
 ORDER = ["table1", "table2", "table3", "table5", "states", "table6"]

@@ -17,33 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from domains.errors import InputError
+from domains.vocabulary import ACTIONS as VOCAB_ACTIONS
+from domains.vocabulary import TOOL_FOR_ACTION
 from perception.skeleton import PAPER_CHANNELS, SkeletonStream
 
-#: Action labels (CONTRACTS.md §1), in the paper's table order.
-ACTIONS: tuple[str, ...] = (
-    "hammering",
-    "screwing",
-    "wrenching",
-    "sawing",
-    "drilling",
-    "rasping",
-    "fixing",
-    "inserting",
-    "aligning",
-)
-
-#: The tool each action uses (None: bare hand).
-ACTION_TOOL: dict[str, str | None] = {
-    "hammering": "hammer",
-    "screwing": "screwdriver",
-    "wrenching": "wrench",
-    "sawing": "saw",
-    "drilling": "drill",
-    "rasping": "wood-planer",
-    "fixing": "g-clamp",
-    "inserting": None,
-    "aligning": None,
-}
+#: Action labels (CONTRACTS.md §1), in the paper's table order, and the tool each uses.
+ACTIONS: tuple[str, ...] = VOCAB_ACTIONS
+ACTION_TOOL: dict[str, str | None] = dict(TOOL_FOR_ACTION)
 
 #: Parts each action is done to, with how often the trainer does so (paper Table 4 + tools).
 ACTION_PARTS: dict[str, dict[str, float]] = {
