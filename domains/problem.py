@@ -134,16 +134,17 @@ def build_problem(
     lines.append("  (:init")
     lines += [f"    {fact}" for fact in init]
     lines[-1] += ")"
-    lines.append("  (:goal (and")
-    lines += [f"    (part-state {p} {s})" for p, s in goal]
+    # The layout is `pad fmt`'s canonical one, so generated problems pass `pad fmt --check`.
+    lines += ["  (:goal", "    (and"]
+    lines += [f"      (part-state {p} {s})" for p, s in goal]
     lines[-1] += "))"
     if hard or soft:
-        lines.append("  (:constraints (and")
+        lines += ["  (:constraints", "    (and"]
         for o in hard:
-            lines.append(f"    {_sometime_before(o)}")
+            lines.append(f"      {_sometime_before(o)}")
         for k, o in enumerate(soft, start=1):
-            lines.append(f"    ; seen in {o.votes} of {o.demos} demonstrations")
-            lines.append(f"    (preference order-{k} {_sometime_before(o)})")
+            lines.append(f"      ; seen in {o.votes} of {o.demos} demonstrations")
+            lines.append(f"      (preference order-{k} {_sometime_before(o)})")
         lines[-1] += "))"
     if soft:
         terms = [f"(is-violated order-{k})" for k in range(1, len(soft) + 1)]

@@ -39,104 +39,135 @@
     (part-ready ?p - part)
     (creates ?c - part ?x - part ?s - state)
     (part-state ?p - part ?s - state))
-
   (:action mount-tool
     :parameters (?t - tool ?g - gripper ?s - station)
     :precondition (and (tool-at ?t ?s) (not (gripper-has-tool ?g)))
     :effect (and (tool-mounted ?t ?g) (gripper-has-tool ?g) (not (tool-at ?t ?s))))
-
   (:action unmount-tool
     :parameters (?t - tool ?g - gripper ?s - station)
     :precondition (tool-mounted ?t ?g)
     :effect (and (tool-at ?t ?s) (not (tool-mounted ?t ?g)) (not (gripper-has-tool ?g))))
-
-
   (:action inserting
     :parameters (?p - part ?r - part ?g - gripper)
-    :precondition (and (gripper-can-reach ?g ?p) (gripper-can-reach ?g ?r)
-                       (gripper-able ?g can-insert) (not (gripper-has-tool ?g))
-                       (mates ?p ?r)
-                       (or (part-ready ?r)
-                           (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
-                       (not (part-state ?p inserted)))
+    :precondition (and
+                    (gripper-can-reach ?g ?p)
+                    (gripper-can-reach ?g ?r)
+                    (gripper-able ?g can-insert)
+                    (not (gripper-has-tool ?g))
+                    (mates ?p ?r)
+                    (or
+                      (part-ready ?r)
+                      (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
+                    (not (part-state ?p inserted)))
     :effect (part-state ?p inserted))
-
   (:action hammering
     :parameters (?p - part ?r - part ?t - tool ?g - gripper)
-    :precondition (and (gripper-can-reach ?g ?p) (gripper-can-reach ?g ?r)
-                       (gripper-able ?g can-hammer) (tool-mounted ?t ?g) (tool-for ?t can-hammer)
-                       (mates ?p ?r)
-                       (or (part-ready ?r)
-                           (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
-                       (not (part-state ?p hammered-in)))
+    :precondition (and
+                    (gripper-can-reach ?g ?p)
+                    (gripper-can-reach ?g ?r)
+                    (gripper-able ?g can-hammer)
+                    (tool-mounted ?t ?g)
+                    (tool-for ?t can-hammer)
+                    (mates ?p ?r)
+                    (or
+                      (part-ready ?r)
+                      (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
+                    (not (part-state ?p hammered-in)))
     :effect (part-state ?p hammered-in))
-
   (:action wrenching
     :parameters (?p - part ?r - part ?t - tool ?g - gripper)
-    :precondition (and (gripper-can-reach ?g ?p) (gripper-can-reach ?g ?r)
-                       (gripper-able ?g can-wrench) (tool-mounted ?t ?g) (tool-for ?t can-wrench)
-                       (mates ?p ?r)
-                       (or (part-ready ?r)
-                           (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
-                       (not (part-state ?p wrenched-to-angle)))
+    :precondition (and
+                    (gripper-can-reach ?g ?p)
+                    (gripper-can-reach ?g ?r)
+                    (gripper-able ?g can-wrench)
+                    (tool-mounted ?t ?g)
+                    (tool-for ?t can-wrench)
+                    (mates ?p ?r)
+                    (or
+                      (part-ready ?r)
+                      (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
+                    (not (part-state ?p wrenched-to-angle)))
     :effect (part-state ?p wrenched-to-angle))
-
   (:action aligning
     :parameters (?p - part ?r - part ?g - gripper)
-    :precondition (and (gripper-can-reach ?g ?p) (gripper-can-reach ?g ?r)
-                       (gripper-able ?g can-align) (not (gripper-has-tool ?g))
-                       (mates ?p ?r)
-                       (or (part-ready ?r)
-                           (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
-                       (not (part-state ?p aligned)))
+    :precondition (and
+                    (gripper-can-reach ?g ?p)
+                    (gripper-can-reach ?g ?r)
+                    (gripper-able ?g can-align)
+                    (not (gripper-has-tool ?g))
+                    (mates ?p ?r)
+                    (or
+                      (part-ready ?r)
+                      (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
+                    (not (part-state ?p aligned)))
     :effect (part-state ?p aligned))
-
   (:action screwing
     :parameters (?p - part ?r - part ?t - tool ?g - gripper)
-    :precondition (and (gripper-can-reach ?g ?p) (gripper-can-reach ?g ?r)
-                       (gripper-able ?g can-screw) (tool-mounted ?t ?g) (tool-for ?t can-screw)
-                       (mates ?p ?r)
-                       (or (part-ready ?r)
-                           (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
-                       (not (part-state ?p screwed-in)))
+    :precondition (and
+                    (gripper-can-reach ?g ?p)
+                    (gripper-can-reach ?g ?r)
+                    (gripper-able ?g can-screw)
+                    (tool-mounted ?t ?g)
+                    (tool-for ?t can-screw)
+                    (mates ?p ?r)
+                    (or
+                      (part-ready ?r)
+                      (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
+                    (not (part-state ?p screwed-in)))
     :effect (part-state ?p screwed-in))
-
   (:action sawing
     :parameters (?p - part ?r - part ?t - tool ?g - gripper)
-    :precondition (and (gripper-can-reach ?g ?p) (gripper-can-reach ?g ?r)
-                       (gripper-able ?g can-saw) (tool-mounted ?t ?g) (tool-for ?t can-saw)
-                       (mates ?p ?r)
-                       (or (part-ready ?r)
-                           (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
-                       (not (part-state ?p sawn)))
+    :precondition (and
+                    (gripper-can-reach ?g ?p)
+                    (gripper-can-reach ?g ?r)
+                    (gripper-able ?g can-saw)
+                    (tool-mounted ?t ?g)
+                    (tool-for ?t can-saw)
+                    (mates ?p ?r)
+                    (or
+                      (part-ready ?r)
+                      (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
+                    (not (part-state ?p sawn)))
     :effect (part-state ?p sawn))
-
   (:action drilling
     :parameters (?p - part ?r - part ?t - tool ?g - gripper)
-    :precondition (and (gripper-can-reach ?g ?p) (gripper-can-reach ?g ?r)
-                       (gripper-able ?g can-drill) (tool-mounted ?t ?g) (tool-for ?t can-drill)
-                       (mates ?p ?r)
-                       (or (part-ready ?r)
-                           (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
-                       (not (part-state ?p drilled)))
+    :precondition (and
+                    (gripper-can-reach ?g ?p)
+                    (gripper-can-reach ?g ?r)
+                    (gripper-able ?g can-drill)
+                    (tool-mounted ?t ?g)
+                    (tool-for ?t can-drill)
+                    (mates ?p ?r)
+                    (or
+                      (part-ready ?r)
+                      (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
+                    (not (part-state ?p drilled)))
     :effect (part-state ?p drilled))
-
   (:action rasping
     :parameters (?p - part ?r - part ?t - tool ?g - gripper)
-    :precondition (and (gripper-can-reach ?g ?p) (gripper-can-reach ?g ?r)
-                       (gripper-able ?g can-rasp) (tool-mounted ?t ?g) (tool-for ?t can-rasp)
-                       (mates ?p ?r)
-                       (or (part-ready ?r)
-                           (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
-                       (not (part-state ?p rasped)))
+    :precondition (and
+                    (gripper-can-reach ?g ?p)
+                    (gripper-can-reach ?g ?r)
+                    (gripper-able ?g can-rasp)
+                    (tool-mounted ?t ?g)
+                    (tool-for ?t can-rasp)
+                    (mates ?p ?r)
+                    (or
+                      (part-ready ?r)
+                      (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
+                    (not (part-state ?p rasped)))
     :effect (part-state ?p rasped))
-
   (:action fixing
     :parameters (?p - part ?r - part ?t - tool ?g - gripper)
-    :precondition (and (gripper-can-reach ?g ?p) (gripper-can-reach ?g ?r)
-                       (gripper-able ?g can-fix) (tool-mounted ?t ?g) (tool-for ?t can-fix)
-                       (mates ?p ?r)
-                       (or (part-ready ?r)
-                           (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
-                       (not (part-state ?p fixed)))
+    :precondition (and
+                    (gripper-can-reach ?g ?p)
+                    (gripper-can-reach ?g ?r)
+                    (gripper-able ?g can-fix)
+                    (tool-mounted ?t ?g)
+                    (tool-for ?t can-fix)
+                    (mates ?p ?r)
+                    (or
+                      (part-ready ?r)
+                      (exists (?x - part ?s - state) (and (creates ?r ?x ?s) (part-state ?x ?s))))
+                    (not (part-state ?p fixed)))
     :effect (part-state ?p fixed)))

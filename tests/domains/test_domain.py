@@ -32,7 +32,7 @@ def test_requirements_are_pddl3_and_only_what_is_used() -> None:
         ":strips", ":typing", ":negative-preconditions", ":disjunctive-preconditions",
         ":existential-preconditions", ":constraints",
     }
-    assert "(not " in text and "(or " in text and "(exists " in text
+    assert all(re.search(rf"\({op}\s", text) for op in ("not", "or", "exists"))
     assert "forall" not in text and "when" not in text
 
 

@@ -52,16 +52,18 @@
     (creates cp4 nut aligned)
     (creates cp5 screw inserted)
     (creates cp6 screw screwed-in))
-  (:goal (and
-    (part-state bolt inserted)
-    (part-state bolt hammered-in)
-    (part-state bolt wrenched-to-angle)
-    (part-state nut aligned)
-    (part-state screw inserted)
-    (part-state screw screwed-in)))
-  (:constraints (and
-    (sometime-before (part-state bolt hammered-in) (part-state bolt inserted))
-    (sometime-before (part-state bolt wrenched-to-angle) (part-state bolt hammered-in))
-    (sometime-before (part-state nut aligned) (part-state bolt wrenched-to-angle))
-    (sometime-before (part-state screw inserted) (part-state nut aligned))
-    (sometime-before (part-state screw screwed-in) (part-state screw inserted)))))
+  (:goal
+    (and
+      (part-state bolt inserted)
+      (part-state bolt hammered-in)
+      (part-state bolt wrenched-to-angle)
+      (part-state nut aligned)
+      (part-state screw inserted)
+      (part-state screw screwed-in)))
+  (:constraints
+    (and
+      (sometime-before (part-state bolt hammered-in) (part-state bolt inserted))
+      (sometime-before (part-state bolt wrenched-to-angle) (part-state bolt hammered-in))
+      (sometime-before (part-state nut aligned) (part-state bolt wrenched-to-angle))
+      (sometime-before (part-state screw inserted) (part-state nut aligned))
+      (sometime-before (part-state screw screwed-in) (part-state screw inserted)))))
