@@ -39,6 +39,9 @@ MIN_SCORE = 0.5
 MIN_COVERAGE = 0.6
 #: Share of the scene points within half the object's size of an instance it must explain.
 MIN_LOCAL_COVERAGE = 0.5
+#: ...within this many object sizes of its centre (beyond the template, so a part embedded
+#: in a larger surface sees that surface around it).
+LOCAL_RADIUS = 0.75
 #: Largest share of template points that lie, unexplained, in space the sensor saw through.
 MAX_FREE_SPACE = 0.15
 #: Largest difference (rgb, [0,1]) of the mean colours of matched template and scene points.
@@ -247,7 +250,7 @@ class Recognizer:
             return None
         # Around the instance, the scene must mostly be the instance: a small part's template
         # also fits on a patch of a bigger object (a screw on a red block's face).
-        local = np.linalg.norm(pts - moved.mean(axis=0), axis=1) < 0.5 * tpl.extent
+        local = np.linalg.norm(pts - moved.mean(axis=0), axis=1) < LOCAL_RADIUS * tpl.extent
         if local.sum() >= 10 and float(explained[local].mean()) < MIN_LOCAL_COVERAGE:
             return None
         # Template points the sensor should have seen (nothing in front of them) but did not:
