@@ -250,6 +250,54 @@ def _merge(segs: Sequence[Any], rate: float) -> list[SpottedAction]:
     return merged
 
 
+def _blobs(segs: Sequence[Any], rate: float) -> list[SpottedAction]:
+    """One action per run of action segments not parted by "no action" of MERGE_GAP_S or more.
+
+    The label is the argmax of the run's length-weighted mean posteriors: where the spotter's
+    MAP label flickers inside one movement (inserting and aligning move alike), the evidence of
+    the whole movement decides.
+    """
+    runs: list[list[Any]] = []
+    joined = False
+    for s in segs:
+        if s.action is None:
+            # a short miss inside a movement does not part it; a rest between actions lasts longer
+            joined = joined and (s.end - s.start) / rate < MERGE_GAP_S
+            continue
+        if joined:
+            runs[-1].append(s)
+        else:
+            runs.append([s])
+        joined = True
+    out = []
+    for run in runs:
+        w = np.array([s.end - s.start for s in run], dtype=float)
+        keys = sorted({a for s in run for a in (getattr(s, "posteriors", {}) or {})})
+        if keys:
+            mean = {a: float(sum(wi * (s.posteriors or {}).get(a, 0.0) for wi, s in zip(w, run, strict=True)) / w.sum())
+                    for a in keys}
+            label = max(mean, key=lambda a: mean[a])
+            conf = mean[label]
+        else:  # a spotter without posteriors: the label covering most of the run
+            by: dict[str, float] = {}
+            for wi, s in zip(w, run, strict=True):
+                by[s.action] = by.get(s.action, 0.0) + wi
+            label = max(by, key=lambda a: by[a])
+            mean = {}
+            conf = float(sum(wi * s.posterior for wi, s in zip(w, run, strict=True) if s.action == label) / by[label])
+        out.append(SpottedAction(run[0].start, run[-1].end, label, conf, mean))
+    return out
+
+
+def _keep_strongest(acts: list[SpottedAction], n: int) -> list[SpottedAction]:
+    """The n best supported (posterior x length) of `acts`, in temporal order."""
+    acts = list(acts)
+    while len(acts) > n:
+        weakest = min(range(len(acts)), key=lambda i: acts[i].confidence * (acts[i].end - acts[i].start))
+        del acts[weakest]
+    return acts
+
+
 def spot_actions(
     stream: Any,
     recognizer: Any,
@@ -257,12 +305,14 @@ def spot_actions(
     part_probs: Mapping[str, float] | None = None,
     tool_probs: Mapping[str | None, float] | None = None,
 ) -> list[SpottedAction]:
-    """The ``n_steps`` actions of a stream: spotted segments, same-label neighbours merged.
+    """The ``n_steps`` actions of a stream, in temporal order.
 
-    Runs shorter than MIN_ACTION_S are first merged into neighbours by the spotter (an assembly
-    action lasts seconds); when that leaves fewer actions than steps, shorter minimums are
-    tried (1 s, 0.5 s). Segments of one action less than MERGE_GAP_S apart are one action;
-    with more actions than steps the least supported (posterior x length) are dropped.
+    The spotter marks rest and unexplained motion "no action"; each movement between two such
+    spans is one action (:func:`_blobs`) when that gives at least ``n_steps`` of them (the
+    weakest, posterior x length, dropped). Otherwise (a stream without rest between actions)
+    label changes split movements: runs shorter than MIN_ACTION_S are merged into neighbours
+    (shorter minimums, 1 s and 0.5 s, are tried when that leaves too few), same-label segments
+    less than MERGE_GAP_S apart are one action, and the weakest are dropped.
     """
     rate = float(getattr(stream, "rate_hz", 20.0))
     found = 0
@@ -272,14 +322,10 @@ def spot_actions(
             raw = recognizer.spot(stream, part_probs, tool_probs, min_frames=min_frames)
         except TypeError:  # a recogniser without the option
             raw = recognizer.spot(stream, part_probs, tool_probs)
-        merged = _merge(raw, rate)
-        found = max(found, len(merged))
-        if len(merged) >= n_steps:
-            while len(merged) > n_steps:
-                weakest = min(range(len(merged)),
-                              key=lambda i: merged[i].confidence * (merged[i].end - merged[i].start))
-                del merged[weakest]
-            return merged
+        for acts in (_blobs(raw, rate), _merge(raw, rate)):
+            found = max(found, len(acts))
+            if len(acts) >= n_steps:
+                return _keep_strongest(acts, n_steps)
     raise InputError(f"spotted {found} actions in the skeleton stream but the folder has {n_steps} state models")
 
 
@@ -443,17 +489,41 @@ def induce(
 # ------------------------------------------------------------------------------ models
 
 
+#: Bumped when how trained_hmm trains changes in a way the source digest would not show.
+MODEL_VERSION = 2
+#: Modules whose code decides the trained HMMs: their source is part of the cache key.
+_MODEL_SOURCES = ("learning.actions.hmm", "learning.actions.forward", "learning.actions.quantize",
+                  "perception.sim.human", "domains.vocabulary")
+
+
+def model_version() -> str:
+    """Cache tag of trained_hmm's models: MODEL_VERSION and a digest of the code that trains them."""
+    import hashlib
+    import importlib.util
+
+    h = hashlib.sha256(f"v{MODEL_VERSION}".encode())
+    for name in _MODEL_SOURCES:
+        spec = importlib.util.find_spec(name)
+        origin = None if spec is None else spec.origin
+        h.update(name.encode())
+        if origin is not None and Path(origin).is_file():
+            h.update(Path(origin).read_bytes())
+    return f"v{MODEL_VERSION}-{h.hexdigest()[:12]}"
+
+
 def trained_hmm(seed: int = 0, cache_dir: str | os.PathLike[str] | None = None, per_action: int = 20) -> Any:
     """The paper-configured HMMs trained on simulated subject 0 (``per_action`` each), cached.
 
-    A cache hit loads ``cache_dir/actions-paper-s<seed>-n<per_action>`` (JSON + npz); a miss
-    trains and writes it. Nothing is downloaded.
+    A cache hit loads ``cache_dir/actions-paper-s<seed>-n<per_action>-<model_version()>`` (JSON
+    + npz): the version changes with the training and simulator code, so a model trained by
+    older code is never reused. A miss trains and writes it. Nothing is downloaded.
     """
     from domains.vocabulary import ACTIONS
     from learning.actions.hmm import HMMClassifier
     from perception.sim.human import simulate_action
 
-    folder = None if cache_dir is None else Path(cache_dir) / f"actions-paper-s{seed}-n{per_action}"
+    key = f"actions-paper-s{seed}-n{per_action}-{model_version()}"
+    folder = None if cache_dir is None else Path(cache_dir) / key
     if folder is not None and (folder / "model.json").is_file():
         try:
             return HMMClassifier.load(folder)

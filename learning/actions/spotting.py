@@ -2,8 +2,11 @@
 
 Every window of 15 frames (step 1) is scored by every HMM in one vectorised forward pass; a
 window whose per-frame log-likelihood is below every model's learned threshold is "no action"
-(None). Each frame takes the decision of the window centred on it; runs shorter than
-`min_frames` are absorbed by their longer neighbour, and each remaining run is a Segment.
+(None). Each frame takes the decision of the window centred on it; frames where the arm rests
+(:func:`rest_frames`) are "no action" too, whatever the HMMs say: models trained on actions
+only score a still, noisy arm as well as a slow action, so the likelihood threshold alone never
+fires between actions. Runs shorter than `min_frames` are absorbed by their longer neighbour,
+and each remaining run is a Segment.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from scipy.ndimage import median_filter, uniform_filter1d
 
 from domains.errors import InputError
 
@@ -33,6 +37,66 @@ class Segment:
     action: str | None
     posterior: float
     posteriors: dict[str, float] = field(default_factory=dict)
+
+
+#: Joint angles are smoothed over this long (s) before judging rest: longer than tracker noise,
+#: glitches and tremor, shorter than the shortest rest between actions.
+REST_SMOOTH_S = 1.0
+#: The rest posture is read from the stream's first and last this long (s): a demonstrator
+#: starts and ends with the arm at rest.
+REST_EDGE_S = 1.0
+#: Rest and work postures must be this well separated (Fisher ratio of the two classes of
+#: distance to the rest posture) for rest to be detected at all.
+REST_SEPARATION = 4.0
+
+
+def _otsu(d: np.ndarray, bins: int = 64) -> tuple[float, float]:
+    """Otsu threshold of 1-D values and the Fisher ratio of the two classes it splits."""
+    hist, edges = np.histogram(d, bins=bins)
+    mids = (edges[:-1] + edges[1:]) / 2
+    w0 = np.cumsum(hist)[:-1].astype(float)
+    w1 = hist.sum() - w0
+    m0 = np.cumsum(hist * mids)[:-1] / np.maximum(w0, 1)
+    m1 = ((hist * mids).sum() - np.cumsum(hist * mids)[:-1]) / np.maximum(w1, 1)
+    k = int(np.argmax(w0 * w1 * (m0 - m1) ** 2))
+    thr = float(edges[k + 1])
+    lo, hi = d[d <= thr], d[d > thr]
+    if lo.size < 2 or hi.size < 2:
+        return thr, 0.0
+    return thr, float((hi.mean() - lo.mean()) ** 2 / (lo.var() + hi.var() + 1e-12))
+
+
+def rest_frames(angles: np.ndarray, rate_hz: float = 20.0) -> np.ndarray:
+    """(T,) bool: frames where the arm is at its rest posture (all False when none is seen).
+
+    angles: (T,k) joint angles (rad). The rest posture is the median smoothed posture of the
+    stream's first and last REST_EDGE_S; a frame rests when its smoothed posture is nearer it
+    than the Otsu threshold of every frame's distance. Rest is detected only when the start and
+    the end agree (both below the threshold), rest and work are well apart (REST_SEPARATION)
+    and the arm moves less (median motion energy) near that posture than away from it: a stream that
+    begins or ends mid-action gets no rest frames.
+    """
+    a = np.asarray(angles, dtype=float)
+    n = a.shape[0]
+    edge = max(int(round(REST_EDGE_S * rate_hz)), 1)
+    if n < 4 * edge:
+        return np.zeros(n, dtype=bool)
+    # median first: tracker glitches are a few frames of 10-20 deg on one joint
+    med = median_filter(a, size=(5, 1), mode="nearest")
+    k = max(int(round(REST_SMOOTH_S * rate_hz)), 1)
+    sm = uniform_filter1d(med, k, axis=0, mode="nearest")
+    # motion energy: spread of the posture within the smoothing window (any frequency)
+    energy = np.sqrt(np.maximum(uniform_filter1d(med**2, k, axis=0, mode="nearest") - sm**2, 0.0).sum(axis=1))
+    first, last = np.median(sm[:edge], axis=0), np.median(sm[-edge:], axis=0)
+    rest = np.median(np.concatenate([sm[:edge], sm[-edge:]]), axis=0)
+    d = np.linalg.norm(sm - rest, axis=1)
+    thr, separation = _otsu(d)
+    near = d <= thr
+    if (separation < REST_SEPARATION or near.all()
+            or max(np.linalg.norm(first - rest), np.linalg.norm(last - rest)) > thr
+            or np.median(energy[near]) >= np.median(energy[~near])):
+        return np.zeros(n, dtype=bool)
+    return np.asarray(near)
 
 
 def frame_labels(decisions: np.ndarray, n_frames: int, window: int) -> np.ndarray:
@@ -94,7 +158,8 @@ def spot(
         )
     decisions, post = recognizer.window_decisions(angles, part_probs, tool_probs, window=window)
     n = angles.shape[0]
-    labels = frame_labels(decisions, n, window)
+    labels = frame_labels(decisions, n, window).copy()
+    labels[rest_frames(angles, float(getattr(stream, "rate_hz", 20.0)))] = -1
     frame_post = frame_labels(np.arange(decisions.shape[0]), n, window)
     out = []
     for lab, s, e in smooth_runs(labels, min_frames):

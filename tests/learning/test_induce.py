@@ -301,3 +301,54 @@ def test_bare_hand_actions_are_re_decided_by_the_steps_part() -> None:
     tool_act = SpottedAction(0, 40, "hammering", 0.7, {"hammering": 0.7, "inserting": 0.3})
     assert relabel(tool_act, "nut") == ("hammering", 0.7)  # a tool action keeps its label
     assert relabel(act, "unknown-part") == ("inserting", 0.5)
+
+
+class _AlwaysSomeAction:
+    """A spotter whose window models never say "no action": resting windows look like aligning
+    (what the paper HMMs did on simulated idle time), windows in a true action like that action."""
+
+    labels = ["aligning", "hammering", "inserting"]
+
+    def __init__(self, segments) -> None:
+        self.segments = segments
+
+    def window_decisions(self, angles, part_probs=None, tool_probs=None, window=15):
+        n = angles.shape[0] - window + 1
+        post = np.tile([0.8, 0.1, 0.1], (n, 1))
+        for a, b, action in self.segments:
+            k = self.labels.index(action)
+            post[max(a - window // 2, 0):max(b - window // 2, 0)] = np.roll([0.8, 0.1, 0.1], k)
+        return np.argmax(post, axis=1), post
+
+    def spot(self, stream, part_probs=None, tool_probs=None, *, min_frames=10):
+        from learning.actions.spotting import spot
+
+        return spot(self, stream, part_probs, tool_probs, window=15, min_frames=min_frames)
+
+
+def test_resting_arm_is_not_spotted_as_an_action() -> None:
+    from perception.sim.human import simulate_session
+
+    s = simulate_session(["inserting", "hammering"], subject=1, seed=3)
+    got = spot_actions(s.stream, _AlwaysSomeAction(s.segments), 2)
+    assert [a.action for a in got] == ["inserting", "hammering"]
+    for act, (a, b, _) in zip(got, s.segments, strict=True):
+        assert act.start <= a and b <= act.end and (act.end - act.start) < 2 * (b - a) + 60
+
+
+def test_hmm_cache_key_carries_the_code_version(tmp_path, monkeypatch) -> None:
+    from learning import induce as ind
+
+    v = ind.model_version()
+    assert v.startswith(f"v{ind.MODEL_VERSION}-") and v == ind.model_version()
+    monkeypatch.setattr(ind, "MODEL_VERSION", ind.MODEL_VERSION + 1)
+    assert ind.model_version() != v
+    stale = tmp_path / "actions-paper-s0-n20"  # what older code wrote: must not be picked up
+    stale.mkdir()
+    (stale / "model.json").write_text("{}")
+    loaded = []
+    monkeypatch.setattr("learning.actions.hmm.HMMClassifier.load", classmethod(lambda cls, d: loaded.append(d)))
+    monkeypatch.setattr("learning.actions.hmm.HMMClassifier.fit", lambda self, s, lab: self)
+    monkeypatch.setattr("learning.actions.hmm.HMMClassifier.save", lambda self, d: d)
+    ind.trained_hmm(seed=0, cache_dir=tmp_path, per_action=1)
+    assert loaded == []

@@ -60,3 +60,27 @@ def test_rejects_streams_shorter_than_the_window() -> None:
         rec.spot(np.zeros((10, 2)))
     with pytest.raises(InputError, match="NaN"):
         rec.spot(np.full((30, 2), np.nan))
+
+
+def test_rest_between_simulated_actions_is_found_and_no_action_frame_is_rest() -> None:
+    from learning.actions.spotting import _runs, rest_frames
+    from perception.sim.human import simulate_session
+
+    for seed, subject in ((0, 0), (1, 2)):
+        s = simulate_session(["inserting", "hammering", "aligning"], subject=subject, seed=seed)
+        rest = rest_frames(s.angles, 20.0)
+        for a, b, _ in s.segments:
+            assert not rest[a:b].any()
+        assert rest[: s.segments[0][0] - 25].all()  # the idle start, before the approach
+        moving = [r for r in _runs(rest.astype(int)) if r[0] == 0]
+        assert len(moving) == 3
+
+
+def test_no_rest_when_the_stream_neither_starts_nor_ends_still() -> None:
+    from learning.actions.spotting import rest_frames
+
+    rng = np.random.default_rng(2)
+    t = np.arange(200) / 20
+    moving = np.stack([np.sin(2 * np.pi * 1.5 * t), np.cos(2 * np.pi * 0.7 * t)], 1)
+    parked = np.concatenate([moving[:60], np.full((80, 2), 3.0), moving[60:120]]) + rng.normal(0, 0.05, (200, 2))
+    assert not rest_frames(parked, 20.0).any()
