@@ -488,18 +488,6 @@ class Executor:
         )
         self._lift(arm, 0.10, 0.8)
 
-    def _observe_held(self, arm: str, part: str) -> FloatArray:
-        """T_grasp_part of a part in hand: the marker's observed position, the orientation of an
-        upright overhead grasp with the observed yaw (a marker far from the model origin would
-        otherwise turn its rotation noise into position error)."""
-        T_grip = self.drivers[arm].gripper_pose()
-        T_obs = inv(T_grip) @ self.tracker.observe(part)
-        M = self.objects[part].markers[0]
-        marker_pos = (T_obs @ M)[:3, 3]
-        T = upright(T_obs, self._grasp_of[part])
-        T[:3, 3] = marker_pos - T[:3, :3] @ M[:3, 3]
-        return T
-
     def _observe_on_table(self, oid: str) -> FloatArray:
         """A fixed object's observed pose, levelled: it lies flat on the table the robot knows."""
         T = self.tracker.observe(oid)
@@ -530,7 +518,9 @@ class Executor:
             self.pick(arm, part)
         # the part in hand: where the marker says, but upright in the gripper (an overhead grasp
         # of a part standing upright: only its position and yaw in the hand are uncertain)
-        T_grip_part = self._observe_held(arm, part)
+        T_grip_part = upright(
+            inv(self.drivers[arm].gripper_pose()) @ self.tracker.observe(part), self._grasp_of[part]
+        )
         T_tcp_gripper = inv(T_grip_part @ T_PART_TCP)
         # a symmetric part may end in any of its symmetric poses: take the one nearest the wrist
         T_ref = self._observe_on_table(st.frame)
@@ -569,15 +559,8 @@ class Executor:
         """Before letting go: look at the part in hand against the reference, shift by the lateral error."""
         assert st.part is not None
         for _ in range(rounds):
-            S_obs = inv(T_ref) @ self.drivers[arm].gripper_pose() @ self._observe_held(arm, st.part)
+            S_obs = inv(T_ref) @ self.tracker.observe(st.part)
             d_ref = np.array([goal[0, 3] - S_obs[0, 3], goal[1, 3] - S_obs[1, 3], 0.0])
-            if LOG.isEnabledFor(logging.DEBUG):
-                S_true = inv(self.world.pose(st.frame or "")) @ self.world.pose(st.part)
-                LOG.debug(
-                    "correct: observed lateral %s mm, true %s mm",
-                    np.round(d_ref[:2] * 1e3, 2),
-                    np.round((goal[:2, 3] - S_true[:2, 3]) * 1e3, 2),
-                )
             if np.linalg.norm(d_ref) <= CORRECT_TOL:
                 return
             d = T_ref[:3, :3] @ d_ref
