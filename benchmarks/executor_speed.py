@@ -2,7 +2,8 @@
 
 Runs the six actions of the paper's script (inserting bolt, hammering, wrenching, aligning nut,
 inserting screw, screwing; with the operator's tool mounts) and prints simulated time, wall time
-and their ratio per trial. Usage: .venv/bin/python benchmarks/executor_speed.py [TRIALS]
+and their ratio per trial. Usage: PYTHONSAFEPATH=1 .venv/bin/python benchmarks/executor_speed.py [TRIALS]
+(PYTHONSAFEPATH keeps benchmarks/perception.py from shadowing the perception package.)
 """
 
 from __future__ import annotations
