@@ -181,8 +181,10 @@ def _solve_with_up_tcr(domain: Domain, problem: Problem, planner: str, timeout: 
         TrajectoryConstraintsRemover,
     )
     from unified_planning.io import PDDLReader
-    from unified_planning.shortcuts import OneshotPlanner
+    from unified_planning.shortcuts import OneshotPlanner, get_environment
 
+    # UP prints engine credits to the sys.stdout it saw first, which may be closed by now.
+    get_environment().credits_stream = None
     up_name = planner[3:] if planner.startswith("up:") else _UP_NAMES.get(planner, planner)
     d, p = compile_negative_preconditions(domain, problem)  # TCR takes positive conditions only
     d, p, back = avoid_name_clashes(d, p)
