@@ -163,6 +163,7 @@ def stage_actions(run: Run) -> str:
     part_probs, tool_probs = ind.object_evidence(run.objects["recognised"])
     spotted = ind.spot_actions(demo.stream, recognizer, len(demo.states), part_probs, tool_probs)
     run.objects["spotted"] = spotted
+    run.objects["action_recognizer"] = recognizer
     t = demo.stream.t
     run.data["actions"] = {
         "samples": int(len(t)),
@@ -192,8 +193,11 @@ def stage_scripts(run: Run) -> str:
                      np.asarray(assembled)[:, :3], p))
         return np.asarray(est.matrix, dtype=float), float(est.fitness)
 
+    # Motion alone cannot tell inserting from aligning: re-decide bare-hand steps by their part,
+    # as `pad learn` does.
+    relabel = ind.part_relabeler(run.objects["action_recognizer"].priors)
     script = ind.induce(demo, run.objects["recognised"], run.objects["spotted"], run.objects["catalogue"],
-                        estimate=estimate, seed=run.config.seed)
+                        estimate=estimate, relabel=relabel, seed=run.config.seed)
     write_skill_script(run.out / "scripts.json", script)
     run.objects["script"] = script
     run.objects["registrations"] = regs
