@@ -10,7 +10,7 @@ previous state is kept (the paper keeps "the one that reflects the actual rotati
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -18,7 +18,15 @@ from scipy.spatial import cKDTree
 from domains.catalogue import Symmetry
 from domains.errors import CloudError, InputError
 from domains.state import AssemblyState
-from perception.registration import Registration, choose_voxel, points_colours, register
+from perception.registration import (
+    Registration,
+    choose_voxel,
+    clean_pcd,
+    icp_point_to_plane,
+    points_colours,
+    prepare,
+    register,
+)
 
 
 @dataclass(frozen=True)
@@ -55,10 +63,10 @@ class StateEstimate:
 
 #: Pose-distance handicap (rad-equivalent) of a reference registration other than the best.
 REFERENCE_PENALTY = 0.3
-
-
-#: Pose-distance handicap (rad-equivalent) of a reference registration other than the best.
-REFERENCE_PENALTY = 0.3
+#: Grid of the screw-motion search from the previous state: turns per symmetry sector, and
+#: the axial step in voxels.
+SCREW_TURNS = 12
+SCREW_STEP_VOXELS = 0.5
 
 
 def euler_deg(t: np.ndarray) -> tuple[float, float, float]:
@@ -99,7 +107,12 @@ def estimate_state(
     assembled part. part_frame / reference_frame: (4,4) pose of each part's own frame in its
     model's coordinates (identity when the models are in the parts' frames). previous: (4,4)
     state before the action (S_{i-1}; identity when None), used to pick among the
-    symmetry-equivalent solutions. symmetry: the part's rotational symmetry (model frame).
+    symmetry-equivalent solutions. symmetry: the part's rotational symmetry (in the part's own
+    frame). With both `previous` and `symmetry`, the action is taken to keep the part's axis
+    (a demonstrated action turns and slides a part, it does not flip it): solutions whose axis
+    turned by more than 90 degrees from the previous state's are dropped, and when none is left
+    the state is searched for by a screw motion (turn about, slide along the axis) from the
+    previous state, refined by ICP.
     """
     f_p = np.eye(4) if part_frame is None else np.asarray(part_frame, dtype=np.float64)
     f_r = np.eye(4) if reference_frame is None else np.asarray(reference_frame, dtype=np.float64)
@@ -130,13 +143,26 @@ def estimate_state(
     if symmetry is not None:
         options += [t for t, fit in reg_p.candidates if fit >= 0.9 * reg_p.fitness]
         sym = symmetry.rotations()
-    # g acts in the part model's frame: the part looks the same after t_p @ g.
+    # g acts in the part's own frame: the part looks the same after t_p @ f_p @ g.
     scored = [
         (pose_distance(st, prev) + pen, st)
         for t_r, pen in refs
-        for st in (np.linalg.inv(t_r @ f_r) @ t_p @ g @ f_p for t_p in options for g in sym)
+        for st in (np.linalg.inv(t_r @ f_r) @ t_p @ f_p @ g for t_p in options for g in sym)
     ]
     states = [st for _, st in scored]
+    if previous is not None and symmetry is not None and not symmetry.is_none:
+        a = _unit(symmetry.axis)
+        a_prev = prev[:3, :3] @ a
+        # The paper's "solution that reflects the actual rotation": the axis does not flip.
+        kept = [(d, st) for d, st in scored if float(a_prev @ (st[:3, :3] @ a)) > 0.0]
+        if kept:
+            scored = kept
+        else:  # every registration flips the part (a small visible patch): search from S_{i-1}
+            t_ra = reg_r.transform @ f_r
+            pts = residual if len(residual) >= 10 else points_colours(assembled_model)[0]
+            st, reg_p = _screw_search(part_model, pts, t_ra, f_p, prev, symmetry, v_p, reg_p)
+            scored = [(0.0, st)]
+            states.append(st)
     best = min(scored, key=lambda x: x[0])[1]
     rms = math.sqrt((reg_r.inlier_rmse**2 + reg_p.inlier_rmse**2) / 2.0)
     return StateEstimate(
@@ -166,6 +192,85 @@ def _unexplained(assembled: object, reference: object, reg: Registration) -> np.
     keep = d > max(3.0 * reg.inlier_rmse, 0.25 * reg.voxel)
     out = a_pts[keep]
     return out if a_rgb is None else np.hstack([out, a_rgb[keep]])
+
+
+def _unit(v: tuple[float, float, float]) -> np.ndarray:
+    a = np.asarray(v, dtype=np.float64)
+    return a / max(float(np.linalg.norm(a)), 1e-12)
+
+
+def _screw_search(
+    part_model: object,
+    patch: np.ndarray,
+    t_asm_ref: np.ndarray,
+    f_p: np.ndarray,
+    prev: np.ndarray,
+    symmetry: Symmetry,
+    voxel: float,
+    reg_p: Registration,
+) -> tuple[np.ndarray, Registration]:
+    """The state prev @ (turn about, slide along the symmetry axis) that best explains `patch`.
+
+    patch: (N,3+) assembled points attributed to the part; t_asm_ref: (4,4) reference part's
+    frame in the assembled model. Returns the ICP-refined state and a Registration of the part
+    model onto the assembled model at that state. Scored by the share of the patch within one
+    voxel of the part model (the patch is what the part shows; the rest may be hidden).
+    """
+    model = prepare(clean_pcd(part_model, "part model"), voxel)
+    m_pts, m_nrm, tree = np.asarray(model.down.points), np.asarray(model.down.normals), model.down_tree
+    x = np.asarray(patch, dtype=np.float64)[:, :3]
+    x = x[np.linspace(0, len(x) - 1, min(len(x), 1500)).astype(int)]
+    a, p = _unit(symmetry.axis), np.asarray(symmetry.point, dtype=np.float64)
+    # The slide is bounded by the part's own length along its axis.
+    along = (m_pts - f_p[:3, 3]) @ f_p[:3, :3] @ a
+    length = float(along.max() - along.min())
+    slides = np.arange(-length, length + 1e-9, SCREW_STEP_VOXELS * voxel)
+    turns = [2.0 * math.pi * k / (SCREW_TURNS * max(1, symmetry.order)) for k in range(SCREW_TURNS)]
+
+    def motion(turn: float, slide: float) -> np.ndarray:
+        m = np.eye(4)
+        m[:3, :3] = _axis_angle(a, turn)
+        m[:3, 3] = p - m[:3, :3] @ p + slide * a
+        return m
+
+    def model_pose(state: np.ndarray) -> np.ndarray:  # part model -> assembled coordinates
+        return t_asm_ref @ state @ np.linalg.inv(f_p)
+
+    best: tuple[float, float, np.ndarray] | None = None
+    for turn in turns:
+        for slide in slides:
+            st = prev @ motion(turn, float(slide))
+            inv = np.linalg.inv(model_pose(st))
+            d, _ = tree.query(x @ inv[:3, :3].T + inv[:3, 3], k=1, distance_upper_bound=voxel)
+            score = float(np.isfinite(d).mean())
+            # Ties go to the smaller motion (the prior: the part moved as little as it must).
+            key = (score, -abs(float(slide)) - abs(turn) * voxel)
+            if best is None or key > best[:2]:
+                best = (key[0], key[1], st)
+    assert best is not None  # slides and turns are never empty
+    pose = model_pose(best[2])
+    # ICP of the patch onto the model (the patch is a subset of the model's surface).
+    inv = np.linalg.inv(pose)
+    local = x @ inv[:3, :3].T + inv[:3, 3]
+    c = np.eye(4)
+    for dist in (2.0 * voxel, voxel):
+        c = icp_point_to_plane(local, m_pts, m_nrm, tree, c, dist, 30)
+    refined = pose @ np.linalg.inv(c)
+    state = np.linalg.inv(t_asm_ref) @ refined @ f_p
+    # ICP on a small patch may tilt the part: keep it only if the axis stays put.
+    if float((prev[:3, :3] @ a) @ (state[:3, :3] @ a)) < math.cos(math.radians(10.0)):
+        state, refined = best[2], pose
+    inv = np.linalg.inv(refined)
+    d, _ = tree.query(x @ inv[:3, :3].T + inv[:3, 3], k=1, distance_upper_bound=voxel)
+    inl = np.isfinite(d)
+    rmse = float(np.sqrt(np.mean(d[inl] ** 2))) if inl.any() else float("inf")
+    moved = m_pts @ refined[:3, :3].T + refined[:3, 3]
+    dp, _ = cKDTree(x).query(moved, k=1, distance_upper_bound=voxel)
+    reg = replace(
+        reg_p, transform=refined, fitness=float(np.isfinite(dp).mean()), inlier_rmse=rmse,
+        voxel=voxel, candidates=(), coverage=float(inl.mean()),
+    )
+    return state, reg
 
 
 def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:

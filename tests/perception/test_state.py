@@ -78,3 +78,44 @@ def test_rejects_malformed_previous_state() -> None:
     board, part = _pts(BOARD, 2000), _pts(PEG, 500)
     with pytest.raises(InputError, match="4x4"):
         estimate_state(part, board, board, previous=np.eye(3))
+
+
+def _screw_mesh() -> o3d.geometry.TriangleMesh:
+    """A screw-like part in its own frame: 10 mm shank z = 0..0.05, 20 mm head z = 0.05..0.058."""
+    shank = o3d.geometry.TriangleMesh.create_cylinder(0.005, 0.05, 32).translate((0, 0, 0.025))
+    head = o3d.geometry.TriangleMesh.create_cylinder(0.010, 0.008, 32).translate((0, 0, 0.054))
+    tab = o3d.geometry.TriangleMesh.create_box(0.018, 0.004, 0.004).translate((-0.009, -0.002, 0.058))
+    return shank + head + tab
+
+
+def test_screw_search_finds_sunk_part_from_its_visible_head() -> None:
+    """Only the head shows (the shank is inside the board): slide 40 mm and turn 30 deg from S_{i-1}."""
+    from domains.catalogue import Symmetry as Sym
+    from perception.registration import Registration
+    from perception.state import _screw_search
+
+    part = _pts(_screw_mesh(), 6000)
+    truth = _pose(-0.045, 0.0, -0.040, 30.0)
+    prev = _pose(-0.045, 0.0, 0.0, 0.0)
+    t_asm_ref = _pose(0.3, -0.1, 0.05, 137.0)
+    moved = part @ truth[:3, :3].T + truth[:3, 3]
+    head = moved[moved[:, 2] > 0.0101]  # the board's top is at z = 0 in its frame
+    patch = head @ t_asm_ref[:3, :3].T + t_asm_ref[:3, 3]
+    patch += np.random.default_rng(3).normal(scale=0.0003, size=patch.shape)
+    reg0 = Registration(np.eye(4), 0.0, 1.0, 0.002)
+    state, reg = _screw_search(part, patch, t_asm_ref, np.eye(4), prev, Sym((0, 0, 1), 2), 0.002, reg0)
+    assert state[:3, 3] * 1000 == pytest.approx(truth[:3, 3] * 1000, abs=1.0)
+    err = min(rotation_angle(state @ g, truth) for g in Sym((0, 0, 1), 2).rotations())
+    assert math.degrees(err) < 3.0
+    assert reg.coverage > 0.9 and np.allclose(reg.transform, t_asm_ref @ state)
+
+
+def test_symmetric_part_never_flips_its_axis_from_previous_state() -> None:
+    board, part = _pts(BOARD, 20000), _pts(_screw_mesh(), 4000)
+    truth = _pose(0.043, 0.0, -0.03, 0.0)
+    est = estimate_state(
+        part, board, _assembled(board, part, truth, 4), previous=_pose(0.043, 0.0, 0.0, 0.0),
+        symmetry=Symmetry((0.0, 0.0, 1.0), 2), seed=0,
+    )
+    assert est.matrix[2, 2] > 0.0  # the part's axis still points up the board's z
+    assert est.matrix[2, 3] == pytest.approx(-0.03, abs=0.003)
