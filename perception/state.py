@@ -67,6 +67,8 @@ REFERENCE_PENALTY = 0.3
 #: the axial step in voxels.
 SCREW_TURNS = 12
 SCREW_STEP_VOXELS = 0.5
+#: Share of the visible patch the screw-motion solution must explain beyond the registration's.
+SCREW_MARGIN = 0.05
 
 
 def euler_deg(t: np.ndarray) -> tuple[float, float, float]:
@@ -155,14 +157,21 @@ def estimate_state(
         a_prev = prev[:3, :3] @ a
         # The paper's "solution that reflects the actual rotation": the axis does not flip.
         kept = [(d, st) for d, st in scored if float(a_prev @ (st[:3, :3] @ a)) > 0.0]
+        # The action's own motion from S_{i-1} (turn about and slide along the axis): used
+        # when every registration flips the part, or when it explains the part's visible
+        # patch clearly better than the registration does (a small patch misleads FPFH).
+        t_ra = reg_r.transform @ f_r
+        pts = residual if len(residual) >= 10 else points_colours(assembled_model)[0]
+        st, reg_s = _screw_search(part_model, pts, t_ra, f_p, prev, symmetry, v_p, reg_p)
+        states.append(st)
         if kept:
             scored = kept
-        else:  # every registration flips the part (a small visible patch): search from S_{i-1}
-            t_ra = reg_r.transform @ f_r
-            pts = residual if len(residual) >= 10 else points_colours(assembled_model)[0]
-            st, reg_p = _screw_search(part_model, pts, t_ra, f_p, prev, symmetry, v_p, reg_p)
-            scored = [(0.0, st)]
-            states.append(st)
+            reg_best = min(kept, key=lambda x: x[0])[1]
+            pose = t_ra @ reg_best @ np.linalg.inv(f_p)
+            if reg_s.coverage > _patch_coverage(part_model, pts, pose, v_p) + SCREW_MARGIN:
+                scored, reg_p = [(0.0, st)], reg_s
+        else:
+            scored, reg_p = [(0.0, st)], reg_s
     best = min(scored, key=lambda x: x[0])[1]
     rms = math.sqrt((reg_r.inlier_rmse**2 + reg_p.inlier_rmse**2) / 2.0)
     return StateEstimate(
@@ -199,6 +208,19 @@ def _unit(v: tuple[float, float, float]) -> np.ndarray:
     return a / max(float(np.linalg.norm(a)), 1e-12)
 
 
+def _patch_coverage(part_model: object, patch: np.ndarray, pose: np.ndarray, voxel: float) -> float:
+    """Share of `patch` (N,3+) within one voxel of the part model moved by `pose` (4,4)."""
+    m_pts = np.asarray(prepare(clean_pcd(part_model, "part model"), voxel).down.points)
+    x = _strided(np.asarray(patch, dtype=np.float64)[:, :3])
+    inv = np.linalg.inv(pose)
+    d, _ = cKDTree(m_pts).query(x @ inv[:3, :3].T + inv[:3, 3], k=1, distance_upper_bound=voxel)
+    return float(np.isfinite(d).mean())
+
+
+def _strided(x: np.ndarray, n: int = 1500) -> np.ndarray:
+    return x[np.linspace(0, len(x) - 1, min(len(x), n)).astype(int)]
+
+
 def _screw_search(
     part_model: object,
     patch: np.ndarray,
@@ -218,8 +240,7 @@ def _screw_search(
     """
     model = prepare(clean_pcd(part_model, "part model"), voxel)
     m_pts, m_nrm, tree = np.asarray(model.down.points), np.asarray(model.down.normals), model.down_tree
-    x = np.asarray(patch, dtype=np.float64)[:, :3]
-    x = x[np.linspace(0, len(x) - 1, min(len(x), 1500)).astype(int)]
+    x = _strided(np.asarray(patch, dtype=np.float64)[:, :3])
     a, p = _unit(symmetry.axis), np.asarray(symmetry.point, dtype=np.float64)
     # The slide is bounded by the part's own length along its axis.
     along = (m_pts - f_p[:3, 3]) @ f_p[:3, :3] @ a
