@@ -170,7 +170,9 @@ def stage_actions(run: Run) -> str:
         "segments": [{"start": int(s.start), "end": int(s.end), "t_start_s": round(float(t[s.start]), 2),
                       "t_end_s": round(float(t[min(s.end, len(t)) - 1]), 2),
                       "action": s.action, "posterior": round(float(s.confidence), 3)} for s in spotted],
-        "evidence": "HMMs (paper configuration, simulated subject 0) fused with the recognised parts and tools",
+        "evidence": ("HMMs (paper configuration, simulated subject 0) fused with the recognised parts and "
+                     "tools; bare-hand labels (inserting/aligning) are re-decided by each step's part in "
+                     "the skill scripts below"),
     }
     return f"{len(spotted)} actions: {', '.join(s.action for s in spotted)}"
 
