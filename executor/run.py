@@ -26,7 +26,7 @@ from domains.catalogue import Catalogue
 from domains.errors import ExecutionError
 from domains.state import AssemblyState
 from executor import ik
-from executor.contacts import AssemblyPhysics, no_contact_pairs
+from executor.contacts import AssemblyPhysics, no_contact_pairs, part_extent
 from executor.frames import (
     FloatArray,
     angle_between,
@@ -57,6 +57,11 @@ SLOWDOWN = {"wrenching": 3.0, "screwing": 2.0, "inserting": 1.5, "aligning": 1.5
 #: Before releasing a carried part the robot corrects lateral errors larger than this (m), seen
 #: by looking at the part against its reference (a visual servoing step).
 CORRECT_TOL = 0.0008
+#: A carried part whose goal leaves its tip above the hole is pressed this far (m) into it to
+#: feel whether it is over the hole (the gripper goes down) or on the board (it stalls).
+PROBE_BELOW = 0.004
+#: ... and is taken to be over the hole when the gripper gets this close (m) to the pressed depth.
+PROBE_BLOCKED = 0.0005
 #: Tools are fixed this far (m) beyond the grasp centre: at the finger tips.
 TOOL_GRIP_DEPTH = 0.03
 
@@ -544,9 +549,26 @@ class Executor:
             self.drivers[arm].gripper_pose()[:3, 3],
             T_end[:3, 3],
         )
-        if st.action == "inserting":
-            self._search(arm, T_end)
-        self._correct(st, arm, T_ref, goal)
+        probe = self._probe_depth(st, goal) if st.action == "inserting" else 0.0
+        if probe > 0.0:
+            # the goal leaves the tip above the hole (a screw through a nut): press it on into the
+            # hole, searching where the board stops it, then back up to S'i; the contact found it
+            # better than the marker can, so no visual correction follows
+            T_probe = trans(0, 0, -probe) @ T_end
+            lag = self.drivers[arm].gripper_pose()[:3, 3] - T_end[:3, 3]  # the servo's, in free air
+            self._move(arm, T_probe, 0.5)
+            # in the hole the gripper sags below its command; on the board it stalls above it
+            found = self._search(arm, T_probe, blocked=PROBE_BLOCKED)
+            LOG.debug("probe %.1f mm: %s", probe * 1e3, found is not None)
+            if found is not None:
+                self._move(arm, trans(0, 0, probe) @ self._centre(arm, found, lag), 0.5)
+            else:
+                self._move(arm, T_end, 0.5)
+                self._correct(st, arm, T_ref, goal)
+        else:
+            if st.action == "inserting":
+                self._search(arm, T_end)
+            self._correct(st, arm, T_ref, goal)
         self._do(self.drivers[arm].hold(0.15))
         self.world.release(arm)
         self.physics.try_seat(part)
@@ -567,13 +589,51 @@ class Executor:
             self._move(arm, trans(*d) @ self.drivers[arm].gripper_pose(), 0.4)
             self._do(self.drivers[arm].hold(0.1))
 
+    def _probe_depth(self, st: GroundedStep, goal: FloatArray) -> float:
+        """How far (m) to press the part below S'i so its tip enters the hole it stands over (0: it does at S'i)."""
+        assert st.part is not None and st.frame is not None
+        lo, _, _ = part_extent(self.world, st.part)
+        for s in self.world.sockets:
+            if s.owner != st.frame:
+                continue
+            T = inv(s.T_owner_mouth) @ goal
+            if np.hypot(T[0, 3], T[1, 3]) > s.radius:
+                continue
+            bottom = float(T[2, 3] + lo * T[2, 2])
+            return bottom + PROBE_BELOW if bottom > -PROBE_BELOW else 0.0
+        return 0.0
+
+    def _centre(self, arm: str, T: FloatArray, lag: FloatArray, reach: float = 0.002) -> FloatArray:
+        """With the tip in a hole at commanded pose T: feel its walls along x and y, return T moved to mid-way.
+
+        Proprioception: where the gripper stops when pushed ``reach`` (m) sideways each way; ``lag``
+        (3,) is the gripper's offset from its command in free air (m).
+        """
+        drv = self.drivers[arm]
+        shift = np.zeros(3)
+        for axis in (0, 1):
+            stops = []
+            for sign in (1.0, -1.0):
+                d = np.zeros(3)
+                d[axis] = sign * reach
+                self._move(arm, trans(*d) @ T, 0.3)
+                self._do(drv.hold(0.1))
+                stops.append(drv.gripper_pose()[axis, 3])
+            self._move(arm, T, 0.2)
+            shift[axis] = 0.5 * (stops[0] + stops[1]) - T[axis, 3] - lag[axis]
+        LOG.debug("centred in the hole by %s mm", np.round(shift * 1e3, 2))
+        return trans(*shift) @ T
+
     def _search(
         self, arm: str, T_end: FloatArray, blocked: float = 0.002, points: int = 30
-    ) -> None:
-        """Spiral search when the part stops above its goal depth (proprioception: the gripper height)."""
+    ) -> FloatArray | None:
+        """Spiral search when the part stops above its goal depth (proprioception: the gripper height).
+
+        Returns the commanded gripper pose where the part went down (None: not found).
+        """
         drv = self.drivers[arm]
         if drv.gripper_pose()[2, 3] - T_end[2, 3] <= blocked:
-            return
+            return T_end
         golden = np.pi * (3.0 - np.sqrt(5.0))
         for k in range(1, points + 1):
             r = 0.0007 * np.sqrt(k)
@@ -582,7 +642,8 @@ class Executor:
             self._move(arm, trans(0, 0, 0.004) @ T, 0.25)
             self._move(arm, trans(0, 0, -0.002) @ T, 0.3)
             if drv.gripper_pose()[2, 3] - T_end[2, 3] <= blocked:
-                return
+                return T
+        return None
 
     def hammer(self, st: GroundedStep) -> None:
         """hammering: strikes on the bolt's head where it is observed now."""

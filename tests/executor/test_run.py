@@ -85,3 +85,19 @@ def test_a_step_without_primitive_is_reported_as_such(cat, prims):
     script = read_skill_script(PAPER)
     rep = ex.execute(ground(parse_plan("(inserting bolt baseboard left-gripper)"), script))
     assert rep.failure["cause"] == "no-primitive" and rep.steps[0].attempts == 0
+
+
+def test_insertion_presses_a_screw_through_the_nut_into_its_hole_but_not_a_bolt(cat):
+    script = read_skill_script(PAPER)
+    setup = random_setup(cat, ["baseboard", "bolt", "nut", "screw"], np.random.default_rng(0))
+    ex = Executor(cat, setup, {}, robot=None)
+    screw, bolt = (
+        ground(parse_plan(plan), script)[0]
+        for plan in (
+            "(inserting screw cp4 left-gripper)",
+            "(inserting bolt baseboard left-gripper)",
+        )
+    )
+    # the screw's goal leaves its tip on top of the nut, 8 mm above the board: pressed 4 mm into the hole
+    assert ex._probe_depth(screw, screw.goal) == pytest.approx(0.012, abs=1e-4)
+    assert ex._probe_depth(bolt, bolt.goal) == 0.0  # the bolt's goal is deep in its hole already
