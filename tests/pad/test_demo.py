@@ -129,7 +129,9 @@ def test_quick_demo_exits_0_and_writes_every_artefact(tmp_path: Path) -> None:
     figures = {Path(p).name for ps in summary["figures"].values() for p in ps}
     assert {"recognition-overlays.png", "confusion-objects.png", "confusion-actions.png",
             "registration-overlays.png"} <= figures
-    assert any(f.startswith("gmr-") for f in figures) and any(f.startswith("keyframe-") for f in figures)
+    assert any(f.startswith("gmr-") for f in figures)
+    keyframes = [Path(p) for ps in summary["figures"].values() for p in ps if Path(p).parent.name == "keyframes"]
+    assert keyframes and all(p.suffix == ".png" for p in keyframes)
     execution = json.loads((out / "execution.json").read_text())
     assert execution["success"] and all(s["success"] for s in execution["steps"])
 

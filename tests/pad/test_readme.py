@@ -35,7 +35,8 @@ COMMANDS = _commands()
 def _run(line: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     # Run through a shell so the README's variables work; `pad` is this interpreter's.
     pad = f"{shlex.quote(sys.executable)} -m pad"
-    script = line.replace(".venv/bin/pad", pad)
+    # The set-up step is what this test environment already did.
+    script = line.replace("./setup.sh && ", "").replace(".venv/bin/pad", pad)
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"), PYTHONPATH=str(REPO))
     return subprocess.run(["bash", "-c", script], cwd=cwd, capture_output=True, text=True, env=env, timeout=1800)
 
@@ -79,12 +80,12 @@ def _commands_in(block: str) -> list[tuple[str, str]]:
 
 
 @pytest.mark.slow
-def test_long_readme_commands_run_with_quick(tmp_path: Path) -> None:
+def test_every_readme_command_runs_in_order_long_ones_quick(tmp_path: Path) -> None:
     cwd = _workdir(tmp_path)
-    for sub, line in COMMANDS:
-        if sub in FAST:
-            continue
-        if sub in {"demo", "reproduce"} and "--quick" not in line:
-            line += " --quick"
-        proc = _run(line, cwd)
-        assert proc.returncode in (0, 1) if sub == "demo" else proc.returncode == 0, f"{line}\n{proc.stderr[-2000:]}"
+    for text in re.findall(r"```bash\n(.*?)```", README.read_text(encoding="utf-8"), flags=re.S):
+        prelude = [ln for ln in text.splitlines() if re.match(r"^[A-Z]+=", ln.strip())]
+        for sub, line in _commands_in(text):
+            if sub in {"demo", "reproduce"} and "--quick" not in line:
+                line += " --quick"
+            proc = _run("\n".join([*prelude, line]), cwd)
+            assert proc.returncode == 0, f"{line}\n{proc.stderr[-2000:]}"
