@@ -181,26 +181,39 @@ def _states_summary(results: list[dict[str, Any]]) -> dict[str, Any]:
     return {"rows": rows, "markdown": "\n".join(lines)}
 
 
-def _t5_plot(summary: dict[str, Any], out: Path) -> list[Path]:
+def _paired_bars(
+    path: Path, labels: list[str], ours: list[float], paper: list[float], *, paper_label: str,
+    ylabel: str, rotation: int, width: float, ylim: tuple[float, float] | None = None,
+) -> list[Path]:
+    """A PNG of our figures next to the paper's, one pair of bars per label."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = summary["rows"]
-    x = np.arange(len(rows))
-    fig, ax = plt.subplots(figsize=(7, 3.5))
-    ax.bar(x - 0.2, [r["rms_mm"] for r in rows], 0.4, label="ours")
-    ax.bar(x + 0.2, [r["paper_rms_mm"] for r in rows], 0.4, label="paper Table 5")
-    ax.set_xticks(x, [f"{r['step']} {r['action']}" for r in rows], rotation=20)
-    ax.set_ylabel("registration RMS (mm)")
+    x = np.arange(len(labels))
+    fig, ax = plt.subplots(figsize=(width, 3.5))
+    ax.bar(x - 0.2, ours, 0.4, label="ours")
+    ax.bar(x + 0.2, paper, 0.4, label=paper_label)
+    ax.set_xticks(x, labels, rotation=rotation)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
+    ax.set_ylabel(ylabel)
     ax.legend()
     fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "table5_rms.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return [path]
+
+
+def _t5_plot(summary: dict[str, Any], out: Path) -> list[Path]:
+    rows = summary["rows"]
+    return _paired_bars(
+        out / "table5_rms.png", [f"{r['step']} {r['action']}" for r in rows],
+        [r["rms_mm"] for r in rows], [r["paper_rms_mm"] for r in rows],
+        paper_label="paper Table 5", ylabel="registration RMS (mm)", rotation=20, width=7,
+    )
 
 
 def _states_plot(summary: dict[str, Any], out: Path) -> list[Path]:
@@ -325,26 +338,12 @@ def _t1_summary(results: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _t1_plot(summary: dict[str, Any], out: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     rows = summary["rows"]
-    x = np.arange(len(rows))
-    fig, ax = plt.subplots(figsize=(9, 3.5))
-    ax.bar(x - 0.2, [r["accuracy"] for r in rows], 0.4, label="ours")
-    ax.bar(x + 0.2, [r["paper"] for r in rows], 0.4, label="paper Table 1")
-    ax.set_xticks(x, [r["object"] for r in rows], rotation=30)
-    ax.set_ylim(0, 1.05)
-    ax.set_ylabel("recognition accuracy")
-    ax.legend()
-    fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "table1_accuracy.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return [path]
+    return _paired_bars(
+        out / "table1_accuracy.png", [r["object"] for r in rows],
+        [r["accuracy"] for r in rows], [r["paper"] for r in rows],
+        paper_label="paper Table 1", ylabel="recognition accuracy", rotation=30, width=9, ylim=(0, 1.05),
+    )
 
 
 TABLE1 = Table("table1", _t1_trials, run_table1, _t1_summary, _t1_plot)
