@@ -25,10 +25,10 @@ from perception.registration import (
     Prepared,
     clean_pcd,
     evaluate,
+    icp_point_to_plane,
     match_features,
     point_spacing,
     prepare,
-    refine_icp,
     sample_consensus,
     to_pcd,
 )
@@ -44,6 +44,18 @@ MIN_LOCAL_COVERAGE = 0.5
 LOCAL_RADIUS = 0.75
 #: Largest share of template points that lie, unexplained, in space the sensor saw through.
 MAX_FREE_SPACE = 0.15
+#: Clusters closer than this (m) are one: depth dropouts split shiny tools into pieces.
+CLUSTER_GAP = 0.025
+#: Hypotheses whose coarse-ICP score is this far below the acceptance score (or below the
+#: best hypothesis) skip the fine ICP stage: it moves scores by a few points, not by this.
+FINE_GATE = 0.15
+#: Screening of ICP starts: iterations, how many go on, and how far below the acceptance
+#: score (share of keypoints within a voxel) a start may be and still go on.
+SCREEN_ITERS = 6
+SCREEN_KEEP = 3
+SCREEN_GATE = 0.3
+#: Largest share of template points placed under the support surface.
+MAX_SUNK = 0.1
 #: Largest difference (rgb, [0,1]) of the mean colours of matched template and scene points.
 MAX_COLOUR_GAP = 0.12
 
@@ -98,16 +110,20 @@ class Recognizer:
         self.min_coverage = min_coverage
         self.max_iter = max_iter
         self.descriptor = descriptor
+        #: Diagnostics: when a list, every tried template's outcome is appended to it.
+        self._trace: list[tuple[str, int, str, float]] | None = None
         self._templates: list[_Template] = []
         for name, clouds in templates.items():
             views = clouds if isinstance(clouds, list | tuple) else [clouds]
             if not views:
                 raise RecognitionError(f"object {name!r} has no template")
-            for i, cloud in enumerate(views):
-                pcd = clean_pcd(cloud, f"template {name!r}[{i}]")
+            pcds = [clean_pcd(cloud, f"template {name!r}[{i}]") for i, cloud in enumerate(views)]
+            # One keypoint spacing per object, on a coarse grid: the scene cluster is then
+            # prepared once per spacing, not once per template view.
+            voxel = _object_voxel([np.asarray(p.points) for p in pcds])
+            for i, pcd in enumerate(pcds):
                 pts = np.asarray(pcd.points)
                 extent = float(np.linalg.norm(pts.max(0) - pts.min(0)))
-                voxel = object_voxel(pts)
                 prep = prepare(pcd, voxel, descriptor)
                 col = np.asarray(pcd.colors).mean(0) if pcd.has_colors() else None
                 self._templates.append(
@@ -129,21 +145,22 @@ class Recognizer:
         pts = np.asarray(pcd.points)
         rgb = np.asarray(pcd.colors) if pcd.has_colors() else None
         free = None if viewpoint is None else _FreeSpace(pts, np.asarray(viewpoint, dtype=np.float64))
-        above = _above_support(pts, self.seed)
+        above, support = _above_support(pts, self.seed)
         pts, rgb = pts[above], (rgb[above] if rgb is not None else None)
         if len(pts) < 10:
             return []
         spacing = point_spacing(pts)
         out: list[Detection] = []
-        for cluster in _clusters(pts, spacing):
-            out.extend(self._in_cluster(pts[cluster], None if rgb is None else rgb[cluster], free))
+        ctx = _Context(free, support)
+        for cluster in _clusters(pts, spacing, CLUSTER_GAP):
+            out.extend(self._in_cluster(pts[cluster], None if rgb is None else rgb[cluster], ctx))
         out.sort(key=lambda d: -d.score * (0.5 + 0.5 * d.coverage))
         return out
 
     # ------------------------------------------------------------------ per cluster
 
     def _in_cluster(
-        self, pts: np.ndarray, rgb: np.ndarray | None, free: _FreeSpace | None
+        self, pts: np.ndarray, rgb: np.ndarray | None, ctx: _Context
     ) -> list[Detection]:
         found: list[Detection] = []
         remaining = np.ones(len(pts), dtype=bool)
@@ -151,7 +168,7 @@ class Recognizer:
             idx = np.flatnonzero(remaining)
             if len(idx) < 30:
                 break
-            best = self._best(pts[idx], None if rgb is None else rgb[idx], len(pts), free)
+            best = self._best(pts[idx], None if rgb is None else rgb[idx], pts, ctx)
             if best is None:
                 break
             det, explained = best
@@ -160,7 +177,7 @@ class Recognizer:
         return found
 
     def _best(
-        self, pts: np.ndarray, rgb: np.ndarray | None, cluster_size: int, free: _FreeSpace | None
+        self, pts: np.ndarray, rgb: np.ndarray | None, cluster: np.ndarray, ctx: _Context
     ) -> tuple[Detection, np.ndarray] | None:
         ext = float(np.linalg.norm(pts.max(0) - pts.min(0)))
         mean_col = rgb.mean(0) if rgb is not None else None
@@ -184,11 +201,14 @@ class Recognizer:
                 except Exception:  # too few points at this resolution
                     continue
             sprep = cache[voxel]
-            res = self._match(tpl, sprep, scene_tree, pts, rgb, cluster_size, free, spacing)
+            res = self._match(tpl, sprep, scene_tree, pts, rgb, cluster, ctx, spacing)
             if res is None:
                 continue
             det, explained = res
-            quality = det.score * (0.5 + 0.5 * det.coverage)
+            # Within one cluster the interpretation that explains most of it wins: a small
+            # tool fitting well on part of a bigger one (a screwdriver along a drill's body)
+            # explains only that part.
+            quality = det.score * det.coverage
             if best is None or quality > best[0]:
                 best = (quality, det, explained)
         return None if best is None else (best[1], best[2])
@@ -200,10 +220,11 @@ class Recognizer:
         scene_tree: cKDTree,
         pts: np.ndarray,
         rgb: np.ndarray | None,
-        cluster_size: int,
-        free: _FreeSpace | None,
+        cluster: np.ndarray,
+        ctx: _Context,
         spacing: float,
     ) -> tuple[Detection, np.ndarray] | None:
+        """`pts`: the cluster's points no earlier instance explains; `cluster`: all of them."""
         voxel = tpl.prep.voxel
         # Inlier distance: the keypoint spacing, but never below twice the scene's point
         # spacing (sensor noise): small parts would otherwise score low for noise alone.
@@ -220,14 +241,45 @@ class Recognizer:
             keep=3,
         )
         tpl_pts = np.asarray(tpl.prep.fine.points)
+        # Coarse ICP on every hypothesis; the fine stage (most of the time) only for those
+        # that already come near the acceptance score.
+        # Starts: consensus hypotheses plus principal-axis alignments (a flat or sparse view,
+        # a shiny wrench of 200 points, has too few distinctive descriptors for consensus).
+        starts = [h[0] for h in hyps] + _principal_alignments(tpl_pts, pts)
+        # Cheap screening first, since ICP is most of the time: a few coarse iterations on the
+        # keypoints for every start; the full coarse stage for the best; the fine stage (on
+        # the half-voxel copies) only for those already near the acceptance score.
+        s_down, t_down = np.asarray(tpl.prep.down.points), np.asarray(sprep.down.points)
+        t_nrm = np.asarray(sprep.down.normals)
+        screened = []
+        for t0 in starts:
+            t = icp_point_to_plane(s_down, t_down, t_nrm, sprep.down_tree, t0, 2.0 * voxel, SCREEN_ITERS)
+            screened.append((evaluate(tpl.prep.down, sprep.down_tree, t, voxel)[0], t))
+        screened.sort(key=lambda c: -c[0])
+        coarse = []
+        for q0, t in screened[:SCREEN_KEEP]:
+            if q0 < self.min_score - SCREEN_GATE:
+                break
+            t = icp_point_to_plane(s_down, t_down, t_nrm, sprep.down_tree, t, 2.0 * voxel, 15)
+            t = icp_point_to_plane(s_down, t_down, t_nrm, sprep.down_tree, t, voxel, 15)
+            coarse.append((evaluate(tpl.prep.fine, scene_tree, t, tol)[0], t))
+        coarse.sort(key=lambda c: -c[0])
         best: tuple[float, np.ndarray, float] | None = None
-        for t0, _ in hyps:
-            t = refine_icp(tpl.prep, sprep, t0, voxel)
+        f_src = _strided(tpl_pts, 6000)
+        f_tgt = sprep.fine
+        for k, (q, t) in enumerate(coarse):
+            if q < self.min_score - FINE_GATE or (k > 0 and q < coarse[0][0] - FINE_GATE):
+                continue
+            t = icp_point_to_plane(
+                f_src, np.asarray(f_tgt.points), np.asarray(f_tgt.normals), sprep.fine_tree, t, voxel, 30
+            )
             fit, rmse = evaluate(tpl.prep.fine, scene_tree, t, tol)
             if best is None or fit > best[0]:
                 best = (fit, t, rmse)
+        if best is None and coarse:
+            best = (coarse[0][0], coarse[0][1], float("inf"))
         if best is None or best[0] < self.min_score:
-            return None
+            return self._reject(tpl, "score", best[0] if best else 0.0)
         fit, t, rmse = best
         moved = tpl_pts @ t[:3, :3].T + t[:3, 3]
         d_t, nn = scene_tree.query(moved, k=1, distance_upper_bound=tol)
@@ -237,31 +289,87 @@ class Recognizer:
             # averaged colours make single points differ while the surfaces agree.
             gap = np.abs(np.asarray(tpl.prep.fine.colors)[inl].mean(0) - rgb[nn[inl]].mean(0)).max()
             if float(gap) > MAX_COLOUR_GAP:
-                return None
+                return self._reject(tpl, f"colour {gap:.3f}", fit)
         d_s, _ = cKDTree(moved).query(pts, k=1, distance_upper_bound=1.5 * tol)
         explained = np.isfinite(d_s)
         coverage = float(explained.sum()) / max(1, len(pts))
         # An isolated cluster this instance does not mostly explain is another object
         # (e.g. a red block the size of a board's corner); skip the check in merged clusters.
-        isolated = len(pts) == cluster_size and len(pts) < 1.5 * len(tpl_pts)
+        isolated = len(pts) == len(cluster) and len(pts) < 1.5 * len(tpl_pts)
         if isolated and coverage < self.min_coverage:
-            return None
+            return self._reject(tpl, f"coverage {coverage:.2f}", fit)
         if rmse > 0.75 * tol or not math.isfinite(rmse):
-            return None
+            return self._reject(tpl, f"rmse {rmse / tol:.2f} tol", fit)
         # Around the instance, the scene must mostly be the instance: a small part's template
         # also fits on a patch of a bigger object (a screw on a red block's face).
-        local = np.linalg.norm(pts - moved.mean(axis=0), axis=1) < LOCAL_RADIUS * tpl.extent
-        if local.sum() >= 10 and float(explained[local].mean()) < MIN_LOCAL_COVERAGE:
-            return None
+        # All the cluster's points count, those an earlier instance explains too: a fragment
+        # left over by that instance (a patch of a planer's side) is not a nut of its own.
+        if len(pts) < len(cluster):
+            near = cluster[np.linalg.norm(cluster - moved.mean(axis=0), axis=1) < LOCAL_RADIUS * tpl.extent]
+            d_l, _ = cKDTree(moved).query(near, k=1, distance_upper_bound=1.5 * tol)
+            local_share = float(np.isfinite(d_l).mean()) if len(near) >= 10 else 1.0
+        else:
+            local = np.linalg.norm(pts - moved.mean(axis=0), axis=1) < LOCAL_RADIUS * tpl.extent
+            local_share = float(explained[local].mean()) if local.sum() >= 10 else 1.0
+        if local_share < MIN_LOCAL_COVERAGE:
+            return self._reject(tpl, f"local {local_share:.2f}", fit)
         # Template points the sensor should have seen (nothing in front of them) but did not:
         # a red block is half a board, the other half would lie where the camera sees through.
-        if free is not None and free.violations(moved[~inl], tol) > MAX_FREE_SPACE * len(moved):
-            return None
+        # Template points under the support surface: the object would stand in the table
+        # (half a hammer on a red block, the other half sunk in the turntable).
+        if ctx.support is not None:
+            sunk = float(((moved - ctx.support[0]) @ ctx.support[1] < -2.0 * tol).mean())
+            if sunk > MAX_SUNK:
+                return self._reject(tpl, f"sunk {sunk:.2f}", fit)
+        if ctx.free is not None:
+            seen_through = ctx.free.violations(moved[~inl], tol) / len(moved)
+            if seen_through > MAX_FREE_SPACE:
+                return self._reject(tpl, f"free {seen_through:.2f}", fit)
         c = moved.mean(axis=0)
         det = Detection(
             tpl.name, t, float(fit), tpl.index, float(rmse), coverage, (float(c[0]), float(c[1]), float(c[2]))
         )
+        self._reject(tpl, f"ok cov {coverage:.2f}", fit)
         return det, explained
+
+    def _reject(self, tpl: _Template, why: str, fit: float) -> tuple[Detection, np.ndarray] | None:
+        """None (the template is not in the cluster), recording why when tracing."""
+        if self._trace is not None:
+            self._trace.append((tpl.name, tpl.index, why, round(float(fit), 3)))
+        return None
+
+
+def _strided(pts: np.ndarray, n: int) -> np.ndarray:
+    """At most n of the points, evenly strided (deterministic)."""
+    return pts if len(pts) <= n else pts[np.linspace(0, len(pts) - 1, n).astype(int)]
+
+
+def _principal_alignments(src: np.ndarray, tgt: np.ndarray) -> list[np.ndarray]:
+    """The 4 proper rotations (4x4) putting src's principal axes and centroid onto tgt's."""
+    cs, ct = src.mean(0), tgt.mean(0)
+    _, _, vs = np.linalg.svd(src - cs, full_matrices=False)
+    _, _, vt = np.linalg.svd(tgt - ct, full_matrices=False)
+    out = []
+    for signs in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+        d = np.array([signs[0], signs[1], 1.0])
+        r = vt.T @ np.diag(d) @ vs
+        if np.linalg.det(r) < 0:
+            d[2] = -1.0
+            r = vt.T @ np.diag(d) @ vs
+        t = np.eye(4)
+        t[:3, :3] = r
+        t[:3, 3] = ct - r @ cs
+        out.append(t)
+    return out
+
+
+@dataclass(frozen=True)
+class _Context:
+    """What a scene tells about every hypothesis in it: line of sight, the support surface."""
+
+    free: _FreeSpace | None
+    #: (point, unit normal towards the objects) of the surface they stand on, if one was found.
+    support: tuple[np.ndarray, np.ndarray] | None
 
 
 class _FreeSpace:
@@ -299,10 +407,40 @@ def object_voxel(pts: np.ndarray) -> float:
     return max(diag / 25.0, 1.5 * point_spacing(pts), 1e-4)
 
 
+#: Fewest keypoints a template view should have: consensus needs distinctive points.
+MIN_KEYPOINTS = 120
+_VOXEL_STEP = 1.2
+
+
+def _snap(voxel: float) -> float:
+    """`voxel` rounded to a power of 1.2 (m): objects of similar size share one."""
+    return float(_VOXEL_STEP ** round(math.log(voxel) / math.log(_VOXEL_STEP)))
+
+
+def _object_voxel(views: list[np.ndarray]) -> float:
+    """One keypoint spacing (m) for all of an object's template views (see `object_voxel`).
+
+    Finer (down to 1.5x the point spacing) while a view would keep fewer than MIN_KEYPOINTS:
+    a thin or sparsely seen object (a wrench) has too few at 1/25 of its diagonal.
+    """
+    floor = max(1.5 * point_spacing(v) for v in views)
+    voxel = max(_snap(max(object_voxel(v) for v in views)), floor)
+    while voxel / _VOXEL_STEP >= floor and min(_keypoints(v, voxel) for v in views) < MIN_KEYPOINTS:
+        voxel /= _VOXEL_STEP
+    return voxel
+
+
+def _keypoints(pts: np.ndarray, voxel: float) -> int:
+    """How many occupied voxels of size `voxel` (m) the points fill."""
+    return len(np.unique(np.floor(pts / voxel).astype(np.int64), axis=0))
+
+
 def _above_support(
     pts: np.ndarray, seed: int, dist: float = 0.006, min_support_m: float = 0.2
-) -> np.ndarray:
+) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
     """Mask of the points standing on the support surface(s): desk, then turntable top.
+
+    Also returns the last support found as (point, unit normal towards the objects), or None.
 
     Repeatedly fits the dominant plane (seeded RANSAC), keeps the points on its occupied side
     that project onto the plane's own footprint, and stops when no plane holds a quarter of
@@ -312,6 +450,7 @@ def _above_support(
     rng = np.random.default_rng(seed)
     keep = np.ones(len(pts), dtype=bool)
     normal: np.ndarray | None = None
+    support: tuple[np.ndarray, np.ndarray] | None = None
     for _ in range(3):
         idx = np.flatnonzero(keep)
         if len(idx) < 50:
@@ -332,7 +471,8 @@ def _above_support(
         side = up if up.sum() >= down.sum() else down
         keep[:] = False
         keep[idx[side]] = True
-    return keep
+        support = (c, nrm if up.sum() >= down.sum() else -nrm)
+    return keep, support
 
 
 def _span(plane_pts: np.ndarray, n: np.ndarray) -> float:
@@ -348,7 +488,9 @@ def _fit_plane(
     pts: np.ndarray, rng: np.random.Generator, dist: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """(centroid, unit normal, inlier mask) of the dominant plane, or None (< 25% inliers)."""
-    sub = pts[rng.choice(len(pts), size=min(len(pts), 20000), replace=False)]
+    # 5000 points score the candidate planes as well as 20000 (the winner is refitted on
+    # all its inliers below) at a quarter of the time.
+    sub = pts[rng.choice(len(pts), size=min(len(pts), 5000), replace=False)]
     tri = sub[rng.integers(0, len(sub), size=(1024, 3))]
     nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     ln = np.linalg.norm(nrm, axis=1)
@@ -396,11 +538,43 @@ def _over_footprint(
     return out
 
 
-def _clusters(pts: np.ndarray, spacing: float) -> list[np.ndarray]:
-    """Euclidean clusters (index arrays, largest first) with a gap of ~4 point spacings."""
+def _clusters(pts: np.ndarray, spacing: float, gap: float = 0.0) -> list[np.ndarray]:
+    """Euclidean clusters (index arrays, largest first) with a gap of ~4 point spacings.
+
+    Clusters closer than `gap` (m) to each other are then joined: shiny, dark tools lose
+    depth in patches and fall apart into pieces a centimetre or two apart.
+    """
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
     labels = np.asarray(pcd.cluster_dbscan(eps=max(4.0 * spacing, 0.004), min_points=5))
     out = [np.flatnonzero(labels == k) for k in range(int(labels.max()) + 1)] if len(labels) else []
+    if gap > 0 and len(out) > 1:
+        out = _join_close(pts, out, gap)
     out = [c for c in out if len(c) >= 30]
     out.sort(key=lambda c: -len(c))
     return out
+
+
+def _join_close(pts: np.ndarray, parts: list[np.ndarray], gap: float) -> list[np.ndarray]:
+    """Unions of the index arrays whose point sets come within `gap` (m) of each other."""
+    parent = list(range(len(parts)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    trees = [cKDTree(pts[p]) for p in parts]
+    lo = np.array([pts[p].min(0) for p in parts])
+    hi = np.array([pts[p].max(0) for p in parts])
+    for i in range(len(parts)):
+        for j in range(i + 1, len(parts)):
+            # Bounding boxes farther apart than the gap cannot hold close points.
+            if (np.maximum(lo[i], lo[j]) - np.minimum(hi[i], hi[j]) > gap).any():
+                continue
+            if root(i) != root(j) and trees[i].sparse_distance_matrix(trees[j], gap).nnz:
+                parent[root(i)] = root(j)
+    groups: dict[int, list[np.ndarray]] = {}
+    for i, p in enumerate(parts):
+        groups.setdefault(root(i), []).append(p)
+    return [np.sort(np.concatenate(g)) for g in groups.values()]

@@ -259,6 +259,14 @@ def _templates(seed: int = 12345) -> dict[str, list[np.ndarray]]:
     return out
 
 
+@functools.lru_cache(maxsize=1)
+def _recognizer() -> Any:
+    """One recogniser of the Table 1 templates per process (building it takes about a second)."""
+    from perception.recognition import Recognizer
+
+    return Recognizer(_templates(), seed=0)
+
+
 def _red_block(size: tuple[float, float, float]) -> Any:
     import open3d as o3d
 
@@ -272,7 +280,6 @@ def run_table1(spec: Trial) -> dict[str, Any]:
     """One recognition trial: the object at a random pose and viewpoint; what was found."""
     from domains.catalogue import load_catalogue
     from perception.meshes import object_mesh, resting_pose
-    from perception.recognition import Recognizer
     from perception.sim.camera import Body
     from perception.sim.turntable import Turntable
 
@@ -292,7 +299,7 @@ def run_table1(spec: Trial) -> dict[str, Any]:
             bodies.append(Body(_red_block(size), _pose(0.11 * math.cos(ang), 0.11 * math.sin(ang), 0, float(rng.uniform(0, 360))), f"block{k}"))
     angle = float(rng.uniform(0, 2 * math.pi))
     frame = tt.view(bodies, angle, seed=spec.seed)
-    rec = Recognizer(_templates(), seed=0)
+    rec = _recognizer()
     # The whole camera-frame cloud: the recogniser removes desk and turntable itself, and
     # uses what lies behind the objects for its free-space check.
     dets = rec.find(frame.cloud())
