@@ -152,23 +152,24 @@ class Recognizer:
         spacing = point_spacing(pts)
         out: list[Detection] = []
         ctx = _Context(free, support)
-        for cluster in _clusters(pts, spacing, CLUSTER_GAP):
-            out.extend(self._in_cluster(pts[cluster], None if rgb is None else rgb[cluster], ctx))
+        for cluster, pieces in _clusters(pts, spacing, CLUSTER_GAP):
+            out.extend(self._in_cluster(pts[cluster], None if rgb is None else rgb[cluster], pieces, ctx))
         out.sort(key=lambda d: -d.score * (0.5 + 0.5 * d.coverage))
         return out
 
     # ------------------------------------------------------------------ per cluster
 
     def _in_cluster(
-        self, pts: np.ndarray, rgb: np.ndarray | None, ctx: _Context
+        self, pts: np.ndarray, rgb: np.ndarray | None, pieces: np.ndarray, ctx: _Context
     ) -> list[Detection]:
+        """pieces: per point, which gap-free piece of the cluster it belongs to."""
         found: list[Detection] = []
         remaining = np.ones(len(pts), dtype=bool)
         for _ in range(4):  # at most a few instances share one cluster
             idx = np.flatnonzero(remaining)
             if len(idx) < 30:
                 break
-            best = self._best(pts[idx], None if rgb is None else rgb[idx], pts, ctx)
+            best = self._best(pts[idx], None if rgb is None else rgb[idx], _Cluster(pts, pieces), ctx)
             if best is None:
                 break
             det, explained = best
@@ -177,7 +178,7 @@ class Recognizer:
         return found
 
     def _best(
-        self, pts: np.ndarray, rgb: np.ndarray | None, cluster: np.ndarray, ctx: _Context
+        self, pts: np.ndarray, rgb: np.ndarray | None, cluster: _Cluster, ctx: _Context
     ) -> tuple[Detection, np.ndarray] | None:
         ext = float(np.linalg.norm(pts.max(0) - pts.min(0)))
         mean_col = rgb.mean(0) if rgb is not None else None
@@ -220,7 +221,7 @@ class Recognizer:
         scene_tree: cKDTree,
         pts: np.ndarray,
         rgb: np.ndarray | None,
-        cluster: np.ndarray,
+        cluster: _Cluster,
         ctx: _Context,
         spacing: float,
     ) -> tuple[Detection, np.ndarray] | None:
@@ -295,22 +296,17 @@ class Recognizer:
         coverage = float(explained.sum()) / max(1, len(pts))
         # An isolated cluster this instance does not mostly explain is another object
         # (e.g. a red block the size of a board's corner); skip the check in merged clusters.
-        isolated = len(pts) == len(cluster) and len(pts) < 1.5 * len(tpl_pts)
+        isolated = len(pts) == len(cluster.pts) and len(pts) < 1.5 * len(tpl_pts)
         if isolated and coverage < self.min_coverage:
             return self._reject(tpl, f"coverage {coverage:.2f}", fit)
         if rmse > 0.75 * tol or not math.isfinite(rmse):
             return self._reject(tpl, f"rmse {rmse / tol:.2f} tol", fit)
         # Around the instance, the scene must mostly be the instance: a small part's template
         # also fits on a patch of a bigger object (a screw on a red block's face).
-        # All the cluster's points count, those an earlier instance explains too: a fragment
-        # left over by that instance (a patch of a planer's side) is not a nut of its own.
-        if len(pts) < len(cluster):
-            near = cluster[np.linalg.norm(cluster - moved.mean(axis=0), axis=1) < LOCAL_RADIUS * tpl.extent]
-            d_l, _ = cKDTree(moved).query(near, k=1, distance_upper_bound=1.5 * tol)
-            local_share = float(np.isfinite(d_l).mean()) if len(near) >= 10 else 1.0
-        else:
-            local = np.linalg.norm(pts - moved.mean(axis=0), axis=1) < LOCAL_RADIUS * tpl.extent
-            local_share = float(explained[local].mean()) if local.sum() >= 10 else 1.0
+        # All the cluster's points count, those an earlier instance explains too (a fragment
+        # left over by that instance, a patch of a planer's side, is not a nut of its own),
+        # but only in the gap-free pieces the instance lies on: not a block 2 cm away.
+        local_share = _local_share(cluster, moved, 1.5 * tol, LOCAL_RADIUS * tpl.extent)
         if local_share < MIN_LOCAL_COVERAGE:
             return self._reject(tpl, f"local {local_share:.2f}", fit)
         # Template points the sensor should have seen (nothing in front of them) but did not:
@@ -361,6 +357,27 @@ def _principal_alignments(src: np.ndarray, tgt: np.ndarray) -> list[np.ndarray]:
         t[:3, 3] = ct - r @ cs
         out.append(t)
     return out
+
+
+@dataclass(frozen=True)
+class _Cluster:
+    """A cluster's points and, per point, the gap-free piece of it the point belongs to."""
+
+    pts: np.ndarray
+    pieces: np.ndarray
+
+
+def _local_share(cluster: _Cluster, moved: np.ndarray, tol: float, radius: float) -> float:
+    """Share of the cluster's points near an instance (`moved`) that it explains.
+
+    Near: within `radius` of its centre, in a piece of which it explains at least a tenth.
+    """
+    d, _ = cKDTree(moved).query(cluster.pts, k=1, distance_upper_bound=tol)
+    hit = np.isfinite(d)
+    n_piece = np.bincount(cluster.pieces)
+    touched = np.bincount(cluster.pieces[hit], minlength=len(n_piece)) >= 0.1 * n_piece
+    near = touched[cluster.pieces] & (np.linalg.norm(cluster.pts - moved.mean(axis=0), axis=1) < radius)
+    return float(hit[near].mean()) if near.sum() >= 10 else 1.0
 
 
 @dataclass(frozen=True)
@@ -538,24 +555,31 @@ def _over_footprint(
     return out
 
 
-def _clusters(pts: np.ndarray, spacing: float, gap: float = 0.0) -> list[np.ndarray]:
-    """Euclidean clusters (index arrays, largest first) with a gap of ~4 point spacings.
+def _clusters(pts: np.ndarray, spacing: float, gap: float = 0.0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Euclidean clusters, largest first: (point indices, gap-free piece of each point).
 
-    Clusters closer than `gap` (m) to each other are then joined: shiny, dark tools lose
-    depth in patches and fall apart into pieces a centimetre or two apart.
+    Pieces are DBSCAN clusters with a gap of ~4 point spacings; pieces closer than `gap`
+    (m) to each other are then one cluster: shiny, dark tools lose depth in patches and fall
+    apart into pieces a centimetre or two apart.
     """
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
     labels = np.asarray(pcd.cluster_dbscan(eps=max(4.0 * spacing, 0.004), min_points=5))
-    out = [np.flatnonzero(labels == k) for k in range(int(labels.max()) + 1)] if len(labels) else []
-    if gap > 0 and len(out) > 1:
-        out = _join_close(pts, out, gap)
-    out = [c for c in out if len(c) >= 30]
-    out.sort(key=lambda c: -len(c))
+    parts = [np.flatnonzero(labels == k) for k in range(int(labels.max()) + 1)] if len(labels) else []
+    groups = _join_close(pts, parts, gap) if gap > 0 and len(parts) > 1 else [[p] for p in parts]
+    out = []
+    for g in groups:
+        idx = np.concatenate(g)
+        if len(idx) < 30:
+            continue
+        piece = np.concatenate([np.full(len(p), k) for k, p in enumerate(g)])
+        order = np.argsort(idx, kind="stable")
+        out.append((idx[order], piece[order]))
+    out.sort(key=lambda c: -len(c[0]))
     return out
 
 
-def _join_close(pts: np.ndarray, parts: list[np.ndarray], gap: float) -> list[np.ndarray]:
-    """Unions of the index arrays whose point sets come within `gap` (m) of each other."""
+def _join_close(pts: np.ndarray, parts: list[np.ndarray], gap: float) -> list[list[np.ndarray]]:
+    """The index arrays grouped: arrays whose points come within `gap` (m) share a group."""
     parent = list(range(len(parts)))
 
     def root(i: int) -> int:
@@ -577,4 +601,4 @@ def _join_close(pts: np.ndarray, parts: list[np.ndarray], gap: float) -> list[np
     groups: dict[int, list[np.ndarray]] = {}
     for i, p in enumerate(parts):
         groups.setdefault(root(i), []).append(p)
-    return [np.sort(np.concatenate(g)) for g in groups.values()]
+    return list(groups.values())

@@ -1,0 +1,55 @@
+"""perception.recognition on simulated rig scans: the cases the learning evidence missed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from perception.recognition import MIN_KEYPOINTS, Recognizer, _clusters, _keypoints, _object_voxel
+
+
+def test_clusters_closer_than_the_gap_are_joined() -> None:
+    rng = np.random.default_rng(0)
+    a = rng.uniform(0.0, 0.03, size=(300, 3))
+    b = a + [0.045, 0.0, 0.0]  # 1.5 cm from a: a shiny tool's pieces after depth dropouts
+    c = a + [0.2, 0.0, 0.0]  # another object, far away
+    pts = np.vstack([a, b, c])
+    assert len(_clusters(pts, 0.003)) == 3
+    joined = _clusters(pts, 0.003, gap=0.025)
+    assert sorted(len(j) for j, _ in joined) == [300, 600]
+    big = max(joined, key=lambda j: len(j[0]))
+    assert sorted(np.bincount(big[1]).tolist()) == [300, 300]  # its two pieces stay known
+
+
+def test_a_thin_sparse_object_gets_a_finer_voxel() -> None:
+    rng = np.random.default_rng(1)
+    # A 20 cm by 1.5 cm strip of 250 points: at 1/25 of its diagonal it has ~50 keypoints.
+    strip = np.column_stack([rng.uniform(0, 0.2, 250), rng.uniform(0, 0.015, 250), np.zeros(250)])
+    voxel = _object_voxel([strip])
+    assert voxel < 0.2 / 25
+    assert _keypoints(strip, voxel) >= MIN_KEYPOINTS or _keypoints(strip, voxel * 1.2) < MIN_KEYPOINTS
+
+
+@pytest.fixture(scope="module")
+def rig() -> tuple[object, object]:
+    from learning.evidence import rig_scan, rig_templates
+
+    return rig_scan, rig_templates
+
+
+def test_finds_the_sparse_shiny_wrench(rig: tuple[object, object]) -> None:
+    rig_scan, rig_templates = rig
+    # Seed 2: the wrench's 220 points fall apart into three pieces 7-19 mm apart (the
+    # recogniser found nothing there before clusters were joined).
+    rec = Recognizer(rig_templates(["wrench"]), seed=0)  # type: ignore[operator]
+    dets = rec.find(rig_scan("wrench", 2))  # type: ignore[operator]
+    assert [d.name for d in dets][:1] == ["wrench"]
+
+
+@pytest.mark.slow
+def test_drill_is_not_taken_for_a_screwdriver_along_its_body(rig: tuple[object, object]) -> None:
+    rig_scan, rig_templates = rig
+    rec = Recognizer(rig_templates(["drill", "screwdriver"]), seed=0)  # type: ignore[operator]
+    for seed in (2, 3):  # a screwdriver fits the drill's body at 0.95, explaining half of it
+        dets = rec.find(rig_scan("drill", seed))  # type: ignore[operator]
+        assert dets and dets[0].name == "drill"
