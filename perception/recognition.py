@@ -169,7 +169,7 @@ class Recognizer:
             idx = np.flatnonzero(remaining)
             if len(idx) < 30:
                 break
-            best = self._best(pts[idx], None if rgb is None else rgb[idx], _Cluster(pts, pieces), ctx)
+            best = self._best(pts[idx], None if rgb is None else rgb[idx], _Cluster(pts, pieces, ~remaining), ctx)
             if best is None:
                 break
             det, explained = best
@@ -303,9 +303,9 @@ class Recognizer:
             return self._reject(tpl, f"rmse {rmse / tol:.2f} tol", fit)
         # Around the instance, the scene must mostly be the instance: a small part's template
         # also fits on a patch of a bigger object (a screw on a red block's face).
-        # All the cluster's points count, those an earlier instance explains too (a fragment
-        # left over by that instance, a patch of a planer's side, is not a nut of its own),
-        # but only in the gap-free pieces the instance lies on: not a block 2 cm away.
+        # The cluster's points count, those an earlier instance explains too (a fragment left
+        # over by that instance, a patch of a planer's side, is not a nut of its own); of the
+        # others only those in the gap-free pieces the instance lies on: not a block 2 cm away.
         local_share = _local_share(cluster, moved, 1.5 * tol, LOCAL_RADIUS * tpl.extent)
         if local_share < MIN_LOCAL_COVERAGE:
             return self._reject(tpl, f"local {local_share:.2f}", fit)
@@ -365,18 +365,21 @@ class _Cluster:
 
     pts: np.ndarray
     pieces: np.ndarray
+    #: Points an earlier instance in the cluster explains.
+    claimed: np.ndarray
 
 
 def _local_share(cluster: _Cluster, moved: np.ndarray, tol: float, radius: float) -> float:
     """Share of the cluster's points near an instance (`moved`) that it explains.
 
-    Near: within `radius` of its centre, in a piece of which it explains at least a tenth.
+    Near: within `radius` of its centre, in a piece of which it explains at least a tenth
+    or explained by an earlier instance (what that instance left over is not an object).
     """
     d, _ = cKDTree(moved).query(cluster.pts, k=1, distance_upper_bound=tol)
     hit = np.isfinite(d)
     n_piece = np.bincount(cluster.pieces)
     touched = np.bincount(cluster.pieces[hit], minlength=len(n_piece)) >= 0.1 * n_piece
-    near = touched[cluster.pieces] & (np.linalg.norm(cluster.pts - moved.mean(axis=0), axis=1) < radius)
+    near = (touched[cluster.pieces] | cluster.claimed) & (np.linalg.norm(cluster.pts - moved.mean(axis=0), axis=1) < radius)
     return float(hit[near].mean()) if near.sum() >= 10 else 1.0
 
 
