@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import open3d as o3d
 from scipy import ndimage
-from scipy.spatial import cKDTree
+from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 
 from domains.errors import RecognitionError
 from perception.registration import (
@@ -549,13 +549,29 @@ def _over_footprint(
     shape = occ.max(0) - lo + 2
     grid = np.zeros(tuple(shape), dtype=bool)
     grid[occ[:, 0] - lo[0], occ[:, 1] - lo[1]] = True
-    # Close small gaps (objects hide the plane under them; missing depth leaves holes).
-    grid = ndimage.binary_fill_holes(ndimage.binary_closing(grid, iterations=3))
+    # Close small gaps (objects hide the plane under them; missing depth leaves holes), and
+    # take the convex hull: a big object near the turntable's edge hides a bay of the plane
+    # open to the outside, which hole filling leaves empty (it dropped half a wood planer).
+    grid = ndimage.binary_fill_holes(ndimage.binary_closing(grid, iterations=3)) | _hull_cells(grid)
     q = cells(pts) - lo
     inside = (q >= 0).all(1) & (q < shape).all(1)
     out = np.zeros(len(pts), dtype=bool)
     out[inside] = grid[q[inside, 0], q[inside, 1]]
     return out
+
+
+def _hull_cells(grid: np.ndarray) -> np.ndarray:
+    """The cells of a 2-D grid inside the convex hull of its occupied cells."""
+    occ = np.argwhere(grid)
+    if len(occ) < 3:
+        return grid.copy()
+    try:
+        hull = Delaunay(occ[ConvexHull(occ).vertices])
+    except QhullError:  # collinear cells: no area to fill
+        return grid.copy()
+    cells = np.argwhere(np.ones_like(grid))
+    inside = hull.find_simplex(cells) >= 0
+    return inside.reshape(grid.shape)
 
 
 def _clusters(pts: np.ndarray, spacing: float, gap: float = 0.0) -> list[tuple[np.ndarray, np.ndarray]]:

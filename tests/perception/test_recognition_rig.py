@@ -53,3 +53,19 @@ def test_drill_is_not_taken_for_a_screwdriver_along_its_body(rig: tuple[object, 
     for seed in (2, 3):  # a screwdriver fits the drill's body at 0.95, explaining half of it
         dets = rec.find(rig_scan("drill", seed))  # type: ignore[operator]
         assert dets and dets[0].name == "drill"
+
+
+def test_support_footprint_covers_a_bay_an_object_hides_at_the_edge() -> None:
+    from perception.recognition import _above_support
+
+    rng = np.random.default_rng(2)
+    # A 40 cm turntable disc seen with a bay open to its edge (the shadow of a big object
+    # standing near the edge), and that object's points above the bay.
+    disc = rng.uniform(-0.2, 0.2, size=(40000, 2))
+    disc = disc[np.linalg.norm(disc, axis=1) < 0.2]
+    disc = disc[~((disc[:, 0] > 0.05) & (np.abs(disc[:, 1]) < 0.04))]
+    plane = np.column_stack([disc, rng.normal(0, 0.001, len(disc))])
+    obj = np.column_stack([rng.uniform(0.06, 0.19, 3000), rng.uniform(-0.03, 0.03, 3000), rng.uniform(0.01, 0.05, 3000)])
+    keep, support = _above_support(np.vstack([plane, obj]), 0)
+    assert keep[len(plane):].mean() > 0.95 and keep[: len(plane)].mean() < 0.01
+    assert support is not None and abs(float(support[1][2])) > 0.99
