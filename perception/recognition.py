@@ -49,10 +49,12 @@ CLUSTER_GAP = 0.025
 #: Hypotheses whose coarse-ICP score is this far below the acceptance score (or below the
 #: best hypothesis) skip the fine ICP stage: it moves scores by a few points, not by this.
 FINE_GATE = 0.15
+#: ...and a second hypothesis gets it only when its coarse score is this close to the best.
+FINE_TIE = 0.05
 #: Screening of ICP starts: iterations, how many go on, and how far below the acceptance
 #: score (share of keypoints within a voxel) a start may be and still go on.
 SCREEN_ITERS = 6
-SCREEN_KEEP = 3
+SCREEN_KEEP = 2
 SCREEN_GATE = 0.3
 #: Largest share of template points placed under the support surface.
 MAX_SUNK = 0.1
@@ -266,10 +268,10 @@ class Recognizer:
             coarse.append((evaluate(tpl.prep.fine, scene_tree, t, tol)[0], t))
         coarse.sort(key=lambda c: -c[0])
         best: tuple[float, np.ndarray, float] | None = None
-        f_src = _strided(tpl_pts, 6000)
+        f_src = _strided(tpl_pts, 3000)  # 3000 points fix a rigid pose as well as 6000
         f_tgt = sprep.fine
         for k, (q, t) in enumerate(coarse):
-            if q < self.min_score - FINE_GATE or (k > 0 and q < coarse[0][0] - FINE_GATE):
+            if q < self.min_score - FINE_GATE or (k > 0 and q < coarse[0][0] - FINE_TIE):
                 continue
             t = icp_point_to_plane(
                 f_src, np.asarray(f_tgt.points), np.asarray(f_tgt.normals), sprep.fine_tree, t, voxel, 30
