@@ -146,8 +146,9 @@ class Recognizer:
         pcd = clean_pcd(scene, "scene")
         pts = np.asarray(pcd.points)
         rgb = np.asarray(pcd.colors) if pcd.has_colors() else None
-        free = None if viewpoint is None else _FreeSpace(pts, np.asarray(viewpoint, dtype=np.float64))
-        above, support = _above_support(pts, self.seed)
+        vp = None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64)
+        free = None if vp is None else _FreeSpace(pts, vp)
+        above, support = _above_support(pts, self.seed, viewpoint=vp)
         pts, rgb = pts[above], (rgb[above] if rgb is not None else None)
         if len(pts) < 10:
             return []
@@ -458,7 +459,8 @@ def _keypoints(pts: np.ndarray, voxel: float) -> int:
 
 
 def _above_support(
-    pts: np.ndarray, seed: int, dist: float = 0.006, min_support_m: float = 0.2
+    pts: np.ndarray, seed: int, dist: float = 0.006, min_support_m: float = 0.2,
+    viewpoint: np.ndarray | None = None,
 ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
     """Mask of the points standing on the support surface(s): desk, then turntable top.
 
@@ -490,10 +492,12 @@ def _above_support(
         over = _over_footprint(pts[idx], pts[idx][inl], c, nrm)
         up = (signed > dist) & over
         down = (signed < -dist) & over
-        side = up if up.sum() >= down.sum() else down
+        # The objects stand on the sensor's side of a support; without a viewpoint, on the
+        # side with more points (the turntable's rim below its top can outnumber a screw).
+        upward = float((viewpoint - c) @ nrm) > 0 if viewpoint is not None else up.sum() >= down.sum()
         keep[:] = False
-        keep[idx[side]] = True
-        support = (c, nrm if up.sum() >= down.sum() else -nrm)
+        keep[idx[up if upward else down]] = True
+        support = (c, nrm if upward else -nrm)
     return keep, support
 
 
