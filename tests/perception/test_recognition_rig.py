@@ -69,3 +69,18 @@ def test_support_footprint_covers_a_bay_an_object_hides_at_the_edge() -> None:
     keep, support = _above_support(np.vstack([plane, obj]), 0)
     assert keep[len(plane):].mean() > 0.95 and keep[: len(plane)].mean() < 0.01
     assert support is not None and abs(float(support[1][2])) > 0.99
+
+
+def test_objects_are_kept_on_the_viewpoints_side_of_the_support() -> None:
+    from perception.recognition import _above_support
+
+    rng = np.random.default_rng(3)
+    disc = rng.uniform(-0.2, 0.2, size=(30000, 2))
+    disc = disc[np.linalg.norm(disc, axis=1) < 0.2]
+    top = np.column_stack([disc, rng.normal(0, 0.001, len(disc))])
+    ang = rng.uniform(0, 2 * np.pi, 2000)  # the turntable's rim, below its top: outnumbers...
+    rim = np.column_stack([0.195 * np.cos(ang), 0.195 * np.sin(ang), rng.uniform(-0.03, -0.01, 2000)])
+    screw = np.column_stack([rng.uniform(-0.01, 0.01, (300, 2)), rng.uniform(0.01, 0.05, 300)])  # ...a screw
+    pts = np.vstack([top, rim, screw])
+    keep, _ = _above_support(pts, 0, viewpoint=np.array([0.0, -0.5, 0.6]))
+    assert keep[-300:].all() and not keep[:-300].any()
