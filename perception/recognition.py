@@ -495,8 +495,13 @@ def _above_support(
         # The objects stand on the sensor's side of a support; without a viewpoint, on the
         # side with more points (the turntable's rim below its top can outnumber a screw).
         upward = float((viewpoint - c) @ nrm) > 0 if viewpoint is not None else up.sum() >= down.sum()
+        near, far = (up, down) if upward else (down, up)
+        # A support hides what lies beneath it: little more than its rim is seen there. A
+        # plane through the tops of a hammer and two blocks has their sides beneath it.
+        if viewpoint is not None and far.sum() > 3 * near.sum() + 0.05 * inl.sum():
+            break
         keep[:] = False
-        keep[idx[up if upward else down]] = True
+        keep[idx[near]] = True
         support = (c, nrm if upward else -nrm)
     return keep, support
 
