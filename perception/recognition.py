@@ -1,11 +1,12 @@
 """Object recognition in a scene cloud from several templates per object (paper 3.2).
 
-Pipeline: points above the supporting plane (turntable/table) -> Euclidean clusters ->
-normals (10 nearest neighbours for the scored clouds) -> keypoints by uniform (voxel)
-downsampling at a density set by each object's size -> colour-aware FPFH -> correspondences
--> sample-consensus grouping of geometrically consistent correspondences -> ICP ->
-verification (share of template points explained, inlier RMSE, colour agreement, share of the
-cluster explained) -> several instances per object by removing what a detection explains.
+Pipeline: points above the supporting plane (turntable/table) -> Euclidean clusters (pieces
+joined across small gaps) -> keypoints by uniform (voxel) downsampling at a density set by
+each object's size -> normals -> colour-aware FPFH -> correspondences -> sample-consensus
+grouping of geometrically consistent correspondences, plus principal-axis starts -> screened
+ICP -> verification (share of template points explained, inlier RMSE, colour agreement, share
+of the cluster and of its surroundings explained, not sunk in the support, free space) ->
+several instances per object by removing what a detection explains.
 """
 
 from __future__ import annotations
@@ -283,7 +284,7 @@ class Recognizer:
         if best is None and coarse:
             best = (coarse[0][0], coarse[0][1], float("inf"))
         if best is None or best[0] < self.min_score:
-            return self._reject(tpl, "score", best[0] if best else 0.0)
+            return self._note(tpl, "score", best[0] if best else 0.0)
         fit, t, rmse = best
         moved = tpl_pts @ t[:3, :3].T + t[:3, 3]
         d_t, nn = scene_tree.query(moved, k=1, distance_upper_bound=tol)
@@ -293,7 +294,7 @@ class Recognizer:
             # averaged colours make single points differ while the surfaces agree.
             gap = np.abs(np.asarray(tpl.prep.fine.colors)[inl].mean(0) - rgb[nn[inl]].mean(0)).max()
             if float(gap) > MAX_COLOUR_GAP:
-                return self._reject(tpl, f"colour {gap:.3f}", fit)
+                return self._note(tpl, f"colour {gap:.3f}", fit)
         d_s, _ = cKDTree(moved).query(pts, k=1, distance_upper_bound=1.5 * tol)
         explained = np.isfinite(d_s)
         coverage = float(explained.sum()) / max(1, len(pts))
@@ -301,9 +302,9 @@ class Recognizer:
         # (e.g. a red block the size of a board's corner); skip the check in merged clusters.
         isolated = len(pts) == len(cluster.pts) and len(pts) < 1.5 * len(tpl_pts)
         if isolated and coverage < self.min_coverage:
-            return self._reject(tpl, f"coverage {coverage:.2f}", fit)
+            return self._note(tpl, f"coverage {coverage:.2f}", fit)
         if rmse > 0.75 * tol or not math.isfinite(rmse):
-            return self._reject(tpl, f"rmse {rmse / tol:.2f} tol", fit)
+            return self._note(tpl, f"rmse {rmse / tol:.2f} tol", fit)
         # Around the instance, the scene must mostly be the instance: a small part's template
         # also fits on a patch of a bigger object (a screw on a red block's face).
         # The cluster's points count, those an earlier instance explains too (a fragment left
@@ -311,7 +312,7 @@ class Recognizer:
         # others only those in the gap-free pieces the instance lies on: not a block 2 cm away.
         local_share = _local_share(cluster, moved, 1.5 * tol, LOCAL_RADIUS * tpl.extent)
         if local_share < MIN_LOCAL_COVERAGE:
-            return self._reject(tpl, f"local {local_share:.2f}", fit)
+            return self._note(tpl, f"local {local_share:.2f}", fit)
         # Template points the sensor should have seen (nothing in front of them) but did not:
         # a red block is half a board, the other half would lie where the camera sees through.
         # Template points under the support surface: the object would stand in the table
@@ -319,19 +320,19 @@ class Recognizer:
         if ctx.support is not None:
             sunk = float(((moved - ctx.support[0]) @ ctx.support[1] < -2.0 * tol).mean())
             if sunk > MAX_SUNK:
-                return self._reject(tpl, f"sunk {sunk:.2f}", fit)
+                return self._note(tpl, f"sunk {sunk:.2f}", fit)
         if ctx.free is not None:
             seen_through = ctx.free.violations(moved[~inl], tol) / len(moved)
             if seen_through > MAX_FREE_SPACE:
-                return self._reject(tpl, f"free {seen_through:.2f}", fit)
+                return self._note(tpl, f"free {seen_through:.2f}", fit)
         c = moved.mean(axis=0)
         det = Detection(
             tpl.name, t, float(fit), tpl.index, float(rmse), coverage, (float(c[0]), float(c[1]), float(c[2]))
         )
-        self._reject(tpl, f"ok cov {coverage:.2f}", fit)
+        self._note(tpl, f"ok cov {coverage:.2f}", fit)
         return det, explained
 
-    def _reject(self, tpl: _Template, why: str, fit: float) -> tuple[Detection, np.ndarray] | None:
+    def _note(self, tpl: _Template, why: str, fit: float) -> tuple[Detection, np.ndarray] | None:
         """None (the template is not in the cluster), recording why when tracing."""
         if self._trace is not None:
             self._trace.append((tpl.name, tpl.index, why, round(float(fit), 3)))
