@@ -2,8 +2,7 @@
 
 Runs the six actions of the paper's script (inserting bolt, hammering, wrenching, aligning nut,
 inserting screw, screwing; with the operator's tool mounts) and prints simulated time, wall time
-and their ratio per trial. Usage: PYTHONSAFEPATH=1 .venv/bin/python benchmarks/executor_speed.py [TRIALS]
-(PYTHONSAFEPATH keeps benchmarks/perception.py from shadowing the perception package.)
+and their ratio per trial. Usage: .venv/bin/python benchmarks/executor_speed.py [TRIALS]
 """
 
 from __future__ import annotations
@@ -12,16 +11,20 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
+# Run as a script, this file's folder comes first on sys.path and benchmarks/perception.py would
+# shadow the `perception` package: put the repository root there instead.
+sys.path[:1] = [str(Path(__file__).resolve().parents[1])]
 
-from domains.catalogue import load_catalogue
-from domains.skills import read_skill_script
-from executor import teaching
-from executor.grounding import ground
-from executor.run import Executor
-from executor.scene import random_setup
-from planner.plans import parse_plan
-from robots import baxter
+import numpy as np  # noqa: E402
+
+from domains.catalogue import load_catalogue  # noqa: E402
+from domains.skills import read_skill_script  # noqa: E402
+from executor import teaching  # noqa: E402
+from executor.grounding import ground  # noqa: E402
+from executor.run import Executor  # noqa: E402
+from executor.scene import random_setup  # noqa: E402
+from planner.plans import parse_plan  # noqa: E402
+from robots import baxter  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAN = """(inserting bolt baseboard left-gripper)
