@@ -68,6 +68,10 @@ class CloudError(InputError):
     """A point cloud is empty, malformed, or too large."""
 
 
+class BagError(InputError):
+    """A ROS bag cannot be read or does not hold what was asked (topic, encoding, window)."""
+
+
 class RecognitionError(PadError):
     """Object or action recognition could not run on the given input."""
 
