@@ -8,6 +8,7 @@ from pad import __version__
 from pad.commands import (
     _common,
     actions,
+    bags,
     demo,
     execution,
     learning,
@@ -43,7 +44,7 @@ def _root(
     _common.verbosity.level = -1 if quiet else verbose
 
 
-for _module in (planning, scanning, perception, actions, learning, execution, pipeline, demo):
+for _module in (planning, scanning, perception, actions, learning, execution, pipeline, demo, bags):
     _module.register(app)
 
 
