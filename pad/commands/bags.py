@@ -33,7 +33,14 @@ def import_bag_cmd(
     json_out: bool = JsonOpt,
 ) -> None:
     """Convert a recorded demonstration (ROS 1/2 bag) into the folder `pad learn` reads."""
-    from perception.bags import ImportOptions, import_bag, parse_object, parse_selection, read_rig, summarize
+    from perception.bags import (
+        ImportOptions,
+        import_bag,
+        parse_object,
+        parse_selection,
+        read_rig,
+        summarize,
+    )
 
     del seed  # nothing random here; the option is every command's
     if list_topics:

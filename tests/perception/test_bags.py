@@ -201,7 +201,7 @@ def test_raw_kinect_frames_are_cropped_to_the_turntable_as_the_rig_does(tmp_path
     for oid, sp in (("baseboard", spec), ("bolt", other)):
         frames[oid] = tt.scan([Body(object_mesh(sp), resting_pose(sp), sp.id)], 3, seed=1)
     store, msgs, t = _store(1), [], T0
-    for oid, (fr, angles) in frames.items():
+    for fr, angles in frames.values():
         for f, a in zip(fr, angles, strict=True):
             t += SEC
             msgs.append(("/camera/depth_registered/points", "sensor_msgs/msg/PointCloud2", t,
