@@ -734,7 +734,12 @@ def _write_scans(
                 write_depth_folder(tmp / "frames" / sc_group / f"{topic.strip('/').replace('/', '_')}_{k:05d}", depth, intr, rgb)
             else:
                 cloud = pointcloud2_to_array(msg)
-            groups.setdefault(sc.group, []).append((sc, cloud))
+            # keep only the object's points: whole Kinect frames are 15 MB each as float arrays
+            if sc.frame == opts.turntable_frame:
+                pts = _finite(cloud)
+            else:
+                pts = _extract(cloud, plane, T_cam_tt, radius, extract_objects) if opts.extract else _finite(cloud)
+            groups.setdefault(sc.group, []).append((sc, pts))
     views_meta: dict[str, list[dict[str, Any]]] = {}
     states_meta: list[dict[str, Any]] = []
     for g in sorted(groups, key=lambda g: (g.startswith("state:"), int(g.split(":")[1]) if g.startswith("state:") else 0, g)):
@@ -745,17 +750,18 @@ def _write_scans(
         view_angles: list[float] = []
         info: list[dict[str, Any]] = []
         model = None
-        for sc, cloud in entries:
+        n_views = sum(1 for e in entries if e[0].frame != opts.turntable_frame)
+        k = -1
+        for sc, pts in entries:
             if sc.frame == opts.turntable_frame:
-                model = _finite(cloud)
+                model = pts
                 info.append({"topic": sc.topic, "t_s": round(sc.t_s, 9), "frame": "turntable"})
                 continue
-            pts = _extract(cloud, plane, T_cam_tt, radius, extract_objects) if opts.extract else _finite(cloud)
+            k += 1  # the scan's place in the window, counted before empty views are dropped
             if len(pts) == 0:
                 notes.append(f"{kind} {name}: the scan at {sc.t_s:.3f} s has no point on the turntable; skipped")
                 continue
-            n_views = sum(1 for e in entries if e[0].frame != opts.turntable_frame)
-            a = _angle_at(angles, sc.t_s, len(views), n_views)
+            a = _angle_at(angles, sc.t_s, k, n_views)
             views.append(pts)
             view_angles.append(a)
             info.append({"topic": sc.topic, "t_s": round(sc.t_s, 9), "angle_rad": a, "frame": "camera"})
@@ -780,8 +786,9 @@ def _write_scans(
 
 
 def _finite(cloud: np.ndarray) -> np.ndarray:
-    xyz, rgb = as_points(cloud)
-    return xyz if rgb is None else np.hstack([xyz, rgb])
+    """(N,3|6) of the points with finite values (none: an empty array, not an error)."""
+    flat = np.asarray(cloud, dtype=np.float64).reshape(-1, cloud.shape[-1])
+    return flat[np.all(np.isfinite(flat), axis=1)]
 
 
 def _extract(cloud: np.ndarray, plane: Any, T_cam_tt: np.ndarray, radius: float, extract: Any) -> np.ndarray:
