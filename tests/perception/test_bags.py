@@ -417,3 +417,33 @@ def test_foreign_folders_are_refused_and_a_previous_import_replaced(demo, tmp_pa
     assert meta["imported"]["format"] == bags.IMPORT_FORMAT
     with pytest.raises(BagError, match="exists; a bag is never overwritten"):
         bags.export_bag(demo, bag)
+
+
+def test_skeleton_times_from_stamps_or_receive_time_and_joints_by_name(tmp_path) -> None:
+    store, msgs = _store(1), []
+    pts = np.random.default_rng(0).uniform(-0.02, 0.02, (50, 6)) + [0, 0, 0.7, 0.5, 0.5, 0.5]
+    for k, oid in enumerate(("a", "b")):
+        msgs.append(("/pad/label", "std_msgs/msg/String", T0 + k * SEC, store.types["std_msgs/msg/String"](data=f"object {oid}")))
+        msgs.append(("/points", "sensor_msgs/msg/PointCloud2", T0 + k * SEC + 1, _cloud_msg(store, 1, T0 + k * SEC + 1, pts)))
+    msgs.append(("/pad/label", "std_msgs/msg/String", T0 + 2 * SEC, store.types["std_msgs/msg/String"](data="state 1")))
+    msgs.append(("/points", "sensor_msgs/msg/PointCloud2", T0 + 2 * SEC + 1, _cloud_msg(store, 1, T0 + 2 * SEC + 1, pts, frame="turntable")))
+    # (receive time, header stamp (0 = unset), names, values): the order changes, one lacks "y", two share a stamp
+    rows = [(3.0, 10.0, ["x", "y"], [1, 2]), (3.1, 10.05, ["y", "x"], [4, 3]), (3.2, 10.10, ["x"], [9]),
+            (3.3, 10.05, ["x", "y"], [5, 6]), (3.4, None, ["x", "y"], [7, 8])]
+    for recv, stamp, names, vals in rows:
+        m = _joint_msg(store, 1, 0 if stamp is None else T0 + round(stamp * SEC), names, vals)
+        msgs.append(("/arm", "sensor_msgs/msg/JointState", T0 + round(recv * SEC), m))
+    bag = _write(tmp_path / "s.bag", 1, store, msgs)
+    rig = {"camera": {"T_cam_turntable": np.eye(4).tolist()}}
+    res = bags.import_bag(bag, tmp_path / "o1", bags.ImportOptions(rig=rig, extract=False, joints=("x", "y"), clock="bag"))
+    s = read_skeleton(tmp_path / "o1")
+    np.testing.assert_allclose(s.t, [3.0, 3.1, 3.3, 3.4], atol=1e-9)
+    np.testing.assert_allclose(s.angles, [[1, 2], [3, 4], [5, 6], [7, 8]])
+    assert any("without every joint" in n for n in res.notes)
+    assert res.objects == {"a": 1, "b": 1} and res.states == 1
+    # header stamps, the receive time where the stamp is unset; of two equal stamps the later sample
+    res = bags.import_bag(bag, tmp_path / "o2", bags.ImportOptions(rig=rig, extract=False, joints=("x", "y")))
+    s = read_skeleton(tmp_path / "o2")
+    np.testing.assert_allclose(s.t, [3.4, 10.0, 10.05], atol=1e-9)
+    np.testing.assert_allclose(s.angles, [[7, 8], [1, 2], [5, 6]])
+    assert any("repeated time stamp" in n for n in res.notes)
