@@ -124,14 +124,15 @@ class _Bag:
     def close(self) -> None:
         self.reader.close()
 
-    def summary(self) -> BagSummary:
+    def summary(self, *, times: bool = True) -> BagSummary:
+        """Topics with types and counts; their first/last times need a pass over the bag (``times``)."""
         r = self.reader
         topics = []
         for name, info in sorted(r.topics.items()):
             conns = [c for c in r.connections if c.topic == name]
-            times = [t for _c, t, _raw in r.messages(connections=conns)] if conns else []
-            first = (min(times) - self.start_ns) / 1e9 if times else 0.0
-            last = (max(times) - self.start_ns) / 1e9 if times else 0.0
+            stamps = [t for _c, t, _raw in r.messages(connections=conns)] if conns and times else []
+            first = (min(stamps) - self.start_ns) / 1e9 if stamps else 0.0
+            last = (max(stamps) - self.start_ns) / 1e9 if stamps else 0.0
             topics.append(TopicSummary(name, str(info.msgtype or "?"), int(info.msgcount), first, last))
         dur = (int(r.end_time) - self.start_ns) / 1e9 if r.message_count else 0.0
         return BagSummary(self.path, self.ros, self.start_ns, dur, tuple(topics))
@@ -523,7 +524,7 @@ def import_bag(bag: str | os.PathLike[str], out: str | os.PathLike[str], options
     b = _Bag(Path(bag))
     notes: list[str] = []
     try:
-        summary = b.summary()
+        summary = b.summary(times=False)
         objects, states = list(opts.objects), list(opts.states)
         needs_default = not (objects or states) or any(s.topic is None for _, s in objects) or any(s.topic is None for s in states)
         topics_used: dict[str, str | None] = _resolve_topics(summary, opts, needs_default)
