@@ -616,7 +616,7 @@ def import_bag(bag: str | os.PathLike[str], out: str | os.PathLike[str], options
         target.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
         try:
-            views_meta, states_meta = _write_scans(b, tmp, chosen, by_group, angles, image_topics, color_topic, intr,
+            views_meta, states_meta = _write_scans(b, tmp, chosen, angles, image_topics, color_topic, intr,
                                                    T_cam_tt, radius, opts, notes, say)
             say("skeleton")
             stream = _skeleton(b, skel_topic, opts.joints, opts.clock, notes)
@@ -624,6 +624,7 @@ def import_bag(bag: str | os.PathLike[str], out: str | os.PathLike[str], options
 
             write_skeleton(tmp / "skeleton.npz", stream)
             kept = [o for o in ids if views_meta.get(o)]
+            notes += [f"object {o}: no scan kept a point on the turntable; left out" for o in ids if o not in kept]
             if len(kept) < 2:
                 raise BagError(f"{b.path}: only {len(kept)} object(s) kept points on the turntable "
                                f"({', '.join(kept) or 'none'}); check the rig calibration or use --no-extract")
@@ -701,7 +702,7 @@ def _angle_at(track: tuple[np.ndarray, np.ndarray] | None, t_s: float, k: int, n
 
 
 def _write_scans(
-    b: _Bag, tmp: Path, chosen: list[_Scan], by_group: Mapping[str, list[_Scan]],
+    b: _Bag, tmp: Path, chosen: list[_Scan],
     angles: tuple[np.ndarray, np.ndarray] | None, image_topics: Sequence[str], color_topic: str | None,
     intr: Intrinsics | None, T_cam_tt: np.ndarray, radius: float, opts: ImportOptions, notes: list[str],
     say: Callable[[str], None],
