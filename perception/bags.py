@@ -37,6 +37,7 @@ IMAGE = "sensor_msgs/msg/Image"
 CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
 JOINT_STATE = "sensor_msgs/msg/JointState"
 STRING = "std_msgs/msg/String"
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 SCALARS = ("std_msgs/msg/Float64", "std_msgs/msg/Float32")
 ARRAYS = ("std_msgs/msg/Float64MultiArray", "std_msgs/msg/Float32MultiArray")
 
@@ -270,6 +271,56 @@ def _frame_id(msg: Any) -> str:
     return str(getattr(getattr(msg, "header", None), "frame_id", "") or "").lstrip("/")
 
 
+def _quat_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
+    q = np.array([w, x, y, z], dtype=float)
+    n = float(np.linalg.norm(q))
+    if n < 1e-9:
+        raise BagError("a transform has a zero rotation quaternion")
+    w, x, y, z = q / n
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def _static_tf(b: _Bag, parent: str, child: str) -> np.ndarray:
+    """T_parent_child (maps child coordinates into parent's) chained over the bag's /tf_static."""
+    topics = [n for n in b.summary(times=False).of_type(TF_MESSAGE) if n.rstrip("/").endswith("tf_static")]
+    if not topics:
+        raise BagError(f"{b.path}: no /tf_static topic (tf2_msgs/TFMessage) to take the {parent} -> {child} transform from")
+    edges: dict[str, dict[str, np.ndarray]] = {}
+    for topic in topics:
+        for _k, _t, msg in b.messages(topic):
+            for ts in msg.transforms:
+                p, c = str(ts.header.frame_id).lstrip("/"), str(ts.child_frame_id).lstrip("/")
+                tr, rot = ts.transform.translation, ts.transform.rotation
+                T = np.eye(4)
+                T[:3, :3] = _quat_matrix(float(rot.x), float(rot.y), float(rot.z), float(rot.w))
+                T[:3, 3] = [float(tr.x), float(tr.y), float(tr.z)]
+                edges.setdefault(p, {})[c] = T
+                edges.setdefault(c, {})[p] = np.linalg.inv(T)
+    want_p, want_c = parent.lstrip("/"), child.lstrip("/")
+    seen = {want_p: np.eye(4)}
+    queue = [want_p]
+    while queue:  # breadth first over the tf tree, either direction
+        f = queue.pop(0)
+        for g, T in edges.get(f, {}).items():
+            if g not in seen:
+                seen[g] = seen[f] @ T
+                queue.append(g)
+    if want_c not in seen:
+        raise BagError(f"{b.path}: /tf_static does not connect '{want_p}' to '{want_c}'; frames: {', '.join(sorted(edges)) or 'none'}")
+    return seen[want_c]
+
+
+def static_transform(bag: str | os.PathLike[str], parent: str, child: str) -> np.ndarray:
+    """The 4x4 pose of frame ``child`` in frame ``parent`` from a bag's ``/tf_static`` (metres)."""
+    b = _Bag(Path(bag))
+    try:
+        return _static_tf(b, parent, child)
+    finally:
+        b.close()
+
+
 # ------------------------------------------------------------------------------ selections
 
 
@@ -354,6 +405,8 @@ class ImportOptions:
     max_views: int = 12
     turntable_frame: str = "turntable"
     radius_m: float | None = None
+    #: (camera frame, turntable frame): take T_cam_turntable from the bag's /tf_static instead
+    tf_frames: tuple[str, str] | None = None
 
 
 @dataclass(frozen=True)
@@ -380,8 +433,8 @@ def _matrix(value: Any, what: str) -> np.ndarray:
     return T
 
 
-def read_rig(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """A rig calibration JSON (``camera.T_cam_turntable`` at least); BagError if unusable."""
+def read_rig(path: str | os.PathLike[str], *, need_transform: bool = True) -> dict[str, Any]:
+    """A rig calibration JSON (``camera.T_cam_turntable`` unless taken from tf); BagError if unusable."""
     p = Path(path)
     try:
         data = json.loads(p.read_text(encoding="utf-8"))
@@ -389,9 +442,13 @@ def read_rig(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise BagError(f"{p}: no such rig file") from None
     except (OSError, json.JSONDecodeError, UnicodeDecodeError) as err:
         raise BagError(f"{p}: not a readable JSON rig file ({err})") from None
-    if not isinstance(data, dict) or not isinstance(data.get("camera"), dict) or "T_cam_turntable" not in data["camera"]:
+    if not isinstance(data, dict) or (data.get("camera") is not None and not isinstance(data["camera"], dict)):
+        raise BagError(f"{p}: a rig file is a JSON object with a camera object (camera.T_cam_turntable, 4x4)")
+    cam = data.get("camera") or {}
+    if "T_cam_turntable" in cam:
+        _matrix(cam["T_cam_turntable"], f"{p}: camera.T_cam_turntable")
+    elif need_transform:
         raise BagError(f"{p}: a rig file needs camera.T_cam_turntable (4x4, the turntable frame in the camera frame)")
-    _matrix(data["camera"]["T_cam_turntable"], f"{p}: camera.T_cam_turntable")
     return data
 
 
@@ -514,9 +571,9 @@ def import_bag(bag: str | os.PathLike[str], out: str | os.PathLike[str], options
     if opts.clock not in ("header", "bag"):
         raise BagError(f"unknown clock '{opts.clock}'; known: header, bag")
     cam = _dict(opts.rig.get("camera"))
-    if "T_cam_turntable" not in cam:
-        raise BagError("the rig calibration needs camera.T_cam_turntable (give --rig FILE.json)")
-    T_cam_tt = _matrix(cam["T_cam_turntable"], "camera.T_cam_turntable")
+    if "T_cam_turntable" not in cam and opts.tf_frames is None:
+        raise BagError("the rig calibration needs camera.T_cam_turntable (give --rig FILE.json, or --tf CAMERA:TURNTABLE)")
+    T_cam_tt = _matrix(cam["T_cam_turntable"], "camera.T_cam_turntable") if "T_cam_turntable" in cam else np.eye(4)
     tt_meta = _dict(opts.rig.get("turntable"))
     radius = float(opts.radius_m if opts.radius_m is not None else tt_meta.get("radius_m", DEFAULT_RADIUS_M))
     target = Path(out)
@@ -524,6 +581,9 @@ def import_bag(bag: str | os.PathLike[str], out: str | os.PathLike[str], options
     b = _Bag(Path(bag))
     notes: list[str] = []
     try:
+        if opts.tf_frames is not None:
+            T_cam_tt = _static_tf(b, *opts.tf_frames)
+            cam = {**cam, "T_cam_turntable": T_cam_tt.tolist(), "tf_frames": list(opts.tf_frames)}
         summary = b.summary(times=False)
         objects, states = list(opts.objects), list(opts.states)
         needs_default = not (objects or states) or any(s.topic is None for _, s in objects) or any(s.topic is None for s in states)
@@ -889,7 +949,8 @@ class ExportResult:
 
 #: Topics ``export_bag`` writes (and ``import_bag`` then finds by type without options).
 EXPORT_TOPICS = {"scans": "/camera/depth_registered/points", "angle": "/turntable/angle",
-                 "skeleton": "/skeleton/joint_states", "labels": "/pad/label"}
+                 "skeleton": "/skeleton/joint_states", "labels": "/pad/label", "tf_static": "/tf_static"}
+EXPORT_CAMERA_FRAME = "camera_rgb_optical_frame"
 
 
 def export_bag(demo: str | os.PathLike[str], bag: str | os.PathLike[str], *, ros: int | None = None,
@@ -928,15 +989,23 @@ def export_bag(demo: str | os.PathLike[str], bag: str | os.PathLike[str], *, ros
         raise BagError(f"{src / 'meta.json'}: no views of turntable objects")
     stream = read_skeleton(src)
     store = get_typestore(Stores.ROS1_NOETIC if version == 1 else Stores.ROS2_HUMBLE)
+    if TF_MESSAGE not in store.types:  # rosbags' noetic store lacks tf2_msgs: its one-line definition
+        from rosbags.typesys import get_types_from_msg
+
+        store.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", TF_MESSAGE))
     msgs: list[tuple[str, str, int, Any]] = []  # topic, type, ns, message
     t = EXPORT_START_NS
+    T_cam_tt = meta.get("camera", {}).get("T_cam_turntable") if isinstance(meta.get("camera"), dict) else None
+    if T_cam_tt is not None:
+        msgs.append((EXPORT_TOPICS["tf_static"], TF_MESSAGE, t, _tf_message(store, version, t, EXPORT_CAMERA_FRAME,
+                                                                             "turntable", _matrix(T_cam_tt, "camera.T_cam_turntable"))))
     gap = int(EXPORT_GAP_S * 1e9)
     for oid, entries in views.items():
         msgs.append((EXPORT_TOPICS["labels"], STRING, t, store.types[STRING](data=f"object {oid}")))
         for e in entries:
             t += gap
             cloud = np.asarray(read_cloud(src / str(e["file"])), dtype=float)
-            msgs.append((EXPORT_TOPICS["scans"], POINTCLOUD2, t, make_pointcloud2(store, cloud, t, "camera_rgb_optical_frame", version)))
+            msgs.append((EXPORT_TOPICS["scans"], POINTCLOUD2, t, make_pointcloud2(store, cloud, t, EXPORT_CAMERA_FRAME, version)))
             angle = store.types["std_msgs/msg/Float64"](data=float(e["angle_rad"]))
             msgs.append((EXPORT_TOPICS["angle"], "std_msgs/msg/Float64", t, angle))
         t += gap
@@ -966,6 +1035,19 @@ def _header(store: Any, ns: int, frame: str, ros: int) -> Any:
     stamp = store.types["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
     Header = store.types["std_msgs/msg/Header"]
     return Header(seq=0, stamp=stamp, frame_id=frame) if ros == 1 else Header(stamp=stamp, frame_id=frame)
+
+
+def _tf_message(store: Any, ros: int, ns: int, parent: str, child: str, T: np.ndarray) -> Any:
+    """A TFMessage with the one transform T_parent_child."""
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(T[:3, :3]).as_quat()
+    g = store.types
+    tf = g["geometry_msgs/msg/Transform"](
+        translation=g["geometry_msgs/msg/Vector3"](x=float(T[0, 3]), y=float(T[1, 3]), z=float(T[2, 3])),
+        rotation=g["geometry_msgs/msg/Quaternion"](x=float(x), y=float(y), z=float(z), w=float(w)))
+    stamped = g["geometry_msgs/msg/TransformStamped"](header=_header(store, ns, parent, ros), child_frame_id=child, transform=tf)
+    return g[TF_MESSAGE](transforms=[stamped])
 
 
 def make_pointcloud2(store: Any, cloud: np.ndarray, ns: int, frame: str, ros: int) -> Any:

@@ -29,6 +29,7 @@ def import_bag_cmd(
     max_views: int = typer.Option(12, "--max-views", min=0, help="Views kept per object or state, evenly spread in time (0: all)."),
     turntable_frame: str = typer.Option("turntable", "--turntable-frame", help="Clouds with this frame_id are fused models, not views."),
     radius: float | None = typer.Option(None, "--radius", min=0.01, help="Turntable radius (m); default: the rig file's, else 0.16."),
+    tf: str | None = typer.Option(None, "--tf", help="CAMERA_FRAME:TURNTABLE_FRAME: take the calibration from the bag's /tf_static."),
     seed: int = SeedOpt,
     json_out: bool = JsonOpt,
 ) -> None:
@@ -61,13 +62,20 @@ def import_bag_cmd(
         return
     if out is None:
         raise InputError("--out DIR is needed (or --list to show the topics)")
-    if rig is None:
-        raise InputError("--rig FILE.json is needed: the camera-to-turntable calibration (camera.T_cam_turntable)")
+    if rig is None and tf is None:
+        raise InputError("--rig FILE.json (camera.T_cam_turntable) or --tf CAMERA:TURNTABLE (from /tf_static) is needed: "
+                         "the camera-to-turntable calibration")
+    frames = None
+    if tf is not None:
+        cam_frame, sep, tt_frame = tf.partition(":")
+        if not sep or not cam_frame.strip() or not tt_frame.strip():
+            raise InputError(f"--tf '{tf}': expected CAMERA_FRAME:TURNTABLE_FRAME (e.g. camera_rgb_optical_frame:turntable)")
+        frames = (cam_frame.strip(), tt_frame.strip())
     names = tuple(n.strip() for n in joints.split(",") if n.strip()) if joints else None
     if joints is not None and not names:
         raise InputError("--joints needs at least one channel name")
     opts = ImportOptions(
-        rig=read_rig(rig), objects=tuple(parse_object(o) for o in objects), states=tuple(parse_selection(s) for s in states),
+        rig=read_rig(rig, need_transform=frames is None) if rig is not None else {}, tf_frames=frames, objects=tuple(parse_object(o) for o in objects), states=tuple(parse_selection(s) for s in states),
         label_topic=labels, scan_topic=scans, color_topic=color, info_topic=camera_info, skeleton_topic=skeleton,
         angle_topic=angle, joints=names, clock=clock, extract=not no_extract, max_views=max_views,
         turntable_frame=turntable_frame, radius_m=radius,

@@ -45,7 +45,7 @@ def test_export_list_and_import_round_trip(demo, tmp_path) -> None:
     r = _run(["import-bag", str(tmp_path / "d.bag"), "--list"])
     assert r.exit_code == 0, r.output
     lines = r.stdout.splitlines()
-    assert lines[0].startswith(f"{tmp_path / 'd.bag'}: ROS 1,") and "4 topics" in lines[0]
+    assert lines[0].startswith(f"{tmp_path / 'd.bag'}: ROS 1,") and "5 topics" in lines[0]
     row = next(ln for ln in lines if ln.startswith("/skeleton/joint_states"))
     assert "sensor_msgs/msg/JointState" in row and f" {len(read_skeleton(demo))} " in row
 
@@ -91,7 +91,9 @@ def test_bad_input_is_one_line_and_exit_2(demo, tmp_path) -> None:
         (["import-bag", str(tmp_path / "junk.bag"), "--list"], "not a readable ROS bag"),
         (["import-bag", str(tmp_path / "nope.bag"), "--list"], "no such bag"),
         (["import-bag", str(bag), "--rig", rig], "--out DIR is needed"),
-        (["import-bag", str(bag), "--out", str(tmp_path / "o1")], "--rig FILE.json is needed"),
+        (["import-bag", str(bag), "--out", str(tmp_path / "o1")], "--rig FILE.json (camera.T_cam_turntable) or --tf"),
+        (["import-bag", str(bag), "--out", str(tmp_path / "o7"), "--tf", "camera"], "expected CAMERA_FRAME:TURNTABLE_FRAME"),
+        (["import-bag", str(bag), "--out", str(tmp_path / "o8"), "--tf", "camera:turntable"], "does not connect 'camera' to 'turntable'"),
         (["import-bag", str(bag), "--out", str(tmp_path / "o2"), "--rig", str(tmp_path / "mine" / "a.txt")], "not a readable JSON rig"),
         (["import-bag", str(bag), "--out", str(tmp_path / "o3"), "--rig", rig, "--scans", "/missing"], "no topic '/missing'"),
         (["import-bag", str(bag), "--out", str(tmp_path / "o4"), "--rig", rig, "--object", "bolt"], "expected ID="),

@@ -447,3 +447,43 @@ def test_skeleton_times_from_stamps_or_receive_time_and_joints_by_name(tmp_path)
     np.testing.assert_allclose(s.t, [3.4, 10.0, 10.05], atol=1e-9)
     np.testing.assert_allclose(s.angles, [[7, 8], [1, 2], [5, 6]])
     assert any("repeated time stamp" in n for n in res.notes)
+
+
+def test_calibration_from_tf_static_is_chained_and_used_instead_of_a_rig_file(demo, tmp_path) -> None:
+    from scipy.spatial.transform import Rotation
+
+    store = _store(2)
+    g = store.types
+
+    def stamped(parent, child, T):
+        x, y, z, w = Rotation.from_matrix(T[:3, :3]).as_quat()
+        tf = g["geometry_msgs/msg/Transform"](
+            translation=g["geometry_msgs/msg/Vector3"](x=T[0, 3], y=T[1, 3], z=T[2, 3]),
+            rotation=g["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w))
+        return g["geometry_msgs/msg/TransformStamped"](header=_header(store, 2, T0, parent), child_frame_id=child, transform=tf)
+
+    T_link_opt = np.eye(4)
+    T_link_opt[:3, :3] = Rotation.from_euler("xyz", [-90, 0, -90], degrees=True).as_matrix()
+    T_link_opt[:3, 3] = [0.0, -0.045, 0.0]
+    T_world_link = np.eye(4)
+    T_world_link[:3, :3] = Rotation.from_euler("y", 45, degrees=True).as_matrix()
+    T_world_link[:3, 3] = [-0.5, 0.0, 0.6]
+    T_world_tt = np.eye(4)
+    T_world_tt[:3, 3] = [0.0, 0.0, 0.04]
+    # camera_link is a child of world, the optical frame a child of camera_link, turntable of world
+    msgs = [("/tf_static", "tf2_msgs/msg/TFMessage", T0, g["tf2_msgs/msg/TFMessage"](transforms=[
+        stamped("world", "camera_link", T_world_link), stamped("camera_link", "camera_optical", T_link_opt),
+        stamped("/world", "turntable", T_world_tt)]))]
+    bag = _write(tmp_path / "tf", 2, store, msgs)
+    expect = np.linalg.inv(T_world_link @ T_link_opt) @ T_world_tt
+    np.testing.assert_allclose(bags.static_transform(bag, "camera_optical", "turntable"), expect, atol=1e-12)
+    with pytest.raises(BagError, match="does not connect 'camera_optical' to 'plate'"):
+        bags.static_transform(bag, "camera_optical", "plate")
+    # export-bag publishes the folder's calibration on /tf_static: --tf then replaces --rig
+    exported = bags.export_bag(demo, tmp_path / "d.bag").path
+    res = bags.import_bag(exported, tmp_path / "out", bags.ImportOptions(
+        rig={}, tf_frames=(bags.EXPORT_CAMERA_FRAME, "turntable"), extract=False))
+    meta = json.loads((tmp_path / "out" / "meta.json").read_text())
+    T_rig = json.loads((demo / "meta.json").read_text())["camera"]["T_cam_turntable"]
+    np.testing.assert_allclose(meta["camera"]["T_cam_turntable"], T_rig, atol=1e-12)
+    assert res.states == 2 and meta["camera"]["tf_frames"] == [bags.EXPORT_CAMERA_FRAME, "turntable"]
