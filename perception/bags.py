@@ -102,19 +102,26 @@ class BagSummary:
 
 
 class _Bag:
-    """An open bag: AnyReader + bag start, and message iteration with decode errors mapped."""
+    """An open bag (or split ROS 1 recording): AnyReader, its start, message iteration with decode errors mapped."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, paths: Sequence[Path]) -> None:
         _rosbags()
         from rosbags.highlevel import AnyReader
         from rosbags.typesys import Stores, get_typestore
 
+        if not paths:
+            raise BagError("no bag given")
+        path = paths[0] if len(paths) == 1 else Path("+".join(p.name for p in paths))
         self.path = path
-        if not path.exists():
-            raise BagError(f"{path}: no such bag (a ROS 1 .bag file or a ROS 2 bag folder)")
+        for p in paths:
+            if not p.exists():
+                raise BagError(f"{p}: no such bag (a ROS 1 .bag file or a ROS 2 bag folder)")
+        if len(paths) > 1 and any(p.suffix != ".bag" for p in paths):
+            raise BagError("several bags are read together only as ROS 1 .bag files (a split recording); "
+                           "a ROS 2 bag is one folder")
         try:
             # ROS 2 bags before Iron carry no message definitions: decode them with the standard ones
-            self.reader = AnyReader([path], default_typestore=get_typestore(Stores.LATEST))
+            self.reader = AnyReader(list(paths), default_typestore=get_typestore(Stores.LATEST))
             self.reader.open()
         except Exception as err:  # rosbags raises several types (reader, storage, yaml, sqlite)
             raise BagError(f"{path}: not a readable ROS bag ({_reason(err)}); expected a ROS 1 .bag file "
@@ -154,9 +161,19 @@ def _reason(err: BaseException) -> str:
     return f"{type(err).__name__}: {text[0]}" if text else type(err).__name__
 
 
-def summarize(bag: str | os.PathLike[str]) -> BagSummary:
-    """Topics of a bag with their types, message counts and time ranges."""
-    b = _Bag(Path(bag))
+BagPath = str | os.PathLike[str] | Sequence[str | os.PathLike[str]]
+
+
+def _paths(bag: BagPath) -> list[Path]:
+    """One bag path, or several ROS 1 files of a split recording."""
+    if isinstance(bag, (str, os.PathLike)):
+        return [Path(bag)]
+    return [Path(p) for p in bag]
+
+
+def summarize(bag: BagPath) -> BagSummary:
+    """Topics of a bag (or of a split ROS 1 recording's files) with types, message counts and time ranges."""
+    b = _Bag(_paths(bag))
     try:
         return b.summary()
     finally:
@@ -312,9 +329,9 @@ def _static_tf(b: _Bag, parent: str, child: str) -> np.ndarray:
     return seen[want_c]
 
 
-def static_transform(bag: str | os.PathLike[str], parent: str, child: str) -> np.ndarray:
+def static_transform(bag: BagPath, parent: str, child: str) -> np.ndarray:
     """The 4x4 pose of frame ``child`` in frame ``parent`` from a bag's ``/tf_static`` (metres)."""
-    b = _Bag(Path(bag))
+    b = _Bag(_paths(bag))
     try:
         return _static_tf(b, parent, child)
     finally:
@@ -559,7 +576,7 @@ class _Scan:
     group: str  # "object:<id>" or "state:<i>"
 
 
-def import_bag(bag: str | os.PathLike[str], out: str | os.PathLike[str], options: ImportOptions,
+def import_bag(bag: BagPath, out: str | os.PathLike[str], options: ImportOptions,
                progress: Callable[[str], None] | None = None) -> ImportResult:
     """Convert a recording into a demonstration folder at ``out`` (CONTRACTS.md §7).
 
@@ -578,7 +595,8 @@ def import_bag(bag: str | os.PathLike[str], out: str | os.PathLike[str], options
     radius = float(opts.radius_m if opts.radius_m is not None else tt_meta.get("radius_m", DEFAULT_RADIUS_M))
     target = Path(out)
     replace = _prepare_out(target)
-    b = _Bag(Path(bag))
+    paths = _paths(bag)
+    b = _Bag(paths)
     notes: list[str] = []
     try:
         if opts.tf_frames is not None:
@@ -706,7 +724,7 @@ def import_bag(bag: str | os.PathLike[str], out: str | os.PathLike[str], options
                 **({"placements": {o: placements[o] for o in kept if o in placements}} if placements else {}),
                 "states": states_meta,
                 "imported": {
-                    "format": IMPORT_FORMAT, "bag": str(Path(bag).resolve()), "ros": b.ros,
+                    "format": IMPORT_FORMAT, "bag": str(paths[0].resolve()) if len(paths) == 1 else [str(p.resolve()) for p in paths], "ros": b.ros,
                     "start_ns": b.start_ns, "clock": opts.clock, "topics": topics_used,
                     "objects": {o: s.describe() for o, s in objects}, "states": [s.describe() for s in states],
                     "extract": opts.extract, "max_views": opts.max_views, "notes": notes,
@@ -719,7 +737,7 @@ def import_bag(bag: str | os.PathLike[str], out: str | os.PathLike[str], options
             raise
     finally:
         b.close()
-    return ImportResult(target, Path(bag), {o: len(views_meta[o]) for o in kept}, len(states_meta), len(stream),
+    return ImportResult(target, b.path, {o: len(views_meta[o]) for o in kept}, len(states_meta), len(stream),
                         stream.names, topics_used, tuple(notes))
 
 

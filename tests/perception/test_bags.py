@@ -487,3 +487,20 @@ def test_calibration_from_tf_static_is_chained_and_used_instead_of_a_rig_file(de
     T_rig = json.loads((demo / "meta.json").read_text())["camera"]["T_cam_turntable"]
     np.testing.assert_allclose(meta["camera"]["T_cam_turntable"], T_rig, atol=1e-12)
     assert res.states == 2 and meta["camera"]["tf_frames"] == [bags.EXPORT_CAMERA_FRAME, "turntable"]
+
+
+def test_a_split_ros1_recording_is_read_as_one(demo, tmp_path) -> None:
+    store, msgs, windows, states, _ = _recording(demo, 1)
+    msgs.sort(key=lambda m: m[2])
+    cut = msgs[len(msgs) // 2][2]  # as `rosbag record --split` cuts: by time, every topic
+    first = _write(tmp_path / "rec_0.bag", 1, store, [m for m in msgs if m[2] < cut])
+    second = _write(tmp_path / "rec_1.bag", 1, store, [m for m in msgs if m[2] >= cut])
+    opts = bags.ImportOptions(
+        rig=bags.read_rig(demo / "meta.json"), extract=False, joints=tuple(read_skeleton(demo).names),
+        objects=tuple((oid, bags.Selection(None, a, b)) for oid, (a, b) in windows.items()),
+        states=tuple(bags.Selection(None, a, b) for a, b in states))
+    assert bags.summarize([first, second]).topic("/skeleton").count == len(read_skeleton(demo))
+    bags.import_bag([first, second], tmp_path / "out", opts)
+    _assert_same_folder(demo, tmp_path / "out")
+    with pytest.raises(BagError, match="only as ROS 1 .bag files"):
+        bags.summarize([first, demo])
