@@ -11,7 +11,7 @@ from pad.commands._common import JsonOpt, SeedOpt, debug, emit_json, guard, info
 
 
 def import_bag_cmd(
-    bag: list[Path] = typer.Argument(..., metavar="BAG...", help="A ROS 1 .bag file (or the files of a split recording) or a ROS 2 bag (folder, .db3 or .mcap)."),
+    bag: list[Path] = typer.Argument(..., metavar="BAG", help="A ROS 1 .bag file (or the files of a split recording) or a ROS 2 bag (folder, .db3 or .mcap)."),
     out: Path | None = typer.Option(None, "-o", "--out", help="Demonstration folder to write (absent, empty or a previous import)."),
     list_topics: bool = typer.Option(False, "--list", help="Only list the topics: type, messages, first/last time (s from the start)."),
     rig: Path | None = typer.Option(None, "--rig", help="Calibration JSON with camera.T_cam_turntable (a pad demonstrate meta.json is one)."),
