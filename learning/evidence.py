@@ -25,9 +25,12 @@ import numpy as np
 
 from domains.errors import InputError
 from domains.files import write_atomic
-from learning.actions.bayes import NO_TOOL, Confusion
+from learning.actions.bayes import NO_TOOL, UNKNOWN, Confusion
 
 KINDS = ("part", "tool")
+#: A scan with at least this many points holds an object: nothing recognised in it is UNKNOWN
+#: ("something I do not know"), not "nothing there".
+MIN_OBJECT_POINTS = 30
 
 
 class EvidenceProvider(Protocol):
@@ -104,12 +107,18 @@ class RecognizerEvidence:
         self.name = name
         self._cache_file = Path(cache_file) if cache_file is not None else None
         self._cache: dict[str, str | None] = {}
+        #: "points/<kind>/<object>/<seed>" -> points in that scan (kept in the same file).
+        self._points: dict[str, int] = {}
         if self._cache_file is not None and self._cache_file.is_file():
             try:
                 data = json.loads(self._cache_file.read_text(encoding="utf-8"))
-                self._cache = {str(k): (None if v is None else str(v)) for k, v in data.items()}
-            except (json.JSONDecodeError, AttributeError):
-                self._cache = {}  # a damaged cache is rebuilt, never trusted
+                for k, v in data.items():
+                    if str(k).startswith("points/"):
+                        self._points[str(k)] = int(v)
+                    else:
+                        self._cache[str(k)] = None if v is None else str(v)
+            except (json.JSONDecodeError, AttributeError, TypeError, ValueError):
+                self._cache, self._points = {}, {}  # a damaged cache is rebuilt, never trusted
         self._confusions: dict[str, Confusion] = {}
 
     def _persist(self) -> None:
@@ -123,6 +132,7 @@ class RecognizerEvidence:
             except (json.JSONDecodeError, TypeError, ValueError):
                 merged = {}
         merged.update(self._cache)
+        merged.update(self._points)
         write_atomic(self._cache_file, json.dumps(merged, sort_keys=True, indent=0))
 
     def recognizer(self, kind: str) -> Any:
@@ -141,26 +151,40 @@ class RecognizerEvidence:
         return self.parts if kind == "part" else self.tools
 
     def decide(self, object_id: str | None, kind: str, seed: int) -> str | None:
-        """Best detection of the kind's objects in a scan of `object_id`; None if none."""
+        """Best detection of the kind's objects in a scan of `object_id`.
+
+        None when there was nothing to scan (or the scan is empty); UNKNOWN when the scan
+        holds an object (>= MIN_OBJECT_POINTS points) in which nothing was recognised.
+        """
         _check_kind(kind)
         if object_id is None:
             return None  # nothing in the hand: the tool recogniser sees no tool
         if object_id not in self._vocab(kind):
             raise InputError(f"unknown {kind} '{object_id}'; known: {', '.join(self._vocab(kind))}")
         key = f"{kind}/{object_id}/{int(seed)}"
+        points_key = f"points/{key}"
         if key not in self._cache:
-            detections = self.recognizer(kind).find(self.scan(object_id, int(seed)))
+            cloud = self.scan(object_id, int(seed))
+            detections = self.recognizer(kind).find(cloud)
             vocab = set(self._vocab(kind))
             best = next((d.name for d in detections if d.name in vocab), None)
             self._cache[key] = best
+            self._points[points_key] = int(len(cloud))
             self._persist()
-        return self._cache[key]
+        best = self._cache[key]
+        if best is not None:
+            return best
+        if points_key not in self._points:  # an outcome cached before point counts were kept
+            self._points[points_key] = int(len(self.scan(object_id, int(seed))))
+            self._persist()
+        return UNKNOWN if self._points[points_key] >= MIN_OBJECT_POINTS else None
 
     def confusion(self, kind: str) -> Confusion:
-        """Confusion counts measured on the calibration seeds (nothing found -> 'none')."""
+        """Confusion counts measured on the calibration seeds (empty scan -> 'none', an object
+        not recognised -> 'unknown')."""
         _check_kind(kind)
         if kind not in self._confusions:
-            labels = (*self._vocab(kind), NO_TOOL)
+            labels = (*self._vocab(kind), NO_TOOL, UNKNOWN)
             pairs: list[tuple[str | None, str | None]] = [
                 (obj, self.decide(obj, kind, s)) for obj in self._vocab(kind) for s in self.calibration_seeds
             ]

@@ -3,7 +3,8 @@
 Protocol (paper 4.2): HMMs and the object/action priors are trained on one subject (0); four
 other subjects (1-4) each perform every action 50 times (`quick`: 6). Each trial is a short
 continuous session (idle, approach, action, retreat, idle); the spotter runs over the whole
-stream and the trial's decision is the majority decision of the frames of the true action
+stream (moved onto the trainer's rest posture, seen in the stream's own idle periods) and the
+trial's decision is the action of highest mean posterior over the frames of the true action
 span, "missed" when most of them were judged "no action". Object evidence for Table 3 comes
 from an evidence provider (`learning.evidence`): the recogniser's decision on a scan of the
 part and of the tool in use, never the ground truth.
@@ -25,7 +26,7 @@ from domains.errors import InputError
 from domains.reproduce import Table
 from learning.actions.bayes import NO_TOOL, ActionPriors, ActionRecognizer, Confusion
 from learning.actions.hmm import SPOT_WINDOW, HMMClassifier
-from learning.actions.spotting import segment_vote
+from learning.actions.spotting import rest_posture, segment_vote
 from learning.evidence import ConfusionEvidence, EvidenceProvider, confusion_from_accuracy
 from perception.sim.human import (
     ACTION_PARTS,
@@ -41,6 +42,9 @@ TOOLS: tuple[str, ...] = ("hammer", "screwdriver", "wrench", "saw", "drill", "wo
 TRAIN_SUBJECT = 0
 TEST_SUBJECTS = (1, 2, 3, 4)
 TRAIN_PER_ACTION = 20  # paper 3.3.1: "each model is trained with 20 sets of training data"
+#: Training sessions of the trainer (two actions each) whose idle periods give the trainer's
+#: rest posture, onto which every test stream's own rest posture is moved.
+REST_SESSIONS = 10
 TRIALS = 50
 QUICK_TRIALS = 6
 SCAN_SEEDS = 6  # distinct evaluation scans per object; outcomes are reused across trials
@@ -81,6 +85,7 @@ class Trained:
     hmm: HMMClassifier
     priors: ActionPriors
     evidence: EvidenceProvider
+    rest_posture: np.ndarray | None = None  # the trainer's, from the trainer's idle periods
 
 
 def fallback_evidence() -> ConfusionEvidence:
@@ -121,6 +126,14 @@ def train(
             labels.append(action)
     hmm = HMMClassifier.paper(seed=seed).fit(seqs, labels)
     provider = evidence_provider(evidence)
+    rests = []
+    for k in range(REST_SESSIONS):
+        acts = [ACTIONS[k % len(ACTIONS)], ACTIONS[(k + 4) % len(ACTIONS)]]
+        session = simulate_session(acts, subject=train_subject, seed=seed * 10_000 + 5000 + k)
+        r = rest_posture(session.angles)
+        if r is not None:
+            rests.append(r)
+    rest = np.median(np.stack(rests), axis=0) if rests else None
     tasks = simulate_task_sequences(40, seed=seed)
     priors = ActionPriors.from_sequences(
         tasks,
@@ -130,7 +143,7 @@ def train(
         part_confusion=provider.confusion("part"),
         tool_confusion=provider.confusion("tool"),
     )
-    return Trained(hmm, priors, provider)
+    return Trained(hmm, priors, provider, rest)
 
 
 def trials(quick: bool, seed: int) -> list[dict[str, Any]]:
@@ -151,8 +164,8 @@ def run(spec: dict[str, Any]) -> dict[str, Any]:
                     str(spec.get("evidence", "recognizer")))
     action, subject, base = str(spec["action"]), int(spec["test_subject"]), int(spec["seed"])
     ai = ACTIONS.index(action)
-    hmm_only = ActionRecognizer(trained.hmm, None)
-    bayes = ActionRecognizer(trained.hmm, trained.priors)
+    hmm_only = ActionRecognizer(trained.hmm, None, rest_posture=trained.rest_posture)
+    bayes = ActionRecognizer(trained.hmm, trained.priors, rest_posture=trained.rest_posture)
     labels = hmm_only.labels
     out_hmm: list[str] = []
     out_bayes: list[str] = []
@@ -176,10 +189,10 @@ def run(spec: dict[str, Any]) -> dict[str, Any]:
             (hmm_only, out_hmm, None, None),
             (bayes, out_bayes, part_probs, tool_probs),
         ]
-        ll = trained.hmm.window_log_likelihoods(session.angles, window=SPOT_WINDOW)  # shared
+        ll = trained.hmm.window_log_likelihoods(bayes.align(session.angles), window=SPOT_WINDOW)  # shared
         for rec, sink, pp, tp in runs:
-            dec, _ = rec.decisions_from_logliks(ll, pp, tp, window=SPOT_WINDOW)
-            k = segment_vote(dec, start, end, n_frames, SPOT_WINDOW)
+            dec, post = rec.decisions_from_logliks(ll, pp, tp, window=SPOT_WINDOW)
+            k = segment_vote(dec, start, end, n_frames, SPOT_WINDOW, posteriors=post)
             sink.append(MISSED if k < 0 else labels[k])
         psi.append([part, psi_p, tool, psi_t])
     return {**spec, "hmm": out_hmm, "bayes": out_bayes, "decisions": psi,

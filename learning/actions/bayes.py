@@ -21,8 +21,12 @@ import numpy as np
 from domains.errors import InputError
 from learning.actions.hmm import SPOT_WINDOW, HMMClassifier
 
-#: The tool slot of an action done by hand.
+#: The tool slot of an action done by hand; as a decision: nothing was there to recognise.
 NO_TOOL = "none"
+#: A decision: an object was scanned (the cloud has points) but none was recognised in it.
+#: Kept apart from NO_TOOL because a missed tool is evidence for the tools the recogniser
+#: misses, never for the bare hand.
+UNKNOWN = "unknown"
 
 
 def _tool_key(tool: str | None) -> str:
@@ -56,21 +60,27 @@ class Confusion:
             m[idx[t], idx[d]] += 1
         return cls(labs, m)
 
-    def given_decision(self, decision: str | None, alpha: float = 0.5) -> dict[str, float]:
+    def _alpha(self, alpha: float | None) -> float:
+        # Perks' prior by default: one pseudo-count per row spread over its cells, so a row of
+        # 20 scans keeps ~95 % of its mass where it was measured.
+        return 1.0 / len(self.labels) if alpha is None else float(alpha)
+
+    def given_decision(self, decision: str | None, alpha: float | None = None) -> dict[str, float]:
         """P(true | decided = decision): the decision's column, smoothed by `alpha` pseudo-counts."""
         d = _tool_key(decision)
         if d not in self.labels:
             raise InputError(f"unknown decision '{d}'; known: {', '.join(self.labels)}")
-        col = self.matrix[:, self.labels.index(d)] + alpha
+        col = self.matrix[:, self.labels.index(d)] + self._alpha(alpha)
         col = col / col.sum()
         return {k: float(v) for k, v in zip(self.labels, col, strict=True)}
 
-    def likelihood(self, decision: str | None, alpha: float = 0.5) -> dict[str, float]:
-        """P(decided = decision | true) for every true label (rows smoothed by `alpha`)."""
+    def likelihood(self, decision: str | None, alpha: float | None = None) -> dict[str, float]:
+        """P(decided = decision | true) for every true label (rows smoothed by `alpha`
+        pseudo-counts per cell; default 1/n_labels)."""
         d = _tool_key(decision)
         if d not in self.labels:
             raise InputError(f"unknown decision '{d}'; known: {', '.join(self.labels)}")
-        m = self.matrix + alpha
+        m = self.matrix + self._alpha(alpha)
         rows = m / m.sum(axis=1, keepdims=True)
         return {k: float(v) for k, v in zip(self.labels, rows[:, self.labels.index(d)], strict=True)}
 
@@ -174,6 +184,9 @@ class ActionPriors:
         self, probs: Mapping[Any, float] | None, vocab: tuple[str, ...], what: str, default: str | None
     ) -> np.ndarray:
         w = np.zeros(len(vocab))
+        skip = {UNKNOWN} | ({NO_TOOL} if what == "part" else set())
+        if probs and all((_tool_key(k) if what == "tool" else str(k)) in skip for k in probs):
+            return np.full(len(vocab), 1.0 / len(vocab))  # only "nothing recognised": every one alike
         if not probs:
             if default is None:
                 return np.full(len(vocab), 1.0 / len(vocab))  # no evidence: every one alike
@@ -181,8 +194,8 @@ class ActionPriors:
             return w
         for k, v in probs.items():
             key = _tool_key(k) if what == "tool" else str(k)
-            if what == "part" and key == NO_TOOL:
-                continue  # "nothing recognised" is not a part; its mass is spread by the rest
+            if key in skip:
+                continue  # "nothing recognised" is not a part or tool; the rest share its mass
             if key not in vocab:
                 raise InputError(f"unknown {what} '{key}'; known: {', '.join(vocab)}")
             if not np.isfinite(v) or v < 0:
@@ -224,7 +237,12 @@ class ActionPriors:
 class ActionRecognizer:
     """HMM action likelihoods fused with part and tool evidence; real-time spotting."""
 
-    def __init__(self, hmm: HMMClassifier, priors: ActionPriors | None = None) -> None:
+    def __init__(
+        self, hmm: HMMClassifier, priors: ActionPriors | None = None, *,
+        rest_posture: Any | None = None,
+    ) -> None:
+        """`rest_posture` (k,): the trainer's rest posture; when given, every stream is shifted
+        so its own rest posture (seen in its idle periods) lands on it before scoring."""
         if not hmm.labels:
             raise InputError("the HMM classifier is not trained")
         if priors is not None:
@@ -234,6 +252,27 @@ class ActionRecognizer:
         self.hmm = hmm
         self.priors = priors
         self.labels = list(hmm.labels)
+        self.rest_posture: np.ndarray | None = None
+        if rest_posture is not None:
+            r = np.asarray(rest_posture, dtype=float).reshape(-1)
+            if r.shape[0] != hmm.n_channels or not np.all(np.isfinite(r)):
+                raise InputError(f"rest posture must be {hmm.n_channels} finite values, got {r.shape[0]}")
+            self.rest_posture = r
+
+    def align(self, angles: Any, rate_hz: float = 20.0) -> np.ndarray:
+        """The stream with its rest posture moved onto the trainer's (unchanged without one).
+
+        A person's posture offset (how they hold the arm, where the tracker puts the joints) is
+        a constant shift of every angle; removing it from the stream's own idle periods is the
+        per-subject normalisation that makes one trainer's models fit other people.
+        """
+        from learning.actions.spotting import rest_posture
+
+        a = np.asarray(angles, dtype=float)
+        if self.rest_posture is None or a.ndim != 2 or a.shape[1] != self.rest_posture.shape[0]:
+            return a
+        mine = rest_posture(a, rate_hz)
+        return a if mine is None else a + (self.rest_posture - mine)[None, :]
 
     def log_prior(
         self, part_probs: Mapping[str, float] | None, tool_probs: Mapping[str | None, float] | None
@@ -271,9 +310,10 @@ class ActionRecognizer:
         part_probs: Mapping[str, float] | None = None,
         tool_probs: Mapping[str | None, float] | None = None,
         window: int = SPOT_WINDOW,
+        rate_hz: float = 20.0,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Per sliding window (step 1): decided label index (-1 = no action) and posteriors."""
-        ll = self.hmm.window_log_likelihoods(angles, window=window)
+        ll = self.hmm.window_log_likelihoods(self.align(angles, rate_hz), window=window)
         return self.decisions_from_logliks(ll, part_probs, tool_probs, window=window)
 
     def decisions_from_logliks(

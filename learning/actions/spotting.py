@@ -99,6 +99,15 @@ def rest_frames(angles: np.ndarray, rate_hz: float = 20.0) -> np.ndarray:
     return np.asarray(near)
 
 
+def rest_posture(angles: np.ndarray, rate_hz: float = 20.0) -> np.ndarray | None:
+    """(k,) median posture of the stream's rest frames, or None when no rest is seen."""
+    a = np.asarray(angles, dtype=float)
+    rest = rest_frames(a, rate_hz)
+    if not rest.any():
+        return None
+    return np.asarray(np.median(a[rest], axis=0))
+
+
 def frame_labels(decisions: np.ndarray, n_frames: int, window: int) -> np.ndarray:
     """Per-frame label index from per-window decisions: the window centred on the frame."""
     half = window // 2
@@ -156,10 +165,11 @@ def spot(
         raise InputError(
             f"stream of shape {angles.shape} is too short to spot: need at least {window} samples"
         )
-    decisions, post = recognizer.window_decisions(angles, part_probs, tool_probs, window=window)
+    rate = float(getattr(stream, "rate_hz", 20.0))
+    decisions, post = recognizer.window_decisions(angles, part_probs, tool_probs, window=window, rate_hz=rate)
     n = angles.shape[0]
     labels = frame_labels(decisions, n, window).copy()
-    labels[rest_frames(angles, float(getattr(stream, "rate_hz", 20.0)))] = -1
+    labels[rest_frames(angles, rate)] = -1
     frame_post = frame_labels(np.arange(decisions.shape[0]), n, window)
     out = []
     for lab, s, e in smooth_runs(labels, min_frames):
@@ -173,12 +183,20 @@ def spot(
     return out
 
 
-def segment_vote(decisions: np.ndarray, start: int, end: int, n_frames: int, window: int = 15) -> int:
+def segment_vote(
+    decisions: np.ndarray, start: int, end: int, n_frames: int, window: int = 15,
+    posteriors: np.ndarray | None = None,
+) -> int:
     """Decision for the span [start, end): -1 (missed) when most frames were "no action",
-    else the action most of its frames were given."""
+    else the action most of its frames were given; with `posteriors` (n_windows, n_labels),
+    the action of highest mean posterior over the frames judged an action (a soft vote: a
+    frame that hesitates counts for less than one that is sure)."""
     labels = frame_labels(decisions, n_frames, window)[start:end]
     found = labels[labels >= 0]
     if found.size * 2 <= labels.size:
         return -1
+    if posteriors is not None:
+        wins = frame_labels(np.arange(decisions.shape[0]), n_frames, window)[start:end]
+        return int(np.argmax(posteriors[wins[labels >= 0]].mean(axis=0)))
     values, counts = np.unique(found, return_counts=True)
     return int(values[np.argmax(counts)])

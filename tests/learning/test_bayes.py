@@ -8,6 +8,7 @@ import pytest
 from domains.errors import InputError
 from learning.actions import ActionPriors, ActionRecognizer, HMMClassifier
 from learning.actions.bayes import NO_TOOL, Confusion
+from learning.actions.bayes import UNKNOWN as UNKNOWN_LABEL
 from learning.evidence import ConfusionEvidence, confusion_from_accuracy
 
 STEPS = [
@@ -130,3 +131,29 @@ def test_evidence_weighs_confusion_rows_by_how_often_objects_occur() -> None:
     # Nothing recognised in the hand: most likely the bare hand, a missed hammer possible.
     assert max(tools, key=tools.get) == NO_TOOL and tools["hammer"] > tools["screwdriver"]
     assert sum(tools.values()) == pytest.approx(1.0)
+
+
+def test_a_missed_tool_points_to_the_tools_the_recogniser_misses_not_the_bare_hand() -> None:
+    from learning.actions.bayes import UNKNOWN
+
+    labels = ["hammer", "screwdriver", "g-clamp", NO_TOOL, UNKNOWN]
+    pairs = ([("hammer", "hammer")] * 12 + [("hammer", UNKNOWN)] * 8 + [("screwdriver", "screwdriver")] * 20
+             + [("g-clamp", "g-clamp")] * 20 + [(None, None)] * 20)
+    conf = Confusion.from_pairs(pairs, labels)
+    part = Confusion.from_pairs([(p, p) for p in ("bolt", "nut", "screw", "baseboard") for _ in range(5)],
+                                ["baseboard", "bolt", "nut", "screw", NO_TOOL, UNKNOWN])
+    p = _priors(part_confusion=part, tool_confusion=conf)
+    _, missed = p.evidence("bolt", UNKNOWN)
+    _, bare = p.evidence("bolt", None)
+    assert max(missed, key=missed.get) == "hammer" and missed[NO_TOOL] < 0.1
+    assert bare[NO_TOOL] > 0.9 and bare["hammer"] < 0.05
+    prior = p.object_prior(*p.evidence("bolt", UNKNOWN))
+    assert p.actions[int(np.argmax(prior))] == "hammering"
+    # An unknown part spreads over the parts like no part evidence at all.
+    assert np.allclose(p.object_prior({UNKNOWN: 1.0}, None), p.object_prior(None, None))
+
+
+def test_confusion_rows_are_smoothed_by_one_pseudo_count_per_row_by_default() -> None:
+    c = Confusion.from_pairs([("saw", "saw")] * 10, ["saw", "wood-planer", NO_TOOL, UNKNOWN_LABEL])
+    like = c.likelihood("saw")
+    assert like["saw"] == pytest.approx(10.25 / 11) and like["wood-planer"] == pytest.approx(0.25)

@@ -78,4 +78,31 @@ def test_real_recogniser_names_a_bolt_on_the_rig() -> None:
     from learning.evidence import rig_provider
 
     ev = rig_provider(["bolt", "nut", "screw", "baseboard"], ["hammer"], calibration_seeds=[0])
-    assert ev.decide("baseboard", "part", 0) in ("baseboard", "bolt", "nut", "screw", None)
+    assert ev.decide("baseboard", "part", 0) in ("baseboard", "bolt", "nut", "screw", "unknown", None)
+
+
+def test_an_object_scanned_but_not_recognised_is_unknown_not_none(tmp_path: Path) -> None:
+    from learning.actions.bayes import UNKNOWN
+
+    def scan(object_id: str, seed: int) -> np.ndarray:
+        cloud = np.zeros(200)  # a real-sized cloud: an object is there
+        cloud[0] = -1.0 if (object_id == "saw" and seed % 2) else ["hammer", "saw"].index(object_id) + 2
+        return cloud
+
+    cache = tmp_path / "c.json"
+    rec = _FakeRecognizer(["bolt", "nut", "hammer", "saw"])
+    ev = RecognizerEvidence(rec, scan, parts=["bolt", "nut"], tools=["hammer", "saw"],
+                            calibration_seeds=[0, 1, 2, 3], cache_file=cache)
+    assert ev.decide("saw", "tool", 1) == UNKNOWN and ev.decide("saw", "tool", 0) == "saw"
+    assert ev.decide(None, "tool", 1) is None  # nothing scanned: no tool
+    conf = ev.confusion("tool")
+    saw, unk, none = (conf.labels.index(k) for k in ("saw", UNKNOWN, "none"))
+    assert conf.matrix[saw, unk] == 2 and conf.matrix[saw, none] == 0 and conf.matrix[none, none] == 4
+    # An outcome cached without its point count (older caches) is scanned again, never re-recognised.
+    data = json.loads(cache.read_text())
+    assert data["points/tool/saw/1"] == 200
+    del data["points/tool/saw/1"]
+    cache.write_text(json.dumps(data))
+    rec2 = _FakeRecognizer(["bolt", "nut", "hammer", "saw"])
+    ev2 = RecognizerEvidence(rec2, scan, parts=["bolt", "nut"], tools=["hammer", "saw"], cache_file=cache)
+    assert ev2.decide("saw", "tool", 1) == UNKNOWN and rec2.calls == 0

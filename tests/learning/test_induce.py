@@ -312,7 +312,7 @@ class _AlwaysSomeAction:
     def __init__(self, segments) -> None:
         self.segments = segments
 
-    def window_decisions(self, angles, part_probs=None, tool_probs=None, window=15):
+    def window_decisions(self, angles, part_probs=None, tool_probs=None, window=15, rate_hz=20.0):
         n = angles.shape[0] - window + 1
         post = np.tile([0.8, 0.1, 0.1], (n, 1))
         for a, b, action in self.segments:

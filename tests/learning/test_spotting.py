@@ -84,3 +84,31 @@ def test_no_rest_when_the_stream_neither_starts_nor_ends_still() -> None:
     moving = np.stack([np.sin(2 * np.pi * 1.5 * t), np.cos(2 * np.pi * 0.7 * t)], 1)
     parked = np.concatenate([moving[:60], np.full((80, 2), 3.0), moving[60:120]]) + rng.normal(0, 0.05, (200, 2))
     assert not rest_frames(parked, 20.0).any()
+
+
+def test_soft_vote_weighs_sure_frames_above_hesitant_ones() -> None:
+    dec = np.array([1] * 22 + [2] * 18)
+    post = np.zeros((40, 3))
+    post[:22] = [0.25, 0.4, 0.35]  # the majority label, decided by a narrow margin
+    post[22:] = [0.0, 0.05, 0.95]
+    assert segment_vote(dec, 0, 54, 54, 15) == 1  # hard majority
+    assert segment_vote(dec, 0, 54, 54, 15, posteriors=post) == 2
+
+
+def test_alignment_moves_the_streams_rest_posture_onto_the_trainers() -> None:
+    from learning.actions.spotting import rest_posture
+
+    rng = np.random.default_rng(3)
+    t = np.arange(80) / 20
+    act = np.stack([np.sin(2 * np.pi * 2.0 * t), np.cos(2 * np.pi * 2.0 * t)], 1) + 3.0
+    rest = np.zeros((40, 2))
+    stream = np.concatenate([rest, act, rest]) + rng.normal(0, 0.02, (160, 2))
+    base = rest_posture(stream)
+    assert base is not None and np.allclose(base, 0.0, atol=0.05)
+    hmm = _hmm()
+    rec = ActionRecognizer(hmm, None, rest_posture=base)
+    shifted = stream + np.array([0.7, -0.4])  # another person holds the arm differently
+    assert np.allclose(rec.align(shifted), stream, atol=0.05)
+    assert np.array_equal(ActionRecognizer(hmm, None).align(shifted), shifted)  # no reference: unchanged
+    with pytest.raises(InputError, match="rest posture"):
+        ActionRecognizer(hmm, None, rest_posture=[0.0, 0.0, 0.0])
