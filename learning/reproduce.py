@@ -24,7 +24,7 @@ import numpy as np
 
 from domains.errors import InputError
 from domains.reproduce import Table
-from learning.actions.bayes import NO_TOOL, ActionPriors, ActionRecognizer, Confusion
+from learning.actions.bayes import NO_TOOL, ActionPriors, ActionRecognizer, Confusion, select_alpha
 from learning.actions.hmm import SPOT_WINDOW, HMMClassifier
 from learning.actions.spotting import rest_posture, segment_vote
 from learning.evidence import ConfusionEvidence, EvidenceProvider, confusion_from_accuracy
@@ -140,6 +140,7 @@ def train(
         actions=ACTIONS,
         parts=PARTS,
         tools=TOOLS,
+        alpha=select_alpha(tasks, actions=ACTIONS, parts=PARTS, tools=TOOLS),
         part_confusion=provider.confusion("part"),
         tool_confusion=provider.confusion("tool"),
     )

@@ -234,6 +234,47 @@ class ActionPriors:
         return {k: v / total for k, v in post.items()}
 
 
+#: Pseudo-counts tried by `select_alpha`.
+ALPHA_GRID: tuple[float, ...] = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0)
+
+
+def select_alpha(
+    sequences: Sequence[Sequence[tuple[str, str, str | None]]],
+    *,
+    actions: Sequence[str] | None = None,
+    parts: Sequence[str] | None = None,
+    tools: Sequence[str | None] | None = None,
+    grid: Sequence[float] = ALPHA_GRID,
+) -> float:
+    """The back-off pseudo-count of P(A | P, T) that best predicts held-out training tasks.
+
+    Leave-one-task-out: each task's (action | part, tool) steps are scored under the counts
+    of the other tasks; the alpha of highest mean log-probability wins (ties: the larger).
+    """
+    tasks = [list(t) for t in sequences]
+    if len(tasks) < 2:
+        raise InputError("choosing the smoothing needs at least two training tasks")
+    if not grid or any(not np.isfinite(a) or a <= 0 for a in grid):
+        raise InputError(f"alpha grid must be positive numbers, got {list(grid)}")
+    acts = actions if actions is not None else sorted({s[0] for t in tasks for s in t})
+    prts = parts if parts is not None else sorted({s[1] for t in tasks for s in t})
+    best, best_val = float(grid[0]), -np.inf
+    for a in sorted(grid, reverse=True):
+        total, n = 0.0, 0
+        for i in range(len(tasks)):
+            rest = tasks[:i] + tasks[i + 1 :]
+            pri = ActionPriors.from_sequences(rest, actions=acts, parts=prts, tools=tools, alpha=float(a))
+            for act, part, tool in tasks[i]:
+                if _tool_key(tool) not in pri.tools:
+                    continue  # a tool only this task used: nothing to predict it from
+                total += float(np.log(max(pri.p_action(part, tool)[act], 1e-300)))
+                n += 1
+        val = total / max(n, 1)
+        if val > best_val + 1e-12:
+            best, best_val = float(a), val
+    return best
+
+
 class ActionRecognizer:
     """HMM action likelihoods fused with part and tool evidence; real-time spotting."""
 

@@ -157,3 +157,17 @@ def test_confusion_rows_are_smoothed_by_one_pseudo_count_per_row_by_default() ->
     c = Confusion.from_pairs([("saw", "saw")] * 10, ["saw", "wood-planer", NO_TOOL, UNKNOWN_LABEL])
     like = c.likelihood("saw")
     assert like["saw"] == pytest.approx(10.25 / 11) and like["wood-planer"] == pytest.approx(0.25)
+
+
+def test_smoothing_is_chosen_by_how_well_it_predicts_held_out_tasks() -> None:
+    from learning.actions.bayes import select_alpha
+
+    # Actions follow from their objects: little smoothing predicts best.
+    tidy = [[("hammering", "bolt", "hammer"), ("inserting", "bolt", None)] for _ in range(6)]
+    assert select_alpha(tidy) <= 0.03
+    # The same objects lead to different actions: a larger pseudo-count is safer.
+    messy = [[("hammering", "bolt", None), ("inserting", "bolt", None)], [("aligning", "bolt", None)],
+             [("wrenching", "bolt", None), ("hammering", "bolt", None)], [("inserting", "nut", None)]]
+    assert select_alpha(messy) > select_alpha(tidy)
+    with pytest.raises(InputError, match="at least two"):
+        select_alpha(tidy[:1])
