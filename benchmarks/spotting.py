@@ -22,6 +22,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from learning.actions import ActionRecognizer, HMMClassifier  # noqa: E402
+from learning.actions.spotting import rest_posture  # noqa: E402
 from learning.reproduce import PARTS, TOOLS  # noqa: E402
 from perception.sim.human import ACTIONS, simulate_action, simulate_session, simulate_task_sequences  # noqa: E402
 
@@ -43,6 +44,9 @@ def main() -> None:
     stream = session.stream
     seconds = float(stream.t[-1] - stream.t[0])
     priors = ActionPriors.from_sequences(simulate_task_sequences(20), actions=ACTIONS, parts=PARTS, tools=TOOLS)
+    # The trainer's rest posture: streams are aligned onto it before scoring (as in Table 3).
+    trainer = simulate_session([ACTIONS[0], ACTIONS[4]], subject=0, seed=5000)
+    rest = rest_posture(trainer.angles)
     print(f"stream: {len(stream)} samples at 20 Hz = {seconds:.0f} s, {n_actions} actions")
     print(f"{'setting':<44} {'states':>6} {'wall s':>8} {'x real time':>12} {'segments':>9}")
     for name, clf in (
@@ -51,7 +55,7 @@ def main() -> None:
     ):
         clf.n_restarts = 1
         clf.fit(seqs, labels, calibrate=False)
-        rec = ActionRecognizer(clf, priors)
+        rec = ActionRecognizer(clf, priors, rest_posture=rest)
         rec.spot(stream.angles[:200], {"bolt": 1.0}, {"hammer": 1.0})  # warm-up
         t0 = time.perf_counter()
         segs = rec.spot(stream, {"bolt": 1.0}, {"hammer": 1.0})
