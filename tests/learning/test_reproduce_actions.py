@@ -37,3 +37,15 @@ def test_runs_deterministically_and_summarises_like_the_paper(tmp_path: Path) ->
         assert sum(s2["hmm"][a].values()) == pytest.approx(1.0)
     paths = TABLE3.plot(s3, tmp_path)
     assert paths and all(p.suffix == ".png" and p.stat().st_size > 1000 for p in paths)
+
+
+def test_training_gives_the_trainers_rest_posture_and_a_chosen_smoothing() -> None:
+    import numpy as np
+
+    from learning.actions.bayes import ALPHA_GRID
+    from learning.reproduce import train
+
+    trained = train(0, 0, 3, "paper-table1")
+    rest = trained.rest_posture
+    assert rest is not None and rest.shape == (4,) and np.all(np.isfinite(rest))
+    assert trained.priors.alpha in ALPHA_GRID
