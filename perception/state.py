@@ -69,6 +69,12 @@ SCREW_TURNS = 12
 SCREW_STEP_VOXELS = 0.5
 #: Share of the visible patch the screw-motion solution must explain beyond the registration's.
 SCREW_MARGIN = 0.05
+#: Starts over one symmetry sector of the final refinement about a symmetric part's axis.
+REFINE_STARTS = 12
+#: Two-sided score gain (of 1) another start needs over the first to be taken.
+REFINE_MARGIN = 0.005
+#: Weight (per matched point, in units of the ICP distance squared) of the pull to the start's turn.
+REFINE_TURN_WEIGHT = 1.0
 
 
 def euler_deg(t: np.ndarray) -> tuple[float, float, float]:
@@ -173,6 +179,14 @@ def estimate_state(
         else:
             scored, reg_p = [(0.0, st)], reg_s
     best = min(scored, key=lambda x: x[0])[1]
+    if previous is not None and symmetry is not None and not symmetry.is_none and REFINE_STARTS > 0:
+        t_ra = reg_r.transform @ f_r
+        # Which reference registration the chosen state came from (alternatives are rare).
+        t_ref = min((t_r @ f_r for t_r, _ in refs),
+                    key=lambda t: float(np.abs(t - t_ra).sum()))
+        pts = residual if len(residual) >= 10 else points_colours(assembled_model)[0]
+        keep_axis = prev[:3, :3] @ _unit(symmetry.axis) if previous is not None else None
+        best = _refine_about_axis(part_model, pts, t_ref, f_p, best, symmetry, v_p, keep_axis)
     rms = math.sqrt((reg_r.inlier_rmse**2 + reg_p.inlier_rmse**2) / 2.0)
     return StateEstimate(
         matrix=best,
@@ -292,6 +306,136 @@ def _screw_search(
         voxel=voxel, candidates=(), coverage=float(inl.mean()),
     )
     return state, reg
+
+
+def _align_axis(state: np.ndarray, f_p: np.ndarray, symmetry: Symmetry, axis: np.ndarray) -> np.ndarray:
+    """`state` turned (about the part's own axis point) so that its symmetry axis is `axis`."""
+    a = _unit(symmetry.axis)
+    cur = state[:3, :3] @ a
+    w = np.cross(cur, axis)
+    s, c = float(np.linalg.norm(w)), float(cur @ axis)
+    if s < 1e-12:
+        return state
+    r = _axis_angle(w / s, math.atan2(s, c))
+    p = state[:3, :3] @ np.asarray(symmetry.point, dtype=np.float64) + state[:3, 3]
+    m = np.eye(4)
+    m[:3, :3] = r
+    m[:3, 3] = p - r @ p
+    return m @ state
+
+
+def _refine_about_axis(
+    part_model: object,
+    patch: np.ndarray,
+    t_asm_ref: np.ndarray,
+    f_p: np.ndarray,
+    state: np.ndarray,
+    symmetry: Symmetry,
+    voxel: float,
+    keep_axis: np.ndarray | None,
+) -> np.ndarray:
+    """Refine `state` on the part's visible patch from several turns about its symmetry axis.
+
+    A symmetric part's turn about its axis is fixed only by small features (a square head, the
+    flats of a nut, a screw's slot): one ICP run from the registration stops in whichever
+    local minimum is nearest. Starts over the symmetry sector (about the part's axis), ICP of
+    the patch onto the part model from each, lowest truncated point-to-plane cost wins.
+    keep_axis: the axis direction (reference frame) the demonstrated action keeps (turn about,
+    slide along it): the state is aligned to it and ICP is restricted to the turn about the
+    axis plus translation; None: a full 6-DoF ICP.
+    """
+    model = prepare(clean_pcd(part_model, "part model"), voxel)
+    m_pts, m_nrm = np.asarray(model.fine.points), np.asarray(model.fine.normals)
+    tree = model.fine_tree
+    x = _strided(np.asarray(patch, dtype=np.float64)[:, :3], 3000)
+    if keep_axis is not None:
+        state = _align_axis(state, f_p, symmetry, keep_axis)
+    a_part = _unit(symmetry.axis)
+    p_part = np.asarray(symmetry.point, dtype=np.float64)
+    # The axis in model coordinates (the correction below acts on model coordinates).
+    a_m = f_p[:3, :3] @ a_part
+    sector = 2.0 * math.pi / max(1, symmetry.order)
+    best: tuple[float, np.ndarray] | None = None
+    for k in range(REFINE_STARTS):
+        turn = sector * (k / REFINE_STARTS - 0.5) if k else 0.0
+        g = np.eye(4)
+        g[:3, :3] = _axis_angle(a_part, turn)
+        g[:3, 3] = p_part - g[:3, :3] @ p_part
+        st = state @ g
+        pose = t_asm_ref @ st @ np.linalg.inv(f_p)
+        inv = np.linalg.inv(pose)
+        local = x @ inv[:3, :3].T + inv[:3, 3]
+        c = np.eye(4)
+        for dist in (2.0 * voxel, voxel):
+            c = _icp(local, m_pts, m_nrm, tree, c, dist, 30, a_m if keep_axis is not None else None,
+                     REFINE_TURN_WEIGHT)
+        moved = local @ c[:3, :3].T + c[:3, 3]
+        cost = _two_sided_cost(moved, m_pts, m_nrm, tree, voxel)
+        # Another turn must explain the patch clearly better than the start: where the
+        # feature fixing the turn is too small for the data (a 3 mm slot) the cost is flat.
+        if best is None or cost < best[0] - REFINE_MARGIN:
+            refined = pose @ np.linalg.inv(c)
+            best = (cost, np.linalg.inv(t_asm_ref) @ refined @ f_p)
+    assert best is not None
+    return best[1]
+
+
+def _two_sided_cost(
+    patch: np.ndarray, m_pts: np.ndarray, m_nrm: np.ndarray, tree: cKDTree, voxel: float
+) -> float:
+    """Lower is better: minus the geometric mean of the patch share explained by the model and
+    the share of the model (near the patch) explained by the patch, within one voxel.
+
+    Both ways: a turned screw's slot leaves patch points unexplained *and* model points (the
+    head top over the slot the patch shows) without a patch point.
+    """
+    d, _ = tree.query(patch, k=1, distance_upper_bound=voxel)
+    cov = float(np.isfinite(d).mean())
+    # Model points near the patch (within 3 voxels) are the ones it could show.
+    dp, _ = cKDTree(patch).query(m_pts, k=1, distance_upper_bound=3.0 * voxel)
+    near = np.isfinite(dp)
+    fit = float((dp[near] <= voxel).mean()) if near.any() else 0.0
+    return -math.sqrt(cov * fit)
+
+
+def _icp(
+    src: np.ndarray, tgt: np.ndarray, normals: np.ndarray, tree: cKDTree, init: np.ndarray,
+    max_dist: float, iters: int, axis: np.ndarray | None, turn_weight: float = 0.0,
+) -> np.ndarray:
+    """Point-to-plane ICP of `src` onto `tgt`; with `axis`, rotation only about that direction."""
+    if axis is None:
+        return icp_point_to_plane(src, tgt, normals, tree, init, max_dist, iters)
+    t = np.array(init, dtype=np.float64)
+    turned = 0.0
+    for _ in range(iters):
+        moved = src @ t[:3, :3].T + t[:3, 3]
+        d, j = tree.query(moved, k=1, distance_upper_bound=max_dist)
+        m = np.isfinite(d)
+        if m.sum() < 6:
+            break
+        p, q, n = moved[m], tgt[j[m]], normals[j[m]]
+        c = p.mean(axis=0)
+        # Rotation w * axis about the centroid plus a translation: 4 unknowns.
+        a = np.hstack([(np.cross(p - c, n) @ axis)[:, None], n])
+        b = np.einsum("ij,ij->i", q - p, n)
+        h = a.T @ a
+        g = a.T @ b
+        h += 1e-6 * (np.trace(h) / 4.0 + 1e-12) * np.eye(4)
+        # A weak pull back to the start's turn: a round head (whose turn only a small slot
+        # fixes) would otherwise drift with the noise; a square or hexagonal one overrides it.
+        lam = turn_weight * float(m.sum()) * max_dist**2
+        h[0, 0] += lam
+        g[0] -= lam * turned
+        sol = np.linalg.solve(h, g)
+        turned += float(sol[0])
+        r = _axis_angle(axis, float(sol[0]))
+        step = np.eye(4)
+        step[:3, :3] = r
+        step[:3, 3] = c - r @ c + sol[1:]
+        t = step @ t
+        if abs(sol[0]) < 5e-5 and np.linalg.norm(sol[1:]) < 5e-6:
+            break
+    return t
 
 
 def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
