@@ -217,7 +217,30 @@ def _t5_plot(summary: dict[str, Any], out: Path) -> list[Path]:
 
 
 def _states_plot(summary: dict[str, Any], out: Path) -> list[Path]:
-    return []
+    """One panel per state component (Dx, Dy, Dz mm; psi, theta, phi deg): ours, truth, paper per state."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = summary["rows"]
+    labels = [r["state"] for r in rows]
+    names = ["Dx (mm)", "Dy (mm)", "Dz (mm)", "psi (deg)", "theta (deg)", "phi (deg)"]
+    x = np.arange(len(rows))
+    fig, axes = plt.subplots(2, 3, figsize=(11, 5.5))
+    for k, ax in enumerate(axes.ravel()):
+        for off, key, lab in ((-0.27, "ours", "ours (mean)"), (0.0, "truth", "truth"), (0.27, "paper", "paper Eq. 18-23")):
+            ax.bar(x + off, [r[key][k] for r in rows], 0.27, label=lab)
+        ax.set_xticks(x, labels)
+        ax.set_title(names[k], fontsize=9)
+        ax.axhline(0.0, color="k", linewidth=0.5)
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    path = out / "states.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return [path]
 
 
 # ----------------------------------------------------------------------------- Table 1
