@@ -1,0 +1,69 @@
+"""perception.state: the final refinement of a symmetric part on its visible patch."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import open3d as o3d
+
+from domains.catalogue import Symmetry
+from perception.state import _icp, _refine_about_axis, rotation_angle
+
+
+def _pose(x: float, y: float, z: float, yaw_deg: float, tilt_deg: float = 0.0) -> np.ndarray:
+    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+    t = np.eye(4)
+    t[:2, :2] = [[c, -s], [s, c]]
+    ct, st = math.cos(math.radians(tilt_deg)), math.sin(math.radians(tilt_deg))
+    tilt = np.array([[1, 0, 0], [0, ct, -st], [0, st, ct]])
+    t[:3, :3] = t[:3, :3] @ tilt
+    t[:3, 3] = [x, y, z]
+    return t
+
+
+def _bolt() -> np.ndarray:
+    """A square-headed bolt in its own frame (axis z): 20 x 20 x 10 mm head on a 10 mm shank."""
+    shank = o3d.geometry.TriangleMesh.create_cylinder(0.005, 0.04, 32).translate((0, 0, 0.014))
+    head = o3d.geometry.TriangleMesh.create_box(0.02, 0.02, 0.01).translate((-0.01, -0.01, 0.034))
+    o3d.utility.random.seed(1)
+    return np.asarray((shank + head).sample_points_uniformly(6000).points)
+
+
+def _head_patch(part: np.ndarray, truth: np.ndarray, t_asm_ref: np.ndarray, seed: int) -> np.ndarray:
+    moved = part @ truth[:3, :3].T + truth[:3, 3]
+    head = moved[moved[:, 2] > 0.0005]  # what shows above the board's top (z = 0)
+    out = head @ t_asm_ref[:3, :3].T + t_asm_ref[:3, 3]
+    return out + np.random.default_rng(seed).normal(scale=0.0004, size=out.shape)
+
+
+def test_refinement_keeps_the_demonstrated_axis_and_finds_the_turn() -> None:
+    """Hammered bolt, only the head visible: a start tilted 4 deg and turned 6 deg is corrected."""
+    part, sym = _bolt(), Symmetry((0.0, 0.0, 1.0), 4)
+    truth = _pose(0.043, 0.0, -0.034, 30.0)
+    t_asm_ref = _pose(0.3, -0.1, 0.05, 137.0)
+    patch = _head_patch(part, truth, t_asm_ref, 5)
+    start = _pose(0.0445, 0.001, -0.033, 36.0, tilt_deg=4.0)
+    axis = np.array([0.0, 0.0, 1.0])  # the previous state's axis: hammering keeps it
+    state = _refine_about_axis(part, patch, t_asm_ref, np.eye(4), start, sym, 0.002, axis)
+    assert np.allclose(state[:3, :3] @ axis, axis, atol=1e-9)  # the axis is exactly kept
+    err = min(rotation_angle(state @ g, truth) for g in sym.rotations())
+    assert math.degrees(err) < 1.5
+    assert np.linalg.norm(state[:3, 3] - truth[:3, 3]) < 0.001
+
+
+def test_turn_about_a_featureless_axis_stays_at_the_start() -> None:
+    """A plain cylinder's turn is not fixed by the data: the anchored ICP keeps the start's turn."""
+    o3d.utility.random.seed(2)
+    cyl = np.asarray(o3d.geometry.TriangleMesh.create_cylinder(0.01, 0.02, 64)
+                     .sample_points_uniformly(4000).points)
+    rng = np.random.default_rng(7)
+    src = cyl + rng.normal(scale=0.0005, size=cyl.shape) + [0.0005, -0.0004, 0.0]
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cyl))
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=0.003, max_nn=30))
+    from scipy.spatial import cKDTree
+
+    axis = np.array([0.0, 0.0, 1.0])
+    t = _icp(src, cyl, np.asarray(pcd.normals), cKDTree(cyl), np.eye(4), 0.004, 60, axis, 1.0)
+    assert math.degrees(rotation_angle(t, np.eye(4))) < 0.3  # unanchored: 0.7 deg
+    assert np.linalg.norm(t[:2, 3] - [-0.0005, 0.0004]) < 0.0003  # the offset is still removed
