@@ -72,7 +72,7 @@ SCREW_MARGIN = 0.05
 #: Starts over one symmetry sector of the final refinement about a symmetric part's axis.
 REFINE_STARTS = 12
 #: Two-sided score gain (of 1) another start needs over the first to be taken.
-REFINE_MARGIN = 0.005
+REFINE_MARGIN = 0.02
 #: Weight (per matched point, in units of the ICP distance squared) of the pull to the start's turn.
 REFINE_TURN_WEIGHT = 1.0
 
