@@ -56,21 +56,18 @@ def tutorial(src: np.ndarray, tgt: np.ndarray, voxel: float, seed: int) -> np.nd
     return np.asarray(icp.transformation)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--trials", type=int, default=2, help="trials per object")
-    ap.add_argument("--verbose", action="store_true", help="one line per registration")
-    ap.add_argument("--recognition", action="store_true", help="also time recognition per scene")
-    args = ap.parse_args()
+def registration_cases(trials: int) -> list[tuple[str, int, np.ndarray, np.ndarray, np.ndarray]]:
+    """(object, trial, camera-frame view, model target in a random pose, true view->target)."""
     cat = load_catalogue()
     tt = Turntable()
     rng = np.random.default_rng(0)
-    rows: dict[str, list[tuple[str, float, bool, float, float]]] = {"pad": [], "tutorial": []}
+    cases = []
     for obj in OBJECTS:
         spec = cat.get(obj)
         mesh = object_mesh(spec)
+        o3d.utility.random.seed(0)  # open3d's sampling draws from its global generator
         model = np.asarray(mesh.sample_points_uniformly(20000).points)
-        for k in range(args.trials):
+        for k in range(trials):
             angle = float(rng.uniform(0, 2 * math.pi))
             frame = tt.view([Body(mesh, resting_pose(spec), obj)], angle, seed=k)
             view = object_views(tt, [frame], [angle])[0][:, :3]
@@ -79,23 +76,38 @@ def main() -> None:
             t_true = np.linalg.inv(t_cam_obj)
             pose = np.eye(4)
             pose[:3, :3] = Rotation.random(random_state=k + 7).as_matrix()
-            target = model @ pose[:3, :3].T
-            t_true = pose @ t_true
-            voxel = choose_voxel(view, target)
-            for name in ("pad", "tutorial"):
-                t0 = time.perf_counter()
-                if name == "pad":
-                    t = register(view, target, seed=k).transform
-                else:
-                    t = tutorial(view, target, voxel, k)
-                dt = time.perf_counter() - t0
-                err_t = float(np.linalg.norm(t[:3, 3] - t_true[:3, 3]))
-                cos = (np.trace(t[:3, :3].T @ t_true[:3, :3]) - 1) / 2
-                err_r = math.degrees(math.acos(max(-1.0, min(1.0, cos))))
-                ok = err_t < 0.005 and err_r < 5.0
-                rows[name].append((obj, dt, ok, err_t * 1000, err_r))
-                if args.verbose:
-                    print(f"  {obj} #{k} {name}: {dt:.2f} s, {err_t * 1000:.1f} mm, {err_r:.1f} deg")
+            cases.append((obj, k, view, model @ pose[:3, :3].T, pose @ t_true))
+    return cases
+
+
+def pose_error(t: np.ndarray, t_true: np.ndarray) -> tuple[float, float]:
+    """(translation error in m, rotation error in degrees) of `t` against `t_true`."""
+    err_t = float(np.linalg.norm(t[:3, 3] - t_true[:3, 3]))
+    cos = (np.trace(t[:3, :3].T @ t_true[:3, :3]) - 1) / 2
+    return err_t, math.degrees(math.acos(max(-1.0, min(1.0, cos))))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--trials", type=int, default=2, help="trials per object")
+    ap.add_argument("--verbose", action="store_true", help="one line per registration")
+    ap.add_argument("--recognition", action="store_true", help="also time recognition per scene")
+    args = ap.parse_args()
+    rows: dict[str, list[tuple[str, float, bool, float, float]]] = {"pad": [], "tutorial": []}
+    for obj, k, view, target, t_true in registration_cases(args.trials):
+        voxel = choose_voxel(view, target)
+        for name in ("pad", "tutorial"):
+            t0 = time.perf_counter()
+            if name == "pad":
+                t = register(view, target, seed=k).transform
+            else:
+                t = tutorial(view, target, voxel, k)
+            dt = time.perf_counter() - t0
+            err_t, err_r = pose_error(t, t_true)
+            ok = err_t < 0.005 and err_r < 5.0
+            rows[name].append((obj, dt, ok, err_t * 1000, err_r))
+            if args.verbose:
+                print(f"  {obj} #{k} {name}: {dt:.2f} s, {err_t * 1000:.1f} mm, {err_r:.1f} deg")
     print("| pipeline | registrations | success (5 mm, 5 deg) | mean time (s) | median time (s) |")
     print("|---|---|---|---|---|")
     for name, rs in rows.items():

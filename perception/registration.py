@@ -8,6 +8,7 @@ scored on the clouds -> multi-scale point-to-plane ICP. Deterministic for a seed
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -59,10 +60,20 @@ class Prepared:
     #: Full-resolution cloud (cleaned).
     full: o3d.geometry.PointCloud
     voxel: float
-    #: Half-voxel copy of `full` (or a copy of it when small) with normals: fine ICP, scoring.
+    #: Half-voxel copy of `full` (or a copy of it when small): fine ICP, scoring.
     fine: o3d.geometry.PointCloud
     down_tree: cKDTree = field(repr=False)
     fine_tree: cKDTree = field(repr=False)
+
+    @functools.cached_property
+    def fine_normals(self) -> np.ndarray:
+        """(N,3) unit normals of `fine`, oriented outward; computed on first use (only an ICP
+        target needs them, and normal estimation is a large share of `prepare`)."""
+        pcd = o3d.geometry.PointCloud(self.fine.points)
+        # A radius (not 10 neighbours) so normals average over the sensor noise.
+        pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=1.5 * self.voxel, max_nn=40))
+        _orient_outward(pcd)
+        return np.asarray(pcd.normals)
 
 
 # ----------------------------------------------------------------------------- cloud input
@@ -100,7 +111,8 @@ def clean_pcd(cloud: object, what: str = "cloud") -> o3d.geometry.PointCloud:
 def point_spacing(pts: np.ndarray, sample: int = 2000) -> float:
     """Median nearest-neighbour distance (m) of (a deterministic subsample of) the points."""
     idx = np.linspace(0, len(pts) - 1, min(sample, len(pts))).astype(int)
-    d, _ = cKDTree(pts).query(pts[idx], k=2)
+    # An unbalanced tree builds ~3x faster and answers exact queries the same.
+    d, _ = cKDTree(pts, balanced_tree=False).query(pts[idx], k=2)
     return float(np.median(d[:, 1]))
 
 
@@ -133,9 +145,6 @@ def prepare(
     full = cloud
     # Fine copy at half the voxel (or the cloud itself when it is small): fine ICP, scoring.
     fine = cloud.voxel_down_sample(voxel / 2.0) if len(cloud.points) > 4 * len(down.points) else o3d.geometry.PointCloud(cloud)
-    # A radius (not 10 neighbours) so normals average over the sensor noise.
-    fine.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=1.5 * voxel, max_nn=40))
-    _orient_outward(fine)
     return Prepared(
         down=down, feats=feats, full=full, voxel=voxel, fine=fine,
         down_tree=cKDTree(np.asarray(down.points)), fine_tree=cKDTree(np.asarray(fine.points)),
@@ -208,17 +217,21 @@ def sample_consensus(
     ps, pt = src[corr[:, 0]], tgt[corr[:, 1]]
     hyps: list[tuple[np.ndarray, int]] = []
     best, done, needed = 0, 0, max_iter
+    d2 = dist * dist
     while done < min(needed, max_iter):
         idx = rng.integers(0, len(corr), size=(batch, 3))
-        a, b = ps[idx], pt[idx]
-        # Edge-length prefilter (PCL's/ open3d's CorrespondenceCheckerBasedOnEdgeLength, 0.9).
-        ea = np.linalg.norm(a - np.roll(a, 1, axis=1), axis=2)
-        eb = np.linalg.norm(b - np.roll(b, 1, axis=1), axis=2)
-        ok = (np.minimum(ea, eb) >= 0.9 * np.maximum(ea, eb)).all(axis=1) & (ea > dist).all(axis=1)
         done += batch
-        if not ok.any():
+        # Edge-length prefilter (PCL's/ open3d's CorrespondenceCheckerBasedOnEdgeLength, 0.9)
+        # on squared lengths, one edge at a time on the survivors: most samples fail the first.
+        sel = np.arange(batch)
+        for u, v in ((0, 1), (1, 2), (2, 0)):
+            iu, iv = idx[sel, u], idx[sel, v]
+            ea, eb = _sq_norm(ps[iu] - ps[iv]), _sq_norm(pt[iu] - pt[iv])
+            sel = sel[(np.minimum(ea, eb) >= 0.81 * np.maximum(ea, eb)) & (ea > d2)]
+        if len(sel) == 0:
             continue
-        ts = kabsch_batch(a[ok], b[ok])
+        s = idx[sel]
+        ts = kabsch_batch(ps[s], pt[s])
         counts = _count_inliers(ts, ps, pt, dist)
         order = np.argsort(-counts, kind="stable")[:keep]
         hyps.extend((ts[i], int(counts[i])) for i in order)
@@ -231,14 +244,21 @@ def sample_consensus(
     return _distinct(hyps, dist, keep)
 
 
+def _sq_norm(x: np.ndarray) -> np.ndarray:
+    return _rowdot(x, x)
+
+
 def _count_inliers(ts: np.ndarray, ps: np.ndarray, pt: np.ndarray, dist: float) -> np.ndarray:
-    """Inlier correspondences per hypothesis, in chunks bounding memory to ~2M pairs."""
-    step = max(1, 2_000_000 // max(1, len(ps)))
+    """Inlier correspondences per hypothesis, in chunks bounding memory to ~2M coordinates."""
+    step = max(1, 2_000_000 // max(1, 3 * len(ps)))
     out = np.empty(len(ts), dtype=np.int64)
     for i in range(0, len(ts), step):
         t = ts[i : i + step]
-        moved = np.einsum("bij,kj->bki", t[:, :3, :3], ps) + t[:, None, :3, 3]
-        out[i : i + step] = (np.sum((moved - pt[None]) ** 2, axis=2) < dist * dist).sum(axis=1)
+        # All rotations side by side: one (K,3) @ (3,3B) product instead of a batched einsum.
+        moved = (ps @ t[:, :3, :3].transpose(2, 0, 1).reshape(3, -1)).reshape(len(ps), len(t), 3)
+        moved += t[:, :3, 3]
+        moved -= pt[:, None, :]
+        out[i : i + step] = (np.einsum("kbi,kbi->kb", moved, moved) < dist * dist).sum(axis=0)
     return out
 
 
@@ -273,12 +293,16 @@ def refine_icp(
     t = icp_point_to_plane(s_pts, t_pts, t_nrm, tree, t, 2.0 * voxel, 15)
     t = icp_point_to_plane(s_pts, t_pts, t_nrm, tree, t, 1.0 * voxel, 15)
     if fine:
-        fs, ft = src.fine, tgt.fine
-        t = icp_point_to_plane(
-            _subsample(np.asarray(fs.points), 6000), np.asarray(ft.points),
-            np.asarray(ft.normals), tgt.fine_tree, t, 1.0 * voxel, 30,
-        )
+        t = _fine_icp(src, tgt, t, voxel)
     return t
+
+
+def _fine_icp(src: Prepared, tgt: Prepared, init: np.ndarray, voxel: float) -> np.ndarray:
+    """Point-to-plane ICP at one voxel of (at most 6000 of) the fine source onto the fine target."""
+    return icp_point_to_plane(
+        _subsample(np.asarray(src.fine.points), 6000), np.asarray(tgt.fine.points),
+        tgt.fine_normals, tgt.fine_tree, init, 1.0 * voxel, 30,
+    )
 
 
 def _subsample(pts: np.ndarray, n: int) -> np.ndarray:
@@ -294,38 +318,55 @@ def icp_point_to_plane(
     init: np.ndarray,
     max_dist: float,
     iters: int,
+    *,
+    tol_t: float = 5e-6,
+    tol_r: float = 5e-5,
 ) -> np.ndarray:
     """Point-to-plane ICP (linearised, Low 2004) in numpy: bit-for-bit deterministic.
 
     src (N,3), tgt (M,3) with unit normals (M,3), a k-d tree of tgt; returns the 4x4 pose.
+    Stops after `iters` steps or once a step turns less than `tol_r` (rad) and shifts less
+    than `tol_t` (m).
     """
     t = np.array(init, dtype=np.float64)
+    n_tgt = len(tgt)
     for _ in range(iters):
-        moved = src @ t[:3, :3].T + t[:3, 3]
-        d, j = tree.query(moved, k=1, distance_upper_bound=max_dist)
-        m = np.isfinite(d)
-        if m.sum() < 6:
+        moved = src @ t[:3, :3].T
+        moved += t[:3, 3]
+        _, j = tree.query(moved, k=1, distance_upper_bound=max_dist)
+        m = j < n_tgt  # missing neighbours come back as index n_tgt
+        cnt = int(np.count_nonzero(m))
+        if cnt < 6:
             break
-        p, q, n = moved[m], tgt[j[m]], normals[j[m]]
+        jm = j[m]
+        p, q, n = moved[m], tgt[jm], normals[jm]
         # Linearise about the matched points' centroid: far from the origin (camera-frame
         # clouds) rotation and translation columns are nearly collinear otherwise.
         c = p.mean(axis=0)
         pc = p - c
-        a = np.hstack([np.cross(pc, n), n])
-        b = np.einsum("ij,ij->i", q - p, n)
+        a = np.empty((cnt, 6))
+        a[:, :3] = pc[:, _YZX] * n[:, _ZXY] - pc[:, _ZXY] * n[:, _YZX]  # cross(pc, n)
+        a[:, 3:] = n
+        b = _rowdot(q - p, n)
         h = a.T @ a
         # A little damping keeps steps bounded along directions the geometry does not fix.
-        h += 1e-6 * (np.trace(h) / 6.0 + 1e-12) * np.eye(6)
+        h.flat[::7] += 1e-6 * (np.trace(h) / 6.0 + 1e-12)
         x = np.linalg.solve(h, a.T @ b)
         r = _rotvec(x[:3])
         step = np.eye(4)
         step[:3, :3] = r
         step[:3, 3] = c - r @ c + x[3:]
         t = step @ t
-        # Converged: the step turns < 0.003 deg and shifts < 5 um.
-        if np.linalg.norm(x[:3]) < 5e-5 and np.linalg.norm(x[3:]) < 5e-6:
+        if math.sqrt(float(x[:3] @ x[:3])) < tol_r and math.sqrt(float(x[3:] @ x[3:])) < tol_t:
             break
     return t
+
+
+_YZX, _ZXY = [1, 2, 0], [2, 0, 1]
+
+
+def _rowdot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.einsum("ij,ij->i", x, y)
 
 
 def _rotvec(w: np.ndarray) -> np.ndarray:
