@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -119,10 +120,25 @@ def point_spacing(pts: np.ndarray, sample: int = 2000) -> float:
 def choose_voxel(source: np.ndarray, target: np.ndarray) -> float:
     """A voxel size (m) from the data: 1/30 of the smaller cloud's diagonal, >= 1.5x spacing."""
     diag = min(_diagonal(source), _diagonal(target))
-    spacing = max(point_spacing(source), point_spacing(target))
     if diag <= 0:
         raise CloudError("cloud has no extent (all points coincide)")
+    # The spacing only matters when it is large. Its sample's spacing among themselves bounds
+    # it from above (a point's nearest neighbour among all points is at least as near) and is
+    # much cheaper than a tree of a 20,000-point model: when the bound already settles the
+    # answer, the exact spacing is not needed (same value either way).
+    bound = max(_spacing_bound(source), _spacing_bound(target))
+    if bound < diag / 4 and 1.5 * bound <= max(diag / 30.0, 1e-5):
+        return float(max(diag / 30.0, 1e-5))
+    spacing = max(point_spacing(source), point_spacing(target))
     return float(max(diag / 30.0, 1.5 * spacing, 1e-5)) if spacing < diag / 4 else diag / 8.0
+
+
+def _spacing_bound(pts: np.ndarray, sample: int = 2000) -> float:
+    """An upper bound of `point_spacing(pts, sample)`: the same sample's median spacing among
+    themselves (equal to it when the cloud has at most `sample` points)."""
+    sub = pts[np.linspace(0, len(pts) - 1, min(sample, len(pts))).astype(int)]
+    d, _ = cKDTree(sub, balanced_tree=False).query(sub, k=2)
+    return float(np.median(d[:, 1]))
 
 
 def _diagonal(pts: np.ndarray) -> float:
@@ -297,11 +313,19 @@ def refine_icp(
     return t
 
 
-def _fine_icp(src: Prepared, tgt: Prepared, init: np.ndarray, voxel: float) -> np.ndarray:
-    """Point-to-plane ICP at one voxel of (at most 6000 of) the fine source onto the fine target."""
+def _fine_icp(
+    src: Prepared,
+    tgt: Prepared,
+    init: np.ndarray,
+    voxel: float,
+    max_points: int = 6000,
+    tol: dict[str, float] | None = None,
+) -> np.ndarray:
+    """Point-to-plane ICP at one voxel of (at most `max_points` of) the fine source onto the
+    fine target; `tol`: icp_point_to_plane's stopping tolerances (its defaults when None)."""
     return icp_point_to_plane(
-        _subsample(np.asarray(src.fine.points), 6000), np.asarray(tgt.fine.points),
-        tgt.fine_normals, tgt.fine_tree, init, 1.0 * voxel, 30,
+        _subsample(np.asarray(src.fine.points), max_points), np.asarray(tgt.fine.points),
+        tgt.fine_normals, tgt.fine_tree, init, 1.0 * voxel, 30, **(tol or {}),
     )
 
 
@@ -330,6 +354,8 @@ def icp_point_to_plane(
     """
     t = np.array(init, dtype=np.float64)
     n_tgt = len(tgt)
+    centre = np.append(src.mean(axis=0), 1.0)
+    older = prev = t
     for _ in range(iters):
         moved = src @ t[:3, :3].T
         moved += t[:3, 3]
@@ -356,10 +382,20 @@ def icp_point_to_plane(
         step = np.eye(4)
         step[:3, :3] = r
         step[:3, 3] = c - r @ c + x[3:]
-        t = step @ t
+        older, prev, t = prev, t, step @ t
         if math.sqrt(float(x[:3] @ x[:3])) < tol_r and math.sqrt(float(x[3:] @ x[3:])) < tol_t:
             break
+        # A two-cycle (correspondences flipping between two sets) never meets the step test.
+        if _pose_gap(t, older, centre) < (tol_r, tol_t):
+            break
     return t
+
+
+def _pose_gap(a: np.ndarray, b: np.ndarray, centre: np.ndarray) -> tuple[float, float]:
+    """(rotation angle in rad, shift of `centre` (homogeneous, source frame) in m) from b to a."""
+    cos = (float(np.einsum("ij,ij->", a[:3, :3], b[:3, :3])) - 1.0) / 2.0
+    shift = (a - b)[:3] @ centre
+    return math.acos(max(-1.0, min(1.0, cos))), math.sqrt(float(shift @ shift))
 
 
 _YZX, _ZXY = [1, 2, 0], [2, 0, 1]
@@ -455,6 +491,66 @@ def _chamfer(
     return float(np.mean(np.minimum(d1, tau) ** 2) + np.mean(np.minimum(d2, tau) ** 2))
 
 
+#: Coarse ICP (run on every candidate) uses at most this many evenly strided source points.
+COARSE_POINTS = 300
+#: Coarse ICP stops once a step moves no source point by more than this share of a voxel:
+#: it only has to land in the right basin, the fine stage does the rest.
+COARSE_TOL = 0.01
+#: ... and takes at most this many steps per scale (converged ones stop far earlier).
+COARSE_ITERS = 8
+#: The fine stage (the best coarse candidate and near-ties) uses at most this many source
+#: points and stops once a step moves no point by more than this share of a voxel.
+FINE_POINTS = 2000
+FINE_TOL = 0.005
+
+
+def _coarse_refiner(
+    src: Prepared, tgt: Prepared, voxel: float
+) -> Callable[[np.ndarray], np.ndarray | None]:
+    """Two-scale (2 voxels, 1 voxel) point-to-plane ICP on the downsampled clouds, cheap.
+
+    The returned function gives None for a start that, after the 2-voxel stage, lies within
+    half a voxel of one refined before (same basin: the rest would repeat that work).
+    """
+    pts = np.asarray(src.down.points)
+    sub = _subsample(pts, COARSE_POINTS)
+    centre = np.append(pts.mean(axis=0), 1.0)
+    reach = _reach(pts, voxel)
+    tol = _tolerance(pts, voxel, COARSE_TOL)
+    t_pts, t_nrm, tree = np.asarray(tgt.down.points), np.asarray(tgt.down.normals), tgt.down_tree
+    seen: list[np.ndarray] = []
+
+    def refine(init: np.ndarray) -> np.ndarray | None:
+        t = icp_point_to_plane(sub, t_pts, t_nrm, tree, init, 2.0 * voxel, COARSE_ITERS, **tol)
+        for u in seen:
+            angle, shift = _pose_gap(t, u, centre)
+            if shift + angle * reach < 0.5 * voxel:
+                return None
+        seen.append(t)
+        return icp_point_to_plane(sub, t_pts, t_nrm, tree, t, 1.0 * voxel, COARSE_ITERS, **tol)
+
+    return refine
+
+
+def _reach(pts: np.ndarray, voxel: float) -> float:
+    """Largest distance (m) of a point from the centroid (at least a voxel)."""
+    return max(float(np.linalg.norm(pts - pts.mean(axis=0), axis=1).max()), voxel)
+
+
+def _tolerance(pts: np.ndarray, voxel: float, share: float) -> dict[str, float]:
+    """ICP stopping tolerances under which a step moves no point of `pts` by more than
+    about `share` of a voxel."""
+    return {"tol_t": share * voxel, "tol_r": share * voxel / _reach(pts, voxel)}
+
+
+def _polish(t: np.ndarray, src: np.ndarray, tgt: np.ndarray, corr: np.ndarray, dist: float) -> np.ndarray:
+    """Least-squares pose on a hypothesis' inlier correspondences (as RANSAC's final step):
+    a 3-point pose is several voxels off, and ICP from there needs many more steps."""
+    ps, pt = src[corr[:, 0]], tgt[corr[:, 1]]
+    inl = _sq_norm(ps @ t[:3, :3].T + t[:3, 3] - pt) < dist * dist
+    return kabsch_batch(ps[inl][None], pt[inl][None])[0] if inl.sum() >= 3 else t
+
+
 def register_prepared(
     src: Prepared,
     tgt: Prepared,
@@ -470,29 +566,28 @@ def register_prepared(
     src_pts, tgt_pts = np.asarray(src.down.points), np.asarray(tgt.down.points)
     corr = match_features(src.feats, tgt.feats)
     hyps = sample_consensus(src_pts, tgt_pts, corr, 1.5 * voxel, rng, max_iter=max_iter, keep=keep)
-    # Coarse ICP for every hypothesis, fine ICP for the two that fit best.
-    coarse: list[tuple[float, np.ndarray]] = []
+    coarse_icp = _coarse_refiner(src, tgt, voxel)
+    fine_tol = _tolerance(src_pts, voxel, FINE_TOL)
     down_tree = tgt.down_tree
-    # Only hypotheses with at least half the best one's consensus are worth refining.
-    top = hyps[0][1] if hyps else 0
-    for t0, count in hyps:
-        if count < 0.5 * top:
-            continue
-        t = refine_icp(src, tgt, t0, voxel, fine=False)
+    hyps = [(_polish(t, src_pts, tgt_pts, corr, 1.5 * voxel), c) for t, c in hyps]
+
+    def coarse_quality(t: np.ndarray) -> float:
         q = evaluate(src.down, down_tree, t, voxel)[0]
-        if rank == "both":
-            q = math.sqrt(q * _coverage(tgt_pts, src_pts, t, voxel))
-        coarse.append((q, t))
+        return math.sqrt(q * _coverage(tgt_pts, src_pts, t, voxel)) if rank == "both" else q
+
+    # Coarse ICP for every hypothesis with at least half the best one's consensus.
+    top = hyps[0][1] if hyps else 0
+    coarse: list[tuple[float, np.ndarray]] = []
+    for t0, count in hyps:
+        if count >= 0.5 * top and (t := coarse_icp(t0)) is not None:
+            coarse.append((coarse_quality(t), t))
     coarse.sort(key=lambda c: -c[0])
     # Nearly symmetric shapes (a board with small holes) look alike after a half turn about a
     # principal axis; feature consensus often finds only one of the two: try the others too.
     if coarse:
         for flip in _principal_flips(src_pts):
-            t = refine_icp(src, tgt, coarse[0][1] @ flip, voxel, fine=False)
-            q = evaluate(src.down, down_tree, t, voxel)[0]
-            if rank == "both":
-                q = math.sqrt(q * _coverage(tgt_pts, src_pts, t, voxel))
-            coarse.append((q, t))
+            if (t := coarse_icp(coarse[0][1] @ flip)) is not None:
+                coarse.append((coarse_quality(t), t))
         coarse.sort(key=lambda c: -c[0])
         coarse = [c for i, c in enumerate(coarse) if all(not _same_pose(c[1], d[1], voxel) for d in coarse[:i])]
     fine_tree, fine_src = tgt.fine_tree, src.fine
@@ -501,10 +596,11 @@ def register_prepared(
     fine_src_pts = np.asarray(fine_src.points)
     best_coarse = coarse[0][0] if coarse else 0.0
     for k, (q0, t) in enumerate(coarse):
-        if k < 2 or q0 >= best_coarse - 0.02:  # near-ties all get the fine stage
-            t = refine_icp(src, tgt, t, voxel)
+        if k == 0 or q0 >= best_coarse - 0.02:  # near-ties all get the fine stage
+            t = _fine_icp(src, tgt, t, voxel, FINE_POINTS, fine_tol)
         fit, rmse = evaluate(fine_src, fine_tree, t, voxel)
-        cov = _coverage(fine_tgt, fine_src_pts, t, voxel)
+        # Coverage is only needed to rank by it; otherwise only the winner's is reported.
+        cov = _coverage(fine_tgt, fine_src_pts, t, voxel) if rank == "both" else -1.0
         q = fit if rank == "source" else math.sqrt(fit * cov)
         scored.append((t, fit, rmse, cov, q))
     if not scored:
@@ -518,8 +614,9 @@ def register_prepared(
     rest = sorted((s for s in scored if s[4] < top_q - 0.01), key=lambda s: -s[4])
     scored = ties + rest
     best = scored[0]
+    cov = best[3] if best[3] >= 0 else _coverage(fine_tgt, fine_src_pts, best[0], voxel)
     alts: list[tuple[np.ndarray, float]] = []
     for t, fit, *_ in scored[1:]:
         if all(not _same_pose(t, u, voxel) for u in [best[0], *[a for a, _ in alts]]):
             alts.append((t, fit))
-    return Registration(best[0], best[1], best[2], voxel, tuple(alts), best[3])
+    return Registration(best[0], best[1], best[2], voxel, tuple(alts), cov)
