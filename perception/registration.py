@@ -320,13 +320,19 @@ def _fine_icp(
     voxel: float,
     max_points: int = 6000,
     tol: dict[str, float] | None = None,
+    pre_points: int = 0,
 ) -> np.ndarray:
     """Point-to-plane ICP at one voxel of (at most `max_points` of) the fine source onto the
-    fine target; `tol`: icp_point_to_plane's stopping tolerances (its defaults when None)."""
-    return icp_point_to_plane(
-        _subsample(np.asarray(src.fine.points), max_points), np.asarray(tgt.fine.points),
-        tgt.fine_normals, tgt.fine_tree, init, 1.0 * voxel, 30, **(tol or {}),
-    )
+    fine target; `tol`: icp_point_to_plane's stopping tolerances (its defaults when None).
+    pre_points > 0: first converge with that many strided points (cheap steps), then finish
+    with all: the same fixed point, most of the steps at a fraction of the cost."""
+    pts = _subsample(np.asarray(src.fine.points), max_points)
+    tgt_pts, tree, kw = np.asarray(tgt.fine.points), tgt.fine_tree, tol or {}
+    t = init
+    if 0 < pre_points and 2 * pre_points < len(pts):
+        sub = _subsample(pts, pre_points)
+        t = icp_point_to_plane(sub, tgt_pts, tgt.fine_normals, tree, t, 1.0 * voxel, 30, **kw)
+    return icp_point_to_plane(pts, tgt_pts, tgt.fine_normals, tree, t, 1.0 * voxel, 30, **kw)
 
 
 def _subsample(pts: np.ndarray, n: int) -> np.ndarray:
@@ -500,8 +506,10 @@ COARSE_TOL = 0.01
 COARSE_ITERS = 8
 #: The fine stage (the best coarse candidate and near-ties) uses at most this many source
 #: points and stops once a step moves no point by more than this share of a voxel.
-FINE_POINTS = 2000
+FINE_POINTS = 6000
 FINE_TOL = 0.005
+#: ... after converging on this many strided points first.
+FINE_PRE_POINTS = 500
 
 
 def _coarse_refiner(
@@ -597,7 +605,7 @@ def register_prepared(
     best_coarse = coarse[0][0] if coarse else 0.0
     for k, (q0, t) in enumerate(coarse):
         if k == 0 or q0 >= best_coarse - 0.02:  # near-ties all get the fine stage
-            t = _fine_icp(src, tgt, t, voxel, FINE_POINTS, fine_tol)
+            t = _fine_icp(src, tgt, t, voxel, FINE_POINTS, fine_tol, FINE_PRE_POINTS)
         fit, rmse = evaluate(fine_src, fine_tree, t, voxel)
         # Coverage is only needed to rank by it; otherwise only the winner's is reported.
         cov = _coverage(fine_tgt, fine_src_pts, t, voxel) if rank == "both" else -1.0

@@ -10,14 +10,19 @@ from domains.errors import CloudError
 from perception.registration import Registration, register
 
 
+def _sample(mesh: o3d.geometry.TriangleMesh, n: int, seed: int = 0) -> np.ndarray:
+    """n points on the mesh; open3d samples from its global generator, so seed it first."""
+    o3d.utility.random.seed(seed)
+    return np.asarray(mesh.sample_points_uniformly(n).points)
+
+
 def _bolt_points(n: int = 4000, seed: int = 1) -> np.ndarray:
     head = o3d.geometry.TriangleMesh.create_box(0.018, 0.018, 0.008)
     head.translate((-0.009, -0.009, 0.0))
     shaft = o3d.geometry.TriangleMesh.create_cylinder(0.004, 0.05, resolution=40)
     shaft.translate((0.0, 0.0, -0.025))
     rng = np.random.default_rng(seed)
-    mesh = head + shaft
-    pts = np.asarray(mesh.sample_points_uniformly(n).points)
+    pts = _sample(head + shaft, n, seed)
     return pts[rng.permutation(len(pts))]
 
 
@@ -27,7 +32,7 @@ def _asym_points(n: int = 6000) -> np.ndarray:
     b = o3d.geometry.TriangleMesh.create_box(0.03, 0.08, 0.02)
     c = o3d.geometry.TriangleMesh.create_cylinder(0.006, 0.03, resolution=30)
     c.translate((0.1, 0.015, 0.035))
-    return np.asarray((a + b + c).sample_points_uniformly(n).points)
+    return _sample(a + b + c, n)
 
 
 def _pose(seed: int) -> np.ndarray:
@@ -93,9 +98,44 @@ def test_same_seed_gives_same_result() -> None:
     assert np.array_equal(a.transform, b.transform) and a.fitness == b.fitness
 
 
+def test_partial_view_registration_is_repeatable_bit_for_bit() -> None:
+    """The whole pipeline (consensus, flips, coarse and fine ICP, tie-breaks) on a noisy
+    partial view with outliers: the same inputs and seed give the identical result."""
+    model = _asym_points(4000)
+    rng = np.random.default_rng(5)
+    keep = (model - model.mean(0)) @ np.array([0.0, 0.6, 0.8]) > -0.005
+    src = model[keep] + rng.normal(scale=0.001, size=(int(keep.sum()), 3))
+    src = np.vstack([src, src.min(0) + rng.random((80, 3)) * (src.max(0) - src.min(0))])
+    target = _move(model, _pose(9))
+    runs = [register(src, target, seed=3) for _ in range(3)]
+    for r in runs[1:]:
+        assert np.array_equal(r.transform, runs[0].transform)
+        assert (r.fitness, r.inlier_rmse, r.coverage) == (runs[0].fitness, runs[0].inlier_rmse, runs[0].coverage)
+        assert len(r.candidates) == len(runs[0].candidates)
+        assert all(np.array_equal(a, b) for (a, _), (b, _) in zip(r.candidates, runs[0].candidates, strict=True))
+
+
+def test_choose_voxel_matches_the_exact_spacing_rule() -> None:
+    """The cheap spacing bound must not change the voxel: dense (diagonal rule) and sparse
+    (spacing rule) clouds, against the rule computed with the exact median spacing."""
+    from perception.registration import choose_voxel, point_spacing
+
+    def exact(a: np.ndarray, b: np.ndarray) -> float:
+        diag = min(float(np.linalg.norm(np.ptp(x, axis=0))) for x in (a, b))
+        sp = max(point_spacing(a), point_spacing(b))
+        return max(diag / 30.0, 1.5 * sp, 1e-5) if sp < diag / 4 else diag / 8.0
+
+    rng = np.random.default_rng(0)
+    dense = _asym_points(20000)
+    sparse = rng.random((400, 3)) * 0.1  # ~1 cm apart in a 10 cm cube
+    lone = rng.random((12, 3))
+    for a, b in [(dense, dense[::3]), (sparse, dense), (dense, sparse), (lone, dense)]:
+        assert choose_voxel(a, b) == exact(a, b)
+
+
 def test_unrelated_clouds_are_not_confident() -> None:
-    sphere = o3d.geometry.TriangleMesh.create_sphere(0.05).sample_points_uniformly(3000)
-    res = register(_asym_points(3000), np.asarray(sphere.points), seed=0)
+    sphere = _sample(o3d.geometry.TriangleMesh.create_sphere(0.05), 3000)
+    res = register(_asym_points(3000), sphere, seed=0)
     assert not res.confident
 
 
