@@ -502,8 +502,8 @@ COARSE_POINTS = 300
 #: Coarse ICP stops once a step moves no source point by more than this share of a voxel:
 #: it only has to land in the right basin, the fine stage does the rest.
 COARSE_TOL = 0.01
-#: ... and takes at most this many steps per scale (converged ones stop far earlier).
-COARSE_ITERS = 8
+#: ... and takes at most this many steps per scale.
+COARSE_ITERS = 15
 #: The fine stage (the best coarse candidate and near-ties) uses at most this many source
 #: points and stops once a step moves no point by more than this share of a voxel.
 FINE_POINTS = 6000
@@ -551,14 +551,6 @@ def _tolerance(pts: np.ndarray, voxel: float, share: float) -> dict[str, float]:
     return {"tol_t": share * voxel, "tol_r": share * voxel / _reach(pts, voxel)}
 
 
-def _polish(t: np.ndarray, src: np.ndarray, tgt: np.ndarray, corr: np.ndarray, dist: float) -> np.ndarray:
-    """Least-squares pose on a hypothesis' inlier correspondences (as RANSAC's final step):
-    a 3-point pose is several voxels off, and ICP from there needs many more steps."""
-    ps, pt = src[corr[:, 0]], tgt[corr[:, 1]]
-    inl = _sq_norm(ps @ t[:3, :3].T + t[:3, 3] - pt) < dist * dist
-    return kabsch_batch(ps[inl][None], pt[inl][None])[0] if inl.sum() >= 3 else t
-
-
 def register_prepared(
     src: Prepared,
     tgt: Prepared,
@@ -577,7 +569,6 @@ def register_prepared(
     coarse_icp = _coarse_refiner(src, tgt, voxel)
     fine_tol = _tolerance(src_pts, voxel, FINE_TOL)
     down_tree = tgt.down_tree
-    hyps = [(_polish(t, src_pts, tgt_pts, corr, 1.5 * voxel), c) for t, c in hyps]
 
     def coarse_quality(t: np.ndarray) -> float:
         q = evaluate(src.down, down_tree, t, voxel)[0]
