@@ -8,7 +8,9 @@ scored on the clouds -> multi-scale point-to-plane ICP. Deterministic for a seed
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,10 +61,20 @@ class Prepared:
     #: Full-resolution cloud (cleaned).
     full: o3d.geometry.PointCloud
     voxel: float
-    #: Half-voxel copy of `full` (or a copy of it when small) with normals: fine ICP, scoring.
+    #: Half-voxel copy of `full` (or a copy of it when small): fine ICP, scoring.
     fine: o3d.geometry.PointCloud
     down_tree: cKDTree = field(repr=False)
     fine_tree: cKDTree = field(repr=False)
+
+    @functools.cached_property
+    def fine_normals(self) -> np.ndarray:
+        """(N,3) unit normals of `fine`, oriented outward; computed on first use (only an ICP
+        target needs them, and normal estimation is a large share of `prepare`)."""
+        pcd = o3d.geometry.PointCloud(self.fine.points)
+        # A radius (not 10 neighbours) so normals average over the sensor noise.
+        pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=1.5 * self.voxel, max_nn=40))
+        _orient_outward(pcd)
+        return np.asarray(pcd.normals)
 
 
 # ----------------------------------------------------------------------------- cloud input
@@ -100,17 +112,33 @@ def clean_pcd(cloud: object, what: str = "cloud") -> o3d.geometry.PointCloud:
 def point_spacing(pts: np.ndarray, sample: int = 2000) -> float:
     """Median nearest-neighbour distance (m) of (a deterministic subsample of) the points."""
     idx = np.linspace(0, len(pts) - 1, min(sample, len(pts))).astype(int)
-    d, _ = cKDTree(pts).query(pts[idx], k=2)
+    # An unbalanced tree builds ~3x faster and answers exact queries the same.
+    d, _ = cKDTree(pts, balanced_tree=False).query(pts[idx], k=2)
     return float(np.median(d[:, 1]))
 
 
 def choose_voxel(source: np.ndarray, target: np.ndarray) -> float:
     """A voxel size (m) from the data: 1/30 of the smaller cloud's diagonal, >= 1.5x spacing."""
     diag = min(_diagonal(source), _diagonal(target))
-    spacing = max(point_spacing(source), point_spacing(target))
     if diag <= 0:
         raise CloudError("cloud has no extent (all points coincide)")
+    # The spacing only matters when it is large. Its sample's spacing among themselves bounds
+    # it from above (a point's nearest neighbour among all points is at least as near) and is
+    # much cheaper than a tree of a 20,000-point model: when the bound already settles the
+    # answer, the exact spacing is not needed (same value either way).
+    bound = max(_spacing_bound(source), _spacing_bound(target))
+    if bound < diag / 4 and 1.5 * bound <= max(diag / 30.0, 1e-5):
+        return float(max(diag / 30.0, 1e-5))
+    spacing = max(point_spacing(source), point_spacing(target))
     return float(max(diag / 30.0, 1.5 * spacing, 1e-5)) if spacing < diag / 4 else diag / 8.0
+
+
+def _spacing_bound(pts: np.ndarray, sample: int = 2000) -> float:
+    """An upper bound of `point_spacing(pts, sample)`: the same sample's median spacing among
+    themselves (equal to it when the cloud has at most `sample` points)."""
+    sub = pts[np.linspace(0, len(pts) - 1, min(sample, len(pts))).astype(int)]
+    d, _ = cKDTree(sub, balanced_tree=False).query(sub, k=2)
+    return float(np.median(d[:, 1]))
 
 
 def _diagonal(pts: np.ndarray) -> float:
@@ -133,9 +161,6 @@ def prepare(
     full = cloud
     # Fine copy at half the voxel (or the cloud itself when it is small): fine ICP, scoring.
     fine = cloud.voxel_down_sample(voxel / 2.0) if len(cloud.points) > 4 * len(down.points) else o3d.geometry.PointCloud(cloud)
-    # A radius (not 10 neighbours) so normals average over the sensor noise.
-    fine.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=1.5 * voxel, max_nn=40))
-    _orient_outward(fine)
     return Prepared(
         down=down, feats=feats, full=full, voxel=voxel, fine=fine,
         down_tree=cKDTree(np.asarray(down.points)), fine_tree=cKDTree(np.asarray(fine.points)),
@@ -208,17 +233,21 @@ def sample_consensus(
     ps, pt = src[corr[:, 0]], tgt[corr[:, 1]]
     hyps: list[tuple[np.ndarray, int]] = []
     best, done, needed = 0, 0, max_iter
+    d2 = dist * dist
     while done < min(needed, max_iter):
         idx = rng.integers(0, len(corr), size=(batch, 3))
-        a, b = ps[idx], pt[idx]
-        # Edge-length prefilter (PCL's/ open3d's CorrespondenceCheckerBasedOnEdgeLength, 0.9).
-        ea = np.linalg.norm(a - np.roll(a, 1, axis=1), axis=2)
-        eb = np.linalg.norm(b - np.roll(b, 1, axis=1), axis=2)
-        ok = (np.minimum(ea, eb) >= 0.9 * np.maximum(ea, eb)).all(axis=1) & (ea > dist).all(axis=1)
         done += batch
-        if not ok.any():
+        # Edge-length prefilter (PCL's/ open3d's CorrespondenceCheckerBasedOnEdgeLength, 0.9)
+        # on squared lengths, one edge at a time on the survivors: most samples fail the first.
+        sel = np.arange(batch)
+        for u, v in ((0, 1), (1, 2), (2, 0)):
+            iu, iv = idx[sel, u], idx[sel, v]
+            ea, eb = _sq_norm(ps[iu] - ps[iv]), _sq_norm(pt[iu] - pt[iv])
+            sel = sel[(np.minimum(ea, eb) >= 0.81 * np.maximum(ea, eb)) & (ea > d2)]
+        if len(sel) == 0:
             continue
-        ts = kabsch_batch(a[ok], b[ok])
+        s = idx[sel]
+        ts = kabsch_batch(ps[s], pt[s])
         counts = _count_inliers(ts, ps, pt, dist)
         order = np.argsort(-counts, kind="stable")[:keep]
         hyps.extend((ts[i], int(counts[i])) for i in order)
@@ -231,14 +260,21 @@ def sample_consensus(
     return _distinct(hyps, dist, keep)
 
 
+def _sq_norm(x: np.ndarray) -> np.ndarray:
+    return _rowdot(x, x)
+
+
 def _count_inliers(ts: np.ndarray, ps: np.ndarray, pt: np.ndarray, dist: float) -> np.ndarray:
-    """Inlier correspondences per hypothesis, in chunks bounding memory to ~2M pairs."""
-    step = max(1, 2_000_000 // max(1, len(ps)))
+    """Inlier correspondences per hypothesis, in chunks bounding memory to ~2M coordinates."""
+    step = max(1, 2_000_000 // max(1, 3 * len(ps)))
     out = np.empty(len(ts), dtype=np.int64)
     for i in range(0, len(ts), step):
         t = ts[i : i + step]
-        moved = np.einsum("bij,kj->bki", t[:, :3, :3], ps) + t[:, None, :3, 3]
-        out[i : i + step] = (np.sum((moved - pt[None]) ** 2, axis=2) < dist * dist).sum(axis=1)
+        # All rotations side by side: one (K,3) @ (3,3B) product instead of a batched einsum.
+        moved = (ps @ t[:, :3, :3].transpose(2, 0, 1).reshape(3, -1)).reshape(len(ps), len(t), 3)
+        moved += t[:, :3, 3]
+        moved -= pt[:, None, :]
+        out[i : i + step] = (np.einsum("kbi,kbi->kb", moved, moved) < dist * dist).sum(axis=0)
     return out
 
 
@@ -273,12 +309,30 @@ def refine_icp(
     t = icp_point_to_plane(s_pts, t_pts, t_nrm, tree, t, 2.0 * voxel, 15)
     t = icp_point_to_plane(s_pts, t_pts, t_nrm, tree, t, 1.0 * voxel, 15)
     if fine:
-        fs, ft = src.fine, tgt.fine
-        t = icp_point_to_plane(
-            _subsample(np.asarray(fs.points), 6000), np.asarray(ft.points),
-            np.asarray(ft.normals), tgt.fine_tree, t, 1.0 * voxel, 30,
-        )
+        t = _fine_icp(src, tgt, t, voxel)
     return t
+
+
+def _fine_icp(
+    src: Prepared,
+    tgt: Prepared,
+    init: np.ndarray,
+    voxel: float,
+    max_points: int = 6000,
+    tol: dict[str, float] | None = None,
+    pre_points: int = 0,
+) -> np.ndarray:
+    """Point-to-plane ICP at one voxel of (at most `max_points` of) the fine source onto the
+    fine target; `tol`: icp_point_to_plane's stopping tolerances (its defaults when None).
+    pre_points > 0: first converge with that many strided points (cheap steps), then finish
+    with all: the same fixed point, most of the steps at a fraction of the cost."""
+    pts = _subsample(np.asarray(src.fine.points), max_points)
+    tgt_pts, tree, kw = np.asarray(tgt.fine.points), tgt.fine_tree, tol or {}
+    t = init
+    if 0 < pre_points and 2 * pre_points < len(pts):
+        sub = _subsample(pts, pre_points)
+        t = icp_point_to_plane(sub, tgt_pts, tgt.fine_normals, tree, t, 1.0 * voxel, 30, **kw)
+    return icp_point_to_plane(pts, tgt_pts, tgt.fine_normals, tree, t, 1.0 * voxel, 30, **kw)
 
 
 def _subsample(pts: np.ndarray, n: int) -> np.ndarray:
@@ -294,38 +348,67 @@ def icp_point_to_plane(
     init: np.ndarray,
     max_dist: float,
     iters: int,
+    *,
+    tol_t: float = 5e-6,
+    tol_r: float = 5e-5,
 ) -> np.ndarray:
     """Point-to-plane ICP (linearised, Low 2004) in numpy: bit-for-bit deterministic.
 
     src (N,3), tgt (M,3) with unit normals (M,3), a k-d tree of tgt; returns the 4x4 pose.
+    Stops after `iters` steps or once a step turns less than `tol_r` (rad) and shifts less
+    than `tol_t` (m).
     """
     t = np.array(init, dtype=np.float64)
+    n_tgt = len(tgt)
+    centre = np.append(src.mean(axis=0), 1.0)
+    older = prev = t
     for _ in range(iters):
-        moved = src @ t[:3, :3].T + t[:3, 3]
-        d, j = tree.query(moved, k=1, distance_upper_bound=max_dist)
-        m = np.isfinite(d)
-        if m.sum() < 6:
+        moved = src @ t[:3, :3].T
+        moved += t[:3, 3]
+        _, j = tree.query(moved, k=1, distance_upper_bound=max_dist)
+        m = j < n_tgt  # missing neighbours come back as index n_tgt
+        cnt = int(np.count_nonzero(m))
+        if cnt < 6:
             break
-        p, q, n = moved[m], tgt[j[m]], normals[j[m]]
+        jm = j[m]
+        p, q, n = moved[m], tgt[jm], normals[jm]
         # Linearise about the matched points' centroid: far from the origin (camera-frame
         # clouds) rotation and translation columns are nearly collinear otherwise.
         c = p.mean(axis=0)
         pc = p - c
-        a = np.hstack([np.cross(pc, n), n])
-        b = np.einsum("ij,ij->i", q - p, n)
+        a = np.empty((cnt, 6))
+        a[:, :3] = pc[:, _YZX] * n[:, _ZXY] - pc[:, _ZXY] * n[:, _YZX]  # cross(pc, n)
+        a[:, 3:] = n
+        b = _rowdot(q - p, n)
         h = a.T @ a
         # A little damping keeps steps bounded along directions the geometry does not fix.
-        h += 1e-6 * (np.trace(h) / 6.0 + 1e-12) * np.eye(6)
+        h.flat[::7] += 1e-6 * (np.trace(h) / 6.0 + 1e-12)
         x = np.linalg.solve(h, a.T @ b)
         r = _rotvec(x[:3])
         step = np.eye(4)
         step[:3, :3] = r
         step[:3, 3] = c - r @ c + x[3:]
-        t = step @ t
-        # Converged: the step turns < 0.003 deg and shifts < 5 um.
-        if np.linalg.norm(x[:3]) < 5e-5 and np.linalg.norm(x[3:]) < 5e-6:
+        older, prev, t = prev, t, step @ t
+        if math.sqrt(float(x[:3] @ x[:3])) < tol_r and math.sqrt(float(x[3:] @ x[3:])) < tol_t:
+            break
+        # A two-cycle (correspondences flipping between two sets) never meets the step test.
+        if _pose_gap(t, older, centre) < (tol_r, tol_t):
             break
     return t
+
+
+def _pose_gap(a: np.ndarray, b: np.ndarray, centre: np.ndarray) -> tuple[float, float]:
+    """(rotation angle in rad, shift of `centre` (homogeneous, source frame) in m) from b to a."""
+    cos = (float(np.einsum("ij,ij->", a[:3, :3], b[:3, :3])) - 1.0) / 2.0
+    shift = (a - b)[:3] @ centre
+    return math.acos(max(-1.0, min(1.0, cos))), math.sqrt(float(shift @ shift))
+
+
+_YZX, _ZXY = [1, 2, 0], [2, 0, 1]
+
+
+def _rowdot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.einsum("ij,ij->i", x, y)
 
 
 def _rotvec(w: np.ndarray) -> np.ndarray:
@@ -414,6 +497,60 @@ def _chamfer(
     return float(np.mean(np.minimum(d1, tau) ** 2) + np.mean(np.minimum(d2, tau) ** 2))
 
 
+#: Coarse ICP (run on every candidate) uses at most this many evenly strided source points.
+COARSE_POINTS = 300
+#: Coarse ICP stops once a step moves no source point by more than this share of a voxel:
+#: it only has to land in the right basin, the fine stage does the rest.
+COARSE_TOL = 0.01
+#: ... and takes at most this many steps per scale.
+COARSE_ITERS = 15
+#: The fine stage (the best coarse candidate and near-ties) uses at most this many source
+#: points and stops once a step moves no point by more than this share of a voxel.
+FINE_POINTS = 6000
+FINE_TOL = 0.005
+#: ... after converging on this many strided points first.
+FINE_PRE_POINTS = 500
+
+
+def _coarse_refiner(
+    src: Prepared, tgt: Prepared, voxel: float
+) -> Callable[[np.ndarray], np.ndarray | None]:
+    """Two-scale (2 voxels, 1 voxel) point-to-plane ICP on the downsampled clouds, cheap.
+
+    The returned function gives None for a start that, after the 2-voxel stage, lies within
+    half a voxel of one refined before (same basin: the rest would repeat that work).
+    """
+    pts = np.asarray(src.down.points)
+    sub = _subsample(pts, COARSE_POINTS)
+    centre = np.append(pts.mean(axis=0), 1.0)
+    reach = _reach(pts, voxel)
+    tol = _tolerance(pts, voxel, COARSE_TOL)
+    t_pts, t_nrm, tree = np.asarray(tgt.down.points), np.asarray(tgt.down.normals), tgt.down_tree
+    seen: list[np.ndarray] = []
+
+    def refine(init: np.ndarray) -> np.ndarray | None:
+        t = icp_point_to_plane(sub, t_pts, t_nrm, tree, init, 2.0 * voxel, COARSE_ITERS, **tol)
+        for u in seen:
+            angle, shift = _pose_gap(t, u, centre)
+            if shift + angle * reach < 0.5 * voxel:
+                return None
+        seen.append(t)
+        return icp_point_to_plane(sub, t_pts, t_nrm, tree, t, 1.0 * voxel, COARSE_ITERS, **tol)
+
+    return refine
+
+
+def _reach(pts: np.ndarray, voxel: float) -> float:
+    """Largest distance (m) of a point from the centroid (at least a voxel)."""
+    return max(float(np.linalg.norm(pts - pts.mean(axis=0), axis=1).max()), voxel)
+
+
+def _tolerance(pts: np.ndarray, voxel: float, share: float) -> dict[str, float]:
+    """ICP stopping tolerances under which a step moves no point of `pts` by more than
+    about `share` of a voxel."""
+    return {"tol_t": share * voxel, "tol_r": share * voxel / _reach(pts, voxel)}
+
+
 def register_prepared(
     src: Prepared,
     tgt: Prepared,
@@ -429,29 +566,27 @@ def register_prepared(
     src_pts, tgt_pts = np.asarray(src.down.points), np.asarray(tgt.down.points)
     corr = match_features(src.feats, tgt.feats)
     hyps = sample_consensus(src_pts, tgt_pts, corr, 1.5 * voxel, rng, max_iter=max_iter, keep=keep)
-    # Coarse ICP for every hypothesis, fine ICP for the two that fit best.
-    coarse: list[tuple[float, np.ndarray]] = []
+    coarse_icp = _coarse_refiner(src, tgt, voxel)
+    fine_tol = _tolerance(src_pts, voxel, FINE_TOL)
     down_tree = tgt.down_tree
-    # Only hypotheses with at least half the best one's consensus are worth refining.
-    top = hyps[0][1] if hyps else 0
-    for t0, count in hyps:
-        if count < 0.5 * top:
-            continue
-        t = refine_icp(src, tgt, t0, voxel, fine=False)
+
+    def coarse_quality(t: np.ndarray) -> float:
         q = evaluate(src.down, down_tree, t, voxel)[0]
-        if rank == "both":
-            q = math.sqrt(q * _coverage(tgt_pts, src_pts, t, voxel))
-        coarse.append((q, t))
+        return math.sqrt(q * _coverage(tgt_pts, src_pts, t, voxel)) if rank == "both" else q
+
+    # Coarse ICP for every hypothesis with at least half the best one's consensus.
+    top = hyps[0][1] if hyps else 0
+    coarse: list[tuple[float, np.ndarray]] = []
+    for t0, count in hyps:
+        if count >= 0.5 * top and (t := coarse_icp(t0)) is not None:
+            coarse.append((coarse_quality(t), t))
     coarse.sort(key=lambda c: -c[0])
     # Nearly symmetric shapes (a board with small holes) look alike after a half turn about a
     # principal axis; feature consensus often finds only one of the two: try the others too.
     if coarse:
         for flip in _principal_flips(src_pts):
-            t = refine_icp(src, tgt, coarse[0][1] @ flip, voxel, fine=False)
-            q = evaluate(src.down, down_tree, t, voxel)[0]
-            if rank == "both":
-                q = math.sqrt(q * _coverage(tgt_pts, src_pts, t, voxel))
-            coarse.append((q, t))
+            if (t := coarse_icp(coarse[0][1] @ flip)) is not None:
+                coarse.append((coarse_quality(t), t))
         coarse.sort(key=lambda c: -c[0])
         coarse = [c for i, c in enumerate(coarse) if all(not _same_pose(c[1], d[1], voxel) for d in coarse[:i])]
     fine_tree, fine_src = tgt.fine_tree, src.fine
@@ -460,10 +595,11 @@ def register_prepared(
     fine_src_pts = np.asarray(fine_src.points)
     best_coarse = coarse[0][0] if coarse else 0.0
     for k, (q0, t) in enumerate(coarse):
-        if k < 2 or q0 >= best_coarse - 0.02:  # near-ties all get the fine stage
-            t = refine_icp(src, tgt, t, voxel)
+        if k == 0 or q0 >= best_coarse - 0.02:  # near-ties all get the fine stage
+            t = _fine_icp(src, tgt, t, voxel, FINE_POINTS, fine_tol, FINE_PRE_POINTS)
         fit, rmse = evaluate(fine_src, fine_tree, t, voxel)
-        cov = _coverage(fine_tgt, fine_src_pts, t, voxel)
+        # Coverage is only needed to rank by it; otherwise only the winner's is reported.
+        cov = _coverage(fine_tgt, fine_src_pts, t, voxel) if rank == "both" else -1.0
         q = fit if rank == "source" else math.sqrt(fit * cov)
         scored.append((t, fit, rmse, cov, q))
     if not scored:
@@ -477,8 +613,9 @@ def register_prepared(
     rest = sorted((s for s in scored if s[4] < top_q - 0.01), key=lambda s: -s[4])
     scored = ties + rest
     best = scored[0]
+    cov = best[3] if best[3] >= 0 else _coverage(fine_tgt, fine_src_pts, best[0], voxel)
     alts: list[tuple[np.ndarray, float]] = []
     for t, fit, *_ in scored[1:]:
         if all(not _same_pose(t, u, voxel) for u in [best[0], *[a for a, _ in alts]]):
             alts.append((t, fit))
-    return Registration(best[0], best[1], best[2], voxel, tuple(alts), best[3])
+    return Registration(best[0], best[1], best[2], voxel, tuple(alts), cov)
