@@ -276,7 +276,7 @@ class Recognizer:
             if q < self.min_score - FINE_GATE or (k > 0 and q < coarse[0][0] - FINE_TIE):
                 continue
             t = icp_point_to_plane(
-                f_src, np.asarray(f_tgt.points), np.asarray(f_tgt.normals), sprep.fine_tree, t, voxel, 30
+                f_src, np.asarray(f_tgt.points), sprep.fine_normals, sprep.fine_tree, t, voxel, 30
             )
             fit, rmse = evaluate(tpl.prep.fine, scene_tree, t, tol)
             if best is None or fit > best[0]:
