@@ -345,7 +345,7 @@ def _refine_about_axis(
     axis plus translation; None: a full 6-DoF ICP.
     """
     model = prepare(clean_pcd(part_model, "part model"), voxel)
-    m_pts, m_nrm = np.asarray(model.fine.points), np.asarray(model.fine.normals)
+    m_pts, m_nrm = np.asarray(model.fine.points), model.fine_normals
     tree = model.fine_tree
     x = _strided(np.asarray(patch, dtype=np.float64)[:, :3], 3000)
     if keep_axis is not None:
