@@ -99,7 +99,9 @@ def evidence_cache_file() -> Path:
     """Where recognition outcomes per (object, scan seed) are kept between runs."""
     from platformdirs import user_cache_dir
 
-    return Path(user_cache_dir("pad")) / "evidence" / "recognition-v1.json"
+    from perception.recognition import VERSION
+
+    return Path(user_cache_dir("pad")) / "evidence" / f"recognition-v{VERSION}.json"
 
 
 def evidence_provider(name: str = "recognizer") -> EvidenceProvider:

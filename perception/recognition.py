@@ -63,6 +63,10 @@ MAX_SUNK = 0.1
 MAX_COLOUR_GAP = 0.12
 
 
+#: Changes whenever the recogniser's decisions on the same input may change; caches of its
+#: outcomes (the learning tables' object evidence) are keyed by it.
+VERSION = "2"
+
 @dataclass(frozen=True)
 class Detection:
     """One object instance found in a scene."""
