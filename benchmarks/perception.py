@@ -80,9 +80,13 @@ def registration_cases(trials: int) -> list[tuple[str, int, np.ndarray, np.ndarr
     return cases
 
 
-def pose_error(t: np.ndarray, t_true: np.ndarray) -> tuple[float, float]:
-    """(translation error in m, rotation error in degrees) of `t` against `t_true`."""
-    err_t = float(np.linalg.norm(t[:3, 3] - t_true[:3, 3]))
+def pose_error(t: np.ndarray, t_true: np.ndarray, at: np.ndarray) -> tuple[float, float]:
+    """(translation error in m at the point `at`, rotation error in degrees) of `t` vs `t_true`.
+
+    The translation error is where the source's centroid `at` lands, not where the camera origin
+    (about 1 m away) does: otherwise 0.3 deg of rotation alone counts as 5 mm of translation.
+    """
+    err_t = float(np.linalg.norm((t[:3, :3] - t_true[:3, :3]) @ at + t[:3, 3] - t_true[:3, 3]))
     cos = (np.trace(t[:3, :3].T @ t_true[:3, :3]) - 1) / 2
     return err_t, math.degrees(math.acos(max(-1.0, min(1.0, cos))))
 
@@ -103,7 +107,7 @@ def main() -> None:
             else:
                 t = tutorial(view, target, voxel, k)
             dt = time.perf_counter() - t0
-            err_t, err_r = pose_error(t, t_true)
+            err_t, err_r = pose_error(t, t_true, view[:, :3].mean(axis=0))
             ok = err_t < 0.005 and err_r < 5.0
             rows[name].append((obj, dt, ok, err_t * 1000, err_r))
             if args.verbose:
