@@ -72,11 +72,19 @@ def _run_ray(run: Callable[[Any], Any], specs: Sequence[Any], address: str) -> I
         raise BackendMissing("--ray needs the ray extra: pip install 'pad-assembly[ray]'") from err
     if not ray.is_initialized():
         ray.init(address=None if address == "local" else address, ignore_reinit_error=True, log_to_driver=False)
-    remote = ray.remote(run)
-    refs = [remote.remote(spec) for spec in specs]
+    # One remote wrapper, the trial function passed as an argument: ray.remote() refuses
+    # builtins and callables that are not plain functions (bound methods, partials).
+    remote = ray.remote(_call)
+    run_ref = ray.put(run)
+    refs = [remote.remote(run_ref, spec) for spec in specs]
     index = {ref: i for i, ref in enumerate(refs)}
     pending = list(refs)
     while pending:
         done, pending = ray.wait(pending, num_returns=1)
         for ref in done:
             yield index[ref], ray.get(ref)
+
+
+def _call(run: Callable[[Any], Any], spec: Any) -> Any:
+    """Run one trial on a Ray worker."""
+    return run(spec)

@@ -31,8 +31,13 @@ def test_ray_results_match_local_processes() -> None:
     import ray
 
     specs = [f"trial-{i}".encode() for i in range(6)]
+    table = runner.load_table("table5")
+    t5 = table.trials(True, 0)[:1]
     try:
         via_ray = _ordered(runner.run_trials(zlib.crc32, specs, ray_address="local"))
+        # A real protocol's trial function (a method of the table), as `pad reproduce --ray` runs it.
+        t5_ray = _ordered(runner.run_trials(table.run, t5, ray_address="local"))
     finally:
         ray.shutdown()
     assert via_ray == [zlib.crc32(s) for s in specs]
+    assert t5_ray == [table.run(s) for s in t5]
