@@ -20,7 +20,6 @@ from learning.induce import read_demo_folder
 from perception import bags
 from perception.io import read_cloud
 from perception.sim.camera import Body, RGBDCamera
-from perception.sim.demonstration import DemoOptions, scenario_script, write_demonstration
 from perception.sim.turntable import Turntable, object_views
 from perception.skeleton import read_skeleton
 
@@ -121,19 +120,6 @@ def _recording(demo: Path, ros: int):
     return store, msgs, windows, [(a - shift, b - shift) for a, b in states], stream
 
 
-@pytest.fixture(scope="module")
-def demo(tmp_path_factory) -> Path:
-    """A small simulated demonstration: baseboard, bolt, hammer; inserting then hammering."""
-    d = tmp_path_factory.mktemp("bags")
-    data = scenario_script("paper").to_json()
-    data["steps"] = data["steps"][:2]
-    data["objects"] = {"baseboard": "part", "bolt": "part", "hammer": "tool"}
-    (d / "mini.json").write_text(json.dumps(data))
-    write_demonstration(d / "demo", scenario=d / "mini.json", subject=1, seed=3,
-                        options=DemoOptions(part_views=2, state_views=2, camera=RGBDCamera().scaled(320, 240)))
-    return d / "demo"
-
-
 def _assert_same_folder(a: Path, b: Path, *, tol: float = 1e-6) -> None:
     """Views (points, colours, angles), skeleton and state models of ``b`` equal ``a``'s."""
     ma, mb = json.loads((a / "meta.json").read_text()), json.loads((b / "meta.json").read_text())
@@ -161,32 +147,32 @@ def _assert_same_folder(a: Path, b: Path, *, tol: float = 1e-6) -> None:
 
 
 @pytest.mark.parametrize(("name", "ros", "storage"), [("rec.bag", 1, ""), ("rec_db3", 2, "sqlite3"), ("rec_mcap", 2, "mcap")])
-def test_recorded_bag_with_time_windows_round_trips_the_folder(demo, tmp_path, name, ros, storage) -> None:
-    store, msgs, windows, states, _ = _recording(demo, ros)
+def test_recorded_bag_with_time_windows_round_trips_the_folder(small_demo, tmp_path, name, ros, storage) -> None:
+    store, msgs, windows, states, _ = _recording(small_demo, ros)
     bag = _write(tmp_path / name, ros, store, msgs, storage)
     opts = bags.ImportOptions(
-        rig=bags.read_rig(demo / "meta.json"),
+        rig=bags.read_rig(small_demo / "meta.json"),
         objects=tuple((oid, bags.Selection(None, a, b)) for oid, (a, b) in windows.items()),
         states=tuple(bags.Selection(None, a, b) for a, b in states),
-        joints=tuple(read_skeleton(demo).names), extract=False)
+        joints=tuple(read_skeleton(small_demo).names), extract=False)
     res = bags.import_bag(bag, tmp_path / "out", opts)
     assert res.objects == {"baseboard": 4, "bolt": 2, "hammer": 4} and res.states == 2
     assert res.topics["scans"] == "/kinect/points" and res.topics["angle"] == "/turntable/angle"
-    _assert_same_folder(demo, tmp_path / "out")
+    _assert_same_folder(small_demo, tmp_path / "out")
     got = read_demo_folder(tmp_path / "out")  # what pad learn reads
     assert [o.folder for o in got.objects] == ["baseboard", "bolt", "hammer"] and len(got.states) == 2
     assert json.loads((tmp_path / "out" / "meta.json").read_text())["simulated"] is False
 
 
 @pytest.mark.parametrize(("name", "storage"), [("demo.bag", "sqlite3"), ("demo_ros2", "mcap")])
-def test_exported_bag_imports_with_no_options_but_the_rig(demo, tmp_path, name, storage) -> None:
-    res = bags.export_bag(demo, tmp_path / name, storage=storage)
+def test_exported_bag_imports_with_no_options_but_the_rig(small_demo, tmp_path, name, storage) -> None:
+    res = bags.export_bag(small_demo, tmp_path / name, storage=storage)
     assert res.ros == (1 if name.endswith(".bag") else 2)
     s = bags.summarize(res.path)
     assert {t.name: t.msgtype for t in s.topics}["/camera/depth_registered/points"] == "sensor_msgs/msg/PointCloud2"
-    out = bags.import_bag(res.path, tmp_path / "out", bags.ImportOptions(rig=bags.read_rig(demo / "meta.json"), extract=False))
+    out = bags.import_bag(res.path, tmp_path / "out", bags.ImportOptions(rig=bags.read_rig(small_demo / "meta.json"), extract=False))
     assert out.topics["labels"] == "/pad/label"
-    _assert_same_folder(demo, tmp_path / "out")
+    _assert_same_folder(small_demo, tmp_path / "out")
 
 
 def test_raw_kinect_frames_are_cropped_to_the_turntable_as_the_rig_does(tmp_path) -> None:
@@ -368,16 +354,16 @@ def test_selections_parse_windows_and_topics() -> None:
 # ------------------------------------------------------------------ refusals
 
 
-def test_bad_bags_topics_and_windows_are_one_clear_error(demo, tmp_path) -> None:
-    rig = bags.read_rig(demo / "meta.json")
+def test_bad_bags_topics_and_windows_are_one_clear_error(small_demo, tmp_path) -> None:
+    rig = bags.read_rig(small_demo / "meta.json")
     (tmp_path / "junk.bag").write_bytes(b"not a bag at all")
     with pytest.raises(BagError, match="not a readable ROS bag"):
         bags.summarize(tmp_path / "junk.bag")
     with pytest.raises(BagError, match="no such bag"):
         bags.summarize(tmp_path / "missing.bag")
     with pytest.raises(BagError, match="not a readable ROS bag"):
-        bags.summarize(demo)  # a folder without metadata.yaml
-    bag = bags.export_bag(demo, tmp_path / "d.bag").path
+        bags.summarize(small_demo)  # a folder without metadata.yaml
+    bag = bags.export_bag(small_demo, tmp_path / "d.bag").path
     with pytest.raises(BagError, match="no topic '/nope'; topics: /camera"):
         bags.import_bag(bag, tmp_path / "o1", bags.ImportOptions(rig=rig, skeleton_topic="/nope"))
     with pytest.raises(BagError, match="is std_msgs/msg/Float64; the skeleton stream must be"):
@@ -396,9 +382,9 @@ def test_bad_bags_topics_and_windows_are_one_clear_error(demo, tmp_path) -> None
     assert issubclass(BagError, InputError) and BagError("x").exit_code == 2
 
 
-def test_foreign_folders_are_refused_and_a_previous_import_replaced(demo, tmp_path) -> None:
-    rig = bags.read_rig(demo / "meta.json")
-    bag = bags.export_bag(demo, tmp_path / "d2").path
+def test_foreign_folders_are_refused_and_a_previous_import_replaced(small_demo, tmp_path) -> None:
+    rig = bags.read_rig(small_demo / "meta.json")
+    bag = bags.export_bag(small_demo, tmp_path / "d2").path
     user = tmp_path / "mine"
     user.mkdir()
     (user / "notes.txt").write_text("keep me")
@@ -406,7 +392,7 @@ def test_foreign_folders_are_refused_and_a_previous_import_replaced(demo, tmp_pa
         bags.import_bag(bag, user, bags.ImportOptions(rig=rig, extract=False))
     assert (user / "notes.txt").read_text() == "keep me" and len(list(user.iterdir())) == 1
     with pytest.raises(BagError, match="not written by pad import-bag"):
-        bags.import_bag(bag, demo, bags.ImportOptions(rig=rig, extract=False))  # a pad demonstrate folder
+        bags.import_bag(bag, small_demo, bags.ImportOptions(rig=rig, extract=False))  # a pad demonstrate folder
     out = tmp_path / "imp"
     bags.import_bag(bag, out, bags.ImportOptions(rig=rig, extract=False))
     (out / "stale.txt").write_text("from the last import")
@@ -416,7 +402,7 @@ def test_foreign_folders_are_refused_and_a_previous_import_replaced(demo, tmp_pa
     assert {k: len(v) for k, v in meta["views"].items()} == {"baseboard": 1, "bolt": 1, "hammer": 1}
     assert meta["imported"]["format"] == bags.IMPORT_FORMAT
     with pytest.raises(BagError, match="exists; a bag is never overwritten"):
-        bags.export_bag(demo, bag)
+        bags.export_bag(small_demo, bag)
 
 
 def test_skeleton_times_from_stamps_or_receive_time_and_joints_by_name(tmp_path) -> None:
@@ -449,7 +435,7 @@ def test_skeleton_times_from_stamps_or_receive_time_and_joints_by_name(tmp_path)
     assert any("repeated time stamp" in n for n in res.notes)
 
 
-def test_calibration_from_tf_static_is_chained_and_used_instead_of_a_rig_file(demo, tmp_path) -> None:
+def test_calibration_from_tf_static_is_chained_and_used_instead_of_a_rig_file(small_demo, tmp_path) -> None:
     from scipy.spatial.transform import Rotation
 
     store = _store(2)
@@ -480,27 +466,27 @@ def test_calibration_from_tf_static_is_chained_and_used_instead_of_a_rig_file(de
     with pytest.raises(BagError, match="does not connect 'camera_optical' to 'plate'"):
         bags.static_transform(bag, "camera_optical", "plate")
     # export-bag publishes the folder's calibration on /tf_static: --tf then replaces --rig
-    exported = bags.export_bag(demo, tmp_path / "d.bag").path
+    exported = bags.export_bag(small_demo, tmp_path / "d.bag").path
     res = bags.import_bag(exported, tmp_path / "out", bags.ImportOptions(
         rig={}, tf_frames=(bags.EXPORT_CAMERA_FRAME, "turntable"), extract=False))
     meta = json.loads((tmp_path / "out" / "meta.json").read_text())
-    T_rig = json.loads((demo / "meta.json").read_text())["camera"]["T_cam_turntable"]
+    T_rig = json.loads((small_demo / "meta.json").read_text())["camera"]["T_cam_turntable"]
     np.testing.assert_allclose(meta["camera"]["T_cam_turntable"], T_rig, atol=1e-12)
     assert res.states == 2 and meta["camera"]["tf_frames"] == [bags.EXPORT_CAMERA_FRAME, "turntable"]
 
 
-def test_a_split_ros1_recording_is_read_as_one(demo, tmp_path) -> None:
-    store, msgs, windows, states, _ = _recording(demo, 1)
+def test_a_split_ros1_recording_is_read_as_one(small_demo, tmp_path) -> None:
+    store, msgs, windows, states, _ = _recording(small_demo, 1)
     msgs.sort(key=lambda m: m[2])
     cut = msgs[len(msgs) // 2][2]  # as `rosbag record --split` cuts: by time, every topic
     first = _write(tmp_path / "rec_0.bag", 1, store, [m for m in msgs if m[2] < cut])
     second = _write(tmp_path / "rec_1.bag", 1, store, [m for m in msgs if m[2] >= cut])
     opts = bags.ImportOptions(
-        rig=bags.read_rig(demo / "meta.json"), extract=False, joints=tuple(read_skeleton(demo).names),
+        rig=bags.read_rig(small_demo / "meta.json"), extract=False, joints=tuple(read_skeleton(small_demo).names),
         objects=tuple((oid, bags.Selection(None, a, b)) for oid, (a, b) in windows.items()),
         states=tuple(bags.Selection(None, a, b) for a, b in states))
-    assert bags.summarize([first, second]).topic("/skeleton").count == len(read_skeleton(demo))
+    assert bags.summarize([first, second]).topic("/skeleton").count == len(read_skeleton(small_demo))
     bags.import_bag([first, second], tmp_path / "out", opts)
-    _assert_same_folder(demo, tmp_path / "out")
+    _assert_same_folder(small_demo, tmp_path / "out")
     with pytest.raises(BagError, match="only as ROS 1 .bag files"):
-        bags.summarize([first, demo])
+        bags.summarize([first, small_demo])
