@@ -1093,28 +1093,24 @@ def _write_bag(dst: Path, ros: int, storage: str, store: Any, msgs: Sequence[tup
     tmp = scratch / dst.name
     counts: dict[str, int] = {}
     try:
+        writer: Any
         if ros == 1:
             from rosbags.rosbag1 import Writer as Writer1
 
-            with Writer1(tmp) as w1:
-                conns1: dict[str, Any] = {}
-                for topic, typ, ns, msg in msgs:
-                    if topic not in conns1:
-                        conns1[topic] = w1.add_connection(topic, typ, typestore=store)
-                    w1.write(conns1[topic], ns, store.serialize_ros1(msg, typ))
-                    counts[topic] = counts.get(topic, 0) + 1
+            writer, serialize = Writer1(tmp), store.serialize_ros1
         else:
             from rosbags.rosbag2 import StoragePlugin
             from rosbags.rosbag2 import Writer as Writer2
 
             plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-            with Writer2(tmp, version=9, storage_plugin=plugin) as w2:
-                conns2: dict[str, Any] = {}
-                for topic, typ, ns, msg in msgs:
-                    if topic not in conns2:
-                        conns2[topic] = w2.add_connection(topic, typ, typestore=store)
-                    w2.write(conns2[topic], ns, store.serialize_cdr(msg, typ))
-                    counts[topic] = counts.get(topic, 0) + 1
+            writer, serialize = Writer2(tmp, version=9, storage_plugin=plugin), store.serialize_cdr
+        with writer as w:
+            conns: dict[str, Any] = {}
+            for topic, typ, ns, msg in msgs:
+                if topic not in conns:
+                    conns[topic] = w.add_connection(topic, typ, typestore=store)
+                w.write(conns[topic], ns, serialize(msg, typ))
+                counts[topic] = counts.get(topic, 0) + 1
         os.replace(tmp, dst)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
