@@ -19,6 +19,7 @@ from domains.catalogue import Symmetry
 from domains.errors import CloudError, InputError
 from domains.state import AssemblyState
 from perception.registration import (
+    Prepared,
     Registration,
     choose_voxel,
     clean_pcd,
@@ -158,7 +159,11 @@ def estimate_state(
         for st in (np.linalg.inv(t_r @ f_r) @ t_p @ f_p @ g for t_p in options for g in sym)
     ]
     states = [st for _, st in scored]
-    if previous is not None and symmetry is not None and not symmetry.is_none:
+    axis_prior = previous is not None and symmetry is not None and not symmetry.is_none
+    if axis_prior:
+        assert symmetry is not None
+        # The part model at the part's resolution, shared by the searches below.
+        model_p = prepare(clean_pcd(part_model, "part model"), v_p)
         a = _unit(symmetry.axis)
         a_prev = prev[:3, :3] @ a
         # The paper's "solution that reflects the actual rotation": the axis does not flip.
@@ -168,25 +173,23 @@ def estimate_state(
         # patch clearly better than the registration does (a small patch misleads FPFH).
         t_ra = reg_r.transform @ f_r
         pts = residual if len(residual) >= 10 else points_colours(assembled_model)[0]
-        st, reg_s = _screw_search(part_model, pts, t_ra, f_p, prev, symmetry, v_p, reg_p)
+        st, reg_s = _screw_search(model_p, pts, t_ra, f_p, prev, symmetry, v_p, reg_p)
         states.append(st)
         if kept:
             scored = kept
             reg_best = min(kept, key=lambda x: x[0])[1]
             pose = t_ra @ reg_best @ np.linalg.inv(f_p)
-            if reg_s.coverage > _patch_coverage(part_model, pts, pose, v_p) + SCREW_MARGIN:
+            if reg_s.coverage > _patch_coverage(model_p, pts, pose, v_p) + SCREW_MARGIN:
                 scored, reg_p = [(0.0, st)], reg_s
         else:
             scored, reg_p = [(0.0, st)], reg_s
     best = min(scored, key=lambda x: x[0])[1]
-    if previous is not None and symmetry is not None and not symmetry.is_none and REFINE_STARTS > 0:
-        t_ra = reg_r.transform @ f_r
+    if axis_prior and REFINE_STARTS > 0:
+        assert symmetry is not None
         # Which reference registration the chosen state came from (alternatives are rare).
         t_ref = min((t_r @ f_r for t_r, _ in refs),
                     key=lambda t: float(np.abs(t - t_ra).sum()))
-        pts = residual if len(residual) >= 10 else points_colours(assembled_model)[0]
-        keep_axis = prev[:3, :3] @ _unit(symmetry.axis) if previous is not None else None
-        best = _refine_about_axis(part_model, pts, t_ref, f_p, best, symmetry, v_p, keep_axis)
+        best = _refine_about_axis(model_p, pts, t_ref, f_p, best, symmetry, v_p, a_prev)
     rms = math.sqrt((reg_r.inlier_rmse**2 + reg_p.inlier_rmse**2) / 2.0)
     return StateEstimate(
         matrix=best,
@@ -222,12 +225,11 @@ def _unit(v: tuple[float, float, float]) -> np.ndarray:
     return a / max(float(np.linalg.norm(a)), 1e-12)
 
 
-def _patch_coverage(part_model: object, patch: np.ndarray, pose: np.ndarray, voxel: float) -> float:
+def _patch_coverage(model: Prepared, patch: np.ndarray, pose: np.ndarray, voxel: float) -> float:
     """Share of `patch` (N,3+) within one voxel of the part model moved by `pose` (4,4)."""
-    m_pts = np.asarray(prepare(clean_pcd(part_model, "part model"), voxel).down.points)
     x = _strided(np.asarray(patch, dtype=np.float64)[:, :3])
     inv = np.linalg.inv(pose)
-    d, _ = cKDTree(m_pts).query(x @ inv[:3, :3].T + inv[:3, 3], k=1, distance_upper_bound=voxel)
+    d, _ = model.down_tree.query(x @ inv[:3, :3].T + inv[:3, 3], k=1, distance_upper_bound=voxel)
     return float(np.isfinite(d).mean())
 
 
@@ -236,7 +238,7 @@ def _strided(x: np.ndarray, n: int = 1500) -> np.ndarray:
 
 
 def _screw_search(
-    part_model: object,
+    model: Prepared,
     patch: np.ndarray,
     t_asm_ref: np.ndarray,
     f_p: np.ndarray,
@@ -251,8 +253,8 @@ def _screw_search(
     frame in the assembled model. Returns the ICP-refined state and a Registration of the part
     model onto the assembled model at that state. Scored by the share of the patch within one
     voxel of the part model (the patch is what the part shows; the rest may be hidden).
+    model: the part model prepared at `voxel`.
     """
-    model = prepare(clean_pcd(part_model, "part model"), voxel)
     m_pts, m_nrm, tree = np.asarray(model.down.points), np.asarray(model.down.normals), model.down_tree
     x = _strided(np.asarray(patch, dtype=np.float64)[:, :3])
     a, p = _unit(symmetry.axis), np.asarray(symmetry.point, dtype=np.float64)
@@ -308,7 +310,7 @@ def _screw_search(
     return state, reg
 
 
-def _align_axis(state: np.ndarray, f_p: np.ndarray, symmetry: Symmetry, axis: np.ndarray) -> np.ndarray:
+def _align_axis(state: np.ndarray, symmetry: Symmetry, axis: np.ndarray) -> np.ndarray:
     """`state` turned (about the part's own axis point) so that its symmetry axis is `axis`."""
     a = _unit(symmetry.axis)
     cur = state[:3, :3] @ a
@@ -325,7 +327,7 @@ def _align_axis(state: np.ndarray, f_p: np.ndarray, symmetry: Symmetry, axis: np
 
 
 def _refine_about_axis(
-    part_model: object,
+    model: Prepared,
     patch: np.ndarray,
     t_asm_ref: np.ndarray,
     f_p: np.ndarray,
@@ -342,14 +344,13 @@ def _refine_about_axis(
     the patch onto the part model from each, lowest truncated point-to-plane cost wins.
     keep_axis: the axis direction (reference frame) the demonstrated action keeps (turn about,
     slide along it): the state is aligned to it and ICP is restricted to the turn about the
-    axis plus translation; None: a full 6-DoF ICP.
+    axis plus translation; None: a full 6-DoF ICP. model: the part model prepared at `voxel`.
     """
-    model = prepare(clean_pcd(part_model, "part model"), voxel)
     m_pts, m_nrm = np.asarray(model.fine.points), model.fine_normals
     tree = model.fine_tree
     x = _strided(np.asarray(patch, dtype=np.float64)[:, :3], 3000)
     if keep_axis is not None:
-        state = _align_axis(state, f_p, symmetry, keep_axis)
+        state = _align_axis(state, symmetry, keep_axis)
     a_part = _unit(symmetry.axis)
     p_part = np.asarray(symmetry.point, dtype=np.float64)
     # The axis in model coordinates (the correction below acts on model coordinates).

@@ -91,7 +91,7 @@ def _screw_mesh() -> o3d.geometry.TriangleMesh:
 def test_screw_search_finds_sunk_part_from_its_visible_head() -> None:
     """Only the head shows (the shank is inside the board): slide 40 mm and turn 30 deg from S_{i-1}."""
     from domains.catalogue import Symmetry as Sym
-    from perception.registration import Registration
+    from perception.registration import Registration, clean_pcd, prepare
     from perception.state import _screw_search
 
     part = _pts(_screw_mesh(), 6000)
@@ -103,7 +103,8 @@ def test_screw_search_finds_sunk_part_from_its_visible_head() -> None:
     patch = head @ t_asm_ref[:3, :3].T + t_asm_ref[:3, 3]
     patch += np.random.default_rng(3).normal(scale=0.0003, size=patch.shape)
     reg0 = Registration(np.eye(4), 0.0, 1.0, 0.002)
-    state, reg = _screw_search(part, patch, t_asm_ref, np.eye(4), prev, Sym((0, 0, 1), 2), 0.002, reg0)
+    model = prepare(clean_pcd(part, "part model"), 0.002)
+    state, reg = _screw_search(model, patch, t_asm_ref, np.eye(4), prev, Sym((0, 0, 1), 2), 0.002, reg0)
     assert state[:3, 3] * 1000 == pytest.approx(truth[:3, 3] * 1000, abs=1.0)
     err = min(rotation_angle(state @ g, truth) for g in Sym((0, 0, 1), 2).rotations())
     assert math.degrees(err) < 3.0

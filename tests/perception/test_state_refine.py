@@ -8,6 +8,7 @@ import numpy as np
 import open3d as o3d
 
 from domains.catalogue import Symmetry
+from perception.registration import clean_pcd, prepare
 from perception.state import _icp, _refine_about_axis, rotation_angle
 
 
@@ -45,7 +46,8 @@ def test_refinement_keeps_the_demonstrated_axis_and_finds_the_turn() -> None:
     patch = _head_patch(part, truth, t_asm_ref, 5)
     start = _pose(0.0445, 0.001, -0.033, 36.0, tilt_deg=4.0)
     axis = np.array([0.0, 0.0, 1.0])  # the previous state's axis: hammering keeps it
-    state = _refine_about_axis(part, patch, t_asm_ref, np.eye(4), start, sym, 0.002, axis)
+    model = prepare(clean_pcd(part, "part model"), 0.002)
+    state = _refine_about_axis(model, patch, t_asm_ref, np.eye(4), start, sym, 0.002, axis)
     assert np.allclose(state[:3, :3] @ axis, axis, atol=1e-9)  # the axis is exactly kept
     err = min(rotation_angle(state @ g, truth) for g in sym.rotations())
     assert math.degrees(err) < 1.5
