@@ -111,9 +111,8 @@ def clean_pcd(cloud: object, what: str = "cloud") -> o3d.geometry.PointCloud:
 
 def point_spacing(pts: np.ndarray, sample: int = 2000) -> float:
     """Median nearest-neighbour distance (m) of (a deterministic subsample of) the points."""
-    idx = np.linspace(0, len(pts) - 1, min(sample, len(pts))).astype(int)
     # An unbalanced tree builds ~3x faster and answers exact queries the same.
-    d, _ = cKDTree(pts, balanced_tree=False).query(pts[idx], k=2)
+    d, _ = cKDTree(pts, balanced_tree=False).query(subsample(pts, sample), k=2)
     return float(np.median(d[:, 1]))
 
 
@@ -136,7 +135,7 @@ def choose_voxel(source: np.ndarray, target: np.ndarray) -> float:
 def _spacing_bound(pts: np.ndarray, sample: int = 2000) -> float:
     """An upper bound of `point_spacing(pts, sample)`: the same sample's median spacing among
     themselves (equal to it when the cloud has at most `sample` points)."""
-    sub = pts[np.linspace(0, len(pts) - 1, min(sample, len(pts))).astype(int)]
+    sub = subsample(pts, sample)
     d, _ = cKDTree(sub, balanced_tree=False).query(sub, k=2)
     return float(np.median(d[:, 1]))
 
@@ -326,16 +325,16 @@ def _fine_icp(
     fine target; `tol`: icp_point_to_plane's stopping tolerances (its defaults when None).
     pre_points > 0: first converge with that many strided points (cheap steps), then finish
     with all: the same fixed point, most of the steps at a fraction of the cost."""
-    pts = _subsample(np.asarray(src.fine.points), max_points)
+    pts = subsample(np.asarray(src.fine.points), max_points)
     tgt_pts, tree, kw = np.asarray(tgt.fine.points), tgt.fine_tree, tol or {}
     t = init
     if 0 < pre_points and 2 * pre_points < len(pts):
-        sub = _subsample(pts, pre_points)
+        sub = subsample(pts, pre_points)
         t = icp_point_to_plane(sub, tgt_pts, tgt.fine_normals, tree, t, 1.0 * voxel, 30, **kw)
     return icp_point_to_plane(pts, tgt_pts, tgt.fine_normals, tree, t, 1.0 * voxel, 30, **kw)
 
 
-def _subsample(pts: np.ndarray, n: int) -> np.ndarray:
+def subsample(pts: np.ndarray, n: int) -> np.ndarray:
     """At most n points, evenly strided (deterministic)."""
     return pts if len(pts) <= n else pts[np.linspace(0, len(pts) - 1, n).astype(int)]
 
@@ -521,7 +520,7 @@ def _coarse_refiner(
     half a voxel of one refined before (same basin: the rest would repeat that work).
     """
     pts = np.asarray(src.down.points)
-    sub = _subsample(pts, COARSE_POINTS)
+    sub = subsample(pts, COARSE_POINTS)
     centre = np.append(pts.mean(axis=0), 1.0)
     reach = _reach(pts, voxel)
     tol = _tolerance(pts, voxel, COARSE_TOL)

@@ -27,6 +27,7 @@ from perception.registration import (
     points_colours,
     prepare,
     register,
+    subsample,
 )
 
 
@@ -227,14 +228,14 @@ def _unit(v: tuple[float, float, float]) -> np.ndarray:
 
 def _patch_coverage(model: Prepared, patch: np.ndarray, pose: np.ndarray, voxel: float) -> float:
     """Share of `patch` (N,3+) within one voxel of the part model moved by `pose` (4,4)."""
-    x = _strided(np.asarray(patch, dtype=np.float64)[:, :3])
+    x = subsample(np.asarray(patch, dtype=np.float64)[:, :3], PATCH_POINTS)
     inv = np.linalg.inv(pose)
     d, _ = model.down_tree.query(x @ inv[:3, :3].T + inv[:3, 3], k=1, distance_upper_bound=voxel)
     return float(np.isfinite(d).mean())
 
 
-def _strided(x: np.ndarray, n: int = 1500) -> np.ndarray:
-    return x[np.linspace(0, len(x) - 1, min(len(x), n)).astype(int)]
+#: Patch points that score a pose (evenly strided: deterministic).
+PATCH_POINTS = 1500
 
 
 def _screw_search(
@@ -256,7 +257,7 @@ def _screw_search(
     model: the part model prepared at `voxel`.
     """
     m_pts, m_nrm, tree = np.asarray(model.down.points), np.asarray(model.down.normals), model.down_tree
-    x = _strided(np.asarray(patch, dtype=np.float64)[:, :3])
+    x = subsample(np.asarray(patch, dtype=np.float64)[:, :3], PATCH_POINTS)
     a, p = _unit(symmetry.axis), np.asarray(symmetry.point, dtype=np.float64)
     # The slide is bounded by the part's own length along its axis.
     along = (m_pts - f_p[:3, 3]) @ f_p[:3, :3] @ a
@@ -348,7 +349,7 @@ def _refine_about_axis(
     """
     m_pts, m_nrm = np.asarray(model.fine.points), model.fine_normals
     tree = model.fine_tree
-    x = _strided(np.asarray(patch, dtype=np.float64)[:, :3], 3000)
+    x = subsample(np.asarray(patch, dtype=np.float64)[:, :3], 3000)
     if keep_axis is not None:
         state = _align_axis(state, symmetry, keep_axis)
     a_part = _unit(symmetry.axis)
