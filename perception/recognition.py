@@ -31,6 +31,7 @@ from perception.registration import (
     point_spacing,
     prepare,
     sample_consensus,
+    subsample,
     to_pcd,
 )
 
@@ -117,8 +118,6 @@ class Recognizer:
         self.min_coverage = min_coverage
         self.max_iter = max_iter
         self.descriptor = descriptor
-        #: Diagnostics: when a list, every tried template's outcome is appended to it.
-        self._trace: list[tuple[str, int, str, float]] | None = None
         self._templates: list[_Template] = []
         for name, clouds in templates.items():
             views = clouds if isinstance(clouds, list | tuple) else [clouds]
@@ -274,7 +273,7 @@ class Recognizer:
             coarse.append((evaluate(tpl.prep.fine, scene_tree, t, tol)[0], t))
         coarse.sort(key=lambda c: -c[0])
         best: tuple[float, np.ndarray, float] | None = None
-        f_src = _strided(tpl_pts, 3000)  # 3000 points fix a rigid pose as well as 6000
+        f_src = subsample(tpl_pts, 3000)  # 3000 points fix a rigid pose as well as 6000
         f_tgt = sprep.fine
         for k, (q, t) in enumerate(coarse):
             if q < self.min_score - FINE_GATE or (k > 0 and q < coarse[0][0] - FINE_TIE):
@@ -288,7 +287,7 @@ class Recognizer:
         if best is None and coarse:
             best = (coarse[0][0], coarse[0][1], float("inf"))
         if best is None or best[0] < self.min_score:
-            return self._note(tpl, "score", best[0] if best else 0.0)
+            return None
         fit, t, rmse = best
         moved = tpl_pts @ t[:3, :3].T + t[:3, 3]
         d_t, nn = scene_tree.query(moved, k=1, distance_upper_bound=tol)
@@ -298,7 +297,7 @@ class Recognizer:
             # averaged colours make single points differ while the surfaces agree.
             gap = np.abs(np.asarray(tpl.prep.fine.colors)[inl].mean(0) - rgb[nn[inl]].mean(0)).max()
             if float(gap) > MAX_COLOUR_GAP:
-                return self._note(tpl, f"colour {gap:.3f}", fit)
+                return None
         d_s, _ = cKDTree(moved).query(pts, k=1, distance_upper_bound=1.5 * tol)
         explained = np.isfinite(d_s)
         coverage = float(explained.sum()) / max(1, len(pts))
@@ -306,9 +305,9 @@ class Recognizer:
         # (e.g. a red block the size of a board's corner); skip the check in merged clusters.
         isolated = len(pts) == len(cluster.pts) and len(pts) < 1.5 * len(tpl_pts)
         if isolated and coverage < self.min_coverage:
-            return self._note(tpl, f"coverage {coverage:.2f}", fit)
+            return None
         if rmse > 0.75 * tol or not math.isfinite(rmse):
-            return self._note(tpl, f"rmse {rmse / tol:.2f} tol", fit)
+            return None
         # Around the instance, the scene must mostly be the instance: a small part's template
         # also fits on a patch of a bigger object (a screw on a red block's face).
         # The cluster's points count, those an earlier instance explains too (a fragment left
@@ -316,7 +315,7 @@ class Recognizer:
         # others only those in the gap-free pieces the instance lies on: not a block 2 cm away.
         local_share = _local_share(cluster, moved, 1.5 * tol, LOCAL_RADIUS * tpl.extent)
         if local_share < MIN_LOCAL_COVERAGE:
-            return self._note(tpl, f"local {local_share:.2f}", fit)
+            return None
         # Template points the sensor should have seen (nothing in front of them) but did not:
         # a red block is half a board, the other half would lie where the camera sees through.
         # Template points under the support surface: the object would stand in the table
@@ -324,28 +323,16 @@ class Recognizer:
         if ctx.support is not None:
             sunk = float(((moved - ctx.support[0]) @ ctx.support[1] < -2.0 * tol).mean())
             if sunk > MAX_SUNK:
-                return self._note(tpl, f"sunk {sunk:.2f}", fit)
+                return None
         if ctx.free is not None:
             seen_through = ctx.free.violations(moved[~inl], tol) / len(moved)
             if seen_through > MAX_FREE_SPACE:
-                return self._note(tpl, f"free {seen_through:.2f}", fit)
+                return None
         c = moved.mean(axis=0)
         det = Detection(
             tpl.name, t, float(fit), tpl.index, float(rmse), coverage, (float(c[0]), float(c[1]), float(c[2]))
         )
-        self._note(tpl, f"ok cov {coverage:.2f}", fit)
         return det, explained
-
-    def _note(self, tpl: _Template, why: str, fit: float) -> tuple[Detection, np.ndarray] | None:
-        """None (the template is not in the cluster), recording why when tracing."""
-        if self._trace is not None:
-            self._trace.append((tpl.name, tpl.index, why, round(float(fit), 3)))
-        return None
-
-
-def _strided(pts: np.ndarray, n: int) -> np.ndarray:
-    """At most n of the points, evenly strided (deterministic)."""
-    return pts if len(pts) <= n else pts[np.linspace(0, len(pts) - 1, n).astype(int)]
 
 
 def _principal_alignments(src: np.ndarray, tgt: np.ndarray) -> list[np.ndarray]:
