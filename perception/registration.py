@@ -298,20 +298,6 @@ def _same_pose(a: np.ndarray, b: np.ndarray, dist: float, angle: float = 0.2) ->
 # ----------------------------------------------------------------------------- refinement
 
 
-def refine_icp(
-    src: Prepared, tgt: Prepared, init: np.ndarray, voxel: float, *, fine: bool = True
-) -> np.ndarray:
-    """Multi-scale point-to-plane ICP from `init`: coarse (downsampled), then fine (full)."""
-    t = np.array(init, dtype=np.float64)
-    s_pts, t_pts, t_nrm = np.asarray(src.down.points), np.asarray(tgt.down.points), np.asarray(tgt.down.normals)
-    tree = tgt.down_tree
-    t = icp_point_to_plane(s_pts, t_pts, t_nrm, tree, t, 2.0 * voxel, 15)
-    t = icp_point_to_plane(s_pts, t_pts, t_nrm, tree, t, 1.0 * voxel, 15)
-    if fine:
-        t = _fine_icp(src, tgt, t, voxel)
-    return t
-
-
 def _fine_icp(
     src: Prepared,
     tgt: Prepared,
