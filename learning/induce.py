@@ -541,15 +541,17 @@ def trained_hmm(seed: int = 0, cache_dir: str | os.PathLike[str] | None = None, 
 
 
 def action_recognizer(hmm: Any, seed: int = 0) -> Any:
-    """ActionRecognizer with P(A | P, T) counted from the simulated trainer's task sequences."""
+    """ActionRecognizer as Table 3 measures it: P(A | P, T) counted from the simulated trainer's
+    task sequences (back-off chosen on them), streams moved onto the trainer's rest posture."""
     from domains.vocabulary import ACTIONS, PART_IDS, TOOL_IDS
-    from learning.actions.bayes import ActionPriors, ActionRecognizer
+    from learning.actions.bayes import ActionPriors, ActionRecognizer, select_alpha
+    from learning.trainer import trainer_rest_posture
     from perception.sim.human import simulate_task_sequences
 
-    priors = ActionPriors.from_sequences(
-        simulate_task_sequences(40, seed=seed), actions=ACTIONS, parts=PART_IDS, tools=TOOL_IDS
-    )
-    return ActionRecognizer(hmm, priors)
+    tasks = simulate_task_sequences(40, seed=seed)
+    alpha = select_alpha(tasks, actions=ACTIONS, parts=PART_IDS, tools=TOOL_IDS)
+    priors = ActionPriors.from_sequences(tasks, actions=ACTIONS, parts=PART_IDS, tools=TOOL_IDS, alpha=alpha)
+    return ActionRecognizer(hmm, priors, rest_posture=trainer_rest_posture(0, seed))
 
 
 def object_evidence(objects: Sequence[RecognisedObject]) -> tuple[dict[str, float], dict[str | None, float]]:

@@ -26,8 +26,9 @@ from domains.errors import InputError
 from domains.reproduce import Table
 from learning.actions.bayes import NO_TOOL, ActionPriors, ActionRecognizer, Confusion, select_alpha
 from learning.actions.hmm import SPOT_WINDOW, HMMClassifier
-from learning.actions.spotting import rest_posture, segment_vote
+from learning.actions.spotting import segment_vote
 from learning.evidence import ConfusionEvidence, EvidenceProvider, confusion_from_accuracy
+from learning.trainer import trainer_rest_posture
 from perception.sim.human import (
     ACTION_PARTS,
     ACTION_TOOL,
@@ -42,9 +43,6 @@ TOOLS: tuple[str, ...] = ("hammer", "screwdriver", "wrench", "saw", "drill", "wo
 TRAIN_SUBJECT = 0
 TEST_SUBJECTS = (1, 2, 3, 4)
 TRAIN_PER_ACTION = 20  # paper 3.3.1: "each model is trained with 20 sets of training data"
-#: Training sessions of the trainer (two actions each) whose idle periods give the trainer's
-#: rest posture, onto which every test stream's own rest posture is moved.
-REST_SESSIONS = 10
 TRIALS = 50
 QUICK_TRIALS = 6
 SCAN_SEEDS = 6  # distinct evaluation scans per object; outcomes are reused across trials
@@ -128,14 +126,7 @@ def train(
             labels.append(action)
     hmm = HMMClassifier.paper(seed=seed).fit(seqs, labels)
     provider = evidence_provider(evidence)
-    rests = []
-    for k in range(REST_SESSIONS):
-        acts = [ACTIONS[k % len(ACTIONS)], ACTIONS[(k + 4) % len(ACTIONS)]]
-        session = simulate_session(acts, subject=train_subject, seed=seed * 10_000 + 5000 + k)
-        r = rest_posture(session.angles)
-        if r is not None:
-            rests.append(r)
-    rest = np.median(np.stack(rests), axis=0) if rests else None
+    rest = trainer_rest_posture(train_subject, seed)
     tasks = simulate_task_sequences(40, seed=seed)
     priors = ActionPriors.from_sequences(
         tasks,

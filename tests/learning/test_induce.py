@@ -352,3 +352,22 @@ def test_hmm_cache_key_carries_the_code_version(tmp_path, monkeypatch) -> None:
     monkeypatch.setattr("learning.actions.hmm.HMMClassifier.save", lambda self, d: d)
     ind.trained_hmm(seed=0, cache_dir=tmp_path, per_action=1)
     assert loaded == []
+
+
+def test_pad_learns_recogniser_normalises_streams_like_table3s() -> None:
+    # `pad learn` and Table 3 must score streams the same way: the trainer's rest posture and a
+    # back-off chosen on the training tasks (was: no posture, the default back-off).
+    import numpy as np
+
+    from learning import induce as ind
+    from learning.actions.bayes import ALPHA_GRID
+    from learning.actions.hmm import HMMClassifier
+    from learning.reproduce import train
+    from perception.sim.human import ACTIONS, simulate_action
+
+    seqs = [simulate_action(a, subject=0, seed=i) for i, a in enumerate(ACTIONS)]
+    hmm = HMMClassifier.paper(seed=0).fit(seqs, list(ACTIONS))
+    rec = ind.action_recognizer(hmm, seed=0)
+    assert rec.priors is not None and rec.priors.alpha in ALPHA_GRID
+    assert rec.rest_posture is not None
+    np.testing.assert_allclose(rec.rest_posture, train(0, 0, 3, "paper-table1").rest_posture)
