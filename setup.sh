@@ -31,8 +31,13 @@ if [ ! -x .venv/bin/python ]; then
   .venv/bin/python -m pip install -q --upgrade pip
 fi
 stamp=.venv/.pad-installed
-if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
-  .venv/bin/python -m pip install -q -e ".[test]"
+if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ] || [ constraints.txt -nt "$stamp" ]; then
+  # The versions the project's figures were measured with (results for a seed depend on them).
+  cons=()
+  if [ "$(.venv/bin/python -c 'import sys; print("%d.%d" % sys.version_info[:2])')" = "3.11" ]; then
+    cons=(-c constraints.txt)
+  fi
+  .venv/bin/python -m pip install -q ${cons[@]+"${cons[@]}"} -e ".[test]"
   # VAL ships its binaries without the run bit on some installs.
   find .venv -path '*val*' -type f \( -name Validate -o -name Parser \) -exec chmod +x {} + 2>/dev/null || true
   touch "$stamp"
