@@ -47,11 +47,15 @@ def read_cloud(path: str | os.PathLike[str]) -> np.ndarray:
     if not p.is_file():
         raise CloudError(f"{p}: no such file or folder")
     ext = p.suffix.lower()
-    if ext == ".pcd":
-        return read_pcd(p)
-    if ext == ".ply":
-        return read_ply(p)
-    raise CloudError(f"{p}: unknown cloud format '{ext or p.name}'; known: .pcd, .ply, depth-image folder")
+    readers = {".pcd": read_pcd, ".ply": read_ply}
+    if ext not in readers:
+        raise CloudError(f"{p}: unknown cloud format '{ext or p.name}'; known: .pcd, .ply, depth-image folder")
+    try:
+        return readers[ext](p)
+    except CloudError as err:  # an empty or all-NaN file: say which file, not only "cloud"
+        if str(err).startswith(str(p)):
+            raise
+        raise CloudError(f"{p}: {err}") from err
 
 
 def write_cloud(path: str | os.PathLike[str], cloud: Cloud) -> Path:

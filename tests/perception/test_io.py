@@ -237,3 +237,14 @@ def test_reads_ascii_ply_and_ply_whose_vertices_are_not_first(tmp_path) -> None:
     mesh = o3d.geometry.TriangleMesh.create_box()
     o3d.io.write_triangle_mesh(str(tmp_path / "m.ply"), mesh, write_ascii=True)
     assert read_cloud(tmp_path / "m.ply").shape == (8, 3)
+
+
+def test_an_unreadable_cloud_file_is_named_in_the_error(tmp_path) -> None:
+    from domains.errors import CloudError
+    from perception.io import read_cloud
+
+    f = tmp_path / "nan.ply"
+    f.write_text("ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+                 "property float z\nend_header\nnan nan nan\nnan nan nan\n")
+    with pytest.raises(CloudError, match=r"nan\.ply: cloud has no finite points"):
+        read_cloud(f)
