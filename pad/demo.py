@@ -390,13 +390,12 @@ def run_demo(
 
 def _train_hmm_aside(run: Run) -> Any:
     """Train (or load) the cached HMMs in a second process while the demonstration renders (2 cores)."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
     from platformdirs import user_cache_dir
 
+    from pad.runner import worker_pool
+
     try:
-        pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+        pool = worker_pool(1)
         run.objects["hmm_training"] = pool.submit(_warm_hmm_cache, str(Path(user_cache_dir("pad")) / "models"))
     except OSError:  # no processes here: stage_actions trains in this process
         return None

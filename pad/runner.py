@@ -7,6 +7,9 @@ from __future__ import annotations
 
 import importlib
 import multiprocessing
+import os
+import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
@@ -55,14 +58,35 @@ def run_trials(
         for i, spec in enumerate(specs):
             yield i, run(spec)
         return
-    # spawn: open3d and MuJoCo keep threads that do not survive fork.
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with worker_pool(workers) as pool:
         futures = {pool.submit(run, spec): i for i, spec in enumerate(specs)}
         from concurrent.futures import as_completed
 
         for fut in as_completed(futures):
             yield futures[fut], fut.result()
+
+
+def worker_pool(workers: int) -> ProcessPoolExecutor:
+    """Local worker processes that exit when this process dies.
+
+    spawn: open3d and MuJoCo keep threads that do not survive fork. A pool's workers outlive a
+    parent killed by a signal and go on burning the cores; each watches its parent and exits.
+    """
+    return ProcessPoolExecutor(
+        max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+        initializer=_exit_with_parent, initargs=(os.getpid(),),
+    )
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Worker initializer: a daemon thread ends the worker once `parent` is gone."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(3)
+
+    threading.Thread(target=watch, name="pad-exit-with-parent", daemon=True).start()
 
 
 def _run_ray(run: Callable[[Any], Any], specs: Sequence[Any], address: str) -> Iterator[tuple[int, Any]]:

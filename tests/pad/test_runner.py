@@ -41,3 +41,45 @@ def test_ray_results_match_local_processes() -> None:
         ray.shutdown()
     assert via_ray == [zlib.crc32(s) for s in specs]
     assert t5_ray == [table.run(s) for s in t5]
+
+
+def test_workers_exit_when_the_process_that_started_them_is_killed(tmp_path) -> None:
+    # A `pad reproduce` killed by a signal must not leave its workers burning the cores.
+    import os
+    import signal
+    import subprocess
+    import sys
+    import textwrap
+    import time
+
+    pid_file = tmp_path / "worker.pid"
+    script = textwrap.dedent(f"""
+        import os, time
+        from pad.runner import worker_pool
+        if __name__ == "__main__":
+            pool = worker_pool(1)
+            pool.submit(os.getpid).result()
+            open({str(pid_file)!r}, "w").write(str(pool.submit(os.getpid).result()))
+            pool.submit(time.sleep, 60)
+            time.sleep(60)
+    """)
+    parent = subprocess.Popen([sys.executable, "-c", script])
+    try:
+        for _ in range(600):
+            if pid_file.exists() and pid_file.read_text():
+                break
+            time.sleep(0.1)
+        worker = int(pid_file.read_text())
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait(10)
+        for _ in range(100):
+            try:
+                os.kill(worker, 0)
+            except ProcessLookupError:
+                return
+            time.sleep(0.1)
+        os.kill(worker, signal.SIGKILL)
+        raise AssertionError("the worker outlived its killed parent by 10 s")
+    finally:
+        if parent.poll() is None:
+            parent.kill()
