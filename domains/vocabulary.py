@@ -58,6 +58,9 @@ ABILITY_FOR_ACTION: dict[str, str] = {
 }
 
 #: The paper's parts (Fig. 11); `baseboard` is the red board.
+#: Actions that drive a threaded part along its thread: its turn follows from its slide.
+THREAD_ACTIONS: tuple[str, ...] = ("screwing",)
+
 PART_IDS: tuple[str, ...] = ("baseboard", "bolt", "nut", "screw")
 #: The paper's tools (Fig. 11).
 TOOL_IDS: tuple[str, ...] = ("hammer", "screwdriver", "wrench", "saw", "g-clamp", "drill", "wood-planer")

@@ -38,7 +38,7 @@ from domains.catalogue import Catalogue
 from domains.errors import InputError, RecognitionError
 from domains.skills import Skill, SkillScript
 from domains.state import AssemblyState
-from domains.vocabulary import TOOL_FOR_ACTION
+from domains.vocabulary import THREAD_ACTIONS, TOOL_FOR_ACTION
 
 FloatArray = NDArray[np.float64]
 
@@ -449,10 +449,13 @@ def induce(
         else:
             ref_model, ref_frame = demo.states[int(reference[2:]) - 1], composite_frame[reference]
         sym = catalogue.get(part).symmetry if part in catalogue else None
+        # A part the action drives along its thread: its turn follows from its slide.
+        pitch = catalogue.get(part).thread_pitch if part in catalogue and act.action in THREAD_ACTIONS else None
         matrix, fitness = estimate(
             models[part], ref_model, model, previous=state_of.get(part),
             symmetry=None if sym is None or sym.is_none else sym,
             part_frame=frames[part], reference_frame=ref_frame, seed=s + 2,
+            **({} if pitch is None else {"thread_pitch": pitch}),
         )
         state_of[part] = matrix
         T_base, _ = register(models[base], model, s + 3)

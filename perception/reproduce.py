@@ -96,6 +96,7 @@ def _scan(objects: list[tuple[str, np.ndarray]], seed: int) -> np.ndarray:
 def run_table5(spec: Trial) -> dict[str, Any]:
     """One repetition of the six-step scenario: state estimate, RMS and errors per step."""
     from domains.catalogue import load_catalogue
+    from domains.vocabulary import THREAD_ACTIONS
     from perception.meshes import resting_pose
     from perception.state import estimate_state, euler_deg, rotation_angle
 
@@ -125,6 +126,7 @@ def run_table5(spec: Trial) -> dict[str, Any]:
             models[part], ref_model, assembled,
             previous=previous.get(part), symmetry=None if sym.is_none else sym,
             part_frame=frames[part], reference_frame=ref_frame, seed=spec.seed + i,
+            thread_pitch=cat.get(part).thread_pitch if action in THREAD_ACTIONS else None,
         )
         previous[part] = est.matrix
         models[f"cp{i}"], frames[f"cp{i}"] = assembled, board_rest

@@ -77,6 +77,9 @@ REFINE_STARTS = 12
 REFINE_MARGIN = 0.02
 #: Weight (per matched point, in units of the ICP distance squared) of the pull to the start's turn.
 REFINE_TURN_WEIGHT = 1.0
+#: Slide error (m) allowed between a threaded part's states: a turn further than this much slide
+#: implies from the thread's is ruled out (1 mm: 28 deg at a 12.75 mm pitch).
+HELIX_SLIDE_TOL = 0.001
 
 
 def euler_deg(t: np.ndarray) -> tuple[float, float, float]:
@@ -110,6 +113,7 @@ def estimate_state(
     reference_frame: np.ndarray | None = None,
     voxel: float | None = None,
     seed: int = 0,
+    thread_pitch: float | None = None,
 ) -> StateEstimate:
     """Estimate the pose of a part in its reference part's frame after an action.
 
@@ -122,11 +126,17 @@ def estimate_state(
     (a demonstrated action turns and slides a part, it does not flip it): solutions whose axis
     turned by more than 90 degrees from the previous state's are dropped, and when none is left
     the state is searched for by a screw motion (turn about, slide along the axis) from the
-    previous state, refined by ICP.
+    previous state, refined by ICP. thread_pitch: advance (m) per full turn of a part the action
+    drives along its thread (screwing a screw); with `previous` and `symmetry`, a turn that its
+    slide along the axis rules out (further than HELIX_SLIDE_TOL of slide from the thread's; a
+    turn about +axis drives the part towards -axis, as in the executor) is replaced by the
+    slide's before the refinement.
     """
     f_p = np.eye(4) if part_frame is None else np.asarray(part_frame, dtype=np.float64)
     f_r = np.eye(4) if reference_frame is None else np.asarray(reference_frame, dtype=np.float64)
     prev = np.eye(4) if previous is None else np.asarray(previous, dtype=np.float64)
+    if thread_pitch is not None and not (thread_pitch > 0 and math.isfinite(thread_pitch)):
+        raise InputError(f"thread_pitch must be a positive length in metres; got {thread_pitch}")
     for name, m in (("part_frame", f_p), ("reference_frame", f_r), ("previous", prev)):
         if m.shape != (4, 4) or not np.isfinite(m).all():
             raise InputError(f"{name} must be a finite 4x4 pose; got shape {m.shape}")
@@ -190,7 +200,15 @@ def estimate_state(
         # Which reference registration the chosen state came from (alternatives are rare).
         t_ref = min((t_r @ f_r for t_r, _ in refs),
                     key=lambda t: float(np.abs(t - t_ra).sum()))
-        best = _refine_about_axis(model_p, pts, t_ref, f_p, best, symmetry, v_p, a_prev)
+        span = None
+        if thread_pitch is not None:
+            # The thread bounds the turn loosely (slide errors of both states add up), the slot
+            # fixes it finer where it shows: the helix replaces only a turn it rules out.
+            helix = _helix_turn(best, prev, symmetry, thread_pitch)
+            window = 2.0 * math.pi * HELIX_SLIDE_TOL / thread_pitch
+            if _turn_gap(best, helix, symmetry) > window:
+                best, span = helix, 2.0 * window
+        best = _refine_about_axis(model_p, pts, t_ref, f_p, best, symmetry, v_p, a_prev, span)
     rms = math.sqrt((reg_r.inlier_rmse**2 + reg_p.inlier_rmse**2) / 2.0)
     return StateEstimate(
         matrix=best,
@@ -311,6 +329,28 @@ def _screw_search(
     return state, reg
 
 
+def _helix_turn(state: np.ndarray, prev: np.ndarray, symmetry: Symmetry, pitch: float) -> np.ndarray:
+    """`state` with its turn about the axis replaced by the one its slide from `prev` implies.
+
+    A part driven along its thread turns by -2 pi slide / pitch about its axis (the executor's
+    convention). That fixes the turn only to 360 deg x slide error / pitch (14 deg per 0.5 mm at
+    a 12.75 mm pitch): enough to rule out a slot found a quarter turn off, not to replace it.
+    """
+    a, p = _unit(symmetry.axis), np.asarray(symmetry.point, dtype=np.float64)
+    axis = prev[:3, :3] @ a
+    at = state[:3, :3] @ p + state[:3, 3]  # the axis point: where the part is now
+    slide = float((at - (prev[:3, :3] @ p + prev[:3, 3])) @ axis)
+    out = np.eye(4)
+    out[:3, :3] = _axis_angle(axis, -2.0 * math.pi * slide / pitch) @ prev[:3, :3]
+    out[:3, 3] = at - out[:3, :3] @ p
+    return out
+
+
+def _turn_gap(a: np.ndarray, b: np.ndarray, symmetry: Symmetry) -> float:
+    """Smallest rotation angle (rad) between poses `a` and `b` over the part's symmetry."""
+    return min(rotation_angle(a @ g, b) for g in symmetry.rotations())
+
+
 def _align_axis(state: np.ndarray, symmetry: Symmetry, axis: np.ndarray) -> np.ndarray:
     """`state` turned (about the part's own axis point) so that its symmetry axis is `axis`."""
     a = _unit(symmetry.axis)
@@ -336,6 +376,7 @@ def _refine_about_axis(
     symmetry: Symmetry,
     voxel: float,
     keep_axis: np.ndarray | None,
+    span: float | None = None,
 ) -> np.ndarray:
     """Refine `state` on the part's visible patch from several turns about its symmetry axis.
 
@@ -346,6 +387,7 @@ def _refine_about_axis(
     keep_axis: the axis direction (reference frame) the demonstrated action keeps (turn about,
     slide along it): the state is aligned to it and ICP is restricted to the turn about the
     axis plus translation; None: a full 6-DoF ICP. model: the part model prepared at `voxel`.
+    span: the turns (rad) the starts cover, centred on `state`'s (None: one symmetry sector).
     """
     m_pts, m_nrm = np.asarray(model.fine.points), model.fine_normals
     tree = model.fine_tree
@@ -356,7 +398,7 @@ def _refine_about_axis(
     p_part = np.asarray(symmetry.point, dtype=np.float64)
     # The axis in model coordinates (the correction below acts on model coordinates).
     a_m = f_p[:3, :3] @ a_part
-    sector = 2.0 * math.pi / max(1, symmetry.order)
+    sector = 2.0 * math.pi / max(1, symmetry.order) if span is None else min(span, 2.0 * math.pi / max(1, symmetry.order))
     best: tuple[float, np.ndarray] | None = None
     for k in range(REFINE_STARTS):
         turn = sector * (k / REFINE_STARTS - 0.5) if k else 0.0

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import open3d as o3d
+import pytest
 
 from domains.catalogue import Symmetry
 from perception.registration import clean_pcd, prepare
@@ -69,3 +70,29 @@ def test_turn_about_a_featureless_axis_stays_at_the_start() -> None:
     t = _icp(src, cyl, np.asarray(pcd.normals), cKDTree(cyl), np.eye(4), 0.004, 60, axis, 1.0)
     assert math.degrees(rotation_angle(t, np.eye(4))) < 0.3  # unanchored: 0.7 deg
     assert np.linalg.norm(t[:2, 3] - [-0.0005, 0.0004]) < 0.0003  # the offset is still removed
+
+
+def test_a_threaded_part_turns_by_its_slide_over_the_pitch() -> None:
+    # Screwing a part a quarter pitch down (-z) turns it a quarter turn about +z (executor's
+    # convention), whatever turn the registration gave; the position is kept.
+    from perception.state import _helix_turn, euler_deg
+
+    pitch = 0.01275
+    prev = np.eye(4)
+    prev[:3, 3] = [0.01, -0.02, 0.0]
+    state = np.eye(4)
+    c, s = np.cos(0.3), np.sin(0.3)
+    state[:2, :2] = [[c, -s], [s, c]]  # the registration's (wrong) turn
+    state[:3, 3] = [0.0102, -0.0199, -pitch / 4]
+    out = _helix_turn(state, prev, Symmetry((0.0, 0.0, 1.0), 2), pitch)
+    np.testing.assert_allclose(out[:3, 3], state[:3, 3], atol=1e-12)
+    np.testing.assert_allclose(euler_deg(out), (0.0, 0.0, 90.0), atol=1e-9)
+
+
+def test_thread_pitch_must_be_a_positive_length() -> None:
+    from domains.errors import InputError
+    from perception.state import estimate_state
+
+    part = _bolt()
+    with pytest.raises(InputError, match="thread_pitch"):
+        estimate_state(part, part, part, thread_pitch=-0.01)
