@@ -301,6 +301,37 @@ def _red_block(size: tuple[float, float, float]) -> Any:
     return m
 
 
+def _footprint(body: Any) -> np.ndarray:
+    """(N, 2) horizontal positions (m, turntable frame) of the body's mesh vertices."""
+    v = np.asarray(body.mesh.vertices) @ body.T_world_body[:3, :3].T + body.T_world_body[:3, 3]
+    return np.asarray(v[:, :2])
+
+
+def _footprint_radius(body: Any) -> float:
+    """Largest horizontal distance (m) of the body's mesh from its frame's vertical axis."""
+    return float(np.linalg.norm(_footprint(body), axis=1).max())
+
+
+#: Where on the turntable (radius 0.16 m) a distractor's centre may stand.
+TABLE1_REACH_M = 0.14
+
+
+def _clear_spot(foot: np.ndarray, angle_deg: float, radius: float, start: float) -> tuple[float, float]:
+    """(x, y) on the turntable for a thing of `radius` 1 cm clear of `foot`, near `angle_deg`.
+
+    Out from `start` along the angle, then (when the turntable ends first) at angles 10 deg
+    further round; the last spot tried when none is clear (a long saw leaves little room).
+    """
+    spot = (0.0, 0.0)
+    for turn in range(36):
+        a = math.radians(angle_deg + 10.0 * turn)
+        for d in np.arange(start, TABLE1_REACH_M + 1e-9, 0.005):
+            spot = (float(d * math.cos(a)), float(d * math.sin(a)))
+            if float(np.linalg.norm(foot - spot, axis=1).min()) > radius + 0.01:
+                return spot
+    return spot
+
+
 def run_table1(spec: Trial) -> dict[str, Any]:
     """One recognition trial: the object at a random pose and viewpoint; what was found."""
     from domains.catalogue import load_catalogue
@@ -315,13 +346,17 @@ def run_table1(spec: Trial) -> dict[str, Any]:
     yaw = float(rng.uniform(0, 360))
     off = rng.uniform(-0.03, 0.03, size=2)
     bodies = [Body(object_mesh(target), _pose(off[0], off[1], 0, yaw) @ resting_pose(target), spec.obj)]
+    # Other things stand clear of the object (1 cm beyond its footprint), never inside it.
+    foot = _footprint(bodies[0])
     if spec.condition == "occlusion":  # another part partly in front of it
         other = cat.get("nut" if spec.obj != "nut" else "bolt")
-        bodies.append(Body(object_mesh(other), _pose(0.0, -0.09, 0, float(rng.uniform(0, 360))) @ resting_pose(other), "occluder"))
+        r_o = _footprint_radius(Body(object_mesh(other), resting_pose(other), "occluder"))
+        x, y = _clear_spot(foot, -90.0, r_o, 0.09)
+        bodies.append(Body(object_mesh(other), _pose(x, y, 0, float(rng.uniform(0, 360))) @ resting_pose(other), "occluder"))
     if spec.condition == "clutter":  # the look-alike red blocks of Fig. 14
         for k, size in enumerate(((0.08, 0.06, 0.045), (0.06, 0.06, 0.03))):
-            ang = math.radians(yaw + 120 + 120 * k)
-            bodies.append(Body(_red_block(size), _pose(0.11 * math.cos(ang), 0.11 * math.sin(ang), 0, float(rng.uniform(0, 360))), f"block{k}"))
+            x, y = _clear_spot(foot, yaw + 120 + 120 * k, 0.5 * math.hypot(size[0], size[1]), 0.11)
+            bodies.append(Body(_red_block(size), _pose(x, y, 0, float(rng.uniform(0, 360))), f"block{k}"))
     angle = float(rng.uniform(0, 2 * math.pi))
     frame = tt.view(bodies, angle, seed=spec.seed)
     rec = _recognizer()
