@@ -63,8 +63,17 @@ class Prepared:
     voxel: float
     #: Half-voxel copy of `full` (or a copy of it when small): fine ICP, scoring.
     fine: o3d.geometry.PointCloud
-    down_tree: cKDTree = field(repr=False)
-    fine_tree: cKDTree = field(repr=False)
+
+    # The trees are built on first use: a registration's source needs neither.
+    @functools.cached_property
+    def down_tree(self) -> cKDTree:
+        """k-d tree of `down`'s points."""
+        return cKDTree(np.asarray(self.down.points))
+
+    @functools.cached_property
+    def fine_tree(self) -> cKDTree:
+        """k-d tree of `fine`'s points."""
+        return cKDTree(np.asarray(self.fine.points))
 
     @functools.cached_property
     def fine_normals(self) -> np.ndarray:
@@ -160,10 +169,7 @@ def prepare(
     full = cloud
     # Fine copy at half the voxel (or the cloud itself when it is small): fine ICP, scoring.
     fine = cloud.voxel_down_sample(voxel / 2.0) if len(cloud.points) > 4 * len(down.points) else o3d.geometry.PointCloud(cloud)
-    return Prepared(
-        down=down, feats=feats, full=full, voxel=voxel, fine=fine,
-        down_tree=cKDTree(np.asarray(down.points)), fine_tree=cKDTree(np.asarray(fine.points)),
-    )
+    return Prepared(down=down, feats=feats, full=full, voxel=voxel, fine=fine)
 
 
 def _orient_outward(pcd: o3d.geometry.PointCloud) -> None:
@@ -189,9 +195,12 @@ def match_features(src_f: np.ndarray, tgt_f: np.ndarray, k_small: int = 3) -> np
     _, s2t = cKDTree(tgt_f).query(src_f, k=k_s)
     _, t2s = cKDTree(src_f).query(tgt_f, k=k_t)
     s2t, t2s = s2t.reshape(len(src_f), -1), t2s.reshape(len(tgt_f), -1)
-    a = np.stack([np.repeat(np.arange(len(src_f)), s2t.shape[1]), s2t.ravel()], axis=1)
-    b = np.stack([t2s.ravel(), np.repeat(np.arange(len(tgt_f)), t2s.shape[1])], axis=1)
-    return np.unique(np.vstack([a, b]), axis=0)
+    # Pairs as one integer key each: a 1-D unique, ~5x cheaper than unique rows (same order).
+    m = len(tgt_f)
+    keys = np.unique(np.concatenate([
+        (np.arange(len(src_f))[:, None] * m + s2t).ravel(), (t2s * m + np.arange(m)[:, None]).ravel(),
+    ]))
+    return np.stack([keys // m, keys % m], axis=1)
 
 
 def kabsch_batch(p: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -230,19 +239,14 @@ def sample_consensus(
     if len(corr) < 3:
         return []
     ps, pt = src[corr[:, 0]], tgt[corr[:, 1]]
+    pp = np.hstack([ps, pt])  # both ends of a correspondence in one row: one gather per edge
     hyps: list[tuple[np.ndarray, int]] = []
     best, done, needed = 0, 0, max_iter
     d2 = dist * dist
     while done < min(needed, max_iter):
         idx = rng.integers(0, len(corr), size=(batch, 3))
         done += batch
-        # Edge-length prefilter (PCL's/ open3d's CorrespondenceCheckerBasedOnEdgeLength, 0.9)
-        # on squared lengths, one edge at a time on the survivors: most samples fail the first.
-        sel = np.arange(batch)
-        for u, v in ((0, 1), (1, 2), (2, 0)):
-            iu, iv = idx[sel, u], idx[sel, v]
-            ea, eb = _sq_norm(ps[iu] - ps[iv]), _sq_norm(pt[iu] - pt[iv])
-            sel = sel[(np.minimum(ea, eb) >= 0.81 * np.maximum(ea, eb)) & (ea > d2)]
+        sel = _edge_filter(pp, idx, d2)
         if len(sel) == 0:
             continue
         s = idx[sel]
@@ -259,8 +263,24 @@ def sample_consensus(
     return _distinct(hyps, dist, keep)
 
 
-def _sq_norm(x: np.ndarray) -> np.ndarray:
-    return _rowdot(x, x)
+def _edge_filter(pp: np.ndarray, idx: np.ndarray, d2: float) -> np.ndarray:
+    """Rows of the (B,3) samples `idx` into the (K,6) correspondences `pp` (source xyz, target
+    xyz) whose edges have similar lengths at both ends (PCL's/ open3d's
+    CorrespondenceCheckerBasedOnEdgeLength, 0.9) and are longer than sqrt(d2) at the source.
+
+    Squared lengths, one edge at a time on the survivors: most samples fail the first.
+    """
+    sel: np.ndarray | None = None
+    for u, v in ((0, 1), (1, 2), (2, 0)):
+        iu, iv = (idx[:, u], idx[:, v]) if sel is None else (idx[sel, u], idx[sel, v])
+        e = pp[iu] - pp[iv]
+        e *= e
+        ea = e[:, 0] + e[:, 1] + e[:, 2]
+        eb = e[:, 3] + e[:, 4] + e[:, 5]
+        ok = (np.minimum(ea, eb) >= 0.81 * np.maximum(ea, eb)) & (ea > d2)
+        sel = np.flatnonzero(ok) if sel is None else sel[ok]
+    assert sel is not None
+    return sel
 
 
 def _count_inliers(ts: np.ndarray, ps: np.ndarray, pt: np.ndarray, dist: float) -> np.ndarray:
@@ -298,24 +318,15 @@ def _same_pose(a: np.ndarray, b: np.ndarray, dist: float, angle: float = 0.2) ->
 # ----------------------------------------------------------------------------- refinement
 
 
-def _fine_icp(
-    src: Prepared,
-    tgt: Prepared,
-    init: np.ndarray,
-    voxel: float,
-    max_points: int = 6000,
-    tol: dict[str, float] | None = None,
-    pre_points: int = 0,
-) -> np.ndarray:
-    """Point-to-plane ICP at one voxel of (at most `max_points` of) the fine source onto the
-    fine target; `tol`: icp_point_to_plane's stopping tolerances (its defaults when None).
-    pre_points > 0: first converge with that many strided points (cheap steps), then finish
-    with all: the same fixed point, most of the steps at a fraction of the cost."""
-    pts = subsample(np.asarray(src.fine.points), max_points)
-    tgt_pts, tree, kw = np.asarray(tgt.fine.points), tgt.fine_tree, tol or {}
-    t = init
-    if 0 < pre_points and 2 * pre_points < len(pts):
-        sub = subsample(pts, pre_points)
+def _fine_icp(src: Prepared, tgt: Prepared, init: np.ndarray, voxel: float) -> np.ndarray:
+    """Point-to-plane ICP at one voxel of (at most FINE_POINTS of) the fine source onto the
+    fine target: first converged with FINE_PRE_POINTS strided points (cheap steps), then
+    finished with all: the same fixed point, most of the steps at a fraction of the cost."""
+    pts = subsample(np.asarray(src.fine.points), FINE_POINTS)
+    kw = _tolerance(np.asarray(src.down.points), voxel, FINE_TOL)
+    tgt_pts, tree, t = np.asarray(tgt.fine.points), tgt.fine_tree, init
+    if 2 * FINE_PRE_POINTS < len(pts):
+        sub = subsample(pts, FINE_PRE_POINTS)
         t = icp_point_to_plane(sub, tgt_pts, tgt.fine_normals, tree, t, 1.0 * voxel, 30, **kw)
     return icp_point_to_plane(pts, tgt_pts, tgt.fine_normals, tree, t, 1.0 * voxel, 30, **kw)
 
@@ -454,7 +465,8 @@ RANKS = ("source", "both")
 
 def _coverage(tgt_pts: np.ndarray, src_pts: np.ndarray, t: np.ndarray, dist: float) -> float:
     """Share of target points with a moved source point within `dist`."""
-    d, _ = cKDTree(src_pts @ t[:3, :3].T + t[:3, 3]).query(tgt_pts, k=1, distance_upper_bound=dist)
+    moved = src_pts @ t[:3, :3].T + t[:3, 3]
+    d, _ = cKDTree(moved, balanced_tree=False).query(tgt_pts, k=1, distance_upper_bound=dist)
     return float(np.isfinite(d).mean())
 
 
@@ -477,8 +489,10 @@ def _chamfer(
 ) -> float:
     """Mean truncated squared distance source->target plus target->source (m^2)."""
     moved = src @ t[:3, :3].T + t[:3, 3]
-    d1, _ = tgt_tree.query(moved, k=1)
-    d2, _ = cKDTree(moved).query(tgt, k=1)
+    # Bounded queries (inf beyond tau, truncated to tau below) give the same sums, and prune
+    # most of the search; an unbalanced tree builds faster and answers the same.
+    d1, _ = tgt_tree.query(moved, k=1, distance_upper_bound=tau)
+    d2, _ = cKDTree(moved, balanced_tree=False).query(tgt, k=1, distance_upper_bound=tau)
     return float(np.mean(np.minimum(d1, tau) ** 2) + np.mean(np.minimum(d2, tau) ** 2))
 
 
@@ -552,7 +566,6 @@ def register_prepared(
     corr = match_features(src.feats, tgt.feats)
     hyps = sample_consensus(src_pts, tgt_pts, corr, 1.5 * voxel, rng, max_iter=max_iter, keep=keep)
     coarse_icp = _coarse_refiner(src, tgt, voxel)
-    fine_tol = _tolerance(src_pts, voxel, FINE_TOL)
     down_tree = tgt.down_tree
 
     def coarse_quality(t: np.ndarray) -> float:
@@ -581,7 +594,7 @@ def register_prepared(
     best_coarse = coarse[0][0] if coarse else 0.0
     for k, (q0, t) in enumerate(coarse):
         if k == 0 or q0 >= best_coarse - 0.02:  # near-ties all get the fine stage
-            t = _fine_icp(src, tgt, t, voxel, FINE_POINTS, fine_tol, FINE_PRE_POINTS)
+            t = _fine_icp(src, tgt, t, voxel)
         fit, rmse = evaluate(fine_src, fine_tree, t, voxel)
         # Coverage is only needed to rank by it; otherwise only the winner's is reported.
         cov = _coverage(fine_tgt, fine_src_pts, t, voxel) if rank == "both" else -1.0
