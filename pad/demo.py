@@ -109,17 +109,18 @@ def stage_recognition(run: Run) -> str:
     from domains.catalogue import load_catalogue
     from learning import induce as ind
     from learning.evidence import rig_templates
-    from perception.recognition import Recognizer
 
     cat = load_catalogue()
     demo = ind.read_demo_folder(run.objects["demo_dir"])
     # the rig's template library holds every catalogue object, so look-alikes compete
     templates = rig_templates(cat.ids())
-    finder = Recognizer(dict[str, object | list[object]](templates), seed=run.config.seed)
+    views = [v for obj in demo.objects for v in obj.views]
+    found = _find_all(templates, views, run.config.seed)
+    by_view = {id(v): d for v, d in zip(views, found, strict=True)}
     seen: list[tuple[Any, Any]] = []
 
-    def find(view: Any) -> Any:  # the recogniser, recording its detections for the overlays
-        dets = finder.find(view)
+    def find(view: Any) -> Any:  # the recogniser's detections, recorded for the overlays
+        dets = by_view[id(view)] if id(view) in by_view else _find_chunk(templates, [view], run.config.seed)[0]
         seen.append((view, dets))
         return dets
 
@@ -127,9 +128,9 @@ def stage_recognition(run: Run) -> str:
     run.objects.update(demo=demo, catalogue=cat, recognised=objects)
     overlays, k = [], 0
     for obj, rec in zip(demo.objects, objects, strict=True):
-        views = seen[k:k + len(obj.views)]
+        shown = seen[k:k + len(obj.views)]
         k += len(obj.views)
-        hit = next(((v, d) for v, ds in views for d in ds[:1] if d.name == rec.name), None)
+        hit = next(((v, d) for v, ds in shown for d in ds[:1] if d.name == rec.name), None)
         if hit is not None:
             views_of = templates[rec.name]
             tpl = views_of[min(int(getattr(hit[1], "template", 0)), len(views_of) - 1)]  # the view that matched
@@ -143,6 +144,29 @@ def stage_recognition(run: Run) -> str:
                                "accuracy": round(float(np.mean([r["correct"] for r in rows])), 3)}
     ok = sum(r["correct"] for r in rows)
     return f"{ok}/{len(rows)} objects recognised correctly"
+
+
+def _find_chunk(templates: dict[str, list[np.ndarray]], views: list[Any], seed: int) -> list[Any]:
+    """Worker: one recogniser of `templates`, its detections in each of `views`."""
+    from perception.recognition import Recognizer
+
+    finder = Recognizer(dict[str, object | list[object]](templates), seed=seed)
+    return [finder.find(v) for v in views]
+
+
+def _find_all(templates: dict[str, list[np.ndarray]], views: list[Any], seed: int) -> list[Any]:
+    """Detections in every view, on both cores (each call is deterministic: same as in turn)."""
+    from pad.runner import worker_pool
+
+    chunks = [views[0::2], views[1::2]]
+    try:
+        with worker_pool(2) as pool:
+            parts = list(pool.map(_find_chunk, [templates] * 2, chunks, [seed] * 2))
+    except OSError:  # no processes here: in this one
+        return _find_chunk(templates, views, seed)
+    out: list[Any] = [None] * len(views)
+    out[0::2], out[1::2] = parts
+    return out
 
 
 def stage_actions(run: Run) -> str:
