@@ -116,21 +116,13 @@ def stage_recognition(run: Run) -> str:
     templates = rig_templates(cat.ids())
     views = [v for obj in demo.objects for v in obj.views]
     found = _find_all(templates, views, run.config.seed)
-    by_view = {id(v): d for v, d in zip(views, found, strict=True)}
-    seen: list[tuple[Any, Any]] = []
+    by_view = {id(v): d for v, d in zip(views, found, strict=True)}  # the folder's own view arrays
 
-    def find(view: Any) -> Any:  # the recogniser's detections, recorded for the overlays
-        dets = by_view[id(view)] if id(view) in by_view else _find_chunk(templates, [view], run.config.seed)[0]
-        seen.append((view, dets))
-        return dets
-
-    objects = ind.recognise_objects(demo, find, cat)
+    objects = ind.recognise_objects(demo, lambda view: by_view[id(view)], cat)
     run.objects.update(demo=demo, catalogue=cat, recognised=objects)
-    overlays, k = [], 0
+    overlays = []
     for obj, rec in zip(demo.objects, objects, strict=True):
-        shown = seen[k:k + len(obj.views)]
-        k += len(obj.views)
-        hit = next(((v, d) for v, ds in shown for d in ds[:1] if d.name == rec.name), None)
+        hit = next(((v, d) for v in obj.views for d in by_view[id(v)][:1] if d.name == rec.name), None)
         if hit is not None:
             views_of = templates[rec.name]
             tpl = views_of[min(int(getattr(hit[1], "template", 0)), len(views_of) - 1)]  # the view that matched

@@ -206,7 +206,7 @@ def estimate_state(
             # fixes it finer where it shows: the helix replaces only a turn it rules out.
             helix = _helix_turn(best, prev, symmetry, thread_pitch)
             window = 2.0 * math.pi * HELIX_SLIDE_TOL / thread_pitch
-            if _turn_gap(best, helix, symmetry) > window:
+            if math.radians(AssemblyState(best).error_to(helix, symmetry)[1]) > window:
                 best, span = helix, 2.0 * window
         best = _refine_about_axis(model_p, pts, t_ref, f_p, best, symmetry, v_p, a_prev, span)
     rms = math.sqrt((reg_r.inlier_rmse**2 + reg_p.inlier_rmse**2) / 2.0)
@@ -346,11 +346,6 @@ def _helix_turn(state: np.ndarray, prev: np.ndarray, symmetry: Symmetry, pitch: 
     return out
 
 
-def _turn_gap(a: np.ndarray, b: np.ndarray, symmetry: Symmetry) -> float:
-    """Smallest rotation angle (rad) between poses `a` and `b` over the part's symmetry."""
-    return min(rotation_angle(a @ g, b) for g in symmetry.rotations())
-
-
 def _align_axis(state: np.ndarray, symmetry: Symmetry, axis: np.ndarray) -> np.ndarray:
     """`state` turned (about the part's own axis point) so that its symmetry axis is `axis`."""
     a = _unit(symmetry.axis)
@@ -398,7 +393,9 @@ def _refine_about_axis(
     p_part = np.asarray(symmetry.point, dtype=np.float64)
     # The axis in model coordinates (the correction below acts on model coordinates).
     a_m = f_p[:3, :3] @ a_part
-    sector = 2.0 * math.pi / max(1, symmetry.order) if span is None else min(span, 2.0 * math.pi / max(1, symmetry.order))
+    sector = 2.0 * math.pi / max(1, symmetry.order)
+    if span is not None:
+        sector = min(span, sector)
     best: tuple[float, np.ndarray] | None = None
     for k in range(REFINE_STARTS):
         turn = sector * (k / REFINE_STARTS - 0.5) if k else 0.0
