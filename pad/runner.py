@@ -49,21 +49,48 @@ def run_trials(
     *,
     workers: int = 1,
     ray_address: str | None = None,
+    order: Sequence[int] | None = None,
 ) -> Iterator[tuple[int, Any]]:
-    """Yield ``(index, result)`` as trials finish; callers order by index."""
+    """Yield ``(index, result)`` as trials finish; callers order by index.
+
+    order: which trial indices to run, in which order (default: all, in index order);
+    ``index`` is always the position in ``specs``.
+    """
+    todo = list(range(len(specs))) if order is None else list(order)
     if ray_address is not None:
-        yield from _run_ray(run, specs, ray_address)
+        for k, result in _run_ray(run, [specs[i] for i in todo], ray_address):
+            yield todo[k], result
         return
-    if workers <= 1 or len(specs) <= 1:
-        for i, spec in enumerate(specs):
-            yield i, run(spec)
+    if workers <= 1 or len(todo) <= 1:
+        for i in todo:
+            yield i, run(specs[i])
         return
     with worker_pool(workers) as pool:
-        futures = {pool.submit(run, spec): i for i, spec in enumerate(specs)}
+        futures = {pool.submit(run, specs[i]): i for i in todo}
         from concurrent.futures import as_completed
 
         for fut in as_completed(futures):
             yield futures[fut], fut.result()
+
+
+def interleaved(n: int) -> list[int]:
+    """0..n-1 in an order whose every prefix spreads evenly over the whole range.
+
+    Protocols list their trials grouped (100 per object); run in this order, a run stopped
+    part way has sampled every group about equally instead of finishing the first few. The
+    k-th trial is the one not yet taken nearest to frac(k * golden ratio) of the range.
+    """
+    import bisect
+
+    free = list(range(n))
+    out = []
+    for k in range(n):
+        want = ((k * 0.6180339887498949) % 1.0) * n
+        j = bisect.bisect_left(free, want)
+        if j == len(free) or (j > 0 and want - free[j - 1] <= free[j] - want):
+            j -= 1
+        out.append(free.pop(j))
+    return out
 
 
 def worker_pool(workers: int) -> ProcessPoolExecutor:

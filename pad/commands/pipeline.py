@@ -11,7 +11,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from domains.errors import InputError
 from domains.files import write_atomic
-from pad import runner
+from pad import journal, runner
 from pad.commands._common import (
     JsonOpt,
     SeedOpt,
@@ -33,37 +33,66 @@ def reproduce_tables(
     ray_address: str | None,
     out: Path,
     show_progress: bool,
+    resume: bool = False,
+    max_trials: int | None = None,
 ) -> dict[str, Any]:
-    """Run each named table's trials, write `<name>.json`, `<name>.md` and PNGs under ``out``."""
+    """Run each named table's trials, write `<name>.json`, `<name>.md` and PNGs under ``out``.
+
+    Every finished trial goes to `<name>.trials.jsonl` at once; ``resume`` skips the trials
+    a journal of the same run already holds. Trials run interleaved (`runner.interleaved`);
+    ``max_trials`` stops after that many new ones and summarises those done so far.
+    """
     summaries: dict[str, Any] = {}
+    out.mkdir(parents=True, exist_ok=True)
     for name in names:
         table = runner.load_table(name)
         specs = table.trials(quick, seed)
-        results: list[Any] = [None] * len(specs)
-        with Progress(
-            TextColumn(f"[bold]{name}[/bold]"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            console=stderr,
-            disable=not show_progress,
-            transient=False,
-        ) as progress:
-            task = progress.add_task(name, total=len(specs))
-            for i, result in runner.run_trials(table.run, specs, workers=workers, ray_address=ray_address):
-                results[i] = result
-                progress.advance(task)
+        head = journal.header(name, quick=quick, seed=seed, specs=specs)
+        with journal.Journal(out / f"{name}.trials.jsonl", head, resume=resume, default=json_default) as log:
+            todo = [i for i in runner.interleaved(len(specs)) if i not in log.done]
+            if max_trials is not None:
+                todo = todo[:max_trials]
+            _run_logged(name, table, specs, todo, log, workers=workers, ray_address=ray_address,
+                        show_progress=show_progress)
+            done = sorted(log.done)
+        # Summaries see results as read back from the journal, resumed or not: the same table.
+        results = [log.done[i] for i in done]
         summary = table.summarize(results)
         summary.setdefault("table", name)
         summary.setdefault("quick", quick)
         summary.setdefault("seed", seed)
-        out.mkdir(parents=True, exist_ok=True)
+        summary["complete"] = len(done) == len(specs)
+        summary["trials_done"] = len(done)
+        summary["trials"] = len(specs)
+        if not summary["complete"]:
+            summary["markdown"] = (f"Partial run: {len(done)} of {len(specs)} trials (go on with --resume).\n\n"
+                                   + str(summary.get("markdown", "")))
         pngs = table.plot(summary, out)
         summary["figures"] = [str(p) for p in pngs]
         write_atomic(out / f"{name}.json", json.dumps(summary, indent=2, default=json_default) + "\n")
         write_atomic(out / f"{name}.md", str(summary.get("markdown", "")) + "\n")
         summaries[name] = summary
     return summaries
+
+
+def _run_logged(
+    name: str, table: Any, specs: list[Any], todo: list[int], log: journal.Journal, *,
+    workers: int, ray_address: str | None, show_progress: bool,
+) -> None:
+    """Run the trials ``todo`` (in that order), logging each as it finishes, with a progress bar."""
+    with Progress(
+        TextColumn(f"[bold]{name}[/bold]"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=stderr,
+        disable=not show_progress,
+        transient=False,
+    ) as progress:
+        task = progress.add_task(name, total=len(specs), completed=len(log.done))
+        for i, result in runner.run_trials(table.run, specs, workers=workers, ray_address=ray_address, order=todo):
+            log.add(i, result)
+            progress.advance(task)
 
 
 ORDER = ["table1", "table2", "table3", "table5", "states", "table6"]
@@ -80,6 +109,10 @@ def register(app: typer.Typer) -> None:
         workers: int = typer.Option(1, "--workers", min=1, help="Local worker processes."),
         ray: str = typer.Option(None, "--ray", help="Ray cluster address ('local' starts one)."),
         out: Path = typer.Option(Path("pad-reproduce"), "-o", "--out", help="Folder for JSON, markdown, PNG."),
+        resume: bool = typer.Option(
+            False, "--resume", help="Skip the trials OUT/<table>.trials.jsonl of the same run already holds."),
+        max_trials: int = typer.Option(
+            None, "--max-trials", min=1, help="Run at most this many new trials, then summarise those done."),
         seed: int = SeedOpt,
         as_json: bool = JsonOpt,
     ) -> None:
@@ -96,6 +129,8 @@ def register(app: typer.Typer) -> None:
             ray_address=ray,
             out=out,
             show_progress=verbosity.level >= 0 and not as_json,
+            resume=resume,
+            max_trials=max_trials,
         )
         if as_json:
             emit_json({"tables": summaries, "out": str(out)})
