@@ -12,7 +12,7 @@ several instances per object by removing what a detection explains.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -46,8 +46,12 @@ MIN_LOCAL_COVERAGE = 0.5
 LOCAL_RADIUS = 0.75
 #: Largest share of template points that lie, unexplained, in space the sensor saw through.
 MAX_FREE_SPACE = 0.15
-#: Clusters closer than this (m) are one: depth dropouts split shiny tools into pieces.
+#: Clusters closer than this (m) are one: depth dropouts split shiny tools into pieces...
 CLUSTER_GAP = 0.025
+#: ...unless the sensor saw through the gap: most of the midpoints between the pieces' closest
+#: points lie in free space (a return this far (m) behind them, none before).
+GAP_MARGIN = 0.004
+GAP_PAIRS = 64
 #: Hypotheses whose coarse-ICP score is this far below the acceptance score (or below the
 #: best hypothesis) skip the fine ICP stage: it moves scores by a few points, not by this.
 FINE_GATE = 0.15
@@ -66,7 +70,7 @@ MAX_COLOUR_GAP = 0.12
 
 #: Changes whenever the recogniser's decisions on the same input may change; caches of its
 #: outcomes (the learning tables' object evidence) are keyed by it.
-VERSION = "2"
+VERSION = "3"
 
 @dataclass(frozen=True)
 class Detection:
@@ -159,7 +163,10 @@ class Recognizer:
         spacing = point_spacing(pts)
         out: list[Detection] = []
         ctx = _Context(free, support)
-        for cluster, pieces in _clusters(pts, spacing, CLUSTER_GAP):
+        # Pieces join across a gap the sensor did not see through (missing depth on a shiny
+        # tool), not across one where it saw the turntable between them (a block beside a saw).
+        seen = None if free is None else (lambda mids: free.violations(mids, max(2.0 * spacing, GAP_MARGIN)))
+        for cluster, pieces in _clusters(pts, spacing, CLUSTER_GAP, seen):
             out.extend(self._in_cluster(pts[cluster], None if rgb is None else rgb[cluster], pieces, ctx))
         out.sort(key=lambda d: -d.score * (0.5 + 0.5 * d.coverage))
         return out
@@ -577,17 +584,20 @@ def _hull_cells(grid: np.ndarray) -> np.ndarray:
     return inside.reshape(grid.shape)
 
 
-def _clusters(pts: np.ndarray, spacing: float, gap: float = 0.0) -> list[tuple[np.ndarray, np.ndarray]]:
+def _clusters(
+    pts: np.ndarray, spacing: float, gap: float = 0.0, seen: Callable[[np.ndarray], int] | None = None
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """Euclidean clusters, largest first: (point indices, gap-free piece of each point).
 
     Pieces are DBSCAN clusters with a gap of ~4 point spacings; pieces closer than `gap`
     (m) to each other are then one cluster: shiny, dark tools lose depth in patches and fall
-    apart into pieces a centimetre or two apart.
+    apart into pieces a centimetre or two apart. `seen(points)`: how many of the points lie
+    in space the sensor saw through; pieces whose gap it saw through stay apart.
     """
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
     labels = np.asarray(pcd.cluster_dbscan(eps=max(4.0 * spacing, 0.004), min_points=5))
     parts = [np.flatnonzero(labels == k) for k in range(int(labels.max()) + 1)] if len(labels) else []
-    groups = _join_close(pts, parts, gap) if gap > 0 and len(parts) > 1 else [[p] for p in parts]
+    groups = _join_close(pts, parts, gap, seen) if gap > 0 and len(parts) > 1 else [[p] for p in parts]
     out = []
     for g in groups:
         idx = np.concatenate(g)
@@ -600,8 +610,14 @@ def _clusters(pts: np.ndarray, spacing: float, gap: float = 0.0) -> list[tuple[n
     return out
 
 
-def _join_close(pts: np.ndarray, parts: list[np.ndarray], gap: float) -> list[list[np.ndarray]]:
-    """The index arrays grouped: arrays whose points come within `gap` (m) share a group."""
+def _join_close(
+    pts: np.ndarray, parts: list[np.ndarray], gap: float, seen: Callable[[np.ndarray], int] | None = None
+) -> list[list[np.ndarray]]:
+    """The index arrays grouped: arrays whose points come within `gap` (m) share a group.
+
+    With `seen` (see `_clusters`), only when most midpoints of their closest point pairs lie
+    where the sensor did not see through.
+    """
     parent = list(range(len(parts)))
 
     def root(i: int) -> int:
@@ -618,8 +634,17 @@ def _join_close(pts: np.ndarray, parts: list[np.ndarray], gap: float) -> list[li
             # Bounding boxes farther apart than the gap cannot hold close points.
             if (np.maximum(lo[i], lo[j]) - np.minimum(hi[i], hi[j]) > gap).any():
                 continue
-            if root(i) != root(j) and trees[i].sparse_distance_matrix(trees[j], gap).nnz:
-                parent[root(i)] = root(j)
+            if root(i) == root(j):
+                continue
+            close = trees[i].sparse_distance_matrix(trees[j], gap, output_type="ndarray")
+            if not len(close):
+                continue
+            if seen is not None:
+                near = close[np.argsort(close["v"], kind="stable")[:GAP_PAIRS]]
+                mids = 0.5 * (pts[parts[i][near["i"]]] + pts[parts[j][near["j"]]])
+                if seen(mids) > 0.5 * len(mids):
+                    continue
+            parent[root(i)] = root(j)
     groups: dict[int, list[np.ndarray]] = {}
     for i, p in enumerate(parts):
         groups.setdefault(root(i), []).append(p)

@@ -364,16 +364,12 @@ def run_table1(spec: Trial) -> dict[str, Any]:
     # uses what lies behind the objects for its free-space check.
     dets = rec.find(frame.cloud())
     names = [d.name for d in dets]
-    # Where the target really is (camera frame): its mesh centre, and how far a detection of it
-    # may lie (templates are partial views: their centroid is off the mesh centre).
-    mesh = object_mesh(target)
-    verts = np.asarray(mesh.vertices)
-    t_cam_obj = tt.T_cam_top(angle) @ bodies[0].T_world_body
-    centre = verts.mean(0) @ t_cam_obj[:3, :3].T + t_cam_obj[:3, 3]
-    tol = max(0.02, 0.5 * float(np.linalg.norm(verts.max(0) - verts.min(0))))
-    near = sorted((float(np.linalg.norm(np.asarray(d.centre) - centre)), d.name) for d in dets)
-    # Correct: the detection nearest the target is the target, and within its size of it.
-    correct = bool(near) and near[0][1] == spec.obj and near[0][0] <= tol
+    # Which body each detection lies on: most of its template points, placed by it, fall on
+    # pixels the renderer drew of that body (ground-truth association, as IoU in benchmarks).
+    on = _bodies_under(dets, frame)
+    # Correct: the target is reported on the target, and nothing else is reported on it.
+    on_target = [d.name for d, b in zip(dets, on, strict=True) if b == 0]
+    correct = spec.obj in on_target and all(n == spec.obj for n in on_target)
     # A board reported in a scene whose only red things are the blocks is a misclassification.
     board_fp = spec.obj != "baseboard" and "baseboard" in names
     present = {b.name for b in bodies} | {spec.obj}
@@ -382,7 +378,30 @@ def run_table1(spec: Trial) -> dict[str, Any]:
     false_pos = [n for n in names if n not in present]
     return {"index": spec.index, "object": spec.obj, "condition": spec.condition,
             "found": names[:4], "scores": [round(d.score, 3) for d in dets[:4]],
-            "correct": correct, "board_false_positive": board_fp, "false_positives": false_pos}
+            "on_target": on_target, "correct": correct, "board_false_positive": board_fp, "false_positives": false_pos}
+
+
+def _bodies_under(dets: list[Any], frame: Any, radius: float = 0.01) -> list[int]:
+    """Per detection, the index of the rendered body most of its placed template lies on (-1: none)."""
+    from scipy.spatial import cKDTree
+
+    cloud = frame.cloud().reshape(-1, 6)
+    labels = frame.labels.reshape(-1)
+    ok = np.isfinite(cloud[:, 2])
+    tree = cKDTree(cloud[ok, :3])
+    labels = labels[ok]
+    templates = _templates()
+    out = []
+    for d in dets:
+        pts = np.asarray(templates[d.name][d.template])[:, :3]
+        moved = pts @ d.transform[:3, :3].T + d.transform[:3, 3]
+        dist, nn = tree.query(moved, k=1, distance_upper_bound=radius)
+        lab = labels[nn[np.isfinite(dist)]]
+        lab = lab[lab >= 0]
+        votes = np.bincount(lab) if len(lab) else np.zeros(1, dtype=np.int64)
+        best = int(np.argmax(votes))
+        out.append(best if votes[best] >= 0.5 * len(moved) else -1)
+    return out
 
 
 def _t1_summary(results: list[dict[str, Any]]) -> dict[str, Any]:
