@@ -96,9 +96,10 @@ def _scan(objects: list[tuple[str, np.ndarray]], seed: int) -> np.ndarray:
 def run_table5(spec: Trial) -> dict[str, Any]:
     """One repetition of the six-step scenario: state estimate, RMS and errors per step."""
     from domains.catalogue import load_catalogue
+    from domains.state import AssemblyState
     from domains.vocabulary import THREAD_ACTIONS
     from perception.meshes import resting_pose
-    from perception.state import estimate_state, euler_deg, rotation_angle
+    from perception.state import estimate_state, euler_deg
 
     cat = load_catalogue()
     rng = np.random.default_rng(spec.seed)
@@ -130,15 +131,15 @@ def run_table5(spec: Trial) -> dict[str, Any]:
         )
         previous[part] = est.matrix
         models[f"cp{i}"], frames[f"cp{i}"] = assembled, board_rest
-        rot_err = min(rotation_angle(est.matrix @ g, truth) for g in sym.rotations())
+        trans_err, rot_err = AssemblyState.from_matrix(est.matrix).error_to(truth, sym)
         steps.append({
             "step": i, "action": action, "part": part, "reference": ref,
             "rms_mm": est.rms_m * 1000.0, "fitness": est.fitness,
             "translation_mm": list(est.translation_mm), "euler_deg": list(est.euler_deg),
             "truth_translation_mm": [x * 1000.0, y * 1000.0, z * 1000.0],
             "truth_euler_deg": list(euler_deg(truth)),
-            "translation_error_mm": float(np.linalg.norm(est.matrix[:3, 3] - truth[:3, 3]) * 1000.0),
-            "rotation_error_deg": math.degrees(rot_err),
+            "translation_error_mm": trans_err,
+            "rotation_error_deg": rot_err,
         })
     return {"index": spec.index, "seed": spec.seed, "steps": steps}
 
