@@ -21,6 +21,28 @@ def test_clusters_closer_than_the_gap_are_joined() -> None:
     assert sorted(np.bincount(big[1]).tolist()) == [300, 300]  # its two pieces stay known
 
 
+def test_pieces_stay_apart_when_the_sensor_saw_through_their_gap() -> None:
+    rng = np.random.default_rng(0)
+    a = rng.uniform(0.0, 0.03, size=(300, 3))
+    b = a + [0.045, 0.0, 0.0]
+    # A red block 1.5 cm beside a saw: the turntable is seen between them (every midpoint).
+    apart = _clusters(np.vstack([a, b]), 0.003, gap=0.025, seen=len)
+    assert sorted(len(j) for j, _ in apart) == [300, 300]
+    # A dropout strip on a shiny tool: nothing seen behind the gap.
+    assert len(_clusters(np.vstack([a, b]), 0.003, gap=0.025, seen=lambda m: 0)) == 1
+
+
+def test_a_block_beside_an_object_is_not_merged_with_it() -> None:
+    from perception.reproduce import TABLE1
+
+    # Full protocol trials where a red block stands 1 cm beside the g-clamp and beside the
+    # wrench: joined into one cluster with it, neither object was found.
+    specs = TABLE1.trials(False, 0)
+    for i in (119, 617):
+        result = TABLE1.run(specs[i])
+        assert result["correct"], result
+
+
 def test_a_thin_sparse_object_gets_a_finer_voxel() -> None:
     rng = np.random.default_rng(1)
     # A 20 cm by 1.5 cm strip of 250 points: at 1/25 of its diagonal it has ~50 keypoints.

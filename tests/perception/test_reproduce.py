@@ -70,3 +70,10 @@ def test_one_table1_trial_recognises_its_object() -> None:
     result = TABLE1.run(spec)
     assert result == TABLE1.run(spec)  # deterministic
     assert result["correct"]
+
+
+def test_table1_counts_the_target_found_beside_its_occluder() -> None:
+    # Trial 130: the occluding nut stands beside the g-clamp; its detection's centre lies
+    # nearer the g-clamp's mesh centre than the g-clamp's own (a partial view's) centroid.
+    result = TABLE1.run(TABLE1.trials(False, 0)[130])
+    assert result["on_target"] == ["g-clamp"] and result["correct"], result
