@@ -70,7 +70,7 @@ MAX_COLOUR_GAP = 0.12
 
 #: Changes whenever the recogniser's decisions on the same input may change; caches of its
 #: outcomes (the learning tables' object evidence) are keyed by it.
-VERSION = "3"
+VERSION = "4"
 
 @dataclass(frozen=True)
 class Detection:
@@ -458,7 +458,7 @@ def _keypoints(pts: np.ndarray, voxel: float) -> int:
 
 
 def _above_support(
-    pts: np.ndarray, seed: int, dist: float = 0.006, min_support_m: float = 0.2,
+    pts: np.ndarray, seed: int, dist: float = 0.006, min_support_m: float = 0.15,
     viewpoint: np.ndarray | None = None,
 ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
     """Mask of the points standing on the support surface(s): desk, then turntable top.
@@ -468,7 +468,8 @@ def _above_support(
     Repeatedly fits the dominant plane (seeded RANSAC), keeps the points on its occupied side
     that project onto the plane's own footprint, and stops when no plane holds a quarter of
     what is left. A support surface spans at least `min_support_m` (the turntable is 0.32 m
-    across); all points are kept when there is none (an object-only cloud).
+    across, 0.2 m of it seen past a drill standing on it; an object's face at most 0.07 m);
+    all points are kept when there is none (an object-only cloud).
     """
     rng = np.random.default_rng(seed)
     keep = np.ones(len(pts), dtype=bool)
@@ -495,9 +496,11 @@ def _above_support(
         # side with more points (the turntable's rim below its top can outnumber a screw).
         upward = float((viewpoint - c) @ nrm) > 0 if viewpoint is not None else up.sum() >= down.sum()
         near, far = (up, down) if upward else (down, up)
-        # A support hides what lies beneath it: little more than its rim is seen there. A
-        # plane through the tops of a hammer and two blocks has their sides beneath it.
-        if viewpoint is not None and far.sum() > 3 * near.sum() + 0.05 * inl.sum():
+        # A support hides what lies beneath it: little more than its rim is seen there (at
+        # most a fifth of what stands on it, measured). A plane through the tops of a hammer
+        # and two blocks, or of a wood planer and two blocks, has their sides beneath it
+        # (1.5x what lies above it).
+        if viewpoint is not None and far.sum() > near.sum() + 0.05 * inl.sum():
             break
         keep[:] = False
         keep[idx[near]] = True
