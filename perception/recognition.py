@@ -64,6 +64,9 @@ SCREEN_KEEP = 2
 SCREEN_GATE = 0.3
 #: Largest share of template points placed under the support surface.
 MAX_SUNK = 0.1
+#: A further support surface (the turntable's top on the desk) is parallel to the first
+#: within 3 degrees; a plane through several objects' tops tilts more (6.8 deg, measured).
+SUPPORT_PARALLEL = math.cos(math.radians(3.0))
 #: Largest difference (rgb, [0,1]) of the mean colours of matched template and scene points.
 MAX_COLOUR_GAP = 0.12
 
@@ -467,9 +470,11 @@ def _above_support(
 
     Repeatedly fits the dominant plane (seeded RANSAC), keeps the points on its occupied side
     that project onto the plane's own footprint, and stops when no plane holds a quarter of
-    what is left. A support surface spans at least `min_support_m` (the turntable is 0.32 m
-    across, 0.2 m of it seen past a drill standing on it; an object's face at most 0.07 m);
-    all points are kept when there is none (an object-only cloud).
+    what is left. A support surface spans at least `min_support_m` in one connected patch
+    (the turntable is 0.32 m across, 0.2 m of it seen past a drill standing on it; an
+    object's face at most 0.07 m; a plane through the tops of a saw's handle and two blocks
+    spans 0.17 m in three patches, its largest 0.075 m); all points are kept when there is
+    none (an object-only cloud).
     """
     rng = np.random.default_rng(seed)
     keep = np.ones(len(pts), dtype=bool)
@@ -483,9 +488,9 @@ def _above_support(
         if plane is None:
             break
         c, nrm, inl = plane
-        if normal is not None and abs(float(nrm @ normal)) < 0.95:
+        if normal is not None and abs(float(nrm @ normal)) < SUPPORT_PARALLEL:
             break  # a wall or an object's face, not another support surface
-        if _span(pts[idx][inl], nrm) < min_support_m:
+        if _span(_largest_patch(pts[idx][inl], c, nrm), nrm) < min_support_m:
             break  # an object's flat face (a board's top), not a table or turntable
         normal = nrm
         signed = (pts[idx] - c) @ nrm
@@ -496,16 +501,31 @@ def _above_support(
         # side with more points (the turntable's rim below its top can outnumber a screw).
         upward = float((viewpoint - c) @ nrm) > 0 if viewpoint is not None else up.sum() >= down.sum()
         near, far = (up, down) if upward else (down, up)
-        # A support hides what lies beneath it: little more than its rim is seen there (at
-        # most a fifth of what stands on it, measured). A plane through the tops of a hammer
-        # and two blocks, or of a wood planer and two blocks, has their sides beneath it
-        # (1.5x what lies above it).
-        if viewpoint is not None and far.sum() > near.sum() + 0.05 * inl.sum():
+        # A support hides what lies beneath it: little more than its rim is seen there. A
+        # plane through the tops of a hammer and two blocks has their sides beneath it.
+        if viewpoint is not None and far.sum() > 3 * near.sum() + 0.05 * inl.sum():
             break
         keep[:] = False
         keep[idx[near]] = True
         support = (c, nrm if upward else -nrm)
     return keep, support
+
+
+def _largest_patch(plane_pts: np.ndarray, c: np.ndarray, n: np.ndarray, cell: float = 0.01) -> np.ndarray:
+    """The plane points of its largest connected patch (occupied `cell` grid, gaps of a cell closed)."""
+    a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(n, a)
+    q = plane_pts - c
+    uv = np.floor(np.stack([q @ a, q @ b], axis=1) / cell).astype(np.int64)
+    uv -= uv.min(0)
+    grid = np.zeros(tuple(uv.max(0) + 1), dtype=bool)
+    grid[uv[:, 0], uv[:, 1]] = True
+    labels, k = ndimage.label(grid | ndimage.binary_closing(grid, iterations=1))
+    if k <= 1:
+        return plane_pts
+    of_pt = labels[uv[:, 0], uv[:, 1]]
+    return plane_pts[of_pt == int(np.argmax(np.bincount(of_pt)[1:])) + 1]
 
 
 def _span(plane_pts: np.ndarray, n: np.ndarray) -> float:

@@ -302,10 +302,24 @@ def _red_block(size: tuple[float, float, float]) -> Any:
     return m
 
 
-def _footprint(body: Any) -> np.ndarray:
-    """(N, 2) horizontal positions (m, turntable frame) of the body's mesh vertices."""
+def _footprint(body: Any, step: float = 0.005) -> np.ndarray:
+    """(N, 2) horizontal positions (m, turntable frame) covering the body's mesh surface.
+
+    Vertices and points along every triangle's edges at most `step` apart: a box-built mesh
+    has vertices only at its corners, and a block placed "clear" of those stood inside the
+    middle of a saw's blade.
+    """
     v = np.asarray(body.mesh.vertices) @ body.T_world_body[:3, :3].T + body.T_world_body[:3, 3]
-    return np.asarray(v[:, :2])
+    tri = np.asarray(body.mesh.triangles)
+    a, b = np.concatenate([tri[:, [0, 1, 2]], tri[:, [1, 2, 0]]], axis=1).reshape(-1, 2).T
+    length = np.linalg.norm(v[b, :2] - v[a, :2], axis=1)
+    pts = [v[:, :2]]
+    for n in np.unique(np.ceil(length / step).astype(int)):
+        if n > 1:
+            sel = np.ceil(length / step).astype(int) == n
+            f = np.arange(1, n)[None, :, None] / n
+            pts.append((v[a[sel], None, :2] * (1 - f) + v[b[sel], None, :2] * f).reshape(-1, 2))
+    return np.asarray(np.vstack(pts))
 
 
 def _footprint_radius(body: Any) -> float:
@@ -358,6 +372,7 @@ def run_table1(spec: Trial) -> dict[str, Any]:
         for k, size in enumerate(((0.08, 0.06, 0.045), (0.06, 0.06, 0.03))):
             x, y = _clear_spot(foot, yaw + 120 + 120 * k, 0.5 * math.hypot(size[0], size[1]), 0.11)
             bodies.append(Body(_red_block(size), _pose(x, y, 0, float(rng.uniform(0, 360))), f"block{k}"))
+            foot = np.vstack([foot, _footprint(bodies[-1])])  # the next block stands clear of it too
     angle = float(rng.uniform(0, 2 * math.pi))
     frame = tt.view(bodies, angle, seed=spec.seed)
     rec = _recognizer()

@@ -43,6 +43,18 @@ def test_a_block_beside_an_object_is_not_merged_with_it() -> None:
         assert result["correct"], result
 
 
+def test_support_is_the_turntable_seen_past_a_big_object_not_a_plane_through_object_tops() -> None:
+    from perception.reproduce import TABLE1
+
+    # 298: a drill standing on the turntable hides so much of it that the top's visible part
+    # spans 0.196 m (it was kept, and a wrench found on it). 350: a plane through the tops of a
+    # wood planer and two red blocks was taken for a support and cut the planer away.
+    specs = TABLE1.trials(False, 0)
+    for i in (298, 350):
+        result = TABLE1.run(specs[i])
+        assert result["correct"] and not result["false_positives"], result
+
+
 def test_a_thin_sparse_object_gets_a_finer_voxel() -> None:
     rng = np.random.default_rng(1)
     # A 20 cm by 1.5 cm strip of 250 points: at 1/25 of its diagonal it has ~50 keypoints.
