@@ -105,6 +105,7 @@ class AssemblyPhysics:
         self.targets: dict[str, str] = {}  # tool -> the only part it may engage (the step's)
         self.suspended: set[str] = set()  # tools being taken away: they engage nothing
         self.engaged_at: dict[str, float] = {}  # tool -> its angle about the socket axis (rad)
+        self._extents: dict[str, tuple[float, float, float]] = {}  # part -> part_extent
 
     def try_seat(self, part: str) -> int | None:
         """Seat a just-released part in the socket it stands in, if aligned; the socket index or None."""
@@ -205,7 +206,9 @@ class AssemblyPhysics:
         angle: bool = True,
     ) -> bool:
         w = self.world
-        _, top, _ = part_extent(w, part)
+        if part not in self._extents:  # a part's solids never change; this runs every tick
+            self._extents[part] = part_extent(w, part)
+        _, top, _ = self._extents[part]
         T = inv(w.pose(part)) @ T_base_tcp
         if np.hypot(T[0, 3], T[1, 3]) > slack * rule.lateral:
             return False
@@ -241,16 +244,19 @@ def arm_contact_force(world: World, arm: str) -> tuple[float, str]:
     m, d = world.model, world.data
     if world.robot is None:
         return 0.0, ""
-    hand = set(World._subtree_from(m, world._hand_root(arm)))
-    arm_geoms_bit = 2 if arm == "left" else 4
+    link = world.arm_link_geoms(arm)
+    ncon = d.ncon
+    if ncon == 0:
+        return 0.0, ""
+    # this runs every control tick: pick the contacts touching an arm link in one numpy pass,
+    # then visit them in order as a per-contact loop would (same maximum, same tie-break)
+    geoms = d.contact.geom[:ncon]
     worst, what = 0.0, ""
     f = np.zeros(6)
-    for i in range(d.ncon):
-        c = d.contact[i]
-        for g in (c.geom1, c.geom2):
-            if m.geom_contype[g] == arm_geoms_bit and m.body(m.geom_bodyid[g]).name not in hand:
-                mujoco.mj_contactForce(m, d, i, f)
-                if abs(float(f[0])) > worst:
-                    worst = abs(float(f[0]))
-                    what = f"{m.body(m.geom_bodyid[c.geom1]).name}/{m.body(m.geom_bodyid[c.geom2]).name}"
+    for i in np.flatnonzero(link[geoms].any(axis=1)).tolist():
+        mujoco.mj_contactForce(m, d, i, f)
+        if abs(float(f[0])) > worst:
+            worst = abs(float(f[0]))
+            g1, g2 = geoms[i]
+            what = f"{m.body(m.geom_bodyid[g1]).name}/{m.body(m.geom_bodyid[g2]).name}"
     return worst, what

@@ -102,6 +102,7 @@ class Driver:
         m = world.model
         self.sim_time = 0.0
         self.on_tick: Callable[[], Any] | None = None  # e.g. an interactive viewer's sync
+        self._log_adr: dict[str, list[int]] | None = None  # arm -> qpos addresses of its joints
         self._substeps = max(1, int(round(1.0 / (CONTROL_HZ * m.opt.timestep))))
         robot = world.robot
         if robot is not None:
@@ -222,12 +223,12 @@ class Driver:
         n_ticks = int(np.ceil(knot_t[-1] * CONTROL_HZ)) + 1
         # a C2 joint path through the IK waypoints, at rest at both ends
         path = CubicSpline(knot_t, knots_q, axis=0, bc_type="clamped")
-        speed = path.derivative()
-        for k in range(1, n_ticks + 1):
-            t = min(k / CONTROL_HZ, knot_t[-1])
-            # velocity feed-forward through the set point: a position servo kp (q* - q) - kv dq
-            # lags a ramp by kv/kp * dq, so the set point leads by that much
-            cmd = path(t) + self.lag * speed(t)
+        # every tick's set point in one evaluation (the same numbers as one call per tick)
+        ts = np.minimum(np.arange(1, n_ticks + 1) / CONTROL_HZ, knot_t[-1])
+        # velocity feed-forward through the set point: a position servo kp (q* - q) - kv dq
+        # lags a ramp by kv/kp * dq, so the set point leads by that much
+        cmds = path(ts) + self.lag * path.derivative()(ts)
+        for cmd in cmds:
             out = self._tick(cmd)
             if not out.ok:
                 return out
@@ -317,8 +318,7 @@ class Driver:
 
     def _step(self) -> None:
         m, d = self.world.model, self.world.data
-        for _ in range(self._substeps):
-            mujoco.mj_step(m, d)
+        mujoco.mj_step(m, d, nstep=self._substeps)
         self.sim_time += self._substeps * m.opt.timestep
         self.physics.update()
         self._record()
@@ -330,9 +330,12 @@ class Driver:
         self.log.t.append(float(self.world.data.time))
         if robot is None:
             return
-        for name, arm in robot.arms.items():
-            adr = [self.world.model.joint(j).qposadr[0] for j in arm.joints]
-            self.log.q.setdefault(name, []).append(np.array(self.world.data.qpos[adr]))
+        if self._log_adr is None:  # looked up once: this runs every control tick
+            m = self.world.model
+            self._log_adr = {name: [m.joint(j).qposadr[0] for j in arm.joints] for name, arm in robot.arms.items()}
+        qpos = self.world.data.qpos
+        for name, adr in self._log_adr.items():
+            self.log.q.setdefault(name, []).append(np.array(qpos[adr]))
 
     def _follow_standin(self, times: FloatArray, poses: FloatArray) -> Outcome:
         from scipy.spatial.transform import Rotation, Slerp

@@ -209,6 +209,7 @@ class World:
         self.mounted: dict[str, str] = {}  # arm -> tool id
         self.seated: dict[str, tuple[int, int]] = {}  # part -> (socket index, carrier index)
         self.engaged: dict[str, str] = {}  # tool -> part
+        self._arm_link_geoms: dict[str, np.ndarray] = {}  # arm -> geom mask (arm_link_geoms)
 
     # ---- building -------------------------------------------------------------------------
     def _spec(self, timestep: float) -> mujoco.MjSpec:
@@ -399,6 +400,19 @@ class World:
                     spec.add_exclude(bodyname1=b, bodyname2=oid)
         for a, b in self.no_contact:
             spec.add_exclude(bodyname1=a, bodyname2=b)
+
+    def arm_link_geoms(self, arm: str) -> np.ndarray:
+        """(ngeom,) bool: geoms of ``arm``'s links outside its hand (cached: the model's geoms never change)."""
+        cache = self._arm_link_geoms
+        if arm not in cache:
+            m = self.model
+            hand = set(World._subtree_from(m, self._hand_root(arm)))
+            bit = 2 if arm == "left" else 4
+            cache[arm] = np.array(
+                [int(m.geom_contype[g]) == bit and m.body(m.geom_bodyid[g]).name not in hand for g in range(m.ngeom)],
+                dtype=bool,
+            )
+        return cache[arm]
 
     def _hand_root(self, arm: str) -> str:
         return f"{arm}_hand" if self.robot is not None else f"{arm}_gripper_base"
