@@ -87,7 +87,8 @@ def stage_demonstration(run: Run) -> str:
     quick = run.config.quick
     opts = DemoOptions(part_views=4 if quick else 8, state_views=6 if quick else 8)
     folder = run.out / "demonstration"
-    res = write_demonstration(folder, scenario=run.config.scenario, seed=run.config.seed, options=opts)
+    res = write_demonstration(folder, scenario=run.config.scenario, seed=run.config.seed, options=opts,
+                              pool=run.objects.get("pool"))
     meta = json.loads((folder / "meta.json").read_text(encoding="utf-8"))
     truth = json.loads((folder / "truth.json").read_text(encoding="utf-8"))
     run.objects["demo_dir"] = folder
@@ -113,9 +114,9 @@ def stage_recognition(run: Run) -> str:
     cat = load_catalogue()
     demo = ind.read_demo_folder(run.objects["demo_dir"])
     # the rig's template library holds every catalogue object, so look-alikes compete
-    templates = rig_templates(cat.ids())
+    templates = _templates(run.objects.pop("templates", None)) or rig_templates(cat.ids())
     views = [v for obj in demo.objects for v in obj.views]
-    found = _find_all(templates, views, run.config.seed)
+    found = _find_all(templates, views, run.config.seed, run.objects.get("pool"))
     by_view = {id(v): d for v, d in zip(views, found, strict=True)}  # the folder's own view arrays
 
     objects = ind.recognise_objects(demo, lambda view: by_view[id(view)], cat)
@@ -146,14 +147,27 @@ def _find_chunk(templates: dict[str, list[np.ndarray]], views: list[Any], seed: 
     return [finder.find(v) for v in views]
 
 
-def _find_all(templates: dict[str, list[np.ndarray]], views: list[Any], seed: int) -> list[Any]:
+def _templates(pending: dict[str, Any] | None) -> dict[str, list[np.ndarray]] | None:
+    """The rig templates rendered beside the demonstration (object id -> future), None if any failed."""
+    if not pending:
+        return None
+    try:
+        return {oid: fut.result()[oid] for oid, fut in pending.items()}
+    except Exception:  # noqa: BLE001 - any worker failure: the stage renders them in this process
+        return None
+
+
+def _find_all(templates: dict[str, list[np.ndarray]], views: list[Any], seed: int, pool: Any = None) -> list[Any]:
     """Detections in every view, on both cores (each call is deterministic: same as in turn)."""
     from pad.runner import worker_pool
 
     chunks = [views[0::2], views[1::2]]
     try:
-        with worker_pool(2) as pool:
+        if pool is not None:  # the run's workers
             parts = list(pool.map(_find_chunk, [templates] * 2, chunks, [seed] * 2))
+        else:
+            with worker_pool(2) as own:
+                parts = list(own.map(_find_chunk, [templates] * 2, chunks, [seed] * 2))
     except OSError:  # no processes here: in this one
         return _find_chunk(templates, views, seed)
     out: list[Any] = [None] * len(views)
@@ -298,7 +312,10 @@ def stage_execute(run: Run) -> str:
         write_atomic(run.out / "execution.json", json.dumps(doc, indent=2) + "\n")
         run.data["execution"] = doc
         raise ExecutionFailed(f"execution not started: {_one_line(str(err))}") from None
-    frames = _KeyFrames(executor, run.out / "figures" / "keyframes", small=run.config.quick)
+    # the simulation keeps this process busy: a second one draws the GMR figures and the key frames
+    aside = _aside_worker()
+    gmr = None if aside is None else aside.submit(_draw_gmr, prims, str(run.out / "figures"))
+    frames = _KeyFrames(executor, run.out / "figures" / "keyframes", small=run.config.quick, pool=aside)
     executor.on_keyframe = frames  # type: ignore[assignment]  # the executor types it None, calls it with a label
     frames("start")
     try:
@@ -306,6 +323,9 @@ def stage_execute(run: Run) -> str:
         frames("end")
     finally:
         frames.close()
+        if aside is not None:
+            run.objects["gmr_figures"] = _drawn(gmr)
+            aside.shutdown(wait=True, cancel_futures=True)
     doc = {**report.to_json(), "seed": run.config.seed, "primitives": primitives_summary(prims),
            "key_frames": [p.relative_to(run.out).as_posix() for p in frames.paths],
            "render_error": frames.error or None}
@@ -319,6 +339,31 @@ def stage_execute(run: Run) -> str:
         raise ExecutionFailed(f"execution failed at plan step {f.get('step')} ({f.get('action')}): "
                               f"{f.get('cause')}: {f.get('detail')}")
     return f"{done}/{len(steps)} plan steps reached their postcondition; real-time factor {report.real_time_factor:.2f}"
+
+
+def _aside_worker() -> Any:
+    """One worker process beside the simulation, or None where processes cannot be started."""
+    from pad.runner import worker_pool
+
+    try:
+        return worker_pool(1)
+    except OSError:
+        return None
+
+
+def _draw_gmr(prims: dict[str, Any], folder: str) -> dict[str, list[Path]]:
+    """Worker: the GMR figures (Figs. 22-23) of every primitive, as pad.report.write_figures names them."""
+    from learning.plots import plot_primitive
+
+    return {action: plot_primitive(prim, folder, stem=f"gmr-{action}") for action, prim in sorted(prims.items())}
+
+
+def _drawn(future: Any) -> dict[str, list[Path]] | None:
+    """The GMR figures drawn aside; None if that failed (the figures stage then draws them)."""
+    try:
+        return None if future is None else future.result()
+    except Exception:  # noqa: BLE001 - any worker failure: drawn again in this process
+        return None
 
 
 def stage_figures(run: Run) -> str:
@@ -390,31 +435,51 @@ def run_demo(
     run = Run(config)
     run.data["host"] = {"cpus": os.cpu_count(), "load_start": _load()}
     todo = stages if stages is not None else STAGES
-    pool = _train_hmm_aside(run) if any(fn is stage_actions for _, _, fn in todo) else None
+    pool = _start_workers(run, todo)
     try:
         _run_stages(run, todo, on_start, on_end)
     finally:
         if pool is not None:
-            if run.stopped is not None:  # stopped early: do not wait for the training to end
+            if run.stopped is not None:  # stopped early: do not wait for the work queued aside
                 for proc in list(getattr(pool, "_processes", {}).values()):
                     proc.terminate()
             pool.shutdown(wait=True, cancel_futures=True)
+        run.objects.pop("pool", None)
     if run.stopped is not None and stages is None:
         _salvage_figures(run)
     return run
 
 
-def _train_hmm_aside(run: Run) -> Any:
-    """Train (or load) the cached HMMs in a second process while the demonstration renders (2 cores)."""
+def _start_workers(run: Run, todo: list[tuple[str, str, Stage]]) -> Any:
+    """Two worker processes for the run (2 cores), with the work that needs no earlier stage queued.
+
+    First the HMM training (or loading) into the user cache, then the recognition's rig templates
+    (one job per catalogue object); the demonstration's scans queue behind them and the
+    recognition's search reuses the workers. None when processes cannot be started here.
+    """
     from platformdirs import user_cache_dir
 
+    from domains.catalogue import load_catalogue
+    from learning.evidence import rig_templates
     from pad.runner import worker_pool
 
+    fns = {fn for _, _, fn in todo}
     try:
-        pool = worker_pool(1)
-        run.objects["hmm_training"] = pool.submit(_warm_hmm_cache, str(Path(user_cache_dir("pad")) / "models"))
-    except OSError:  # no processes here: stage_actions trains in this process
+        pool = worker_pool(2)
+    except OSError:  # no processes here: every stage runs in this process
         return None
+    try:
+        if stage_actions in fns:
+            run.objects["hmm_training"] = pool.submit(_warm_hmm_cache, str(Path(user_cache_dir("pad")) / "models"))
+        if stage_recognition in fns:
+            # one object per job: rig_templates scans each object on its own, so the union is the same
+            run.objects["templates"] = {oid: pool.submit(rig_templates, [oid]) for oid in load_catalogue().ids()}
+    except OSError:  # the workers would not start: every stage runs in this process
+        pool.shutdown(wait=False, cancel_futures=True)
+        run.objects.pop("hmm_training", None)
+        run.objects.pop("templates", None)
+        return None
+    run.objects["pool"] = pool
     return pool
 
 
@@ -550,18 +615,27 @@ def _catalogue() -> Any:
 
 
 class _KeyFrames:
-    """Executor key-frame callback around executor.render.KeyframeRenderer; a missing GL is noted, not fatal."""
+    """Executor key-frame callback around executor.render; a missing GL is noted, not fatal.
 
-    def __init__(self, executor: Any, folder: Path, *, small: bool) -> None:
+    With a worker pool the frames are drawn there (the state is pickled when the executor calls,
+    so the simulation goes on meanwhile); ``close`` waits for them. Without one, in this process.
+    """
+
+    def __init__(self, executor: Any, folder: Path, *, small: bool, pool: Any = None) -> None:
         self.executor = executor
         self.folder = folder
         self.size = (320, 240) if small else (640, 480)
         self.paths: list[Path] = []
         self.error = ""
         self._renderer: Any = None
+        self._pool = pool
+        self._pending: list[tuple[Path, Any]] = []
 
     def __call__(self, label: str) -> None:
         if self.error:
+            return
+        if self._pool is not None:
+            self._submit(label)
             return
         try:
             if self._renderer is None:
@@ -572,6 +646,34 @@ class _KeyFrames:
         except (PadError, OSError, RuntimeError) as err:  # no EGL/OSMesa here: the run goes on without frames
             self.error = f"{type(err).__name__}: {err}"
 
+    def _submit(self, label: str) -> None:
+        import pickle
+
+        self.folder.mkdir(parents=True, exist_ok=True)
+        path = self.folder / f"{len(self._pending):03d}-{label}.png"  # numbered as KeyframeRenderer does
+        state = pickle.dumps(self.executor.world.data)  # now: the simulation moves on
+        try:
+            fut = self._pool.submit(_render_state, state, str(path), *self.size)
+        except RuntimeError as err:  # the worker is gone
+            self.error = f"{type(err).__name__}: {err}"
+            return
+        self._pending.append((path, fut))
+
+    def _collect(self) -> None:
+        """Wait for the frames drawn aside; from the first that failed on, none is kept (as in process)."""
+        for path, fut in self._pending:
+            if not self.error:
+                try:
+                    fut.result()
+                    self.paths.append(path)
+                    continue
+                except (PadError, OSError, RuntimeError) as err:
+                    self.error = f"{type(err).__name__}: {err}"
+            fut.cancel()
+            if fut.done() and not fut.cancelled():
+                path.unlink(missing_ok=True)
+        self._pending = []
+
     def shown(self) -> list[Path]:
         """The frames the report shows: the start, the last attempt of each plan step, the end."""
         last: dict[str, Path] = {}
@@ -581,7 +683,25 @@ class _KeyFrames:
         return list(last.values())
 
     def close(self) -> None:
-        """Free the GL context."""
+        """Wait for the frames drawn aside; free the GL context."""
+        self._collect()
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+#: Worker state: (width, height) -> executor.render.StateRenderer of the model being executed.
+_STATE_RENDERERS: dict[tuple[int, int], Any] = {}
+
+
+def _render_state(state: bytes, path: str, width: int, height: int) -> None:
+    """Worker: a pickled MjData (it carries its model) as a PNG key frame at ``path``."""
+    import pickle
+
+    from executor.render import StateRenderer
+
+    data = pickle.loads(state)
+    key = (width, height)
+    if key not in _STATE_RENDERERS:  # one per worker process: the stage has one worker, one model
+        _STATE_RENDERERS[key] = StateRenderer(data.model, width, height)
+    write_atomic(Path(path), _STATE_RENDERERS[key].png(data))

@@ -419,8 +419,10 @@ def write_figures(run: Run) -> int:
     if prims:
         from learning.plots import plot_primitive
 
+        drawn = run.objects.get("gmr_figures") or {}  # drawn beside the execution (pad.demo.stage_execute)
         for action, prim in sorted(prims.items()):
-            for p in plot_primitive(prim, folder, stem=f"gmr-{action}"):
+            paths = drawn[action] if action in drawn else plot_primitive(prim, folder, stem=f"gmr-{action}")
+            for p in paths:
                 run.figure("gmr", p)
                 n += 1
         _pyplot().close("all")

@@ -13,6 +13,7 @@ import os
 import shutil
 import tempfile
 from collections.abc import Callable
+from concurrent.futures import Executor, Future, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -117,8 +118,13 @@ def write_demonstration(
     catalogue: Catalogue | None = None,
     options: DemoOptions | None = None,
     progress: Callable[[str], None] | None = None,
+    pool: Executor | None = None,
 ) -> DemoResult:
-    """Simulate a demonstration of ``scenario`` and write its folder at ``out`` (must not hold files)."""
+    """Simulate a demonstration of ``scenario`` and write its folder at ``out`` (must not hold files).
+
+    pool: optional worker processes for the scans (each object and each state is one job); the
+    folder is the same byte for byte with or without it.
+    """
     opts = options or DemoOptions()
     target = Path(out)
     if target.exists() and (not target.is_dir() or any(target.iterdir())):
@@ -136,30 +142,54 @@ def write_demonstration(
     say = progress or (lambda _msg: None)
     rng = np.random.default_rng(seed)
     tt = Turntable(camera=opts.camera)
+    # every random draw up front, in the order a scan-by-scan run makes them (per object a start
+    # angle then a scan seed, then per state a scan seed), so the scans can run in any order
+    object_jobs = []
+    for oid in ids:
+        spec = cat.get(oid)
+        n = _views_for(spec, opts)
+        start = float(rng.uniform(0.0, 2.0 * np.pi / n))
+        object_jobs.append((spec, resting_pose(spec), n, start, int(rng.integers(2**31 - 1))))
+    poses = _assembly_poses(script)
+    state_jobs = []
+    for i, (root, members) in enumerate(poses, start=1):
+        T_tt_root = _assembly_rest(cat, root, members)
+        specs = {m: cat.get(m) for m in members}
+        state_jobs.append((i, specs, T_tt_root, members, opts.state_views, int(rng.integers(2**31 - 1))))
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
     try:
-        views_meta: dict[str, list[dict[str, Any]]] = {}
-        placements: dict[str, np.ndarray] = {}
-        for oid in ids:
-            spec = cat.get(oid)
-            n = _views_for(spec, opts)
-            say(f"turntable: {oid} ({n} views)")
-            placements[oid] = resting_pose(spec)
-            views_meta[oid] = _write_object_views(tmp, tt, spec, placements[oid], n, rng)
+        run = _Jobs(pool)
+        for spec, T_tt_obj, n, start, scan_seed in object_jobs:
+            run.add(f"turntable: {spec.id} ({n} views)", _write_object_views, tmp, opts.camera, spec, T_tt_obj, n,
+                    start, scan_seed)
+        for (i, specs, T_tt_root, members, n_views, scan_seed), step in zip(state_jobs, script.steps, strict=True):
+            run.add(f"state {i}/{len(script.steps)}: {step.action} {step.part} -> {step.result}", _write_state_scan,
+                    tmp, opts.camera, i, specs, T_tt_root, members, n_views, scan_seed)
 
         say("skeleton: simulated demonstrator")
         session = simulate_session([s.action for s in script.steps], subject=subject, seed=seed, rate_hz=opts.rate_hz)
         from perception.skeleton import write_skeleton
 
         write_skeleton(tmp / "skeleton.npz", session.stream)
+        results = run.results(say)
 
+        views_meta: dict[str, list[dict[str, Any]]] = {}
+        placements: dict[str, np.ndarray] = {}
+        for (spec, T_tt_obj, *_), entries in zip(object_jobs, results[:len(object_jobs)], strict=True):
+            placements[spec.id] = T_tt_obj
+            views_meta[spec.id] = entries
         states_meta, truth_steps = [], []
-        for i, (step, (root, members)) in enumerate(zip(script.steps, _assembly_poses(script), strict=True), start=1):
-            say(f"state {i}/{len(script.steps)}: {step.action} {step.part} -> {step.result}")
-            state_meta, truth_step = _write_state(tmp, tt, cat, i, step, root, members, opts.state_views, rng)
+        for (i, _, T_tt_root, members, *_), step, (root, _), state_meta in zip(
+            state_jobs, script.steps, poses, results[len(object_jobs):], strict=True
+        ):
             states_meta.append(state_meta)
-            truth_steps.append(truth_step)
+            truth_steps.append({
+                "step": i, "action": step.action, "tool": step.tool, "part": step.part,
+                "reference": step.reference, "result": step.result, "state": step.state.matrix.tolist(),
+                "root": root, "T_turntable_root": T_tt_root.tolist(),
+                "members": {m: T.tolist() for m, T in members.items()},
+            })
 
         meta = {
             "format": FORMAT,
@@ -193,13 +223,41 @@ def write_demonstration(
     return DemoResult(path=target, objects=tuple(ids), steps=len(script.steps), samples=int(len(session.t)))
 
 
+class _Jobs:
+    """Scan jobs run on a pool (submitted at once) or, without one, one after the other at collection."""
+
+    def __init__(self, pool: Executor | None) -> None:
+        self.pool = pool
+        self.jobs: list[tuple[str, Callable[..., Any], tuple[Any, ...]]] = []
+        self.futures: list[Future[Any]] = []
+
+    def add(self, label: str, fn: Callable[..., Any], *args: Any) -> None:
+        self.jobs.append((label, fn, args))
+        if self.pool is not None:
+            self.futures.append(self.pool.submit(fn, *args))
+
+    def results(self, say: Callable[[str], None]) -> list[Any]:
+        out = []
+        try:
+            for k, (label, fn, args) in enumerate(self.jobs):
+                say(label)
+                out.append(self.futures[k].result() if self.pool is not None else fn(*args))
+        finally:
+            # after a failure: drop the scans not yet started and let the running ones end, so
+            # none writes into the temporary folder once it is removed
+            for f in self.futures:
+                f.cancel()
+            wait(self.futures)
+        return out
+
+
 def _write_object_views(
-    tmp: Path, tt: Turntable, spec: ObjectSpec, T_tt_obj: np.ndarray, n: int, rng: np.random.Generator
+    tmp: Path, camera: RGBDCamera, spec: ObjectSpec, T_tt_obj: np.ndarray, n: int, start: float, scan_seed: int
 ) -> list[dict[str, Any]]:
-    """Scan one object over ``n`` angles (random first angle) and write its extracted views."""
-    start = float(rng.uniform(0.0, 2.0 * np.pi / n))
+    """Scan one object over ``n`` angles from ``start`` (rad) and write its extracted views (a worker job)."""
+    tt = Turntable(camera=camera)
     body = Body(object_mesh(spec), T_tt_obj, spec.id, shininess(spec))
-    frames, angles = tt.scan([body], n, seed=int(rng.integers(2**31 - 1)), start=start)
+    frames, angles = tt.scan([body], n, seed=scan_seed, start=start)
     entries = []
     for k, (view, angle) in enumerate(zip(object_views(tt, frames, angles), angles, strict=True)):
         if len(view) == 0:
@@ -210,27 +268,20 @@ def _write_object_views(
     return entries
 
 
-def _write_state(
-    tmp: Path, tt: Turntable, cat: Catalogue, i: int, step: Any, root: str, members: dict[str, np.ndarray],
-    n_views: int, rng: np.random.Generator,
-) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Scan and fuse the assembled part after step ``i``; returns its meta and truth entries."""
-    T_tt_root = _assembly_rest(cat, root, members)
-    bodies = [Body(object_mesh(cat.get(m)), T_tt_root @ T, m, shininess(cat.get(m))) for m, T in members.items()]
-    frames, angles = tt.scan(bodies, n_views, seed=int(rng.integers(2**31 - 1)))
+def _write_state_scan(
+    tmp: Path, camera: RGBDCamera, i: int, specs: dict[str, ObjectSpec], T_tt_root: np.ndarray,
+    members: dict[str, np.ndarray], n_views: int, scan_seed: int,
+) -> dict[str, Any]:
+    """Scan and fuse the assembled part after step ``i`` (members at T_root_member); its meta entry (a worker job)."""
+    tt = Turntable(camera=camera)
+    bodies = [Body(object_mesh(specs[m]), T_tt_root @ T, m, shininess(specs[m])) for m, T in members.items()]
+    frames, angles = tt.scan(bodies, n_views, seed=scan_seed)
     views = object_views(tt, frames, angles)
     keep = [k for k, v in enumerate(views) if len(v)]
     model = fuse_views([views[k] for k in keep], angles[keep], tt.T_cam_top(0.0))
     rel = f"states/step_{i}.ply"
     write_cloud(tmp / rel, model)
-    meta = {"step": i, "file": rel, "frame": "turntable", "views": len(keep), "angles_rad": [float(angles[k]) for k in keep]}
-    truth = {
-        "step": i, "action": step.action, "tool": step.tool, "part": step.part,
-        "reference": step.reference, "result": step.result, "state": step.state.matrix.tolist(),
-        "root": root, "T_turntable_root": T_tt_root.tolist(),
-        "members": {m: T.tolist() for m, T in members.items()},
-    }
-    return meta, truth
+    return {"step": i, "file": rel, "frame": "turntable", "views": len(keep), "angles_rad": [float(angles[k]) for k in keep]}
 
 
 def shininess(spec: ObjectSpec) -> float:
