@@ -464,6 +464,8 @@ def _start_workers(run: Run, todo: list[tuple[str, str, Stage]]) -> Any:
     from pad.runner import worker_pool
 
     fns = {fn for _, _, fn in todo}
+    if not fns & {stage_demonstration, stage_recognition, stage_actions}:
+        return None
     try:
         pool = worker_pool(2)
     except OSError:  # no processes here: every stage runs in this process

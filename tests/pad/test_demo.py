@@ -156,6 +156,48 @@ def test_figures_are_drawn_from_the_stages_data(tmp_path: Path) -> None:
     assert all((tmp_path / p).read_bytes()[:4] == b"\x89PNG" for ps in run.figures.values() for p in ps)
 
 
+def test_key_frames_drawn_in_a_worker_are_the_ones_drawn_in_process(tmp_path: Path) -> None:
+    import numpy as np
+
+    import robots
+    from domains.catalogue import load_catalogue
+    from executor.run import Executor
+    from executor.scene import random_setup
+    from pad.runner import worker_pool
+
+    cat = load_catalogue()
+    ex = Executor(cat, random_setup(cat, ["baseboard", "bolt"], np.random.default_rng(0)), {}, robot=robots.load("baxter"))
+    here = demo._KeyFrames(ex, tmp_path / "here", small=True)
+    with worker_pool(1) as pool:
+        aside = demo._KeyFrames(ex, tmp_path / "aside", small=True, pool=pool)
+        for label in ("start", "moved"):
+            here(label)
+            aside(label)  # the state is taken now, drawn later: the move below must not show in it
+            T = ex.world.pose("bolt")
+            T[2, 3] += 0.08
+            ex.world.set_object_pose("bolt", T)
+        aside.close()
+    here.close()
+    if here.error:
+        pytest.skip(f"no off-screen rendering here: {here.error}")
+    assert not aside.error
+    assert [p.name for p in aside.paths] == [p.name for p in here.paths] == ["000-start.png", "001-moved.png"]
+    assert [p.read_bytes() for p in aside.paths] == [p.read_bytes() for p in here.paths]
+    assert aside.paths[0].read_bytes() != aside.paths[1].read_bytes()
+
+
+def test_rig_templates_of_one_object_per_job_are_the_library() -> None:
+    import numpy as np
+
+    from learning.evidence import rig_templates
+
+    together = rig_templates(["bolt", "nut"])
+    apart = {**rig_templates(["bolt"]), **rig_templates(["nut"])}
+    assert list(together) == list(apart)
+    for oid, views in together.items():
+        assert len(views) == len(apart[oid]) and all(np.array_equal(a, b) for a, b in zip(views, apart[oid], strict=True))
+
+
 def test_cli_shows_stage_table_and_report_path(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(demo, "STAGES", [("demonstration", "Simulated demonstration", _ok("d"))])
     res = runner.invoke(app, ["demo", "--out", str(tmp_path / "r")])

@@ -50,6 +50,20 @@ def test_folder_has_the_contract_layout(mini) -> None:
     assert np.allclose(truth["steps"][1]["state"], scenario_script("paper").steps[1].state.matrix)
 
 
+def test_scans_on_worker_processes_write_the_same_folder_byte_for_byte(mini, tmp_path) -> None:
+    from pad.runner import worker_pool
+
+    res, out = mini
+    scenario = out.parent / "mini.json"
+    with worker_pool(2) as pool:
+        write_demonstration(tmp_path / "demo", scenario=scenario, subject=1, seed=3, options=SMALL, pool=pool)
+    files = sorted(p.relative_to(out) for p in out.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(tmp_path / "demo") for p in (tmp_path / "demo").rglob("*") if p.is_file())
+    assert len(files) > 10
+    for rel in files:
+        assert (out / rel).read_bytes() == (tmp_path / "demo" / rel).read_bytes(), rel
+
+
 def test_state_models_show_the_bolt_34_mm_deeper_after_hammering(mini) -> None:
     _, out = mini
     top = 0.045  # the board's top face in the turntable frame (it rests on its 45 mm height)
