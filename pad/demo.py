@@ -467,7 +467,7 @@ def _start_workers(run: Run, todo: list[tuple[str, str, Stage]]) -> Any:
     if not fns & {stage_demonstration, stage_recognition, stage_actions}:
         return None
     try:
-        pool = worker_pool(2)
+        pool = worker_pool(2, blas_threads=1)  # two workers fill the two cores
     except OSError:  # no processes here: every stage runs in this process
         return None
     try:

@@ -66,20 +66,27 @@ def run_trials(
             yield futures[fut], fut.result()
 
 
-def worker_pool(workers: int) -> ProcessPoolExecutor:
+def worker_pool(workers: int, *, blas_threads: int | None = None) -> ProcessPoolExecutor:
     """Local worker processes that exit when this process dies.
 
     spawn: open3d and MuJoCo keep threads that do not survive fork. A pool's workers outlive a
     parent killed by a signal and go on burning the cores; each watches its parent and exits.
+    blas_threads: cap each worker's BLAS thread pool (one per core is enough when the workers
+    fill the cores; more only wait on each other).
     """
     return ProcessPoolExecutor(
         max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-        initializer=_exit_with_parent, initargs=(os.getpid(),),
+        initializer=_exit_with_parent, initargs=(os.getpid(), blas_threads),
     )
 
 
-def _exit_with_parent(parent: int) -> None:
-    """Worker initializer: a daemon thread ends the worker once `parent` is gone."""
+def _exit_with_parent(parent: int, blas_threads: int | None = None) -> None:
+    """Worker initializer: a daemon thread ends the worker once `parent` is gone; BLAS threads capped."""
+    if blas_threads is not None:
+        import scipy.linalg  # noqa: F401 - load scipy's BLAS too, so the cap reaches it
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(limits=blas_threads, user_api="blas")
 
     def watch() -> None:
         while os.getppid() == parent:
