@@ -671,8 +671,8 @@ class _KeyFrames:
                     continue
                 except (PadError, OSError, RuntimeError) as err:
                     self.error = f"{type(err).__name__}: {err}"
-            fut.cancel()
-            if fut.done() and not fut.cancelled():
+            if not fut.cancel():  # already being drawn or drawn: wait for it, then drop its file
+                fut.exception()
                 path.unlink(missing_ok=True)
         self._pending = []
 

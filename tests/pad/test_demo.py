@@ -186,6 +186,27 @@ def test_key_frames_drawn_in_a_worker_are_the_ones_drawn_in_process(tmp_path: Pa
     assert aside.paths[0].read_bytes() != aside.paths[1].read_bytes()
 
 
+def test_key_frames_after_one_that_failed_aside_are_dropped(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from concurrent.futures import ThreadPoolExecutor
+    from types import SimpleNamespace
+
+    def render(state: bytes, path: str, width: int, height: int) -> None:
+        if "broken" in path:
+            raise RuntimeError("no GL context")
+        Path(path).write_bytes(state)
+
+    monkeypatch.setattr(demo, "_render_state", render)
+    ex = SimpleNamespace(world=SimpleNamespace(data={"t": 0}))
+    with ThreadPoolExecutor(1) as pool:
+        frames = demo._KeyFrames(ex, tmp_path / "kf", small=True, pool=pool)
+        for label in ("start", "broken", "after"):
+            frames(label)
+        frames.close()
+    assert [p.name for p in frames.paths] == ["000-start.png"]
+    assert frames.error == "RuntimeError: no GL context"
+    assert sorted(p.name for p in (tmp_path / "kf").iterdir()) == ["000-start.png"]
+
+
 def test_rig_templates_of_one_object_per_job_are_the_library() -> None:
     import numpy as np
 
