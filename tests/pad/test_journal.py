@@ -89,3 +89,21 @@ def test_resume_refuses_a_journal_of_another_run(tmp_path: Path, toy: None) -> N
     again = reproduce_tables(["toy"], quick=False, seed=4, workers=1, ray_address=None, out=tmp_path,
                              show_progress=False)["toy"]
     assert again["complete"]
+
+
+def test_cli_resume_and_max_trials(tmp_path: Path, toy: None, monkeypatch: pytest.MonkeyPatch) -> None:
+    from typer.testing import CliRunner
+
+    from pad.cli import app
+
+    monkeypatch.setitem(runner.TABLES, "toy", "tests:TOY")  # load_table is the fixture's stand-in
+    out = str(tmp_path)
+    first = CliRunner().invoke(app, ["reproduce", "toy", "--max-trials", "3", "--out", out, "--json"])
+    assert first.exit_code == 0, first.output
+    assert json.loads(first.stdout)["tables"]["toy"]["trials_done"] == 3
+    CALLS.clear()
+    rest = CliRunner().invoke(app, ["reproduce", "toy", "--resume", "--out", out, "--json"])
+    assert rest.exit_code == 0 and len(CALLS) == 7
+    assert json.loads(rest.stdout)["tables"]["toy"]["complete"]
+    other = CliRunner().invoke(app, ["reproduce", "toy", "--resume", "--seed", "9", "--out", out])
+    assert other.exit_code == 2 and "journal of another run" in other.output
