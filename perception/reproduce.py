@@ -313,10 +313,11 @@ def _footprint(body: Any, step: float = 0.005) -> np.ndarray:
     tri = np.asarray(body.mesh.triangles)
     a, b = np.concatenate([tri[:, [0, 1, 2]], tri[:, [1, 2, 0]]], axis=1).reshape(-1, 2).T
     length = np.linalg.norm(v[b, :2] - v[a, :2], axis=1)
+    pieces = np.ceil(length / step).astype(int)  # per edge: into how many parts it is cut
     pts = [v[:, :2]]
-    for n in np.unique(np.ceil(length / step).astype(int)):
+    for n in np.unique(pieces):
         if n > 1:
-            sel = np.ceil(length / step).astype(int) == n
+            sel = pieces == n
             f = np.arange(1, n)[None, :, None] / n
             pts.append((v[a[sel], None, :2] * (1 - f) + v[b[sel], None, :2] * f).reshape(-1, 2))
     return np.asarray(np.vstack(pts))
@@ -378,11 +379,12 @@ def run_table1(spec: Trial) -> dict[str, Any]:
     rec = _recognizer()
     # The whole camera-frame cloud: the recogniser removes desk and turntable itself, and
     # uses what lies behind the objects for its free-space check.
-    dets = rec.find(frame.cloud())
+    cloud = frame.cloud()
+    dets = rec.find(cloud)
     names = [d.name for d in dets]
     # Which body each detection lies on: most of its template points, placed by it, fall on
     # pixels the renderer drew of that body (ground-truth association, as IoU in benchmarks).
-    on = _bodies_under(dets, frame)
+    on = _bodies_under(dets, cloud, frame.labels)
     # Correct: the target is reported on the target, and nothing else is reported on it.
     on_target = [d.name for d, b in zip(dets, on, strict=True) if b == 0]
     correct = spec.obj in on_target and all(n == spec.obj for n in on_target)
@@ -397,12 +399,15 @@ def run_table1(spec: Trial) -> dict[str, Any]:
             "on_target": on_target, "correct": correct, "board_false_positive": board_fp, "false_positives": false_pos}
 
 
-def _bodies_under(dets: list[Any], frame: Any, radius: float = 0.01) -> list[int]:
-    """Per detection, the index of the rendered body most of its placed template lies on (-1: none)."""
+def _bodies_under(dets: list[Any], cloud: np.ndarray, labels: np.ndarray, radius: float = 0.01) -> list[int]:
+    """Per detection, the index of the rendered body most of its placed template lies on (-1: none).
+
+    cloud: the frame's organized (H, W, 6) cloud; labels: its (H, W) body index per pixel.
+    """
     from scipy.spatial import cKDTree
 
-    cloud = frame.cloud().reshape(-1, 6)
-    labels = frame.labels.reshape(-1)
+    cloud = cloud.reshape(-1, 6)
+    labels = labels.reshape(-1)
     ok = np.isfinite(cloud[:, 2])
     tree = cKDTree(cloud[ok, :3])
     labels = labels[ok]
