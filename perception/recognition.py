@@ -46,6 +46,17 @@ MIN_LOCAL_COVERAGE = 0.5
 LOCAL_RADIUS = 0.75
 #: Largest share of template points that lie, unexplained, in space the sensor saw through.
 MAX_FREE_SPACE = 0.15
+#: Largest share of a detection's template points inside the space a better one fills.
+MAX_OVERLAP = 0.1
+OVERLAP_MARGIN = 0.004
+#: Largest share of template points hidden (unexplained) behind another cluster.
+MAX_HIDDEN = 0.25
+#: A template point fits closely within this many scene point spacings (~2 sigma of the
+#: Kinect's noise at 0.7 m): which of the hypotheses in a cluster wins.
+TIGHT_FIT = 3.0
+#: ...and at least this share of the template points it explains fit closely (0.92 and more
+#: for correct detections in 130 Table 1 trials; a board over two red blocks 0.85).
+MIN_TIGHT = 0.88
 #: Clusters closer than this (m) are one: depth dropouts split shiny tools into pieces...
 CLUSTER_GAP = 0.025
 #: ...unless the sensor saw through the gap: most of the midpoints between the pieces' closest
@@ -67,13 +78,16 @@ MAX_SUNK = 0.1
 #: A further support surface (the turntable's top on the desk) is parallel to the first
 #: within 3 degrees; a plane through several objects' tops tilts more (6.8 deg, measured).
 SUPPORT_PARALLEL = math.cos(math.radians(3.0))
+#: Points beyond a support's footprint stay with an object on it when they are joined to
+#: it in steps of at most this (m).
+OVERHANG_STEP = 0.006
 #: Largest difference (rgb, [0,1]) of the mean colours of matched template and scene points.
 MAX_COLOUR_GAP = 0.12
 
 
 #: Changes whenever the recogniser's decisions on the same input may change; caches of its
 #: outcomes (the learning tables' object evidence) are keyed by it.
-VERSION = "4"
+VERSION = "5"
 
 @dataclass(frozen=True)
 class Detection:
@@ -160,33 +174,55 @@ class Recognizer:
         vp = None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64)
         free = None if vp is None else _FreeSpace(pts, vp)
         above, support = _above_support(pts, self.seed, viewpoint=vp)
+        above_idx = np.flatnonzero(above)
         pts, rgb = pts[above], (rgb[above] if rgb is not None else None)
         if len(pts) < 10:
             return []
         spacing = point_spacing(pts)
         out: list[Detection] = []
-        ctx = _Context(free, support)
         # Pieces join across a gap the sensor did not see through (missing depth on a shiny
         # tool), not across one where it saw the turntable between them (a block beside a saw).
         seen = None if free is None else (lambda mids: free.violations(mids, max(2.0 * spacing, GAP_MARGIN)))
-        for cluster, pieces in _clusters(pts, spacing, CLUSTER_GAP, seen):
-            out.extend(self._in_cluster(pts[cluster], None if rgb is None else rgb[cluster], pieces, ctx))
+        clusters = _clusters(pts, spacing, CLUSTER_GAP, seen)
+        if free is not None:
+            free.owner = np.full(len(free.range), -1, dtype=np.int64)
+            for k, (cluster, _) in enumerate(clusters):
+                free.owner[above_idx[cluster]] = k
+        ctx = _Context(free, support)
+        for k, (cluster, pieces) in enumerate(clusters):
+            out.extend(self._in_cluster(pts[cluster], None if rgb is None else rgb[cluster], pieces, ctx, k))
         out.sort(key=lambda d: -d.score * (0.5 + 0.5 * d.coverage))
-        return out
+        return out if support is None else self._solid(out, support)
+
+    def _solid(self, dets: list[Detection], support: tuple[np.ndarray, np.ndarray]) -> list[Detection]:
+        """The detections, best first, without those that would stand inside a better one.
+
+        Two things cannot fill the same space: a second wrench fitted on what the first left
+        over, a second board spanning a red block and the first board's end.
+        """
+        tpl = {(t.name, t.index): t for t in self._templates}
+        kept: list[tuple[Detection, np.ndarray]] = []
+        for d in dets:
+            t = tpl[(d.name, d.template)]
+            pts = np.asarray(t.prep.fine.points) @ d.transform[:3, :3].T + d.transform[:3, 3]
+            if all(_inside_columns(pts, other, support, OVERLAP_MARGIN) <= MAX_OVERLAP
+                   and _inside_columns(other, pts, support, OVERLAP_MARGIN) <= MAX_OVERLAP for _, other in kept):
+                kept.append((d, pts))
+        return [d for d, _ in kept]
 
     # ------------------------------------------------------------------ per cluster
 
     def _in_cluster(
-        self, pts: np.ndarray, rgb: np.ndarray | None, pieces: np.ndarray, ctx: _Context
+        self, pts: np.ndarray, rgb: np.ndarray | None, pieces: np.ndarray, ctx: _Context, label: int = -1
     ) -> list[Detection]:
-        """pieces: per point, which gap-free piece of the cluster it belongs to."""
+        """pieces: per point, which gap-free piece of the cluster it belongs to; label: the cluster's index."""
         found: list[Detection] = []
         remaining = np.ones(len(pts), dtype=bool)
         for _ in range(4):  # at most a few instances share one cluster
             idx = np.flatnonzero(remaining)
             if len(idx) < 30:
                 break
-            best = self._best(pts[idx], None if rgb is None else rgb[idx], _Cluster(pts, pieces, ~remaining), ctx)
+            best = self._best(pts[idx], None if rgb is None else rgb[idx], _Cluster(pts, pieces, ~remaining, label), ctx)
             if best is None:
                 break
             det, explained = best
@@ -222,11 +258,13 @@ class Recognizer:
             res = self._match(tpl, sprep, scene_tree, pts, rgb, cluster, ctx, spacing)
             if res is None:
                 continue
-            det, explained = res
+            det, explained, tight = res
             # Within one cluster the interpretation that explains most of it wins: a small
             # tool fitting well on part of a bigger one (a screwdriver along a drill's body)
-            # explains only that part.
-            quality = det.score * det.coverage
+            # explains only that part. Its template's share that fits closely, not the share
+            # within its own (size-scaled) tolerance: a hammer laid loosely over a saw's
+            # handle and a red block explains more of them than the saw, at 4 mm RMS, not 1.4.
+            quality = tight * det.coverage
             if best is None or quality > best[0]:
                 best = (quality, det, explained)
         return None if best is None else (best[1], best[2])
@@ -241,8 +279,12 @@ class Recognizer:
         cluster: _Cluster,
         ctx: _Context,
         spacing: float,
-    ) -> tuple[Detection, np.ndarray] | None:
-        """`pts`: the cluster's points no earlier instance explains; `cluster`: all of them."""
+    ) -> tuple[Detection, np.ndarray, float] | None:
+        """`pts`: the cluster's points no earlier instance explains; `cluster`: all of them.
+
+        Returns the detection, the mask of `pts` it explains, and the share of its template
+        points within TIGHT_FIT point spacings of the scene.
+        """
         voxel = tpl.prep.voxel
         # Inlier distance: the keypoint spacing, but never below twice the scene's point
         # spacing (sensor noise): small parts would otherwise score low for noise alone.
@@ -338,11 +380,50 @@ class Recognizer:
             seen_through = ctx.free.violations(moved[~inl], tol) / len(moved)
             if seen_through > MAX_FREE_SPACE:
                 return None
+            # Much of it hidden behind another object: a red block beside a drill is a board
+            # whose other half stands behind the drill, as far as this view can tell; so
+            # little of a known object's view missing behind another is taken as it.
+            if ctx.free.hidden_by_others(moved[~inl], tol, cluster.label) / len(moved) > MAX_HIDDEN:
+                return None
         c = moved.mean(axis=0)
         det = Detection(
             tpl.name, t, float(fit), tpl.index, float(rmse), coverage, (float(c[0]), float(c[1]), float(c[2]))
         )
-        return det, explained
+        tight = float((d_t < TIGHT_FIT * spacing).mean())
+        # Most of what it explains must fit closely: a board laid over two red blocks of
+        # different heights, a hammer over a saw's handle and a block fit only loosely.
+        if tight < MIN_TIGHT * fit:
+            return None
+        return det, explained, tight
+
+
+def _inside_columns(
+    a: np.ndarray, b: np.ndarray, support: tuple[np.ndarray, np.ndarray], tol: float, cell: float = 0.005
+) -> float:
+    """Share of points `a` within the space `b` fills: a column of `cell` on the support
+    plane that holds points of `b`, between their lowest and highest (`tol` m beyond)."""
+    c, n = support
+    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    frame = np.stack([u, v, n])
+    qa, qb = (a - c) @ frame.T, (b - c) @ frame.T
+    ka = np.floor(qa[:, :2] / cell).astype(np.int64)
+    kb = np.floor(qb[:, :2] / cell).astype(np.int64)
+    lo = np.minimum(ka.min(0), kb.min(0))
+    width = int(max(ka[:, 1].max(), kb[:, 1].max()) - lo[1] + 1)
+    key_a = (ka[:, 0] - lo[0]) * width + (ka[:, 1] - lo[1])
+    key_b = (kb[:, 0] - lo[0]) * width + (kb[:, 1] - lo[1])
+    cells, inv = np.unique(key_b, return_inverse=True)
+    zlo = np.full(len(cells), np.inf)
+    zhi = np.full(len(cells), -np.inf)
+    np.minimum.at(zlo, inv, qb[:, 2])
+    np.maximum.at(zhi, inv, qb[:, 2])
+    pos = np.clip(np.searchsorted(cells, key_a), 0, len(cells) - 1)
+    hit = cells[pos] == key_a
+    z = qa[:, 2]
+    inside = hit & (z > zlo[pos] - tol) & (z < zhi[pos] + tol)
+    return float(inside.mean()) if len(a) else 0.0
 
 
 def _principal_alignments(src: np.ndarray, tgt: np.ndarray) -> list[np.ndarray]:
@@ -372,6 +453,8 @@ class _Cluster:
     pieces: np.ndarray
     #: Points an earlier instance in the cluster explains.
     claimed: np.ndarray
+    #: The cluster's index among the scene's clusters (-1: unknown).
+    label: int = -1
 
 
 def _local_share(cluster: _Cluster, moved: np.ndarray, tol: float, radius: float) -> float:
@@ -407,6 +490,8 @@ class _FreeSpace:
         self.tree = cKDTree(rel / np.maximum(self.range, 1e-9)[:, None])
         # Angular spacing of the scene's rays: a few of it is "the same ray".
         self.step = 3.0 * point_spacing(pts) / max(float(np.median(self.range)), 1e-6)
+        #: Per scene point, the index of the cluster it belongs to (-1: none, a support).
+        self.owner = np.full(len(pts), -1, dtype=np.int64)
 
     def violations(self, pts: np.ndarray, margin: float) -> int:
         """How many of `pts` lie in space the sensor saw through (a return behind, none before)."""
@@ -422,6 +507,21 @@ class _FreeSpace:
             if h:
                 rng = self.range[h]
                 if float(rng.min()) > ri - margin and float(rng.max()) > ri + margin:
+                    count += 1
+        return count
+
+    def hidden_by_others(self, pts: np.ndarray, margin: float, own: int) -> int:
+        """How many of `pts` lie behind (by more than `margin`) a return of a cluster but `own`."""
+        if len(pts) == 0:
+            return 0
+        rel = pts - self.view
+        r = np.linalg.norm(rel, axis=1)
+        hits = self.tree.query_ball_point(rel / np.maximum(r, 1e-9)[:, None], self.step)
+        count = 0
+        for ri, h in zip(r, hits, strict=True):
+            if h:
+                k = h[int(np.argmin(self.range[h]))]
+                if self.range[k] < ri - margin and self.owner[k] >= 0 and self.owner[k] != own:
                     count += 1
         return count
 
@@ -505,10 +605,37 @@ def _above_support(
         # plane through the tops of a hammer and two blocks has their sides beneath it.
         if viewpoint is not None and far.sum() > 3 * near.sum() + 0.05 * inl.sum():
             break
+        # What stands out beyond the support's edge belongs to an object on it when it is
+        # connected to the object (a saw's handle past the turntable's rim).
+        side = signed > dist if upward else signed < -dist
+        near = near | _attached(pts[idx], side & ~over, near, OVERHANG_STEP)
         keep[:] = False
         keep[idx[near]] = True
         support = (c, nrm if upward else -nrm)
     return keep, support
+
+
+def _attached(pts: np.ndarray, loose: np.ndarray, anchored: np.ndarray, step: float) -> np.ndarray:
+    """Mask of the `loose` points joined to an `anchored` one by a chain of steps <= `step` (m)."""
+    out = np.zeros(len(pts), dtype=bool)
+    cand = np.flatnonzero(loose)
+    if not len(cand) or not anchored.any():
+        return out
+    d, _ = cKDTree(pts[anchored]).query(pts[cand], k=1, distance_upper_bound=step)
+    frontier = np.flatnonzero(np.isfinite(d))
+    if not len(frontier):
+        return out
+    tree = cKDTree(pts[cand])
+    reached = np.zeros(len(cand), dtype=bool)
+    reached[frontier] = True
+    while len(frontier):
+        nb = tree.query_ball_point(pts[cand[frontier]], step)
+        new = np.unique(np.concatenate([np.asarray(n, dtype=np.int64) for n in nb]))
+        new = new[~reached[new]]
+        reached[new] = True
+        frontier = new
+    out[cand[reached]] = True
+    return out
 
 
 def _largest_patch(plane_pts: np.ndarray, c: np.ndarray, n: np.ndarray, cell: float = 0.01) -> np.ndarray:
