@@ -388,12 +388,21 @@ def run_table1(spec: Trial) -> dict[str, Any]:
     # Correct: the target is reported on the target, and nothing else is reported on it.
     on_target = [d.name for d, b in zip(dets, on, strict=True) if b == 0]
     correct = spec.obj in on_target and all(n == spec.obj for n in on_target)
-    # A board reported in a scene whose only red things are the blocks is a misclassification.
-    board_fp = spec.obj != "baseboard" and "baseboard" in names
-    present = {b.name for b in bodies} | {spec.obj}
-    if spec.condition == "occlusion":
-        present.add("nut" if spec.obj != "nut" else "bolt")
-    false_pos = [n for n in names if n not in present]
+    # Which object each body is (the red blocks are none): a detection is a true one when it
+    # lies on a body of its own object that no better detection of it lies on already; any
+    # other is false (a distractor taken for an object, a second instance on one body).
+    truth = [spec.obj if k == 0 else ("nut" if spec.obj != "nut" else "bolt") if bd.name == "occluder" else None
+             for k, bd in enumerate(bodies)]
+    taken: set[int] = set()
+    false_dets = []
+    for d, b in zip(dets, on, strict=True):
+        if b >= 0 and truth[b] == d.name and b not in taken:
+            taken.add(b)
+        else:
+            false_dets.append((d, b))
+    false_pos = [d.name for d, _ in false_dets]
+    # A board reported anywhere but on the board itself is a distractor misclassified as it.
+    board_fp = any(d.name == "baseboard" for d, _ in false_dets)
     return {"index": spec.index, "object": spec.obj, "condition": spec.condition,
             "found": names[:4], "scores": [round(d.score, 3) for d in dets[:4]],
             "on_target": on_target, "correct": correct, "board_false_positive": board_fp, "false_positives": false_pos}
@@ -439,7 +448,7 @@ def _t1_summary(results: list[dict[str, Any]]) -> dict[str, Any]:
                for c in CONDITIONS if any(r.get("condition") == c for r in results)}
     lines.append("\nAccuracy per condition: " + ", ".join(f"{c} {a:.2f}" for c, a in by_cond.items()))
     lines.append(f"Distractors (red blocks or other parts) reported as the board: {fps}")
-    lines.append(f"Detections of objects not in the scene (any name): {other}")
+    lines.append(f"Detections not on a body of their object (any name; red blocks, second instances): {other}")
     return {"rows": rows, "board_false_positives": fps, "other_false_positives": other,
             "by_condition": by_cond, "markdown": "\n".join(lines)}
 

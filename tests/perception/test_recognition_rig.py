@@ -118,3 +118,63 @@ def test_objects_are_kept_on_the_viewpoints_side_of_the_support() -> None:
     pts = np.vstack([top, rim, screw])
     keep, _ = _above_support(pts, 0, viewpoint=np.array([0.0, -0.5, 0.6]))
     assert keep[-300:].all() and not keep[:-300].any()
+
+
+def test_an_object_standing_out_past_the_supports_edge_stays_whole() -> None:
+    from perception.recognition import _above_support
+
+    rng = np.random.default_rng(4)
+    disc = rng.uniform(-0.2, 0.2, size=(30000, 2))
+    disc = disc[np.linalg.norm(disc, axis=1) < 0.2]
+    top = np.column_stack([disc, rng.normal(0, 0.001, len(disc))])
+    # A handle from x = 0.15 to 0.25 m: its outer 5 cm stand out past the disc's rim...
+    handle = np.column_stack([rng.uniform(0.15, 0.25, 3000), rng.uniform(-0.02, 0.02, 3000), rng.uniform(0.01, 0.03, 3000)])
+    # ...and something beyond the rim, 5 cm from the handle, is not on the turntable.
+    other = np.column_stack([rng.uniform(0.30, 0.33, 500), rng.uniform(-0.02, 0.02, 500), rng.uniform(0.01, 0.03, 500)])
+    keep, _ = _above_support(np.vstack([top, handle, other]), 0, viewpoint=np.array([0.0, -0.5, 0.6]))
+    n = len(top)
+    assert keep[n : n + 3000].all() and not keep[:n].any() and not keep[n + 3000 :].any()
+
+
+def test_inside_columns_tells_overlapping_solids_from_neighbours() -> None:
+    from perception.recognition import _inside_columns
+
+    rng = np.random.default_rng(5)
+    support = (np.zeros(3), np.array([0.0, 0.0, 1.0]))
+
+    def box(x0: float, y0: float, size: float, h: float) -> np.ndarray:
+        return np.column_stack([rng.uniform(x0, x0 + size, 2000), rng.uniform(y0, y0 + size, 2000), rng.uniform(0, h, 2000)])
+
+    a = box(0.0, 0.0, 0.06, 0.04)
+    assert _inside_columns(box(0.03, 0.0, 0.06, 0.04), a, support, 0.004) > 0.4  # half inside
+    assert _inside_columns(box(0.07, 0.0, 0.06, 0.04), a, support, 0.004) == 0.0  # 1 cm beside it
+    assert _inside_columns(box(0.0, 0.0, 0.06, 0.04) + [0, 0, 0.06], a, support, 0.004) == 0.0  # on top
+
+
+def test_look_alikes_beside_an_object_are_not_taken_for_it_or_the_board() -> None:
+    from perception.reproduce import TABLE1
+
+    # Full protocol trials (seed 0) missed by the recogniser of 17 Dec: 74 the saw's handle
+    # stands out past the turntable's rim and was cut away with the desk; 71 a hammer fitted
+    # loosely (4 mm RMS) over the saw's blue handle and a red block won over the saw (1.4 mm);
+    # 272 a red block beside the drill was a board whose other half stood behind the drill;
+    # 1058 a second board spanned a red block and the first board's end.
+    specs = TABLE1.trials(False, 0)
+    for i in (74, 71, 272, 1058):
+        result = TABLE1.run(specs[i])
+        assert result["correct"] and not result["false_positives"], result
+        assert len(result["found"]) == len(set(result["found"])), result
+
+
+@pytest.mark.slow
+def test_more_look_alike_trials_of_the_full_protocol() -> None:
+    from perception.reproduce import TABLE1
+
+    # 5, 86: two red blocks in a row as a board (it fits them only loosely: their heights
+    # differ); 290 a block beside the drill; 50 the hammer look-alike; 36 the saw end-on past
+    # the rim; 667 a second wrench fitted on what the first left over.
+    specs = TABLE1.trials(False, 0)
+    for i in (5, 86, 290, 50, 36, 667):
+        result = TABLE1.run(specs[i])
+        assert result["correct"] and not result["false_positives"], result
+        assert len(result["found"]) == len(set(result["found"])), result
