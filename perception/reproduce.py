@@ -393,19 +393,29 @@ def run_table1(spec: Trial) -> dict[str, Any]:
     # other is false (a distractor taken for an object, a second instance on one body).
     truth = [spec.obj if k == 0 else ("nut" if spec.obj != "nut" else "bolt") if bd.name == "occluder" else None
              for k, bd in enumerate(bodies)]
-    taken: set[int] = set()
-    false_dets = []
-    for d, b in zip(dets, on, strict=True):
-        if b >= 0 and truth[b] == d.name and b not in taken:
-            taken.add(b)
-        else:
-            false_dets.append((d, b))
-    false_pos = [d.name for d, _ in false_dets]
+    false_pos = _false_detections(names, on, truth)
     # A board reported anywhere but on the board itself is a distractor misclassified as it.
-    board_fp = any(d.name == "baseboard" for d, _ in false_dets)
+    board_fp = "baseboard" in false_pos
     return {"index": spec.index, "object": spec.obj, "condition": spec.condition,
             "found": names[:4], "scores": [round(d.score, 3) for d in dets[:4]],
             "on_target": on_target, "correct": correct, "board_false_positive": board_fp, "false_positives": false_pos}
+
+
+def _false_detections(names: list[str], on: list[int], truth: list[str | None]) -> list[str]:
+    """Names of the false detections, in the order given.
+
+    names: detected object per detection, best first; on: the body each lies on (-1: none);
+    truth: the object each body is (None: a distractor). A detection is true when it lies on a
+    body of its own object that no earlier (better) detection of it took already.
+    """
+    taken: set[int] = set()
+    out = []
+    for name, b in zip(names, on, strict=True):
+        if b >= 0 and truth[b] == name and b not in taken:
+            taken.add(b)
+        else:
+            out.append(name)
+    return out
 
 
 def _bodies_under(dets: list[Any], cloud: np.ndarray, labels: np.ndarray, radius: float = 0.01) -> list[int]:

@@ -77,3 +77,15 @@ def test_table1_counts_the_target_found_beside_its_occluder() -> None:
     # nearer the g-clamp's mesh centre than the g-clamp's own (a partial view's) centroid.
     result = TABLE1.run(TABLE1.trials(False, 0)[130])
     assert result["on_target"] == ["g-clamp"] and result["correct"], result
+
+
+def test_table1_false_detections_by_ground_truth_association() -> None:
+    from perception.reproduce import _false_detections
+
+    truth = ["baseboard", None, None]  # the target board and two red blocks
+    # A second board on a red block in the board's own scene is a distractor taken for it.
+    assert _false_detections(["baseboard", "baseboard"], [0, 1], truth) == ["baseboard"]
+    # A second instance on the same body is false too; nothing on a body is false.
+    assert _false_detections(["baseboard", "baseboard", "nut"], [0, 0, -1], truth) == ["baseboard", "nut"]
+    # The occluding nut on its own body is true.
+    assert _false_detections(["saw", "nut"], [0, 1], ["saw", "nut"]) == []
