@@ -54,8 +54,8 @@ MAX_HIDDEN = 0.25
 #: A template point fits closely within this many scene point spacings (~2 sigma of the
 #: Kinect's noise at 0.7 m): which of the hypotheses in a cluster wins.
 TIGHT_FIT = 3.0
-#: ...and at least this share of the template points it explains fit closely (0.92 and more
-#: for correct detections in 130 Table 1 trials; a board over two red blocks 0.85).
+#: ...and at least this share of the template points it explains fit closely after a short
+#: polish at that distance (correct detections 0.91-1.0, a board over two red blocks 0.85).
 MIN_TIGHT = 0.88
 #: Clusters closer than this (m) are one: depth dropouts split shiny tools into pieces...
 CLUSTER_GAP = 0.025
@@ -389,7 +389,12 @@ class Recognizer:
         det = Detection(
             tpl.name, t, float(fit), tpl.index, float(rmse), coverage, (float(c[0]), float(c[1]), float(c[2]))
         )
-        tight = float((d_t < TIGHT_FIT * spacing).mean())
+        # Closeness after a short polish at that distance: the pose above is fitted within a
+        # voxel (7-10 mm for the big objects) and may sit a millimetre or two off.
+        near = TIGHT_FIT * spacing
+        t_close = icp_point_to_plane(f_src, np.asarray(f_tgt.points), sprep.fine_normals, sprep.fine_tree, t, near, 10)
+        d_c, _ = scene_tree.query(tpl_pts @ t_close[:3, :3].T + t_close[:3, 3], k=1, distance_upper_bound=near)
+        tight = float(np.isfinite(d_c).mean())
         # Most of what it explains must fit closely: a board laid over two red blocks of
         # different heights, a hammer over a saw's handle and a block fit only loosely.
         if tight < MIN_TIGHT * fit:
