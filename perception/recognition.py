@@ -408,10 +408,7 @@ def _inside_columns(
     """Share of points `a` within the space `b` fills: a column of `cell` on the support
     plane that holds points of `b`, between their lowest and highest (`tol` m beyond)."""
     c, n = support
-    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    u /= np.linalg.norm(u)
-    v = np.cross(n, u)
-    frame = np.stack([u, v, n])
+    frame = np.stack([*_plane_axes(n), n])
     qa, qb = (a - c) @ frame.T, (b - c) @ frame.T
     ka = np.floor(qa[:, :2] / cell).astype(np.int64)
     kb = np.floor(qb[:, :2] / cell).astype(np.int64)
@@ -498,15 +495,19 @@ class _FreeSpace:
         #: Per scene point, the index of the cluster it belongs to (-1: none, a support).
         self.owner = np.full(len(pts), -1, dtype=np.int64)
 
-    def violations(self, pts: np.ndarray, margin: float) -> int:
-        """How many of `pts` lie in space the sensor saw through (a return behind, none before)."""
+    def _rays(self, pts: np.ndarray) -> list[tuple[float, list[int]]]:
+        """Per point: its range and the scene points on (nearly) the same ray."""
         if len(pts) == 0:
-            return 0
+            return []
         rel = pts - self.view
         r = np.linalg.norm(rel, axis=1)
         hits = self.tree.query_ball_point(rel / np.maximum(r, 1e-9)[:, None], self.step)
+        return list(zip(r.tolist(), hits, strict=True))
+
+    def violations(self, pts: np.ndarray, margin: float) -> int:
+        """How many of `pts` lie in space the sensor saw through (a return behind, none before)."""
         count = 0
-        for ri, h in zip(r, hits, strict=True):
+        for ri, h in self._rays(pts):
             # Seen through: the sensor measured something farther along this ray and nothing
             # nearer. A ray without any return (dropout, sky) is no evidence either way.
             if h:
@@ -517,13 +518,8 @@ class _FreeSpace:
 
     def hidden_by_others(self, pts: np.ndarray, margin: float, own: int) -> int:
         """How many of `pts` lie behind (by more than `margin`) a return of a cluster but `own`."""
-        if len(pts) == 0:
-            return 0
-        rel = pts - self.view
-        r = np.linalg.norm(rel, axis=1)
-        hits = self.tree.query_ball_point(rel / np.maximum(r, 1e-9)[:, None], self.step)
         count = 0
-        for ri, h in zip(r, hits, strict=True):
+        for ri, h in self._rays(pts):
             if h:
                 k = h[int(np.argmin(self.range[h]))]
                 if self.range[k] < ri - margin and self.owner[k] >= 0 and self.owner[k] != own:
@@ -643,11 +639,16 @@ def _attached(pts: np.ndarray, loose: np.ndarray, anchored: np.ndarray, step: fl
     return out
 
 
-def _largest_patch(plane_pts: np.ndarray, c: np.ndarray, n: np.ndarray, cell: float = 0.01) -> np.ndarray:
-    """The plane points of its largest connected patch (occupied `cell` grid, gaps of a cell closed)."""
+def _plane_axes(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors spanning the plane with unit normal `n` (with n, a right-handed frame)."""
     a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
     a /= np.linalg.norm(a)
-    b = np.cross(n, a)
+    return a, np.cross(n, a)
+
+
+def _largest_patch(plane_pts: np.ndarray, c: np.ndarray, n: np.ndarray, cell: float = 0.01) -> np.ndarray:
+    """The plane points of its largest connected patch (occupied `cell` grid, gaps of a cell closed)."""
+    a, b = _plane_axes(n)
     q = plane_pts - c
     uv = np.floor(np.stack([q @ a, q @ b], axis=1) / cell).astype(np.int64)
     uv -= uv.min(0)
@@ -662,9 +663,7 @@ def _largest_patch(plane_pts: np.ndarray, c: np.ndarray, n: np.ndarray, cell: fl
 
 def _span(plane_pts: np.ndarray, n: np.ndarray) -> float:
     """Smaller of the plane points' two in-plane extents (5-95 percentile), m."""
-    a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    a /= np.linalg.norm(a)
-    b = np.cross(n, a)
+    a, b = _plane_axes(n)
     ext = [float(np.subtract(*np.percentile(plane_pts @ v, [95, 5]))) for v in (a, b)]
     return min(ext)
 
@@ -701,9 +700,7 @@ def _over_footprint(
     pts: np.ndarray, plane_pts: np.ndarray, c: np.ndarray, n: np.ndarray, cell: float = 0.01
 ) -> np.ndarray:
     """Mask of points whose projection onto the plane falls on a cell the plane occupies."""
-    a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    a /= np.linalg.norm(a)
-    b = np.cross(n, a)
+    a, b = _plane_axes(n)
 
     def cells(p: np.ndarray) -> np.ndarray:
         q = p - c
