@@ -5,8 +5,9 @@ joined across small gaps) -> keypoints by uniform (voxel) downsampling at a dens
 each object's size -> normals -> colour-aware FPFH -> correspondences -> sample-consensus
 grouping of geometrically consistent correspondences, plus principal-axis starts -> screened
 ICP -> verification (share of template points explained, inlier RMSE, colour agreement, share
-of the cluster and of its surroundings explained, not sunk in the support, free space) ->
-several instances per object by removing what a detection explains.
+of the cluster and of its surroundings explained, not sunk in the support, free space, not
+mostly hidden behind another object, a close fit) -> several instances per object by removing
+what a detection explains -> no two detections filling the same space.
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ LOCAL_RADIUS = 0.75
 MAX_FREE_SPACE = 0.15
 #: Largest share of a detection's template points inside the space a better one fills.
 MAX_OVERLAP = 0.1
+#: ...counting points up to this (m) beyond the other's lowest and highest in a column.
 OVERLAP_MARGIN = 0.004
 #: Largest share of template points hidden (unexplained) behind another cluster.
 MAX_HIDDEN = 0.25
@@ -407,6 +409,8 @@ def _inside_columns(
 ) -> float:
     """Share of points `a` within the space `b` fills: a column of `cell` on the support
     plane that holds points of `b`, between their lowest and highest (`tol` m beyond)."""
+    if not len(a) or not len(b):
+        return 0.0
     c, n = support
     frame = np.stack([*_plane_axes(n), n])
     qa, qb = (a - c) @ frame.T, (b - c) @ frame.T
@@ -425,7 +429,7 @@ def _inside_columns(
     hit = cells[pos] == key_a
     z = qa[:, 2]
     inside = hit & (z > zlo[pos] - tol) & (z < zhi[pos] + tol)
-    return float(inside.mean()) if len(a) else 0.0
+    return float(inside.mean())
 
 
 def _principal_alignments(src: np.ndarray, tgt: np.ndarray) -> list[np.ndarray]:
