@@ -202,7 +202,7 @@ def _paired_bars(
     if ylim is not None:
         ax.set_ylim(*ylim)
     ax.set_ylabel(ylabel)
-    ax.legend()
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, frameon=False)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
