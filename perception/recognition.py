@@ -187,7 +187,6 @@ class Recognizer:
         seen = None if free is None else (lambda mids: free.violations(mids, max(2.0 * spacing, GAP_MARGIN)))
         clusters = _clusters(pts, spacing, CLUSTER_GAP, seen)
         if free is not None:
-            free.owner = np.full(len(free.range), -1, dtype=np.int64)
             for k, (cluster, _) in enumerate(clusters):
                 free.owner[above_idx[cluster]] = k
         ctx = _Context(free, support)
@@ -379,13 +378,13 @@ class Recognizer:
             if sunk > MAX_SUNK:
                 return None
         if ctx.free is not None:
-            seen_through = ctx.free.violations(moved[~inl], tol) / len(moved)
-            if seen_through > MAX_FREE_SPACE:
+            seen_through, hidden = ctx.free.line_of_sight(moved[~inl], tol, cluster.label)
+            if seen_through / len(moved) > MAX_FREE_SPACE:
                 return None
             # Much of it hidden behind another object: a red block beside a drill is a board
             # whose other half stands behind the drill, as far as this view can tell; so
             # little of a known object's view missing behind another is taken as it.
-            if ctx.free.hidden_by_others(moved[~inl], tol, cluster.label) / len(moved) > MAX_HIDDEN:
+            if hidden / len(moved) > MAX_HIDDEN:
                 return None
         c = moved.mean(axis=0)
         det = Detection(
@@ -510,25 +509,26 @@ class _FreeSpace:
 
     def violations(self, pts: np.ndarray, margin: float) -> int:
         """How many of `pts` lie in space the sensor saw through (a return behind, none before)."""
-        count = 0
-        for ri, h in self._rays(pts):
-            # Seen through: the sensor measured something farther along this ray and nothing
-            # nearer. A ray without any return (dropout, sky) is no evidence either way.
-            if h:
-                rng = self.range[h]
-                if float(rng.min()) > ri - margin and float(rng.max()) > ri + margin:
-                    count += 1
-        return count
+        return sum(self._seen_through(ri, h, margin) for ri, h in self._rays(pts))
 
-    def hidden_by_others(self, pts: np.ndarray, margin: float, own: int) -> int:
-        """How many of `pts` lie behind (by more than `margin`) a return of a cluster but `own`."""
-        count = 0
+    def line_of_sight(self, pts: np.ndarray, margin: float, own: int) -> tuple[int, int]:
+        """How many of `pts` lie in space the sensor saw through, and how many behind (by more
+        than `margin`) a return of a cluster but `own`: one pass over their rays."""
+        seen = hidden = 0
         for ri, h in self._rays(pts):
             if h:
+                seen += self._seen_through(ri, h, margin)
                 k = h[int(np.argmin(self.range[h]))]
-                if self.range[k] < ri - margin and self.owner[k] >= 0 and self.owner[k] != own:
-                    count += 1
-        return count
+                hidden += bool(self.range[k] < ri - margin and self.owner[k] >= 0 and self.owner[k] != own)
+        return seen, hidden
+
+    def _seen_through(self, ri: float, h: list[int], margin: float) -> bool:
+        # Seen through: the sensor measured something farther along this ray and nothing
+        # nearer. A ray without any return (dropout, sky) is no evidence either way.
+        if not h:
+            return False
+        rng = self.range[h]
+        return float(rng.min()) > ri - margin and float(rng.max()) > ri + margin
 
 
 def object_voxel(pts: np.ndarray) -> float:

@@ -364,8 +364,9 @@ def run_table1(spec: Trial) -> dict[str, Any]:
     bodies = [Body(object_mesh(target), _pose(off[0], off[1], 0, yaw) @ resting_pose(target), spec.obj)]
     # Other things stand clear of the object (1 cm beyond its footprint), never inside it.
     foot = _footprint(bodies[0])
+    occluder = "nut" if spec.obj != "nut" else "bolt"
     if spec.condition == "occlusion":  # another part partly in front of it
-        other = cat.get("nut" if spec.obj != "nut" else "bolt")
+        other = cat.get(occluder)
         r_o = _footprint_radius(Body(object_mesh(other), resting_pose(other), "occluder"))
         x, y = _clear_spot(foot, -90.0, r_o, 0.09)
         bodies.append(Body(object_mesh(other), _pose(x, y, 0, float(rng.uniform(0, 360))) @ resting_pose(other), "occluder"))
@@ -391,8 +392,7 @@ def run_table1(spec: Trial) -> dict[str, Any]:
     # Which object each body is (the red blocks are none): a detection is a true one when it
     # lies on a body of its own object that no better detection of it lies on already; any
     # other is false (a distractor taken for an object, a second instance on one body).
-    truth = [spec.obj if k == 0 else ("nut" if spec.obj != "nut" else "bolt") if bd.name == "occluder" else None
-             for k, bd in enumerate(bodies)]
+    truth = [spec.obj, *(occluder if bd.name == "occluder" else None for bd in bodies[1:])]
     false_pos = _false_detections(names, on, truth)
     # A board reported anywhere but on the board itself is a distractor misclassified as it.
     board_fp = "baseboard" in false_pos
