@@ -158,6 +158,7 @@ class Recognizer:
                 self._templates.append(
                     _Template(name, i, prep, extent, col, prep.fine_tree)
                 )
+        self._by_key = {(t.name, t.index): t for t in self._templates}
 
     @property
     def names(self) -> list[str]:
@@ -201,10 +202,9 @@ class Recognizer:
         Two things cannot fill the same space: a second wrench fitted on what the first left
         over, a second board spanning a red block and the first board's end.
         """
-        tpl = {(t.name, t.index): t for t in self._templates}
         kept: list[tuple[Detection, np.ndarray]] = []
         for d in dets:
-            t = tpl[(d.name, d.template)]
+            t = self._by_key[(d.name, d.template)]
             pts = np.asarray(t.prep.fine.points) @ d.transform[:3, :3].T + d.transform[:3, 3]
             if all(_inside_columns(pts, other, support, OVERLAP_MARGIN) <= MAX_OVERLAP
                    and _inside_columns(other, pts, support, OVERLAP_MARGIN) <= MAX_OVERLAP for _, other in kept):
