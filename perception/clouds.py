@@ -6,6 +6,7 @@ rgb in [0,1]) or an organized (H,W,3)/(H,W,6) array with NaN where depth is miss
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, TypeAlias
 
@@ -16,6 +17,9 @@ from domains.errors import CloudError
 
 #: Clouds larger than this are refused (CONTRACTS.md §6).
 MAX_POINTS = 5_000_000
+#: Coordinates beyond this (m) are glitches, not measurements (a flipped exponent bit in a
+#: binary file): such points are dropped like NaN ones (open3d's voxel grids overflow on them).
+MAX_COORD = 1.0e5
 
 Cloud: TypeAlias = "o3d.geometry.PointCloud | np.ndarray"
 
@@ -60,18 +64,22 @@ def _normalise_rgb(rgb: np.ndarray) -> np.ndarray:
 
 
 def as_points(cloud: Cloud) -> tuple[np.ndarray, np.ndarray | None]:
-    """Any cloud -> (xyz (N,3) float64 metres, rgb (N,3) in [0,1] or None); NaN/inf points dropped.
+    """Any cloud -> (xyz (N,3) float64 metres, rgb (N,3) in [0,1] or None); NaN/inf points (and
+    points farther than MAX_COORD from the origin along an axis) dropped.
 
     Raises CloudError for empty, all-NaN, malformed or over-size (> 5,000,000 points) input.
     """
     xyz, rgb = _as_array(cloud)
     if xyz.shape[0] == 0:
         raise CloudError("cloud is empty (0 points)")
-    keep = np.isfinite(xyz).all(axis=1)
+    with np.errstate(invalid="ignore"):
+        keep = (np.abs(xyz) <= MAX_COORD).all(axis=1)  # False for NaN too
     if rgb is not None:
         keep &= np.isfinite(rgb).all(axis=1)
     if not keep.any():
-        raise CloudError(f"cloud has no finite points ({xyz.shape[0]} points, all NaN or inf)")
+        raise CloudError(
+            f"cloud has no finite points ({xyz.shape[0]} points, all NaN, inf or beyond {MAX_COORD:g} m)"
+        )
     xyz = np.ascontiguousarray(xyz[keep])
     if rgb is not None:
         rgb = np.ascontiguousarray(_normalise_rgb(rgb[keep]))
@@ -91,6 +99,18 @@ def to_array(cloud: Cloud) -> np.ndarray:
     """Any cloud -> an (N,3) or (N,6) float64 array of its finite points."""
     xyz, rgb = as_points(cloud)
     return xyz if rgb is None else np.hstack([xyz, rgb])
+
+
+def voxel_down(pcd: o3d.geometry.PointCloud, voxel: float) -> o3d.geometry.PointCloud:
+    """open3d's voxel downsampling, with a CloudError instead of its RuntimeError when the
+    cloud spans more voxels per axis than its int32 grid holds."""
+    pts = np.asarray(pcd.points)
+    extent = float(np.ptp(pts, axis=0).max()) if len(pts) else 0.0
+    if voxel * float(np.iinfo(np.int32).max) < extent + voxel:
+        raise CloudError(
+            f"cloud spans {extent:.3g} m, too many {voxel * 1000:.3g} mm voxels: crop it or use a larger voxel"
+        )
+    return pcd.voxel_down_sample(voxel)
 
 
 def is_organized(cloud: Cloud) -> bool:
@@ -142,6 +162,8 @@ class Intrinsics:
             )
         except (TypeError, ValueError) as err:
             raise CloudError(f"intrinsics have a non-numeric field: {err}") from None
+        if not all(math.isfinite(v) for v in (out.fx, out.fy, out.cx, out.cy, out.depth_scale)):
+            raise CloudError("intrinsics need finite fx, fy, cx, cy and depth_scale")
         if min(out.fx, out.fy, out.depth_scale) <= 0 or min(out.width, out.height) <= 0:
             raise CloudError("intrinsics need positive fx, fy, width, height and depth_scale")
         return out

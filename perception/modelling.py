@@ -17,7 +17,7 @@ import open3d as o3d
 from scipy.spatial import cKDTree
 
 from domains.errors import CloudError
-from perception.clouds import Cloud, as_points, transform_points
+from perception.clouds import Cloud, as_points, transform_points, voxel_down
 
 
 def _rot_z(angle: float) -> np.ndarray:
@@ -74,7 +74,7 @@ def fuse_views(
     rgb = np.vstack([c for _, c in parts]) if colours else None  # type: ignore[misc]
     model = _pcd(xyz, rgb)
     if voxel > 0:
-        model = model.voxel_down_sample(voxel)
+        model = voxel_down(model, voxel)
     out = np.asarray(model.points)
     if colours:
         out = np.hstack([out, np.asarray(model.colors)])
@@ -118,7 +118,7 @@ def _refine(
     rng = np.random.default_rng(0)
     small = []
     for x, _ in placed:
-        pts = np.asarray(_pcd(x, None).voxel_down_sample(max(voxel, 0.003)).points)
+        pts = np.asarray(voxel_down(_pcd(x, None), max(voxel, 0.003)).points)
         if len(pts) > 2000:
             pts = pts[rng.choice(len(pts), 2000, replace=False)]
         small.append(pts)

@@ -19,6 +19,7 @@ from scipy.spatial import cKDTree
 
 from domains.errors import CloudError, RegistrationError
 from perception import features
+from perception.clouds import voxel_down
 from perception.io import as_points
 
 #: Fewest finite points a cloud must have to be registered.
@@ -160,7 +161,7 @@ def prepare(
     cloud: o3d.geometry.PointCloud, voxel: float, descriptor: str = "fpfh"
 ) -> Prepared:
     """Downsample `cloud` at `voxel` (m), estimate normals, compute descriptors."""
-    down = cloud.voxel_down_sample(voxel)
+    down = voxel_down(cloud, voxel)
     if len(down.points) < 3:
         raise CloudError(f"cloud has fewer than 3 points at voxel {voxel * 1000:.2f} mm")
     down.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
@@ -168,7 +169,7 @@ def prepare(
     feats = features.get(descriptor)(down, 5.0 * voxel)
     full = cloud
     # Fine copy at half the voxel (or the cloud itself when it is small): fine ICP, scoring.
-    fine = cloud.voxel_down_sample(voxel / 2.0) if len(cloud.points) > 4 * len(down.points) else o3d.geometry.PointCloud(cloud)
+    fine = voxel_down(cloud, voxel / 2.0) if len(cloud.points) > 4 * len(down.points) else o3d.geometry.PointCloud(cloud)
     return Prepared(down=down, feats=feats, full=full, voxel=voxel, fine=fine)
 
 

@@ -46,3 +46,10 @@ def test_recognize_exits_1_when_nothing_found(tmp_path: Path) -> None:
     res = CliRunner().invoke(app, ["recognize", str(tmp_path / "scene.ply"), "--templates", str(tmp_path / "tpl"), "--json"])
     assert res.exit_code == 1, res.output
     assert json.loads(res.stdout)["detections"] == []
+
+
+def test_register_with_an_absurd_voxel_exits_2_with_one_line(tmp_path: Path) -> None:
+    write_cloud(tmp_path / "s.ply", _bracket())
+    res = CliRunner().invoke(app, ["register", str(tmp_path / "s.ply"), str(tmp_path / "s.ply"), "--voxel", "1e-12"])
+    assert res.exit_code == 2, res.output
+    assert "too many" in res.output and "Traceback" not in res.output

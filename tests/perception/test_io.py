@@ -248,3 +248,43 @@ def test_an_unreadable_cloud_file_is_named_in_the_error(tmp_path) -> None:
                  "property float z\nend_header\nnan nan nan\nnan nan nan\n")
     with pytest.raises(CloudError, match=r"nan\.ply: cloud has no finite points"):
         read_cloud(f)
+
+
+def test_glitch_coordinates_are_dropped_like_nan() -> None:
+    # A flipped exponent bit in a binary file gives a point 1e30 m away: not a measurement.
+    c = _cloud()[:, :3]
+    c[4] = [1e30, 0.0, 0.0]
+    c[7] = [0.0, -3e8, 0.0]
+    xyz, _ = as_points(c)
+    assert xyz.shape == (48, 3) and np.abs(xyz).max() <= 1.0
+    with pytest.raises(CloudError, match="beyond"):
+        as_points(np.full((5, 3), 1e30))
+
+
+def test_a_binary_pcd_with_a_corrupt_coordinate_still_reads(tmp_path) -> None:
+    write_cloud(tmp_path / "c.pcd", _cloud())
+    raw = bytearray((tmp_path / "c.pcd").read_bytes())
+    body = raw.index(b"DATA binary\n") + len(b"DATA binary\n")
+    raw[body + 3] = 0x7E  # the first point's x: float32 exponent bits -> ~1e38
+    (tmp_path / "c.pcd").write_bytes(bytes(raw))
+    xyz, _ = as_points(read_cloud(tmp_path / "c.pcd"))
+    assert len(xyz) == 49
+
+
+def test_voxel_grid_overflow_is_a_cloud_error() -> None:
+    from perception.clouds import voxel_down
+
+    pcd = to_o3d(_cloud())
+    assert len(voxel_down(pcd, 0.1).points) > 0
+    with pytest.raises(CloudError, match="too many"):
+        voxel_down(pcd, 1e-12)
+
+
+def test_non_finite_intrinsics_are_refused(tmp_path) -> None:
+    intr = Intrinsics(fx=50.0, fy=50.0, cx=15.5, cy=11.5, width=32, height=24)
+    write_depth_folder(tmp_path / "f", np.full((24, 32), 0.5), intr)
+    (tmp_path / "f" / "intrinsics.json").write_text(
+        json.dumps({"fx": "nan", "fy": 50, "cx": 15.5, "cy": 11.5, "width": 32, "height": 24})
+    )
+    with pytest.raises(CloudError, match="finite"):
+        read_cloud(tmp_path / "f")
