@@ -89,7 +89,7 @@ MAX_COLOUR_GAP = 0.12
 
 #: Changes whenever the recogniser's decisions on the same input may change; caches of its
 #: outcomes (the learning tables' object evidence) are keyed by it.
-VERSION = "5"
+VERSION = "6"
 
 @dataclass(frozen=True)
 class Detection:
@@ -218,16 +218,22 @@ class Recognizer:
     ) -> list[Detection]:
         """pieces: per point, which gap-free piece of the cluster it belongs to; label: the cluster's index."""
         found: list[Detection] = []
+        placed: list[np.ndarray] = []
+        colours: list[np.ndarray | None] = []
         remaining = np.ones(len(pts), dtype=bool)
         for _ in range(4):  # at most a few instances share one cluster
             idx = np.flatnonzero(remaining)
             if len(idx) < 30:
                 break
-            best = self._best(pts[idx], None if rgb is None else rgb[idx], _Cluster(pts, pieces, ~remaining, label), ctx)
+            cluster = _Cluster(pts, pieces, ~remaining, label, tuple(placed), tuple(colours))
+            best = self._best(pts[idx], None if rgb is None else rgb[idx], cluster, ctx)
             if best is None:
                 break
             det, explained = best
             found.append(det)
+            t = self._by_key[(det.name, det.template)]
+            placed.append(np.asarray(t.prep.fine.points) @ det.transform[:3, :3].T + det.transform[:3, 3])
+            colours.append(None if rgb is None else rgb[idx[explained]].mean(axis=0))
             remaining[idx[explained]] = False
         return found
 
@@ -366,7 +372,23 @@ class Recognizer:
         # The cluster's points count, those an earlier instance explains too (a fragment left
         # over by that instance, a patch of a planer's side, is not a nut of its own); of the
         # others only those in the gap-free pieces the instance lies on: not a block 2 cm away.
-        local_share = _local_share(cluster, moved, 1.5 * tol, LOCAL_RADIUS * tpl.extent)
+        # What an earlier instance in the cluster explains counts against this one, unless
+        # this one stands beside it (a bolt touching the screw found first): it explains most
+        # of what that instance left, as of a cluster of its own, looks different (a green
+        # nut fits a green planer's corner that the planer's template view does not cover) and
+        # the two share no space. Not so a screw on the part of a saw its view does not cover
+        # (0.49 of what the saw left).
+        mine = None if rgb is None else rgb[explained].mean(axis=0) if explained.any() else None
+        beside = (
+            ctx.support is not None and mine is not None and coverage >= self.min_coverage
+            and all(c is not None and float(np.abs(mine - c).max()) > MAX_COLOUR_GAP for c in cluster.colours)
+            and all(
+                _inside_columns(moved, e, ctx.support, OVERLAP_MARGIN) <= MAX_OVERLAP
+                and _inside_columns(e, moved, ctx.support, OVERLAP_MARGIN) <= MAX_OVERLAP
+                for e in cluster.placed
+            )
+        )
+        local_share = _local_share(cluster, moved, 1.5 * tol, LOCAL_RADIUS * tpl.extent, not beside)
         if local_share < MIN_LOCAL_COVERAGE:
             return None
         # Template points the sensor should have seen (nothing in front of them) but did not:
@@ -460,19 +482,27 @@ class _Cluster:
     claimed: np.ndarray
     #: The cluster's index among the scene's clusters (-1: unknown).
     label: int = -1
+    #: The earlier instances' template points, placed in the scene.
+    placed: tuple[np.ndarray, ...] = ()
+    #: The mean colour of the points each earlier instance explains (None: no colour).
+    colours: tuple[np.ndarray | None, ...] = ()
 
 
-def _local_share(cluster: _Cluster, moved: np.ndarray, tol: float, radius: float) -> float:
+def _local_share(
+    cluster: _Cluster, moved: np.ndarray, tol: float, radius: float, claimed: bool = True
+) -> float:
     """Share of the cluster's points near an instance (`moved`) that it explains.
 
     Near: within `radius` of its centre, in a piece of which it explains at least a tenth
-    or explained by an earlier instance (what that instance left over is not an object).
+    or (with `claimed`) explained by an earlier instance (what that instance left over is not
+    an object).
     """
     d, _ = cKDTree(moved).query(cluster.pts, k=1, distance_upper_bound=tol)
     hit = np.isfinite(d)
     n_piece = np.bincount(cluster.pieces)
     touched = np.bincount(cluster.pieces[hit], minlength=len(n_piece)) >= 0.1 * n_piece
-    near = (touched[cluster.pieces] | cluster.claimed) & (np.linalg.norm(cluster.pts - moved.mean(axis=0), axis=1) < radius)
+    counted = touched[cluster.pieces] | cluster.claimed if claimed else touched[cluster.pieces] & ~cluster.claimed
+    near = counted & (np.linalg.norm(cluster.pts - moved.mean(axis=0), axis=1) < radius)
     return float(hit[near].mean()) if near.sum() >= 10 else 1.0
 
 

@@ -178,3 +178,37 @@ def test_more_look_alike_trials_of_the_full_protocol() -> None:
         result = TABLE1.run(specs[i])
         assert result["correct"] and not result["false_positives"], result
         assert len(result["found"]) == len(set(result["found"])), result
+
+
+def _desk_scene_detections(obj: str, seed: int) -> tuple[list[str], list[str]]:
+    """(names of the scene's bodies found, names of false detections) in a desk scene where
+    another part partly hides `obj` (perception.sim.scenes, 5-35 % hidden)."""
+    from domains.catalogue import load_catalogue
+    from perception.reproduce import _bodies_under, _templates
+    from perception.sim.scenes import make_scene
+
+    scene = make_scene(load_catalogue(), obj, "occlusion", seed=seed)
+    dets = Recognizer(_templates(), seed=0).find(scene.cloud)
+    under = _bodies_under(dets, scene.frame.cloud(), scene.frame.labels)
+    names = [p.name for p in scene.objects]
+    found = [names[b] for d, b in zip(dets, under, strict=True) if b >= 0 and names[b] == d.name]
+    false = [d.name for d, b in zip(dets, under, strict=True) if b < 0 or names[b] != d.name]
+    return found, false
+
+
+def test_a_part_touching_one_found_first_is_found_too() -> None:
+    # A screw standing against the bolt (one cluster): the bolt was found, the screw's local
+    # share counted the bolt's points against it (0.44 < 0.5) and it was lost.
+    found, false = _desk_scene_detections("screw", 0)
+    assert sorted(found) == ["bolt", "screw"] and not false
+
+
+@pytest.mark.slow
+def test_touching_parts_and_no_part_on_another_objects_leftovers() -> None:
+    found, false = _desk_scene_detections("bolt", 2)  # a bolt against a screw
+    assert sorted(found) == ["bolt", "screw"] and not false
+    # What a saw's / wood planer's template view does not cover stays no screw / nut of its
+    # own (with the touching rule alone, a screw at 0.49 and a nut at 0.57 coverage were).
+    for obj in ("saw", "wood-planer"):
+        found, false = _desk_scene_detections(obj, 2)
+        assert obj in found and not false, (obj, found, false)
