@@ -204,12 +204,16 @@ class Recognizer:
         """
         kept: list[tuple[Detection, np.ndarray]] = []
         for d in dets:
-            t = self._by_key[(d.name, d.template)]
-            pts = np.asarray(t.prep.fine.points) @ d.transform[:3, :3].T + d.transform[:3, 3]
+            pts = self._placed(d)
             if all(_inside_columns(pts, other, support, OVERLAP_MARGIN) <= MAX_OVERLAP
                    and _inside_columns(other, pts, support, OVERLAP_MARGIN) <= MAX_OVERLAP for _, other in kept):
                 kept.append((d, pts))
         return [d for d, _ in kept]
+
+    def _placed(self, d: Detection) -> np.ndarray:
+        """The detection's template points (its half-voxel copy) placed in the scene."""
+        t = self._by_key[(d.name, d.template)]
+        return np.asarray(t.prep.fine.points) @ d.transform[:3, :3].T + d.transform[:3, 3]
 
     # ------------------------------------------------------------------ per cluster
 
@@ -231,8 +235,7 @@ class Recognizer:
                 break
             det, explained = best
             found.append(det)
-            t = self._by_key[(det.name, det.template)]
-            placed.append(np.asarray(t.prep.fine.points) @ det.transform[:3, :3].T + det.transform[:3, 3])
+            placed.append(self._placed(det))
             colours.append(None if rgb is None else rgb[idx[explained]].mean(axis=0))
             remaining[idx[explained]] = False
         return found
