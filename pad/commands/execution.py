@@ -99,6 +99,8 @@ def execute_cmd(
 
     dom, prob = load_task(domain, problem)
     the_plan = read_plan(plan)
+    if not the_plan.steps:  # nothing would move, and "succeeded" would mislead
+        raise InputError(f"{plan}: the plan has no steps")
     for i, step in enumerate(the_plan.steps, start=1):
         if dom.action(step.name) is None:
             known = ", ".join(a.name for a in dom.actions)

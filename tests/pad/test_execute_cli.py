@@ -96,3 +96,9 @@ def test_executes_the_hammering_script_and_writes_a_report(tmp_path):
     report = json.loads(out.read_text())
     assert [s["step"] for s in report["steps"]][:1] == [1]
     assert (tmp_path / "j.npz").exists()
+
+
+def test_rejects_an_empty_plan(tmp_path):
+    r = _run(tmp_path, "; no steps\n")
+    assert r.exit_code == 2
+    assert "the plan has no steps" in r.output and "Traceback" not in r.output
