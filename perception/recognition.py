@@ -205,10 +205,28 @@ class Recognizer:
         kept: list[tuple[Detection, np.ndarray]] = []
         for d in dets:
             pts = self._placed(d)
-            if all(_inside_columns(pts, other, support, OVERLAP_MARGIN) <= MAX_OVERLAP
-                   and _inside_columns(other, pts, support, OVERLAP_MARGIN) <= MAX_OVERLAP for _, other in kept):
+            if all(_apart(pts, other, support) for _, other in kept):
                 kept.append((d, pts))
         return [d for d, _ in kept]
+
+    def _beside(
+        self, moved: np.ndarray, rgb: np.ndarray | None, explained: np.ndarray, coverage: float,
+        cluster: _Cluster, ctx: _Context,
+    ) -> bool:
+        """Whether an instance (`moved`, explaining `explained` of the cluster's remaining points)
+        stands beside the cluster's earlier instances rather than on their leftovers.
+
+        Beside (a bolt touching the screw found first): it explains most of what they left, as
+        of a cluster of its own, looks different (a green nut fits a green planer's corner
+        that the planer's template view does not cover) and shares no space with them. Not so
+        a screw on the part of a saw its view does not cover (0.49 of what the saw left).
+        """
+        if ctx.support is None or rgb is None or not explained.any() or coverage < self.min_coverage:
+            return False
+        mine = rgb[explained].mean(axis=0)
+        return all(
+            c is not None and float(np.abs(mine - c).max()) > MAX_COLOUR_GAP for c in cluster.colours
+        ) and all(_apart(moved, e, ctx.support) for e in cluster.placed)
 
     def _placed(self, d: Detection) -> np.ndarray:
         """The detection's template points (its half-voxel copy) placed in the scene."""
@@ -371,27 +389,13 @@ class Recognizer:
         if rmse > 0.75 * tol or not math.isfinite(rmse):
             return None
         # Around the instance, the scene must mostly be the instance: a small part's template
-        # also fits on a patch of a bigger object (a screw on a red block's face).
-        # The cluster's points count, those an earlier instance explains too (a fragment left
-        # over by that instance, a patch of a planer's side, is not a nut of its own); of the
-        # others only those in the gap-free pieces the instance lies on: not a block 2 cm away.
-        # What an earlier instance in the cluster explains counts against this one, unless
-        # this one stands beside it (a bolt touching the screw found first): it explains most
-        # of what that instance left, as of a cluster of its own, looks different (a green
-        # nut fits a green planer's corner that the planer's template view does not cover) and
-        # the two share no space. Not so a screw on the part of a saw its view does not cover
-        # (0.49 of what the saw left).
-        mine = None if rgb is None else rgb[explained].mean(axis=0) if explained.any() else None
-        beside = (
-            ctx.support is not None and mine is not None and coverage >= self.min_coverage
-            and all(c is not None and float(np.abs(mine - c).max()) > MAX_COLOUR_GAP for c in cluster.colours)
-            and all(
-                _inside_columns(moved, e, ctx.support, OVERLAP_MARGIN) <= MAX_OVERLAP
-                and _inside_columns(e, moved, ctx.support, OVERLAP_MARGIN) <= MAX_OVERLAP
-                for e in cluster.placed
-            )
-        )
-        local_share = _local_share(cluster, moved, 1.5 * tol, LOCAL_RADIUS * tpl.extent, not beside)
+        # also fits on a patch of a bigger object (a screw on a red block's face). Of the
+        # cluster's points only those in the gap-free pieces the instance lies on count (not a
+        # block 2 cm away), and those an earlier instance explains (a fragment left over by
+        # that instance, a patch of a planer's side, is not a nut of its own) unless this one
+        # stands beside that one (`_beside`).
+        claimed = bool(cluster.placed) and not self._beside(moved, rgb, explained, coverage, cluster, ctx)
+        local_share = _local_share(cluster, moved, 1.5 * tol, LOCAL_RADIUS * tpl.extent, claimed)
         if local_share < MIN_LOCAL_COVERAGE:
             return None
         # Template points the sensor should have seen (nothing in front of them) but did not:
@@ -456,6 +460,14 @@ def _inside_columns(
     return float(inside.mean())
 
 
+def _apart(a: np.ndarray, b: np.ndarray, support: tuple[np.ndarray, np.ndarray]) -> bool:
+    """Two placed templates share no space: at most MAX_OVERLAP of either inside the other's."""
+    return (
+        _inside_columns(a, b, support, OVERLAP_MARGIN) <= MAX_OVERLAP
+        and _inside_columns(b, a, support, OVERLAP_MARGIN) <= MAX_OVERLAP
+    )
+
+
 def _principal_alignments(src: np.ndarray, tgt: np.ndarray) -> list[np.ndarray]:
     """The 4 proper rotations (4x4) putting src's principal axes and centroid onto tgt's."""
     cs, ct = src.mean(0), tgt.mean(0)
@@ -504,7 +516,7 @@ def _local_share(
     hit = np.isfinite(d)
     n_piece = np.bincount(cluster.pieces)
     touched = np.bincount(cluster.pieces[hit], minlength=len(n_piece)) >= 0.1 * n_piece
-    counted = touched[cluster.pieces] | cluster.claimed if claimed else touched[cluster.pieces] & ~cluster.claimed
+    counted = (touched[cluster.pieces] | cluster.claimed) if claimed else (touched[cluster.pieces] & ~cluster.claimed)
     near = counted & (np.linalg.norm(cluster.pts - moved.mean(axis=0), axis=1) < radius)
     return float(hit[near].mean()) if near.sum() >= 10 else 1.0
 

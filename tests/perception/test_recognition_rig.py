@@ -184,7 +184,7 @@ def _desk_scene_detections(obj: str, seed: int) -> tuple[list[str], list[str]]:
     """(names of the scene's bodies found, names of false detections) in a desk scene where
     another part partly hides `obj` (perception.sim.scenes, 5-35 % hidden)."""
     from domains.catalogue import load_catalogue
-    from perception.reproduce import _bodies_under, _templates
+    from perception.reproduce import _bodies_under, _false_detections, _templates
     from perception.sim.scenes import make_scene
 
     scene = make_scene(load_catalogue(), obj, "occlusion", seed=seed)
@@ -192,7 +192,7 @@ def _desk_scene_detections(obj: str, seed: int) -> tuple[list[str], list[str]]:
     under = _bodies_under(dets, scene.frame.cloud(), scene.frame.labels)
     names = [p.name for p in scene.objects]
     found = [names[b] for d, b in zip(dets, under, strict=True) if b >= 0 and names[b] == d.name]
-    false = [d.name for d, b in zip(dets, under, strict=True) if b < 0 or names[b] != d.name]
+    false = _false_detections([d.name for d in dets], under, names)
     return found, false
 
 
