@@ -540,6 +540,45 @@ def _coarse_refiner(
     return refine
 
 
+#: The finishing refinement goes on to half the scale while both clouds get at least this many
+#: times more points from it: up to 4x on a surface, so the data resolve that scale (a dense
+#: scan registered at a voxel chosen for its features; a model sampled near the voxel stops).
+FINISH_GROWTH = 3.2
+#: ... for at most this many halvings (voxel/4, voxel/8): 0.2-1.2 mm on a real 1.2 m stereo
+#: scene at a 65-70 mm voxel, where the next one costs twice both together and gains nothing.
+FINISH_LEVELS = 2
+#: ... with at most this many source points per scale.
+FINISH_POINTS = 6000
+
+
+def _finish(src: Prepared, tgt: Prepared, t: np.ndarray, voxel: float) -> np.ndarray:
+    """The winner refined by point-to-plane ICP at voxel/4, voxel/8 while the full clouds are
+    that much finer than the fine stage's voxel/2: the registration voxel is chosen for the
+    features (1/30 of the diagonal) and would bound the accuracy of a dense scan by it.
+    Returns `t` itself (the same object) when nothing is refined or the refinement moved the
+    source by more than two voxels (out of the basin the registration found)."""
+    fine = np.asarray(src.fine.points)
+    n_src, n_tgt = len(fine), len(tgt.fine.points)
+    out, scale = t, voxel / 2.0
+    for _ in range(FINISH_LEVELS):
+        scale /= 2.0
+        s_down, t_down = voxel_down(src.full, scale), voxel_down(tgt.full, scale)
+        if len(s_down.points) < FINISH_GROWTH * n_src or len(t_down.points) < FINISH_GROWTH * n_tgt:
+            break
+        n_src, n_tgt = len(s_down.points), len(t_down.points)
+        t_down.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3.0 * scale, max_nn=30))
+        t_pts = np.asarray(t_down.points)
+        pts = subsample(np.asarray(s_down.points), FINISH_POINTS)
+        out = icp_point_to_plane(
+            pts, t_pts, np.asarray(t_down.normals), cKDTree(t_pts), out, 2.0 * scale, 30,
+            **_tolerance(pts, scale, FINE_TOL),
+        )
+    if out is t:
+        return t
+    angle, shift = _pose_gap(out, t, np.append(fine.mean(axis=0), 1.0))
+    return out if shift + angle * _reach(fine, voxel) <= 2.0 * voxel else t
+
+
 def _reach(pts: np.ndarray, voxel: float) -> float:
     """Largest distance (m) of a point from the centroid (at least a voxel)."""
     return max(float(np.linalg.norm(pts - pts.mean(axis=0), axis=1).max()), voxel)
@@ -612,6 +651,8 @@ def register_prepared(
     rest = sorted((s for s in scored if s[4] < top_q - 0.01), key=lambda s: -s[4])
     scored = ties + rest
     best = scored[0]
+    if (t_fin := _finish(src, tgt, best[0], voxel)) is not best[0]:
+        best = (t_fin, *evaluate(fine_src, fine_tree, t_fin, voxel), -1.0, best[4])
     cov = best[3] if best[3] >= 0 else _coverage(fine_tgt, fine_src_pts, best[0], voxel)
     alts: list[tuple[np.ndarray, float]] = []
     for t, fit, *_ in scored[1:]:

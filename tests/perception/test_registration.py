@@ -175,3 +175,49 @@ def test_registers_real_stereo_mug_onto_moved_copy(reference_dir) -> None:  # ty
     moved = np.hstack([_move(mug[:, :3], t), mug[:, 3:]])
     res = register(mug, moved, seed=0)
     assert np.abs(res.transform - t).max() < 2e-3 and res.confident
+
+
+def _mug_points(n: int = 60000) -> np.ndarray:
+    """A mug-sized cup with a handle and a foot on one side: dense, no symmetry."""
+    cup = o3d.geometry.TriangleMesh.create_cylinder(0.04, 0.1, resolution=60)
+    handle = o3d.geometry.TriangleMesh.create_box(0.04, 0.012, 0.06)
+    handle.translate((0.035, -0.006, -0.03))
+    foot = o3d.geometry.TriangleMesh.create_box(0.03, 0.03, 0.02)
+    foot.translate((-0.02, -0.055, -0.05))
+    return _sample(cup + handle + foot, n)
+
+
+def test_dense_clouds_are_aligned_finer_than_the_voxel() -> None:
+    """A dense scan registered at a coarse voxel is finished at finer scales: without it the
+    fine stage (voxel/2 = 7.5 mm here) leaves 0.2-0.3 mm and 0.2-0.4 deg."""
+    pts = _mug_points()
+    rng = np.random.default_rng(0)
+    view = pts[pts[:, 1] < 0.01]
+    view = view + rng.normal(0.0, 0.0005, view.shape)
+    for seed in (0, 2):
+        t = _pose(seed)
+        res = register(view, _move(pts, t), voxel=0.015, seed=0)
+        centre = view.mean(axis=0)
+        assert np.linalg.norm(_move(centre[None], res.transform) - _move(centre[None], t)) < 1e-4
+        cos = (np.trace(res.transform[:3, :3].T @ t[:3, :3]) - 1.0) / 2.0
+        assert np.degrees(np.arccos(min(1.0, cos))) < 0.15
+
+
+def test_registers_overlapping_real_stereo_scans(reference_dir) -> None:  # type: ignore[no-untyped-def]
+    """Two crops of the real stereo scene overlapping by 40 % of its points, one moved and
+    with 2 mm noise: within 1.5 mm and 0.3 deg (20-30 mm and 1-2 deg without the finish, at
+    the 65-70 mm voxel the scene's size gives)."""
+    from perception.io import as_points, read_cloud
+
+    pts, _ = as_points(read_cloud(reference_dir / "pointclouds" / "table_scene_mug_stereo_textured.pcd"))
+    x = pts[:, 0]
+    src = pts[x < np.quantile(x, 0.7)]
+    rest = pts[x > np.quantile(x, 0.3)]
+    for seed in (0, 1):
+        t = _pose(seed + 20)
+        rng = np.random.default_rng(seed)
+        res = register(src, _move(rest, t) + rng.normal(0.0, 0.002, rest.shape), seed=seed)
+        centre = src.mean(axis=0)
+        assert np.linalg.norm(_move(centre[None], res.transform) - _move(centre[None], t)) < 1.5e-3
+        cos = (np.trace(res.transform[:3, :3].T @ t[:3, :3]) - 1.0) / 2.0
+        assert np.degrees(np.arccos(min(1.0, cos))) < 0.3
