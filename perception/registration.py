@@ -127,7 +127,8 @@ def point_spacing(pts: np.ndarray, sample: int = 2000) -> float:
 
 
 def choose_voxel(source: np.ndarray, target: np.ndarray) -> float:
-    """A voxel size (m) from the data: 1/30 of the smaller cloud's diagonal, >= 1.5x spacing."""
+    """A voxel size (m) from the data: 1/30 of the smaller cloud's diagonal, >= 1.5x spacing,
+    made finer (down to the spacing rule) until both clouds occupy MIN_KEYPOINTS voxels."""
     diag = min(_diagonal(source), _diagonal(target))
     if diag <= 0:
         raise CloudError("cloud has no extent (all points coincide)")
@@ -136,10 +137,41 @@ def choose_voxel(source: np.ndarray, target: np.ndarray) -> float:
     # much cheaper than a tree of a 20,000-point model: when the bound already settles the
     # answer, the exact spacing is not needed (same value either way).
     bound = max(_spacing_bound(source), _spacing_bound(target))
+    spacing: list[float] = []  # the exact spacing, computed at most once
+
+    def exact() -> float:
+        if not spacing:
+            spacing.append(max(point_spacing(source), point_spacing(target)))
+        return spacing[0]
+
     if bound < diag / 4 and 1.5 * bound <= max(diag / 30.0, 1e-5):
-        return float(max(diag / 30.0, 1e-5))
-    spacing = max(point_spacing(source), point_spacing(target))
-    return float(max(diag / 30.0, 1.5 * spacing, 1e-5)) if spacing < diag / 4 else diag / 8.0
+        voxel = float(max(diag / 30.0, 1e-5))
+    else:
+        sp = exact()
+        voxel = float(max(diag / 30.0, 1.5 * sp, 1e-5)) if sp < diag / 4 else diag / 8.0
+    # Enough keypoints for the features: a scene (a table with a mug) or a thin part's view
+    # covers few voxels of its diagonal's 1/30 (a 1.2 m table at 70 mm: the mug 1.4 voxels).
+    # Voxels on a surface grow with 1/voxel^2; never below the spacing rule.
+    n = min(_occupied(source, voxel), _occupied(target, voxel))
+    if n >= MIN_KEYPOINTS:
+        return voxel
+    want = voxel * math.sqrt(n / MIN_KEYPOINTS)
+    floor = 1.5 * bound if 1.5 * bound <= want else 1.5 * exact()
+    return float(min(voxel, max(want, floor, 1e-5)))
+
+
+#: Fewest occupied voxels the smaller cloud should have at the chosen voxel.
+MIN_KEYPOINTS = 600
+
+
+def _occupied(pts: np.ndarray, voxel: float) -> int:
+    """Number of voxels of size `voxel` holding at least one of the points."""
+    keys = np.floor((pts - pts.min(axis=0)) / voxel).astype(np.int64)
+    dims = keys.max(axis=0) + 1
+    if float(dims[0]) * float(dims[1]) * float(dims[2]) >= 2.0**62:  # a far outlier: rows
+        return int(len(np.unique(keys, axis=0)))
+    # One integer per voxel: a 1-D unique is several times cheaper than unique rows.
+    return int(len(np.unique((keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2])))
 
 
 def _spacing_bound(pts: np.ndarray, sample: int = 2000) -> float:

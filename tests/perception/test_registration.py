@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import open3d as o3d
 import pytest
@@ -118,19 +120,38 @@ def test_partial_view_registration_is_repeatable_bit_for_bit() -> None:
 def test_choose_voxel_matches_the_exact_spacing_rule() -> None:
     """The cheap spacing bound must not change the voxel: dense (diagonal rule) and sparse
     (spacing rule) clouds, against the rule computed with the exact median spacing."""
-    from perception.registration import choose_voxel, point_spacing
+    from perception.registration import MIN_KEYPOINTS, choose_voxel, point_spacing
 
     def exact(a: np.ndarray, b: np.ndarray) -> float:
         diag = min(float(np.linalg.norm(np.ptp(x, axis=0))) for x in (a, b))
         sp = max(point_spacing(a), point_spacing(b))
-        return max(diag / 30.0, 1.5 * sp, 1e-5) if sp < diag / 4 else diag / 8.0
+        v = max(diag / 30.0, 1.5 * sp, 1e-5) if sp < diag / 4 else diag / 8.0
+        n = min(len(np.unique(np.floor((x - x.min(axis=0)) / v), axis=0)) for x in (a, b))
+        return v if n >= MIN_KEYPOINTS else min(v, max(v * math.sqrt(n / MIN_KEYPOINTS), 1.5 * sp, 1e-5))
 
     rng = np.random.default_rng(0)
     dense = _asym_points(20000)
     sparse = rng.random((400, 3)) * 0.1  # ~1 cm apart in a 10 cm cube
     lone = rng.random((12, 3))
-    for a, b in [(dense, dense[::3]), (sparse, dense), (dense, sparse), (lone, dense)]:
-        assert choose_voxel(a, b) == exact(a, b)
+    table = np.column_stack([rng.random((60000, 2)) * [1.2, 0.7], rng.normal(0, 1e-3, 60000)])
+    for a, b in [(dense, dense[::3]), (sparse, dense), (dense, sparse), (lone, dense), (table, table)]:
+        assert choose_voxel(a, b) == pytest.approx(exact(a, b), rel=1e-12)
+
+
+def test_choose_voxel_keeps_enough_keypoints_on_a_scene() -> None:
+    """A 1.2 m table with a mug-sized cylinder: 1/30 of the diagonal (46 mm) leaves ~400
+    voxels and the mug ~2 across; the voxel is made finer until the table has ~600."""
+    from perception.registration import MIN_KEYPOINTS, choose_voxel
+
+    rng = np.random.default_rng(1)
+    table = np.column_stack([rng.random((80000, 2)) * [1.2, 0.7], rng.normal(0, 1e-3, 80000)])
+    mug = _sample(o3d.geometry.TriangleMesh.create_cylinder(0.04, 0.1), 5000) + [0.6, 0.35, 0.05]
+    scene = np.vstack([table, mug])
+    diag = float(np.linalg.norm(np.ptp(scene, axis=0)))
+    v = choose_voxel(scene, scene)
+    assert v < 0.9 * diag / 30.0
+    occupied = len(np.unique(np.floor((scene - scene.min(axis=0)) / v), axis=0))
+    assert 0.8 * MIN_KEYPOINTS <= occupied <= 1.5 * MIN_KEYPOINTS
 
 
 def test_unrelated_clouds_are_not_confident() -> None:
