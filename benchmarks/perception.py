@@ -4,7 +4,10 @@ Same inputs, same run: catalogue objects rendered by the simulated Kinect on the
 (partial views, sensor noise) registered onto their full sampled model from a random pose.
 The tutorial pipeline is open3d's global registration example: voxel downsampling, FPFH,
 RANSAC on feature matching (100000 iterations, 0.999 confidence), point-to-plane ICP.
-Usage: .venv/bin/python benchmarks/perception.py [--trials N]
+Usage: .venv/bin/python benchmarks/perception.py [--trials N] [--recognition] [--scene FILE]
+
+--scene FILE: a real scan instead (PCD/PLY/...): pairs of its crops, split along x or y with 40 %
+or 60 % of the points shared, one moved to a random pose with 2 mm noise (1 cm, 2 deg).
 """
 
 from __future__ import annotations
@@ -96,7 +99,11 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=2, help="trials per object")
     ap.add_argument("--verbose", action="store_true", help="one line per registration")
     ap.add_argument("--recognition", action="store_true", help="also time recognition per scene")
+    ap.add_argument("--scene", type=Path, help="a real scan: register pairs of its crops instead")
     args = ap.parse_args()
+    if args.scene is not None:
+        scene(args.scene, args.trials)
+        return
     rows: dict[str, list[tuple[str, float, bool, float, float]]] = {"pad": [], "tutorial": []}
     for obj, k, view, target, t_true in registration_cases(args.trials):
         voxel = choose_voxel(view, target)
@@ -124,6 +131,45 @@ def main() -> None:
         print(f"  {obj}: {a} / {b}")
     if args.recognition:
         recognition(args.trials)
+
+
+def scene_cases(pts: np.ndarray, trials: int) -> list[tuple[str, int, np.ndarray, np.ndarray, np.ndarray]]:
+    """(split, trial, source crop, moved noisy target crop, true source->target) of one scan."""
+    cases = []
+    for axis in (0, 1):
+        for lo_q, hi_q in ((0.3, 0.7), (0.2, 0.8)):
+            for k in range(trials):
+                rng = np.random.default_rng(100 * axis + 10 * k + int(lo_q * 10))
+                t = np.eye(4)
+                t[:3, :3] = Rotation.random(random_state=int(rng.integers(10**9))).as_matrix()
+                t[:3, 3] = rng.uniform(-0.5, 0.5, 3)
+                a = pts[:, axis]
+                src, rest = pts[a < np.quantile(a, hi_q)], pts[a > np.quantile(a, lo_q)]
+                tgt = rest @ t[:3, :3].T + t[:3, 3] + rng.normal(0, 0.002, rest.shape)
+                cases.append((f"{'xy'[axis]} {hi_q - lo_q:.0%}", k, src, tgt, t))
+    return cases
+
+
+def scene(path: Path, trials: int) -> None:
+    """PAD and the tutorial (at PAD's voxel) on crop pairs of a real scan."""
+    from perception.io import as_points, read_cloud
+
+    pts, _ = as_points(read_cloud(path))
+    rows: dict[str, list[tuple[float, bool, float, float]]] = {"pad": [], "tutorial": []}
+    for split, k, src, tgt, t_true in scene_cases(pts, trials):
+        for name in ("pad", "tutorial"):
+            t0 = time.perf_counter()
+            t = register(src, tgt, seed=k).transform if name == "pad" else tutorial(src, tgt, choose_voxel(src, tgt), k)
+            dt = time.perf_counter() - t0
+            err_t, err_r = pose_error(t, t_true, src.mean(axis=0))
+            rows[name].append((dt, err_t < 0.01 and err_r < 2.0, err_t * 1000, err_r))
+            print(f"  {split} #{k} {name}: {dt:.2f} s, {err_t * 1000:.1f} mm, {err_r:.2f} deg")
+    print(f"\n| pipeline | crop pairs of {path.name} | success (1 cm, 2 deg) | median error of successes (mm) | mean time (s) |")
+    print("|---|---|---|---|---|")
+    for name, rs in rows.items():
+        good = [r[2] for r in rs if r[1]]
+        med = f"{np.median(good):.1f}" if good else "-"
+        print(f"| {name} | {len(rs)} | {len(good)}/{len(rs)} | {med} | {np.mean([r[0] for r in rs]):.2f} |")
 
 
 def recognition(trials: int) -> None:
