@@ -156,6 +156,7 @@ def choose_voxel(source: np.ndarray, target: np.ndarray) -> float:
     if n >= MIN_KEYPOINTS:
         return voxel
     want = voxel * math.sqrt(n / MIN_KEYPOINTS)
+    # The bound (>= the spacing) clearing `want` settles the floor without the exact spacing.
     floor = 1.5 * bound if 1.5 * bound <= want else 1.5 * exact()
     return float(min(voxel, max(want, floor, 1e-5)))
 
@@ -576,8 +577,9 @@ def _coarse_refiner(
 #: times more points from it: up to 4x on a surface, so the data resolve that scale (a dense
 #: scan registered at a voxel chosen for its features; a model sampled near the voxel stops).
 FINISH_GROWTH = 3.2
-#: ... for at most this many halvings (voxel/4, voxel/8): 0.2-1.2 mm on a real 1.2 m stereo
-#: scene at a 65-70 mm voxel, where the next one costs twice both together and gains nothing.
+#: ... for at most this many halvings (voxel/4, voxel/8): crops of a real 1.2 m stereo scene
+#: 20-70 mm -> 0.2-1.2 mm off at a 65-70 mm voxel (4.7-5.3 -> 0.9-1.2 mm at 37 mm); a third
+#: halving cost twice both together and gained nothing.
 FINISH_LEVELS = 2
 #: ... with at most this many source points per scale.
 FINISH_POINTS = 6000
