@@ -157,9 +157,10 @@ def scene(path: Path, trials: int) -> None:
     pts, _ = as_points(read_cloud(path))
     rows: dict[str, list[tuple[float, bool, float, float]]] = {"pad": [], "tutorial": []}
     for split, k, src, tgt, t_true in scene_cases(pts, trials):
+        voxel = choose_voxel(src, tgt)  # given to the tutorial, as in `main`; PAD chooses its own
         for name in ("pad", "tutorial"):
             t0 = time.perf_counter()
-            t = register(src, tgt, seed=k).transform if name == "pad" else tutorial(src, tgt, choose_voxel(src, tgt), k)
+            t = register(src, tgt, seed=k).transform if name == "pad" else tutorial(src, tgt, voxel, k)
             dt = time.perf_counter() - t0
             err_t, err_r = pose_error(t, t_true, src.mean(axis=0))
             rows[name].append((dt, err_t < 0.01 and err_r < 2.0, err_t * 1000, err_r))

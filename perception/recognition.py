@@ -29,6 +29,7 @@ from perception.registration import (
     evaluate,
     icp_point_to_plane,
     match_features,
+    occupied_voxels,
     point_spacing,
     prepare,
     sample_consensus,
@@ -600,14 +601,9 @@ def _object_voxel(views: list[np.ndarray]) -> float:
     """
     floor = max(1.5 * point_spacing(v) for v in views)
     voxel = max(_snap(max(object_voxel(v) for v in views)), floor)
-    while voxel / _VOXEL_STEP >= floor and min(_keypoints(v, voxel) for v in views) < MIN_KEYPOINTS:
+    while voxel / _VOXEL_STEP >= floor and min(occupied_voxels(v, voxel) for v in views) < MIN_KEYPOINTS:
         voxel /= _VOXEL_STEP
     return voxel
-
-
-def _keypoints(pts: np.ndarray, voxel: float) -> int:
-    """How many occupied voxels of size `voxel` (m) the points fill."""
-    return len(np.unique(np.floor(pts / voxel).astype(np.int64), axis=0))
 
 
 def _above_support(

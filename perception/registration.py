@@ -152,7 +152,8 @@ def choose_voxel(source: np.ndarray, target: np.ndarray) -> float:
     # Enough keypoints for the features: a scene (a table with a mug) or a thin part's view
     # covers few voxels of its diagonal's 1/30 (a 1.2 m table at 70 mm: the mug 1.4 voxels).
     # Voxels on a surface grow with 1/voxel^2; never below the spacing rule.
-    n = min(_occupied(source, voxel), _occupied(target, voxel))
+    # Cells anchored at each cloud's own corner.
+    n = min(occupied_voxels(x - x.min(axis=0), voxel) for x in (source, target))
     if n >= MIN_KEYPOINTS:
         return voxel
     want = voxel * math.sqrt(n / MIN_KEYPOINTS)
@@ -165,9 +166,10 @@ def choose_voxel(source: np.ndarray, target: np.ndarray) -> float:
 MIN_KEYPOINTS = 600
 
 
-def _occupied(pts: np.ndarray, voxel: float) -> int:
-    """Number of voxels of size `voxel` holding at least one of the points."""
-    keys = np.floor((pts - pts.min(axis=0)) / voxel).astype(np.int64)
+def occupied_voxels(pts: np.ndarray, voxel: float) -> int:
+    """How many cells floor(pts / voxel) the (N,3) points fill: the keypoints a voxel leaves."""
+    keys = np.floor(pts / voxel).astype(np.int64)
+    keys -= keys.min(axis=0)
     dims = keys.max(axis=0) + 1
     if float(dims[0]) * float(dims[1]) * float(dims[2]) >= 2.0**62:  # a far outlier: rows
         return int(len(np.unique(keys, axis=0)))
@@ -595,6 +597,10 @@ def _finish(src: Prepared, tgt: Prepared, t: np.ndarray, voxel: float) -> np.nda
     n_src, n_tgt = len(fine), len(tgt.fine.points)
     out, scale = t, voxel / 2.0
     for _ in range(FINISH_LEVELS):
+        # A downsampled cloud has at most the full cloud's points: most rig models stop here,
+        # before any downsampling.
+        if len(src.full.points) < FINISH_GROWTH * n_src or len(tgt.full.points) < FINISH_GROWTH * n_tgt:
+            break
         scale /= 2.0
         s_down, t_down = voxel_down(src.full, scale), voxel_down(tgt.full, scale)
         if len(s_down.points) < FINISH_GROWTH * n_src or len(t_down.points) < FINISH_GROWTH * n_tgt:

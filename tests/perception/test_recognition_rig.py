@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from perception.recognition import MIN_KEYPOINTS, Recognizer, _clusters, _keypoints, _object_voxel
+from perception.recognition import MIN_KEYPOINTS, Recognizer, _clusters, _object_voxel
+from perception.registration import occupied_voxels
 
 
 def test_clusters_closer_than_the_gap_are_joined() -> None:
@@ -61,7 +62,7 @@ def test_a_thin_sparse_object_gets_a_finer_voxel() -> None:
     strip = np.column_stack([rng.uniform(0, 0.2, 250), rng.uniform(0, 0.015, 250), np.zeros(250)])
     voxel = _object_voxel([strip])
     assert voxel < 0.2 / 25
-    assert _keypoints(strip, voxel) >= MIN_KEYPOINTS or _keypoints(strip, voxel * 1.2) < MIN_KEYPOINTS
+    assert occupied_voxels(strip, voxel) >= MIN_KEYPOINTS or occupied_voxels(strip, voxel * 1.2) < MIN_KEYPOINTS
 
 
 @pytest.fixture(scope="module")

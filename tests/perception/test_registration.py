@@ -50,6 +50,13 @@ def _move(pts: np.ndarray, t: np.ndarray) -> np.ndarray:
     return pts @ t[:3, :3].T + t[:3, 3]
 
 
+def _pose_errors(t_est: np.ndarray, t_true: np.ndarray, at: np.ndarray) -> tuple[float, float]:
+    """(distance in m between where the two poses put the point `at`, rotation gap in deg)."""
+    shift = np.linalg.norm(_move(at[None], t_est) - _move(at[None], t_true))
+    cos = (np.trace(t_est[:3, :3].T @ t_true[:3, :3]) - 1.0) / 2.0
+    return float(shift), float(np.degrees(np.arccos(min(1.0, cos))))
+
+
 def _head_error(pts: np.ndarray, t_est: np.ndarray, t_true: np.ndarray) -> float:
     head = pts[pts[:, 2] > 0.001].mean(axis=0)
     return float(np.linalg.norm(_move(head[None], t_est) - _move(head[None], t_true)))
@@ -218,10 +225,9 @@ def test_dense_clouds_are_aligned_finer_than_the_voxel() -> None:
     for seed in (0, 2):
         t = _pose(seed)
         res = register(view, _move(pts, t), voxel=0.015, seed=0)
-        centre = view.mean(axis=0)
-        assert np.linalg.norm(_move(centre[None], res.transform) - _move(centre[None], t)) < 1e-4
-        cos = (np.trace(res.transform[:3, :3].T @ t[:3, :3]) - 1.0) / 2.0
-        assert np.degrees(np.arccos(min(1.0, cos))) < 0.15
+        shift, angle = _pose_errors(res.transform, t, view.mean(axis=0))
+        assert shift < 1e-4
+        assert angle < 0.15
 
 
 def test_registers_overlapping_real_stereo_scans(reference_dir) -> None:  # type: ignore[no-untyped-def]
@@ -239,7 +245,6 @@ def test_registers_overlapping_real_stereo_scans(reference_dir) -> None:  # type
         t = _pose(seed + 20)
         rng = np.random.default_rng(seed)
         res = register(src, _move(rest, t) + rng.normal(0.0, 0.002, rest.shape), seed=seed)
-        centre = src.mean(axis=0)
-        assert np.linalg.norm(_move(centre[None], res.transform) - _move(centre[None], t)) < 1.5e-3
-        cos = (np.trace(res.transform[:3, :3].T @ t[:3, :3]) - 1.0) / 2.0
-        assert np.degrees(np.arccos(min(1.0, cos))) < 0.3
+        shift, angle = _pose_errors(res.transform, t, src.mean(axis=0))
+        assert shift < 1.5e-3
+        assert angle < 0.3
