@@ -23,6 +23,7 @@ from scipy import ndimage
 from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 
 from domains.errors import RecognitionError
+from perception.kdtree import KDTree
 from perception.registration import (
     Prepared,
     clean_pcd,
@@ -118,7 +119,7 @@ class _Template:
     prep: Prepared
     extent: float  # bounding-box diagonal (m)
     colour: np.ndarray | None  # mean rgb
-    tree: cKDTree = field(repr=False)
+    tree: KDTree = field(repr=False)
 
 
 class Recognizer:

@@ -21,6 +21,7 @@ from domains.errors import CloudError, RegistrationError
 from perception import features
 from perception.clouds import voxel_down
 from perception.io import as_points
+from perception.kdtree import KDTree, bounds, count_inliers, edge_filter, icp_kernel
 
 #: Fewest finite points a cloud must have to be registered.
 MIN_POINTS = 10
@@ -67,14 +68,14 @@ class Prepared:
 
     # The trees are built on first use: a registration's source needs neither.
     @functools.cached_property
-    def down_tree(self) -> cKDTree:
+    def down_tree(self) -> KDTree:
         """k-d tree of `down`'s points."""
-        return cKDTree(np.asarray(self.down.points))
+        return KDTree(np.asarray(self.down.points))
 
     @functools.cached_property
-    def fine_tree(self) -> cKDTree:
+    def fine_tree(self) -> KDTree:
         """k-d tree of `fine`'s points."""
-        return cKDTree(np.asarray(self.fine.points))
+        return KDTree(np.asarray(self.fine.points))
 
     @functools.cached_property
     def fine_normals(self) -> np.ndarray:
@@ -121,9 +122,7 @@ def clean_pcd(cloud: object, what: str = "cloud") -> o3d.geometry.PointCloud:
 
 def point_spacing(pts: np.ndarray, sample: int = 2000) -> float:
     """Median nearest-neighbour distance (m) of (a deterministic subsample of) the points."""
-    # An unbalanced tree builds ~3x faster and answers exact queries the same.
-    d, _ = cKDTree(pts, balanced_tree=False).query(subsample(pts, sample), k=2)
-    return float(np.median(d[:, 1]))
+    return float(np.median(KDTree(pts).nearest_other(_strided(len(pts), sample))))
 
 
 def choose_voxel(source: np.ndarray, target: np.ndarray) -> float:
@@ -181,12 +180,12 @@ def _spacing_bound(pts: np.ndarray, sample: int = 2000) -> float:
     """An upper bound of `point_spacing(pts, sample)`: the same sample's median spacing among
     themselves (equal to it when the cloud has at most `sample` points)."""
     sub = subsample(pts, sample)
-    d, _ = cKDTree(sub, balanced_tree=False).query(sub, k=2)
-    return float(np.median(d[:, 1]))
+    return float(np.median(KDTree(sub).nearest_other(np.arange(len(sub)))))
 
 
 def _diagonal(pts: np.ndarray) -> float:
-    return float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
+    lo, hi = bounds(np.ascontiguousarray(pts, dtype=np.float64))
+    return float(np.linalg.norm(hi - lo))
 
 
 # ----------------------------------------------------------------------------- preparation
@@ -274,7 +273,7 @@ def sample_consensus(
     """
     if len(corr) < 3:
         return []
-    ps, pt = src[corr[:, 0]], tgt[corr[:, 1]]
+    ps, pt = np.ascontiguousarray(src[corr[:, 0]]), np.ascontiguousarray(tgt[corr[:, 1]])
     pp = np.hstack([ps, pt])  # both ends of a correspondence in one row: one gather per edge
     hyps: list[tuple[np.ndarray, int]] = []
     best, done, needed = 0, 0, max_iter
@@ -282,12 +281,12 @@ def sample_consensus(
     while done < min(needed, max_iter):
         idx = rng.integers(0, len(corr), size=(batch, 3))
         done += batch
-        sel = _edge_filter(pp, idx, d2)
+        sel = edge_filter(pp, idx, d2)
         if len(sel) == 0:
             continue
         s = idx[sel]
         ts = kabsch_batch(ps[s], pt[s])
-        counts = _count_inliers(ts, ps, pt, dist)
+        counts = count_inliers(ts, ps, pt, dist)
         order = np.argsort(-counts, kind="stable")[:keep]
         hyps.extend((ts[i], int(counts[i])) for i in order)
         best = max(best, int(counts[order[0]]))
@@ -297,40 +296,6 @@ def sample_consensus(
             needed = int(math.ceil(math.log(1.0 - confidence) / denom)) if denom < 0 else max_iter
     hyps.sort(key=lambda h: -h[1])
     return _distinct(hyps, dist, keep)
-
-
-def _edge_filter(pp: np.ndarray, idx: np.ndarray, d2: float) -> np.ndarray:
-    """Rows of the (B,3) samples `idx` into the (K,6) correspondences `pp` (source xyz, target
-    xyz) whose edges have similar lengths at both ends (PCL's/ open3d's
-    CorrespondenceCheckerBasedOnEdgeLength, 0.9) and are longer than sqrt(d2) at the source.
-
-    Squared lengths, one edge at a time on the survivors: most samples fail the first.
-    """
-    sel: np.ndarray | None = None
-    for u, v in ((0, 1), (1, 2), (2, 0)):
-        iu, iv = (idx[:, u], idx[:, v]) if sel is None else (idx[sel, u], idx[sel, v])
-        e = pp[iu] - pp[iv]
-        e *= e
-        ea = e[:, 0] + e[:, 1] + e[:, 2]
-        eb = e[:, 3] + e[:, 4] + e[:, 5]
-        ok = (np.minimum(ea, eb) >= 0.81 * np.maximum(ea, eb)) & (ea > d2)
-        sel = np.flatnonzero(ok) if sel is None else sel[ok]
-    assert sel is not None
-    return sel
-
-
-def _count_inliers(ts: np.ndarray, ps: np.ndarray, pt: np.ndarray, dist: float) -> np.ndarray:
-    """Inlier correspondences per hypothesis, in chunks bounding memory to ~2M coordinates."""
-    step = max(1, 2_000_000 // max(1, 3 * len(ps)))
-    out = np.empty(len(ts), dtype=np.int64)
-    for i in range(0, len(ts), step):
-        t = ts[i : i + step]
-        # All rotations side by side: one (K,3) @ (3,3B) product instead of a batched einsum.
-        moved = (ps @ t[:, :3, :3].transpose(2, 0, 1).reshape(3, -1)).reshape(len(ps), len(t), 3)
-        moved += t[:, :3, 3]
-        moved -= pt[:, None, :]
-        out[i : i + step] = (np.einsum("kbi,kbi->kb", moved, moved) < dist * dist).sum(axis=0)
-    return out
 
 
 def _distinct(
@@ -369,14 +334,19 @@ def _fine_icp(src: Prepared, tgt: Prepared, init: np.ndarray, voxel: float) -> n
 
 def subsample(pts: np.ndarray, n: int) -> np.ndarray:
     """At most n points, evenly strided (deterministic)."""
-    return pts if len(pts) <= n else pts[np.linspace(0, len(pts) - 1, n).astype(int)]
+    return pts if len(pts) <= n else pts[_strided(len(pts), n)]
+
+
+def _strided(total: int, n: int) -> np.ndarray:
+    """The rows `subsample` keeps of `total`."""
+    return np.arange(total) if total <= n else np.linspace(0, total - 1, n).astype(int)
 
 
 def icp_point_to_plane(
     src: np.ndarray,
     tgt: np.ndarray,
     normals: np.ndarray,
-    tree: cKDTree,
+    tree: KDTree,
     init: np.ndarray,
     max_dist: float,
     iters: int,
@@ -384,49 +354,20 @@ def icp_point_to_plane(
     tol_t: float = 5e-6,
     tol_r: float = 5e-5,
 ) -> np.ndarray:
-    """Point-to-plane ICP (linearised, Low 2004) in numpy: bit-for-bit deterministic.
+    """Point-to-plane ICP (linearised, Low 2004), compiled: bit-for-bit deterministic.
 
     src (N,3), tgt (M,3) with unit normals (M,3), a k-d tree of tgt; returns the 4x4 pose.
     Stops after `iters` steps or once a step turns less than `tol_r` (rad) and shifts less
-    than `tol_t` (m).
+    than `tol_t` (m), or on a two-cycle. Linearised about the matched points' centroid: in
+    camera-frame clouds (far from the origin) the rotation and translation columns are
+    nearly collinear otherwise, and ICP diverged.
     """
-    t = np.array(init, dtype=np.float64)
-    n_tgt = len(tgt)
-    centre = np.append(src.mean(axis=0), 1.0)
-    older = prev = t
-    for _ in range(iters):
-        moved = src @ t[:3, :3].T
-        moved += t[:3, 3]
-        _, j = tree.query(moved, k=1, distance_upper_bound=max_dist)
-        m = j < n_tgt  # missing neighbours come back as index n_tgt
-        cnt = int(np.count_nonzero(m))
-        if cnt < 6:
-            break
-        jm = j[m]
-        p, q, n = moved[m], tgt[jm], normals[jm]
-        # Linearise about the matched points' centroid: far from the origin (camera-frame
-        # clouds) rotation and translation columns are nearly collinear otherwise.
-        c = p.mean(axis=0)
-        pc = p - c
-        a = np.empty((cnt, 6))
-        a[:, :3] = pc[:, _YZX] * n[:, _ZXY] - pc[:, _ZXY] * n[:, _YZX]  # cross(pc, n)
-        a[:, 3:] = n
-        b = _rowdot(q - p, n)
-        h = a.T @ a
-        # A little damping keeps steps bounded along directions the geometry does not fix.
-        h.flat[::7] += 1e-6 * (np.trace(h) / 6.0 + 1e-12)
-        x = np.linalg.solve(h, a.T @ b)
-        r = _rotvec(x[:3])
-        step = np.eye(4)
-        step[:3, :3] = r
-        step[:3, 3] = c - r @ c + x[3:]
-        older, prev, t = prev, t, step @ t
-        if math.sqrt(float(x[:3] @ x[:3])) < tol_r and math.sqrt(float(x[3:] @ x[3:])) < tol_t:
-            break
-        # A two-cycle (correspondences flipping between two sets) never meets the step test.
-        if _pose_gap(t, older, centre) < (tol_r, tol_t):
-            break
-    return t
+    f64 = np.float64
+    return icp_kernel(
+        np.ascontiguousarray(src, f64), np.ascontiguousarray(tgt, f64),
+        np.ascontiguousarray(normals, f64), *tree.arrays, np.array(init, dtype=f64),
+        float(max_dist), int(iters), float(tol_t), float(tol_r),
+    )
 
 
 def _pose_gap(a: np.ndarray, b: np.ndarray, centre: np.ndarray) -> tuple[float, float]:
@@ -436,24 +377,8 @@ def _pose_gap(a: np.ndarray, b: np.ndarray, centre: np.ndarray) -> tuple[float, 
     return math.acos(max(-1.0, min(1.0, cos))), math.sqrt(float(shift @ shift))
 
 
-_YZX, _ZXY = [1, 2, 0], [2, 0, 1]
-
-
-def _rowdot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    return np.einsum("ij,ij->i", x, y)
-
-
-def _rotvec(w: np.ndarray) -> np.ndarray:
-    theta = float(np.linalg.norm(w))
-    if theta < 1e-12:
-        return np.eye(3)
-    k = w / theta
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(theta) * kx + (1 - math.cos(theta)) * (kx @ kx)
-
-
 def evaluate(
-    src: o3d.geometry.PointCloud, tgt_tree: cKDTree, transform: np.ndarray, dist: float
+    src: o3d.geometry.PointCloud, tgt_tree: KDTree, transform: np.ndarray, dist: float
 ) -> tuple[float, float]:
     """(fitness, inlier rmse in m) of `src` moved by `transform` against a target k-d tree."""
     pts = np.asarray(src.points) @ transform[:3, :3].T + transform[:3, 3]
@@ -502,7 +427,7 @@ RANKS = ("source", "both")
 def _coverage(tgt_pts: np.ndarray, src_pts: np.ndarray, t: np.ndarray, dist: float) -> float:
     """Share of target points with a moved source point within `dist`."""
     moved = src_pts @ t[:3, :3].T + t[:3, 3]
-    d, _ = cKDTree(moved, balanced_tree=False).query(tgt_pts, k=1, distance_upper_bound=dist)
+    d, _ = KDTree(moved).query(tgt_pts, distance_upper_bound=dist)
     return float(np.isfinite(d).mean())
 
 
@@ -521,14 +446,14 @@ def _principal_flips(pts: np.ndarray) -> list[np.ndarray]:
 
 
 def _chamfer(
-    src: np.ndarray, tgt: np.ndarray, tgt_tree: cKDTree, t: np.ndarray, tau: float
+    src: np.ndarray, tgt: np.ndarray, tgt_tree: KDTree, t: np.ndarray, tau: float
 ) -> float:
     """Mean truncated squared distance source->target plus target->source (m^2)."""
     moved = src @ t[:3, :3].T + t[:3, 3]
     # Bounded queries (inf beyond tau, truncated to tau below) give the same sums, and prune
-    # most of the search; an unbalanced tree builds faster and answers the same.
-    d1, _ = tgt_tree.query(moved, k=1, distance_upper_bound=tau)
-    d2, _ = cKDTree(moved, balanced_tree=False).query(tgt, k=1, distance_upper_bound=tau)
+    # most of the search.
+    d1, _ = tgt_tree.query(moved, distance_upper_bound=tau)
+    d2, _ = KDTree(moved).query(tgt, distance_upper_bound=tau)
     return float(np.mean(np.minimum(d1, tau) ** 2) + np.mean(np.minimum(d2, tau) ** 2))
 
 
@@ -610,7 +535,7 @@ def _finish(src: Prepared, tgt: Prepared, t: np.ndarray, voxel: float) -> np.nda
         t_pts = np.asarray(t_down.points)
         pts = subsample(np.asarray(s_down.points), FINISH_POINTS)
         out = icp_point_to_plane(
-            pts, t_pts, np.asarray(t_down.normals), cKDTree(t_pts), out, 2.0 * scale, 30,
+            pts, t_pts, np.asarray(t_down.normals), KDTree(t_pts), out, 2.0 * scale, 30,
             **_tolerance(pts, scale, FINE_TOL),
         )
     if out is t:

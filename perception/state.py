@@ -18,6 +18,7 @@ from scipy.spatial import cKDTree
 from domains.catalogue import Symmetry
 from domains.errors import CloudError, InputError
 from domains.state import AssemblyState
+from perception.kdtree import KDTree
 from perception.registration import (
     Prepared,
     Registration,
@@ -422,7 +423,7 @@ def _refine_about_axis(
 
 
 def _two_sided_cost(
-    patch: np.ndarray, m_pts: np.ndarray, m_nrm: np.ndarray, tree: cKDTree, voxel: float
+    patch: np.ndarray, m_pts: np.ndarray, m_nrm: np.ndarray, tree: KDTree, voxel: float
 ) -> float:
     """Lower is better: minus the geometric mean of the patch share explained by the model and
     the share of the model (near the patch) explained by the patch, within one voxel.
@@ -440,7 +441,7 @@ def _two_sided_cost(
 
 
 def _icp(
-    src: np.ndarray, tgt: np.ndarray, normals: np.ndarray, tree: cKDTree, init: np.ndarray,
+    src: np.ndarray, tgt: np.ndarray, normals: np.ndarray, tree: KDTree, init: np.ndarray,
     max_dist: float, iters: int, axis: np.ndarray | None, turn_weight: float = 0.0,
 ) -> np.ndarray:
     """Point-to-plane ICP of `src` onto `tgt`; with `axis`, rotation only about that direction."""
