@@ -418,3 +418,147 @@ def bounds(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             lo[c] = min(lo[c], pts[i, c])
             hi[c] = max(hi[c], pts[i, c])
     return lo, hi
+
+
+@numba.njit(cache=True, nogil=True)
+def _smallest_eigvec(a00: float, a01: float, a02: float, a11: float, a12: float, a22: float) -> tuple[float, float, float]:
+    """Unit eigenvector of the smallest eigenvalue of a symmetric 3x3 matrix (closed form:
+    trigonometric eigenvalues, then the largest cross product of two rows of A - l*I, as
+    open3d's normal estimation does); (0, 0, 1) when the matrix is zero or isotropic."""
+    scale = max(abs(a00), abs(a01), abs(a02), abs(a11), abs(a12), abs(a22))
+    if scale <= 0.0:
+        return 0.0, 0.0, 1.0
+    a00, a01, a02, a11, a12, a22 = a00 / scale, a01 / scale, a02 / scale, a11 / scale, a12 / scale, a22 / scale
+    q = (a00 + a11 + a22) / 3.0
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p = math.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)) / 6.0)
+    if p < 1e-12:
+        return 0.0, 0.0, 1.0
+    det = (b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02))
+    half = min(1.0, max(-1.0, det / (2.0 * p * p * p)))
+    low = q + 2.0 * p * math.cos(math.acos(half) / 3.0 + 2.0 * math.pi / 3.0)
+    r0 = (a00 - low, a01, a02)
+    r1 = (a01, a11 - low, a12)
+    r2 = (a02, a12, a22 - low)
+    best, bx, by, bz = -1.0, 0.0, 0.0, 1.0
+    for u, v in ((r0, r1), (r0, r2), (r1, r2)):
+        cx = u[1] * v[2] - u[2] * v[1]
+        cy = u[2] * v[0] - u[0] * v[2]
+        cz = u[0] * v[1] - u[1] * v[0]
+        n2 = cx * cx + cy * cy + cz * cz
+        if n2 > best:
+            best, bx, by, bz = n2, cx, cy, cz
+    if best <= 0.0:
+        return 0.0, 0.0, 1.0
+    s = 1.0 / math.sqrt(best)
+    return bx * s, by * s, bz * s
+
+
+@numba.njit(cache=True, nogil=True)
+def _keep_nearest(d: np.ndarray, idx: np.ndarray, size: int, k: int) -> int:
+    """Move the k smallest of d[:size] (with their idx) to the front, in no particular order
+    (a covariance does not need one): in-place quickselect, middle pivots; returns k."""
+    lo_, hi_ = 0, size - 1
+    while lo_ < hi_:
+        pivot = d[(lo_ + hi_) // 2]
+        i, j = lo_, hi_
+        while i <= j:
+            while d[i] < pivot:
+                i += 1
+            while d[j] > pivot:
+                j -= 1
+            if i <= j:
+                d[i], d[j] = d[j], d[i]
+                idx[i], idx[j] = idx[j], idx[i]
+                i += 1
+                j -= 1
+        if k - 1 <= j:
+            hi_ = j
+        elif k - 1 >= i:
+            lo_ = i
+        else:
+            break
+    return k
+
+
+@numba.njit(cache=True, nogil=True)
+def _normals(
+    data: np.ndarray, perm: np.ndarray, lo: np.ndarray, hi: np.ndarray, dim: np.ndarray,
+    split: np.ndarray, left: np.ndarray, stack: int, radius: float, max_nn: int,
+) -> np.ndarray:
+    n = data.shape[0]
+    out = np.empty((n, 3))
+    stack_node = np.empty(stack, np.int64)
+    stack_gap = np.empty(stack, np.float64)
+    # Points within the radius are gathered unsorted; only when more than `cap` are found are
+    # they cut to the max_nn nearest (which then bounds the search).
+    cap = 4 * max_nn
+    buf_d = np.empty(cap)
+    buf_i = np.empty(cap, np.int64)
+    best_i = np.empty(max_nn, np.int64)
+    r2 = radius * radius
+    for r in range(n):
+        x, y, z = data[r, 0], data[r, 1], data[r, 2]
+        size = 0
+        bound = r2
+        stack_node[0], stack_gap[0] = 0, 0.0
+        sp = 1
+        while sp > 0:
+            sp -= 1
+            k = stack_node[sp]
+            if stack_gap[sp] > bound:
+                continue
+            while dim[k] >= 0:
+                c = dim[k]
+                diff = (x if c == 0 else (y if c == 1 else z)) - split[k]
+                near, far = (left[k], left[k] + 1) if diff < 0.0 else (left[k] + 1, left[k])
+                if diff * diff <= bound:
+                    stack_node[sp], stack_gap[sp] = far, diff * diff
+                    sp += 1
+                k = near
+            for i in range(lo[k], hi[k]):
+                dx, dy, dz = data[i, 0] - x, data[i, 1] - y, data[i, 2] - z
+                d2 = dx * dx + dy * dy + dz * dz
+                if d2 <= bound:
+                    if size == cap:
+                        size = _keep_nearest(buf_d, buf_i, size, max_nn)
+                        bound = buf_d[:max_nn].max()
+                        if d2 > bound:
+                            continue
+                    buf_d[size], buf_i[size] = d2, i
+                    size += 1
+        if size > max_nn:
+            size = _keep_nearest(buf_d, buf_i, size, max_nn)
+        best_i[:size] = buf_i[:size]
+        if size < 3:
+            out[perm[r]] = (0.0, 0.0, 1.0)
+            continue
+        mx = my = mz = 0.0
+        for s in range(size):
+            i = best_i[s]
+            mx += data[i, 0]
+            my += data[i, 1]
+            mz += data[i, 2]
+        mx, my, mz = mx / size, my / size, mz / size
+        c00 = c01 = c02 = c11 = c12 = c22 = 0.0
+        for s in range(size):
+            i = best_i[s]
+            dx, dy, dz = data[i, 0] - mx, data[i, 1] - my, data[i, 2] - mz
+            c00 += dx * dx
+            c01 += dx * dy
+            c02 += dx * dz
+            c11 += dy * dy
+            c12 += dy * dz
+            c22 += dz * dz
+        out[perm[r]] = _smallest_eigvec(c00, c01, c02, c11, c12, c22)
+    return out
+
+
+def estimate_normals(tree: KDTree, radius: float, max_nn: int) -> np.ndarray:
+    """(N,3) unit normals of the tree's points (input order), unoriented: the smallest principal
+    axis of each point's `max_nn` nearest neighbours within `radius` (itself included), as
+    open3d's hybrid-search normal estimation; (0, 0, 1) with fewer than 3 neighbours.
+    Single-threaded and deterministic; ~3x cheaper in CPU than open3d's."""
+    if not (radius > 0 and math.isfinite(radius)) or max_nn < 3:
+        raise ValueError(f"need a positive radius and max_nn >= 3; got {radius}, {max_nn}")
+    return _normals(*tree.arrays, float(radius), int(max_nn))

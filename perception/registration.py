@@ -15,13 +15,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import open3d as o3d
-from scipy.spatial import cKDTree
 
 from domains.errors import CloudError, RegistrationError
 from perception import features
 from perception.clouds import voxel_down
+from perception.descriptor_match import nearest_descriptors
 from perception.io import as_points
-from perception.kdtree import KDTree, bounds, count_inliers, edge_filter, icp_kernel
+from perception.kdtree import (
+    KDTree,
+    bounds,
+    count_inliers,
+    edge_filter,
+    estimate_normals,
+    icp_kernel,
+)
 
 #: Fewest finite points a cloud must have to be registered.
 MIN_POINTS = 10
@@ -81,11 +88,9 @@ class Prepared:
     def fine_normals(self) -> np.ndarray:
         """(N,3) unit normals of `fine`, oriented outward; computed on first use (only an ICP
         target needs them, and normal estimation is a large share of `prepare`)."""
-        pcd = o3d.geometry.PointCloud(self.fine.points)
         # A radius (not 10 neighbours) so normals average over the sensor noise.
-        pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=1.5 * self.voxel, max_nn=40))
-        _orient_outward(pcd)
-        return np.asarray(pcd.normals)
+        normals = estimate_normals(self.fine_tree, 1.5 * self.voxel, 40)
+        return _outward(np.asarray(self.fine.points), normals)
 
 
 # ----------------------------------------------------------------------------- cloud input
@@ -209,11 +214,14 @@ def prepare(
 
 def _orient_outward(pcd: o3d.geometry.PointCloud) -> None:
     """Point normals away from the centroid: consistent signs make FPFH comparable."""
-    pts = np.asarray(pcd.points)
-    n = np.asarray(pcd.normals)
-    flip = np.einsum("ij,ij->i", n, pts - pts.mean(axis=0)) < 0
-    n[flip] *= -1.0
-    pcd.normals = o3d.utility.Vector3dVector(n)
+    pcd.normals = o3d.utility.Vector3dVector(_outward(np.asarray(pcd.points), np.array(pcd.normals)))
+
+
+def _outward(pts: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """`normals` (modified in place and returned) flipped to point away from the centroid."""
+    flip = np.einsum("ij,ij->i", normals, pts - pts.mean(axis=0)) < 0
+    normals[flip] *= -1.0
+    return normals
 
 
 # ----------------------------------------------------------------------------- consensus
@@ -227,9 +235,7 @@ def match_features(src_f: np.ndarray, tgt_f: np.ndarray, k_small: int = 3) -> np
     """
     k_s = k_small if len(src_f) * 2 < len(tgt_f) else 1
     k_t = k_small if len(tgt_f) * 2 < len(src_f) else 1
-    _, s2t = cKDTree(tgt_f).query(src_f, k=k_s)
-    _, t2s = cKDTree(src_f).query(tgt_f, k=k_t)
-    s2t, t2s = s2t.reshape(len(src_f), -1), t2s.reshape(len(tgt_f), -1)
+    s2t, t2s = nearest_descriptors(src_f, tgt_f, k_s, k_t)
     # Pairs as one integer key each: a 1-D unique, ~5x cheaper than unique rows (same order).
     m = len(tgt_f)
     keys = np.unique(np.concatenate([
@@ -531,11 +537,11 @@ def _finish(src: Prepared, tgt: Prepared, t: np.ndarray, voxel: float) -> np.nda
         if len(s_down.points) < FINISH_GROWTH * n_src or len(t_down.points) < FINISH_GROWTH * n_tgt:
             break
         n_src, n_tgt = len(s_down.points), len(t_down.points)
-        t_down.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3.0 * scale, max_nn=30))
         t_pts = np.asarray(t_down.points)
+        t_tree = KDTree(t_pts)
         pts = subsample(np.asarray(s_down.points), FINISH_POINTS)
         out = icp_point_to_plane(
-            pts, t_pts, np.asarray(t_down.normals), KDTree(t_pts), out, 2.0 * scale, 30,
+            pts, t_pts, estimate_normals(t_tree, 3.0 * scale, 30), t_tree, out, 2.0 * scale, 30,
             **_tolerance(pts, scale, FINE_TOL),
         )
     if out is t:

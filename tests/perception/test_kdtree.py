@@ -1,13 +1,15 @@
-"""The compiled k-d tree and kernels answer as scipy / plain numpy do."""
+"""The compiled k-d tree and kernels answer as scipy / open3d / plain numpy do."""
 
 from __future__ import annotations
 
 import numpy as np
+import open3d as o3d
 import pytest
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-from perception.kdtree import KDTree, bounds, count_inliers, edge_filter
+from perception.descriptor_match import nearest_descriptors
+from perception.kdtree import KDTree, bounds, count_inliers, edge_filter, estimate_normals
 from perception.registration import icp_point_to_plane
 
 
@@ -79,8 +81,6 @@ def test_icp_recovers_a_small_motion_repeatably() -> None:
     g = np.linspace(-0.1, 0.1, 60)
     x, y = np.meshgrid(g, g)
     tgt = np.stack([x.ravel(), y.ravel(), 0.01 * np.sin(40 * x.ravel()) * np.cos(30 * y.ravel())], axis=1)
-    import open3d as o3d
-
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(tgt))
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(12))
     truth = np.eye(4)
@@ -92,3 +92,43 @@ def test_icp_recovers_a_small_motion_repeatably() -> None:
     t2 = icp_point_to_plane(src, tgt, np.asarray(pcd.normals), tree, np.eye(4), 0.02, 60)
     assert np.array_equal(t1, t2)
     assert np.abs(t1 - truth).max() < 1e-4
+
+
+def test_normals_match_open3d() -> None:
+    # A wavy sheet and a sphere: curved surfaces, 8,000 points, some points with > 40
+    # neighbours in the radius (the max_nn cut) and a few isolated points (< 3 neighbours).
+    rng = np.random.default_rng(4)
+    uv = rng.uniform(-0.1, 0.1, size=(5000, 2))
+    sheet = np.column_stack([uv, 0.01 * np.sin(30 * uv[:, 0]) * np.cos(20 * uv[:, 1])])
+    ball = rng.normal(size=(3000, 3))
+    ball = 0.05 * ball / np.linalg.norm(ball, axis=1, keepdims=True) + [0.3, 0, 0]
+    pts = np.vstack([sheet, ball, [[2.0, 2.0, 2.0], [-2.0, 0.0, 0.0]]])
+    ours = estimate_normals(KDTree(pts), 0.012, 40)
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=0.012, max_nn=40))
+    ref = np.asarray(pcd.normals)
+    cos = np.abs(np.einsum("ij,ij->i", ours, ref))  # the sign is free (unoriented)
+    assert np.allclose(np.linalg.norm(ours, axis=1), 1.0)
+    assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 0.01
+    assert np.array_equal(ours[-2:], [[0, 0, 1], [0, 0, 1]])  # isolated: open3d's default
+    assert np.array_equal(ours, estimate_normals(KDTree(pts), 0.012, 40))  # repeatable
+    with pytest.raises(ValueError):
+        estimate_normals(KDTree(pts), 0.0, 40)
+
+
+def test_nearest_descriptors_match_scipy() -> None:
+    # FPFH-like: non-negative 33-bin histograms with large norms (cancellation in |a|^2+|b|^2-2ab).
+    rng = np.random.default_rng(5)
+    a = rng.gamma(1.0, 30.0, size=(400, 33))
+    b = np.vstack([rng.gamma(1.0, 30.0, size=(900, 33)), a[:50] + 1e-9])  # near-duplicates
+    for k_a, k_b in ((1, 1), (3, 1), (1, 3)):
+        ab, ba = nearest_descriptors(a, b, k_a, k_b)
+        assert ab.shape == (400, k_a) and ba.shape == (950, k_b)
+        assert np.array_equal(ab, cKDTree(b).query(a, k=k_a)[1].reshape(400, -1))
+        assert np.array_equal(ba, cKDTree(a).query(b, k=k_b)[1].reshape(950, -1))
+    ab, ba = nearest_descriptors(a[:2], b, 1, 5)  # k capped at the other set's size
+    assert ba.shape == (950, 2)
+    with pytest.raises(ValueError):
+        nearest_descriptors(a, b[:, :5])
+    with pytest.raises(ValueError):
+        nearest_descriptors(a[:0], b)
