@@ -562,3 +562,22 @@ def estimate_normals(tree: KDTree, radius: float, max_nn: int) -> np.ndarray:
     if not (radius > 0 and math.isfinite(radius)) or max_nn < 3:
         raise ValueError(f"need a positive radius and max_nn >= 3; got {radius}, {max_nn}")
     return _normals(*tree.arrays, float(radius), int(max_nn))
+
+
+@numba.njit(cache=True, nogil=True)
+def voxel_cells(pts: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
+    """((N,3) int64 cells floor(pts / voxel) shifted to start at 0, (3,) their extents + 1)."""
+    n = pts.shape[0]
+    keys = np.empty((n, 3), np.int64)
+    lo = np.full(3, np.iinfo(np.int64).max)
+    hi = np.full(3, np.iinfo(np.int64).min)
+    for i in range(n):
+        for c in range(3):
+            k = np.int64(math.floor(pts[i, c] / voxel))
+            keys[i, c] = k
+            lo[c] = min(lo[c], k)
+            hi[c] = max(hi[c], k)
+    for i in range(n):
+        for c in range(3):
+            keys[i, c] -= lo[c]
+    return keys, hi - lo + 1

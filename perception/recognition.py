@@ -91,7 +91,7 @@ MAX_COLOUR_GAP = 0.12
 
 #: Changes whenever the recogniser's decisions on the same input may change; caches of its
 #: outcomes (the learning tables' object evidence) are keyed by it.
-VERSION = "6"
+VERSION = "7"
 
 @dataclass(frozen=True)
 class Detection:

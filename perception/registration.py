@@ -28,6 +28,7 @@ from perception.kdtree import (
     edge_filter,
     estimate_normals,
     icp_kernel,
+    voxel_cells,
 )
 
 #: Fewest finite points a cloud must have to be registered.
@@ -157,7 +158,7 @@ def choose_voxel(source: np.ndarray, target: np.ndarray) -> float:
     # covers few voxels of its diagonal's 1/30 (a 1.2 m table at 70 mm: the mug 1.4 voxels).
     # Voxels on a surface grow with 1/voxel^2; never below the spacing rule.
     # Cells anchored at each cloud's own corner.
-    n = min(occupied_voxels(x - x.min(axis=0), voxel) for x in (source, target))
+    n = min(occupied_voxels(x - bounds(np.ascontiguousarray(x, dtype=np.float64))[0], voxel) for x in (source, target))
     if n >= MIN_KEYPOINTS:
         return voxel
     want = voxel * math.sqrt(n / MIN_KEYPOINTS)
@@ -172,9 +173,7 @@ MIN_KEYPOINTS = 600
 
 def occupied_voxels(pts: np.ndarray, voxel: float) -> int:
     """How many cells floor(pts / voxel) the (N,3) points fill: the keypoints a voxel leaves."""
-    keys = np.floor(pts / voxel).astype(np.int64)
-    keys -= keys.min(axis=0)
-    dims = keys.max(axis=0) + 1
+    keys, dims = voxel_cells(np.ascontiguousarray(pts, dtype=np.float64), voxel)
     if float(dims[0]) * float(dims[1]) * float(dims[2]) >= 2.0**62:  # a far outlier: rows
         return int(len(np.unique(keys, axis=0)))
     # One integer per voxel: a 1-D unique is several times cheaper than unique rows.
@@ -204,17 +203,14 @@ def prepare(
     if len(down.points) < 3:
         raise CloudError(f"cloud has fewer than 3 points at voxel {voxel * 1000:.2f} mm")
     down.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
-    _orient_outward(down)
+    # open3d's normals here, not the compiled ones (equal to 1e-5 deg): FPFH bins are that
+    # sensitive, so the consensus samples differ and single outcomes change, in both directions.
+    down.normals = o3d.utility.Vector3dVector(_outward(np.asarray(down.points), np.array(down.normals)))
     feats = features.get(descriptor)(down, 5.0 * voxel)
     full = cloud
     # Fine copy at half the voxel (or the cloud itself when it is small): fine ICP, scoring.
     fine = voxel_down(cloud, voxel / 2.0) if len(cloud.points) > 4 * len(down.points) else o3d.geometry.PointCloud(cloud)
     return Prepared(down=down, feats=feats, full=full, voxel=voxel, fine=fine)
-
-
-def _orient_outward(pcd: o3d.geometry.PointCloud) -> None:
-    """Point normals away from the centroid: consistent signs make FPFH comparable."""
-    pcd.normals = o3d.utility.Vector3dVector(_outward(np.asarray(pcd.points), np.array(pcd.normals)))
 
 
 def _outward(pts: np.ndarray, normals: np.ndarray) -> np.ndarray:
