@@ -1,0 +1,26 @@
+"""The repository's own text files hold no unresolved merge-conflict markers."""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+SKIP = {".venv", ".git", "__pycache__", "node_modules", ".mypy_cache", ".ruff_cache", ".pytest_cache"}
+SUFFIXES = {".py", ".md", ".toml", ".pddl", ".txt", ".cfg", ".yml", ".yaml", ".html", ".sh"}
+MARKER = re.compile(r"^(<{7}|>{7})( |$)|^={7}$", re.MULTILINE)
+
+
+def test_no_conflict_markers() -> None:
+    bad = []
+    for folder, dirs, files in os.walk(ROOT):
+        dirs[:] = [d for d in dirs if d not in SKIP and not d.startswith("pad-")]  # pad-* : run outputs
+        for name in files:
+            path = Path(folder, name)
+            if path.suffix not in SUFFIXES:
+                continue
+            text = path.read_text(encoding="utf-8", errors="replace")
+            if m := MARKER.search(text):
+                bad.append(f"{path.relative_to(ROOT)}:{text.count(chr(10), 0, m.start()) + 1}")
+    assert not bad, f"merge-conflict markers in {bad}"
