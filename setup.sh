@@ -42,3 +42,6 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ] || [ constraints.txt -nt
   find .venv -path '*val*' -type f \( -name Validate -o -name Parser \) -exec chmod +x {} + 2>/dev/null || true
   touch "$stamp"
 fi
+# Compile the numba kernels now (~20 s once; a second run only loads numba's cache), so the
+# first registration of `pad demo` or of each test worker does not pay for it.
+.venv/bin/python -m perception.compiled

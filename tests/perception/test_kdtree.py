@@ -132,3 +132,9 @@ def test_nearest_descriptors_match_scipy() -> None:
         nearest_descriptors(a, b[:, :5])
     with pytest.raises(ValueError):
         nearest_descriptors(a[:0], b)
+
+
+def test_warm_up_calls_every_kernel() -> None:
+    from perception import compiled
+
+    compiled.warm_up()  # what setup.sh runs; a kernel whose signature changed fails here

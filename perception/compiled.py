@@ -1,0 +1,42 @@
+"""Compile (or load from numba's cache) every compiled kernel once, e.g. at install time.
+
+The first call of a numba kernel after an install compiles it (~20 s in all here); `setup.sh`
+runs `python -m perception.compiled` so that cost falls on the set-up, not on the first
+registration of a demo or of each test worker.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from perception.descriptor_match import nearest_descriptors
+from perception.kdtree import (
+    KDTree,
+    bounds,
+    count_inliers,
+    edge_filter,
+    estimate_normals,
+    icp_kernel,
+    voxel_cells,
+)
+
+
+def warm_up() -> None:
+    """Call each kernel once on a tiny input (the same signatures as in use: float64/int64)."""
+    rng = np.random.default_rng(0)
+    pts = rng.normal(size=(64, 3))
+    tree = KDTree(pts)
+    tree.query(pts[:4])
+    tree.query(pts[:4], distance_upper_bound=0.5)
+    tree.nearest_other(np.arange(4))
+    normals = estimate_normals(tree, 1.0, 10)
+    icp_kernel(pts, pts, normals, *tree.arrays, np.eye(4), 0.5, 2, 1e-6, 1e-6)
+    count_inliers(np.eye(4)[None].repeat(2, axis=0), pts, pts, 0.1)
+    edge_filter(np.hstack([pts, pts]), rng.integers(0, 64, size=(5, 3)), 0.01)
+    bounds(pts)
+    voxel_cells(pts, 0.5)
+    nearest_descriptors(rng.random((8, 33)), rng.random((20, 33)), 3, 1)
+
+
+if __name__ == "__main__":
+    warm_up()
