@@ -1,4 +1,5 @@
-"""A compiled 3-D k-d tree and the point-to-plane ICP loop that runs on it.
+"""A compiled 3-D k-d tree and the registration kernels that run on it: point-to-plane ICP,
+normal estimation, the sample consensus's edge filter and inlier counts, voxel cells.
 
 ICP dominated registration (60 % of a call): each step was ~25 small numpy operations around
 one scipy query, so Python overhead cost as much as the search. Here the whole loop, search
