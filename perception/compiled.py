@@ -30,7 +30,7 @@ def warm_up() -> None:
     tree.query(pts[:4], distance_upper_bound=0.5)
     tree.nearest_other(np.arange(4))
     normals = estimate_normals(tree, 1.0, 10)
-    icp_kernel(pts, pts, normals, *tree.arrays, np.eye(4), 0.5, 2, 1e-6, 1e-6)
+    icp_kernel(pts, pts, normals, np.ones(64, np.bool_), 0.0, 30, *tree.arrays, np.eye(4), 0.5, 2, 1e-6, 1e-6)
     count_inliers(np.eye(4)[None].repeat(2, axis=0), pts, pts, 0.1)
     edge_filter(np.hstack([pts, pts]), rng.integers(0, 64, size=(5, 3)), 0.01)
     bounds(pts)

@@ -229,12 +229,21 @@ def _pose_gap(a: np.ndarray, b: np.ndarray, centre: np.ndarray) -> tuple[float, 
 
 @numba.njit(cache=True, nogil=True)
 def icp_kernel(
-    src: np.ndarray, tgt: np.ndarray, normals: np.ndarray,
+    src: np.ndarray, tgt: np.ndarray, normals: np.ndarray, known: np.ndarray,
+    normal_radius: float, normal_nn: int,
     data: np.ndarray, perm: np.ndarray, lo: np.ndarray, hi: np.ndarray, dim: np.ndarray,
     split: np.ndarray, left: np.ndarray, stack: int,
     init: np.ndarray, max_dist: float, iters: int, tol_t: float, tol_r: float,
 ) -> np.ndarray:
-    """Point-to-plane ICP, linearised about the matched points' centroid (see registration)."""
+    """Point-to-plane ICP, linearised about the matched points' centroid (see registration).
+
+    normals[j] is read only where known[j]; a target point matched without a known normal
+    gets it here (as `estimate_normals` with normal_radius, normal_nn would give it), so a
+    large target pays only for the points the source reaches.
+    """
+    buf_d = np.empty(4 * max(normal_nn, 1))
+    buf_i = np.empty(4 * max(normal_nn, 1), np.int64)
+    nr2 = normal_radius * normal_radius
     t = init.copy()
     n = src.shape[0]
     centre = np.ones(4)
@@ -265,6 +274,11 @@ def icp_kernel(
                 guess[i] = j
                 moved[cnt, 0], moved[cnt, 1], moved[cnt, 2] = px, py, pz
                 match[cnt] = perm[j]
+                if not known[perm[j]]:
+                    normals[perm[j]] = _normal_at(
+                        data, lo, hi, dim, split, left, j, nr2, normal_nn, stack_node, stack_gap, buf_d, buf_i
+                    )
+                    known[perm[j]] = True
                 cnt += 1
                 cx += px
                 cy += py
@@ -483,75 +497,83 @@ def _keep_nearest(d: np.ndarray, idx: np.ndarray, size: int, k: int) -> int:
 
 
 @numba.njit(cache=True, nogil=True)
+def _normal_at(
+    data: np.ndarray, lo: np.ndarray, hi: np.ndarray, dim: np.ndarray, split: np.ndarray,
+    left: np.ndarray, r: int, r2: float, max_nn: int, stack_node: np.ndarray,
+    stack_gap: np.ndarray, buf_d: np.ndarray, buf_i: np.ndarray,
+) -> tuple[float, float, float]:
+    """Unoriented normal of data row r from its max_nn nearest within sqrt(r2) (buffers: the
+    search stacks and two of 4 * max_nn entries)."""
+    cap = buf_d.shape[0]
+    x, y, z = data[r, 0], data[r, 1], data[r, 2]
+    # Points within the radius are gathered unsorted; only when more than `cap` are found are
+    # they cut to the max_nn nearest (which then bounds the search).
+    size = 0
+    bound = r2
+    stack_node[0], stack_gap[0] = 0, 0.0
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        k = stack_node[sp]
+        if stack_gap[sp] > bound:
+            continue
+        while dim[k] >= 0:
+            c = dim[k]
+            diff = (x if c == 0 else (y if c == 1 else z)) - split[k]
+            near, far = (left[k], left[k] + 1) if diff < 0.0 else (left[k] + 1, left[k])
+            if diff * diff <= bound:
+                stack_node[sp], stack_gap[sp] = far, diff * diff
+                sp += 1
+            k = near
+        for i in range(lo[k], hi[k]):
+            dx, dy, dz = data[i, 0] - x, data[i, 1] - y, data[i, 2] - z
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 <= bound:
+                if size == cap:
+                    size = _keep_nearest(buf_d, buf_i, size, max_nn)
+                    bound = buf_d[:max_nn].max()
+                    if d2 > bound:
+                        continue
+                buf_d[size], buf_i[size] = d2, i
+                size += 1
+    if size > max_nn:
+        size = _keep_nearest(buf_d, buf_i, size, max_nn)
+    if size < 3:
+        return 0.0, 0.0, 1.0
+    mx = my = mz = 0.0
+    for s in range(size):
+        i = buf_i[s]
+        mx += data[i, 0]
+        my += data[i, 1]
+        mz += data[i, 2]
+    mx, my, mz = mx / size, my / size, mz / size
+    c00 = c01 = c02 = c11 = c12 = c22 = 0.0
+    for s in range(size):
+        i = buf_i[s]
+        dx, dy, dz = data[i, 0] - mx, data[i, 1] - my, data[i, 2] - mz
+        c00 += dx * dx
+        c01 += dx * dy
+        c02 += dx * dz
+        c11 += dy * dy
+        c12 += dy * dz
+        c22 += dz * dz
+    return _smallest_eigvec(c00, c01, c02, c11, c12, c22)
+
+
+@numba.njit(cache=True, nogil=True)
 def _normals(
     data: np.ndarray, perm: np.ndarray, lo: np.ndarray, hi: np.ndarray, dim: np.ndarray,
     split: np.ndarray, left: np.ndarray, stack: int, radius: float, max_nn: int,
 ) -> np.ndarray:
-    n = data.shape[0]
-    out = np.empty((n, 3))
+    out = np.empty((data.shape[0], 3))
     stack_node = np.empty(stack, np.int64)
     stack_gap = np.empty(stack, np.float64)
-    # Points within the radius are gathered unsorted; only when more than `cap` are found are
-    # they cut to the max_nn nearest (which then bounds the search).
-    cap = 4 * max_nn
-    buf_d = np.empty(cap)
-    buf_i = np.empty(cap, np.int64)
-    best_i = np.empty(max_nn, np.int64)
-    r2 = radius * radius
-    for r in range(n):
-        x, y, z = data[r, 0], data[r, 1], data[r, 2]
-        size = 0
-        bound = r2
-        stack_node[0], stack_gap[0] = 0, 0.0
-        sp = 1
-        while sp > 0:
-            sp -= 1
-            k = stack_node[sp]
-            if stack_gap[sp] > bound:
-                continue
-            while dim[k] >= 0:
-                c = dim[k]
-                diff = (x if c == 0 else (y if c == 1 else z)) - split[k]
-                near, far = (left[k], left[k] + 1) if diff < 0.0 else (left[k] + 1, left[k])
-                if diff * diff <= bound:
-                    stack_node[sp], stack_gap[sp] = far, diff * diff
-                    sp += 1
-                k = near
-            for i in range(lo[k], hi[k]):
-                dx, dy, dz = data[i, 0] - x, data[i, 1] - y, data[i, 2] - z
-                d2 = dx * dx + dy * dy + dz * dz
-                if d2 <= bound:
-                    if size == cap:
-                        size = _keep_nearest(buf_d, buf_i, size, max_nn)
-                        bound = buf_d[:max_nn].max()
-                        if d2 > bound:
-                            continue
-                    buf_d[size], buf_i[size] = d2, i
-                    size += 1
-        if size > max_nn:
-            size = _keep_nearest(buf_d, buf_i, size, max_nn)
-        best_i[:size] = buf_i[:size]
-        if size < 3:
-            out[perm[r]] = (0.0, 0.0, 1.0)
-            continue
-        mx = my = mz = 0.0
-        for s in range(size):
-            i = best_i[s]
-            mx += data[i, 0]
-            my += data[i, 1]
-            mz += data[i, 2]
-        mx, my, mz = mx / size, my / size, mz / size
-        c00 = c01 = c02 = c11 = c12 = c22 = 0.0
-        for s in range(size):
-            i = best_i[s]
-            dx, dy, dz = data[i, 0] - mx, data[i, 1] - my, data[i, 2] - mz
-            c00 += dx * dx
-            c01 += dx * dy
-            c02 += dx * dz
-            c11 += dy * dy
-            c12 += dy * dz
-            c22 += dz * dz
-        out[perm[r]] = _smallest_eigvec(c00, c01, c02, c11, c12, c22)
+    buf_d = np.empty(4 * max_nn)
+    buf_i = np.empty(4 * max_nn, np.int64)
+    for r in range(data.shape[0]):
+        out[perm[r]] = _normal_at(
+            data, lo, hi, dim, split, left, r, radius * radius, max_nn, stack_node, stack_gap, buf_d, buf_i
+        )
     return out
 
 

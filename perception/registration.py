@@ -12,6 +12,7 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypedDict
 
 import numpy as np
 import open3d as o3d
@@ -347,7 +348,7 @@ def _strided(total: int, n: int) -> np.ndarray:
 def icp_point_to_plane(
     src: np.ndarray,
     tgt: np.ndarray,
-    normals: np.ndarray,
+    normals: np.ndarray | None,
     tree: KDTree,
     init: np.ndarray,
     max_dist: float,
@@ -355,20 +356,30 @@ def icp_point_to_plane(
     *,
     tol_t: float = 5e-6,
     tol_r: float = 5e-5,
+    normal_radius: float = 0.0,
+    normal_nn: int = 30,
 ) -> np.ndarray:
     """Point-to-plane ICP (linearised, Low 2004), compiled: bit-for-bit deterministic.
 
     src (N,3), tgt (M,3) with unit normals (M,3), a k-d tree of tgt; returns the 4x4 pose.
+    normals=None: each target point's normal is estimated when first matched, from its
+    `normal_nn` nearest within `normal_radius` (as `kdtree.estimate_normals`, unoriented).
     Stops after `iters` steps or once a step turns less than `tol_r` (rad) and shifts less
     than `tol_t` (m), or on a two-cycle. Linearised about the matched points' centroid: in
     camera-frame clouds (far from the origin) the rotation and translation columns are
     nearly collinear otherwise, and ICP diverged.
     """
     f64 = np.float64
+    tgt = np.ascontiguousarray(tgt, f64)
+    if normals is None:
+        if not normal_radius > 0:
+            raise ValueError("normals=None needs a positive normal_radius")
+        nrm, known = np.zeros_like(tgt), np.zeros(len(tgt), np.bool_)
+    else:
+        nrm, known = np.ascontiguousarray(normals, f64), np.ones(len(tgt), np.bool_)
     return icp_kernel(
-        np.ascontiguousarray(src, f64), np.ascontiguousarray(tgt, f64),
-        np.ascontiguousarray(normals, f64), *tree.arrays, np.array(init, dtype=f64),
-        float(max_dist), int(iters), float(tol_t), float(tol_r),
+        np.ascontiguousarray(src, f64), tgt, nrm, known, float(normal_radius), int(normal_nn),
+        *tree.arrays, np.array(init, dtype=f64), float(max_dist), int(iters), float(tol_t), float(tol_r),
     )
 
 
@@ -536,9 +547,10 @@ def _finish(src: Prepared, tgt: Prepared, t: np.ndarray, voxel: float) -> np.nda
         t_pts = np.asarray(t_down.points)
         t_tree = KDTree(t_pts)
         pts = subsample(np.asarray(s_down.points), FINISH_POINTS)
+        # Normals only where the source reaches (a dense scene's crop: 1/10 of its points).
         out = icp_point_to_plane(
-            pts, t_pts, estimate_normals(t_tree, 3.0 * scale, 30), t_tree, out, 2.0 * scale, 30,
-            **_tolerance(pts, scale, FINE_TOL),
+            pts, t_pts, None, t_tree, out, 2.0 * scale, 30, **_tolerance(pts, scale, FINE_TOL),
+            normal_radius=3.0 * scale, normal_nn=30,
         )
     if out is t:
         return t
@@ -551,7 +563,12 @@ def _reach(pts: np.ndarray, voxel: float) -> float:
     return max(float(np.linalg.norm(pts - pts.mean(axis=0), axis=1).max()), voxel)
 
 
-def _tolerance(pts: np.ndarray, voxel: float, share: float) -> dict[str, float]:
+class _Tolerance(TypedDict):
+    tol_t: float
+    tol_r: float
+
+
+def _tolerance(pts: np.ndarray, voxel: float, share: float) -> _Tolerance:
     """ICP stopping tolerances under which a step moves no point of `pts` by more than
     about `share` of a voxel."""
     return {"tol_t": share * voxel, "tol_r": share * voxel / _reach(pts, voxel)}

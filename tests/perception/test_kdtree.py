@@ -92,6 +92,13 @@ def test_icp_recovers_a_small_motion_repeatably() -> None:
     t2 = icp_point_to_plane(src, tgt, np.asarray(pcd.normals), tree, np.eye(4), 0.02, 60)
     assert np.array_equal(t1, t2)
     assert np.abs(t1 - truth).max() < 1e-4
+    # Normals estimated on first match (normals=None) give the pose eager normals give.
+    eager = icp_point_to_plane(src, tgt, estimate_normals(tree, 0.012, 30), tree, np.eye(4), 0.02, 60)
+    lazy = icp_point_to_plane(src, tgt, None, tree, np.eye(4), 0.02, 60, normal_radius=0.012, normal_nn=30)
+    assert np.array_equal(eager, lazy)
+    assert np.abs(lazy - truth).max() < 1e-4
+    with pytest.raises(ValueError):
+        icp_point_to_plane(src, tgt, None, tree, np.eye(4), 0.02, 60)
 
 
 def test_normals_match_open3d() -> None:
