@@ -577,6 +577,19 @@ def _normals(
     return out
 
 
+class LazyNormals:
+    """Normals of a tree's points estimated by ICP when it first matches a point (as
+    `estimate_normals` gives them, unoriented: point-to-plane ICP does not see the sign, its
+    normal equations are the same to the bit). Shared by the ICP runs on one target."""
+
+    def __init__(self, n: int, radius: float, max_nn: int) -> None:
+        if not (radius > 0 and math.isfinite(radius)) or max_nn < 3:
+            raise ValueError(f"need a positive radius and max_nn >= 3; got {radius}, {max_nn}")
+        self.radius, self.max_nn = float(radius), int(max_nn)
+        self.normals = np.zeros((n, 3))
+        self.known = np.zeros(n, np.bool_)
+
+
 def estimate_normals(tree: KDTree, radius: float, max_nn: int) -> np.ndarray:
     """(N,3) unit normals of the tree's points (input order), unoriented: the smallest principal
     axis of each point's `max_nn` nearest neighbours within `radius` (itself included), as

@@ -24,6 +24,7 @@ from perception.descriptor_match import nearest_descriptors
 from perception.io import as_points
 from perception.kdtree import (
     KDTree,
+    LazyNormals,
     bounds,
     count_inliers,
     edge_filter,
@@ -85,6 +86,11 @@ class Prepared:
     def fine_tree(self) -> KDTree:
         """k-d tree of `fine`'s points."""
         return KDTree(np.asarray(self.fine.points))
+
+    @functools.cached_property
+    def fine_lazy_normals(self) -> LazyNormals:
+        """`fine_normals` as fine ICP needs them: only where a source reaches, unoriented."""
+        return LazyNormals(len(self.fine.points), 1.5 * self.voxel, 40)
 
     @functools.cached_property
     def fine_normals(self) -> np.ndarray:
@@ -331,8 +337,8 @@ def _fine_icp(src: Prepared, tgt: Prepared, init: np.ndarray, voxel: float) -> n
     tgt_pts, tree, t = np.asarray(tgt.fine.points), tgt.fine_tree, init
     if 2 * FINE_PRE_POINTS < len(pts):
         sub = subsample(pts, FINE_PRE_POINTS)
-        t = icp_point_to_plane(sub, tgt_pts, tgt.fine_normals, tree, t, 1.0 * voxel, 30, **kw)
-    return icp_point_to_plane(pts, tgt_pts, tgt.fine_normals, tree, t, 1.0 * voxel, 30, **kw)
+        t = icp_point_to_plane(sub, tgt_pts, tgt.fine_lazy_normals, tree, t, 1.0 * voxel, 30, **kw)
+    return icp_point_to_plane(pts, tgt_pts, tgt.fine_lazy_normals, tree, t, 1.0 * voxel, 30, **kw)
 
 
 def subsample(pts: np.ndarray, n: int) -> np.ndarray:
@@ -348,7 +354,7 @@ def _strided(total: int, n: int) -> np.ndarray:
 def icp_point_to_plane(
     src: np.ndarray,
     tgt: np.ndarray,
-    normals: np.ndarray | None,
+    normals: np.ndarray | LazyNormals,
     tree: KDTree,
     init: np.ndarray,
     max_dist: float,
@@ -356,14 +362,11 @@ def icp_point_to_plane(
     *,
     tol_t: float = 5e-6,
     tol_r: float = 5e-5,
-    normal_radius: float = 0.0,
-    normal_nn: int = 30,
 ) -> np.ndarray:
     """Point-to-plane ICP (linearised, Low 2004), compiled: bit-for-bit deterministic.
 
-    src (N,3), tgt (M,3) with unit normals (M,3), a k-d tree of tgt; returns the 4x4 pose.
-    normals=None: each target point's normal is estimated when first matched, from its
-    `normal_nn` nearest within `normal_radius` (as `kdtree.estimate_normals`, unoriented).
+    src (N,3), tgt (M,3) with unit normals (M,3) (or a `LazyNormals` of tgt: each normal
+    estimated when first matched), a k-d tree of tgt; returns the 4x4 pose.
     Stops after `iters` steps or once a step turns less than `tol_r` (rad) and shifts less
     than `tol_t` (m), or on a two-cycle. Linearised about the matched points' centroid: in
     camera-frame clouds (far from the origin) the rotation and translation columns are
@@ -371,14 +374,14 @@ def icp_point_to_plane(
     """
     f64 = np.float64
     tgt = np.ascontiguousarray(tgt, f64)
-    if normals is None:
-        if not normal_radius > 0:
-            raise ValueError("normals=None needs a positive normal_radius")
-        nrm, known = np.zeros_like(tgt), np.zeros(len(tgt), np.bool_)
+    if isinstance(normals, LazyNormals):
+        if len(normals.known) != len(tgt):
+            raise ValueError(f"LazyNormals of {len(normals.known)} points for a target of {len(tgt)}")
+        nrm, known, radius, nn = normals.normals, normals.known, normals.radius, normals.max_nn
     else:
-        nrm, known = np.ascontiguousarray(normals, f64), np.ones(len(tgt), np.bool_)
+        nrm, known, radius, nn = np.ascontiguousarray(normals, f64), np.ones(len(tgt), np.bool_), 0.0, 3
     return icp_kernel(
-        np.ascontiguousarray(src, f64), tgt, nrm, known, float(normal_radius), int(normal_nn),
+        np.ascontiguousarray(src, f64), tgt, nrm, known, radius, nn,
         *tree.arrays, np.array(init, dtype=f64), float(max_dist), int(iters), float(tol_t), float(tol_r),
     )
 
@@ -549,8 +552,8 @@ def _finish(src: Prepared, tgt: Prepared, t: np.ndarray, voxel: float) -> np.nda
         pts = subsample(np.asarray(s_down.points), FINISH_POINTS)
         # Normals only where the source reaches (a dense scene's crop: 1/10 of its points).
         out = icp_point_to_plane(
-            pts, t_pts, None, t_tree, out, 2.0 * scale, 30, **_tolerance(pts, scale, FINE_TOL),
-            normal_radius=3.0 * scale, normal_nn=30,
+            pts, t_pts, LazyNormals(len(t_pts), 3.0 * scale, 30), t_tree, out, 2.0 * scale, 30,
+            **_tolerance(pts, scale, FINE_TOL),
         )
     if out is t:
         return t

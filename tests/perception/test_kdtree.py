@@ -9,7 +9,14 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from perception.descriptor_match import nearest_descriptors
-from perception.kdtree import KDTree, bounds, count_inliers, edge_filter, estimate_normals
+from perception.kdtree import (
+    KDTree,
+    LazyNormals,
+    bounds,
+    count_inliers,
+    edge_filter,
+    estimate_normals,
+)
 from perception.registration import icp_point_to_plane
 
 
@@ -94,11 +101,18 @@ def test_icp_recovers_a_small_motion_repeatably() -> None:
     assert np.abs(t1 - truth).max() < 1e-4
     # Normals estimated on first match (normals=None) give the pose eager normals give.
     eager = icp_point_to_plane(src, tgt, estimate_normals(tree, 0.012, 30), tree, np.eye(4), 0.02, 60)
-    lazy = icp_point_to_plane(src, tgt, None, tree, np.eye(4), 0.02, 60, normal_radius=0.012, normal_nn=30)
-    assert np.array_equal(eager, lazy)
-    assert np.abs(lazy - truth).max() < 1e-4
+    lazy = LazyNormals(len(tgt), 0.012, 30)
+    assert np.array_equal(eager, icp_point_to_plane(src, tgt, lazy, tree, np.eye(4), 0.02, 60))
+    half = src[src[:, 0] < 0]  # a partial view: only the points it reaches get a normal
+    lazy_half = LazyNormals(len(tgt), 0.012, 30)
+    t_half = icp_point_to_plane(half, tgt, lazy_half, tree, np.eye(4), 0.02, 60)
+    assert np.array_equal(t_half, icp_point_to_plane(half, tgt, estimate_normals(tree, 0.012, 30), tree, np.eye(4), 0.02, 60))
+    assert 0 < lazy_half.known.sum() < 0.6 * len(tgt)
+    # Normals flipped (as oriented normals are) give the same pose to the bit.
+    flipped = estimate_normals(tree, 0.012, 30) * np.where(np.arange(len(tgt)) % 3 == 0, -1.0, 1.0)[:, None]
+    assert np.array_equal(eager, icp_point_to_plane(src, tgt, flipped, tree, np.eye(4), 0.02, 60))
     with pytest.raises(ValueError):
-        icp_point_to_plane(src, tgt, None, tree, np.eye(4), 0.02, 60)
+        icp_point_to_plane(src, tgt, LazyNormals(5, 0.012, 30), tree, np.eye(4), 0.02, 60)
 
 
 def test_normals_match_open3d() -> None:
