@@ -76,9 +76,10 @@ def _build(pts: np.ndarray, leaf_size: int) -> tuple[np.ndarray, ...]:
 def _nearest(
     data: np.ndarray, lo: np.ndarray, hi: np.ndarray, dim: np.ndarray, split: np.ndarray,
     left: np.ndarray, x: float, y: float, z: float, bound2: float, start: int,
-    stack_node: np.ndarray, stack_gap: np.ndarray,
+    stack_node: np.ndarray, stack_gap: np.ndarray, skip: int = -1,
 ) -> tuple[float, int]:
-    """(squared distance, row in `data`) of the nearest point closer than sqrt(bound2); -1 if none.
+    """(squared distance, row in `data`) of the nearest point closer than sqrt(bound2), other
+    than row `skip`; -1 if none.
 
     `start` (a row, or -1) is a guess, e.g. the previous ICP step's match: its distance bounds
     the search from the outset, which prunes most of it; the answer is the same.
@@ -111,7 +112,7 @@ def _nearest(
         for i in range(lo[k], hi[k]):
             dx, dy, dz = data[i, 0] - x, data[i, 1] - y, data[i, 2] - z
             d2 = dx * dx + dy * dy + dz * dz
-            if d2 < best:
+            if d2 < best and i != skip:
                 best, best_i = d2, i
     return best, best_i
 
@@ -398,28 +399,11 @@ def _query_other(
     out = np.full(rows.shape[0], np.inf)
     for r in range(rows.shape[0]):
         own = where[rows[r]]
-        x, y, z = data[own, 0], data[own, 1], data[own, 2]
-        best = np.inf
-        stack_node[0], stack_gap[0] = 0, 0.0
-        sp = 1
-        while sp > 0:  # _nearest, skipping the point itself
-            sp -= 1
-            k = stack_node[sp]
-            if stack_gap[sp] >= best:
-                continue
-            while dim[k] >= 0:
-                c = dim[k]
-                diff = (x if c == 0 else (y if c == 1 else z)) - split[k]
-                near, far = (left[k], left[k] + 1) if diff < 0.0 else (left[k] + 1, left[k])
-                if diff * diff < best:
-                    stack_node[sp], stack_gap[sp] = far, diff * diff
-                    sp += 1
-                k = near
-            for i in range(lo[k], hi[k]):
-                if i != own:
-                    dx, dy, dz = data[i, 0] - x, data[i, 1] - y, data[i, 2] - z
-                    best = min(best, dx * dx + dy * dy + dz * dz)
-        out[r] = math.sqrt(best)
+        d2, _ = _nearest(
+            data, lo, hi, dim, split, left, data[own, 0], data[own, 1], data[own, 2], np.inf, -1,
+            stack_node, stack_gap, own,
+        )
+        out[r] = math.sqrt(d2)
     return out
 
 
