@@ -17,6 +17,7 @@ from perception.kdtree import (
     edge_filter,
     estimate_normals,
     icp_kernel,
+    pose_gap,
     voxel_cells,
 )
 
@@ -34,6 +35,7 @@ def warm_up() -> None:
     count_inliers(np.eye(4)[None].repeat(2, axis=0), pts, pts, 0.1)
     edge_filter(np.hstack([pts, pts]), rng.integers(0, 64, size=(5, 3)), 0.01)
     bounds(pts)
+    pose_gap(np.eye(4), np.eye(4), np.ones(4))
     voxel_cells(pts, 0.5)
     nearest_descriptors(rng.random((8, 33)), rng.random((20, 33)), 3, 1)
 

@@ -213,7 +213,8 @@ def _solve_spd(h: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, bool]:
 
 
 @numba.njit(cache=True, nogil=True)
-def _pose_gap(a: np.ndarray, b: np.ndarray, centre: np.ndarray) -> tuple[float, float]:
+def pose_gap(a: np.ndarray, b: np.ndarray, centre: np.ndarray) -> tuple[float, float]:
+    """(rotation angle in rad, shift of `centre` (homogeneous, source frame) in m) from b to a."""
     s = 0.0
     for i in range(3):
         for j in range(3):
@@ -333,7 +334,7 @@ def icp_kernel(
         # A two-cycle (correspondences flipping between two sets) never meets the step test:
         # stop when the rotation is back within tolerance of two steps earlier. (Asking the
         # shift to be back too gave the same poses on 48 benchmark views, 10 % slower.)
-        if _pose_gap(t, older, centre)[0] < tol_r:
+        if pose_gap(t, older, centre)[0] < tol_r:
             break
     return t
 
@@ -561,14 +562,18 @@ def _normals(
     return out
 
 
+def _check_normal_params(radius: float, max_nn: int) -> None:
+    if not (radius > 0 and math.isfinite(radius)) or max_nn < 3:
+        raise ValueError(f"need a positive radius and max_nn >= 3; got {radius}, {max_nn}")
+
+
 class LazyNormals:
     """Normals of a tree's points estimated by ICP when it first matches a point (as
     `estimate_normals` gives them, unoriented: point-to-plane ICP does not see the sign, its
     normal equations are the same to the bit). Shared by the ICP runs on one target."""
 
     def __init__(self, n: int, radius: float, max_nn: int) -> None:
-        if not (radius > 0 and math.isfinite(radius)) or max_nn < 3:
-            raise ValueError(f"need a positive radius and max_nn >= 3; got {radius}, {max_nn}")
+        _check_normal_params(radius, max_nn)
         self.radius, self.max_nn = float(radius), int(max_nn)
         self.normals = np.zeros((n, 3))
         self.known = np.zeros(n, np.bool_)
@@ -579,8 +584,7 @@ def estimate_normals(tree: KDTree, radius: float, max_nn: int) -> np.ndarray:
     axis of each point's `max_nn` nearest neighbours within `radius` (itself included), as
     open3d's hybrid-search normal estimation; (0, 0, 1) with fewer than 3 neighbours.
     Single-threaded and deterministic; ~3x cheaper in CPU than open3d's."""
-    if not (radius > 0 and math.isfinite(radius)) or max_nn < 3:
-        raise ValueError(f"need a positive radius and max_nn >= 3; got {radius}, {max_nn}")
+    _check_normal_params(radius, max_nn)
     return _normals(*tree.arrays, float(radius), int(max_nn))
 
 

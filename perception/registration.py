@@ -30,6 +30,7 @@ from perception.kdtree import (
     edge_filter,
     estimate_normals,
     icp_kernel,
+    pose_gap,
     voxel_cells,
 )
 
@@ -141,7 +142,10 @@ def point_spacing(pts: np.ndarray, sample: int = 2000) -> float:
 def choose_voxel(source: np.ndarray, target: np.ndarray) -> float:
     """A voxel size (m) from the data: 1/30 of the smaller cloud's diagonal, >= 1.5x spacing,
     made finer (down to the spacing rule) until both clouds occupy MIN_KEYPOINTS voxels."""
-    diag = min(_diagonal(source), _diagonal(target))
+    source = np.ascontiguousarray(source, dtype=np.float64)
+    target = np.ascontiguousarray(target, dtype=np.float64)
+    corners = [bounds(x) for x in (source, target)]
+    diag = min(float(np.linalg.norm(hi - lo)) for lo, hi in corners)
     if diag <= 0:
         raise CloudError("cloud has no extent (all points coincide)")
     # The spacing only matters when it is large. Its sample's spacing among themselves bounds
@@ -165,7 +169,7 @@ def choose_voxel(source: np.ndarray, target: np.ndarray) -> float:
     # covers few voxels of its diagonal's 1/30 (a 1.2 m table at 70 mm: the mug 1.4 voxels).
     # Voxels on a surface grow with 1/voxel^2; never below the spacing rule.
     # Cells anchored at each cloud's own corner.
-    n = min(occupied_voxels(x - bounds(np.ascontiguousarray(x, dtype=np.float64))[0], voxel) for x in (source, target))
+    n = min(occupied_voxels(x - lo, voxel) for x, (lo, _) in zip((source, target), corners, strict=True))
     if n >= MIN_KEYPOINTS:
         return voxel
     want = voxel * math.sqrt(n / MIN_KEYPOINTS)
@@ -192,11 +196,6 @@ def _spacing_bound(pts: np.ndarray, sample: int = 2000) -> float:
     themselves (equal to it when the cloud has at most `sample` points)."""
     sub = subsample(pts, sample)
     return float(np.median(KDTree(sub).nearest_other(np.arange(len(sub)))))
-
-
-def _diagonal(pts: np.ndarray) -> float:
-    lo, hi = bounds(np.ascontiguousarray(pts, dtype=np.float64))
-    return float(np.linalg.norm(hi - lo))
 
 
 # ----------------------------------------------------------------------------- preparation
@@ -386,13 +385,6 @@ def icp_point_to_plane(
     )
 
 
-def _pose_gap(a: np.ndarray, b: np.ndarray, centre: np.ndarray) -> tuple[float, float]:
-    """(rotation angle in rad, shift of `centre` (homogeneous, source frame) in m) from b to a."""
-    cos = (float(np.einsum("ij,ij->", a[:3, :3], b[:3, :3])) - 1.0) / 2.0
-    shift = (a - b)[:3] @ centre
-    return math.acos(max(-1.0, min(1.0, cos))), math.sqrt(float(shift @ shift))
-
-
 def evaluate(
     src: o3d.geometry.PointCloud, tgt_tree: KDTree, transform: np.ndarray, dist: float
 ) -> tuple[float, float]:
@@ -507,7 +499,7 @@ def _coarse_refiner(
     def refine(init: np.ndarray) -> np.ndarray | None:
         t = icp_point_to_plane(sub, t_pts, t_nrm, tree, init, 2.0 * voxel, COARSE_ITERS, **tol)
         for u in seen:
-            angle, shift = _pose_gap(t, u, centre)
+            angle, shift = pose_gap(t, u, centre)
             if shift + angle * reach < 0.5 * voxel:
                 return None
         seen.append(t)
@@ -557,7 +549,7 @@ def _finish(src: Prepared, tgt: Prepared, t: np.ndarray, voxel: float) -> np.nda
         )
     if out is t:
         return t
-    angle, shift = _pose_gap(out, t, np.append(fine.mean(axis=0), 1.0))
+    angle, shift = pose_gap(out, t, np.append(fine.mean(axis=0), 1.0))
     return out if shift + angle * _reach(fine, voxel) <= 2.0 * voxel else t
 
 
