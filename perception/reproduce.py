@@ -89,7 +89,7 @@ def _scan(objects: list[tuple[str, np.ndarray]], seed: int) -> np.ndarray:
 
     cat = load_catalogue()
     bodies = [Body(object_mesh(cat.get(o)), t, o) for o, t in objects]
-    model, _, _ = scan_model(Turntable(), bodies, N_VIEWS, seed=seed, refine_icp=REFINE_VIEWS)
+    model, _, _ = scan_model(Turntable().scanning(), bodies, N_VIEWS, seed=seed, refine_icp=REFINE_VIEWS)
     return model
 
 

@@ -81,6 +81,16 @@ REFINE_TURN_WEIGHT = 1.0
 #: Slide error (m) allowed between a threaded part's states: a turn further than this much slide
 #: implies from the thread's is ruled out (1 mm: 28 deg at a 12.75 mm pitch).
 HELIX_SLIDE_TOL = 0.001
+#: Turn scan after the refinement (see `_scan_turn`): scan step (deg), half-width (deg) of the
+#: parabola fitted about the minimum, and the rise over it (of its lowest cost) that shows the
+#: data resolve the turn (a slotted screw head at 0.5 m: 0.2-0.35; a square head: ~3; a plain
+#: cylinder: ~0).
+TURN_SCAN_STEP_DEG = 1.0
+TURN_FIT_HALF_DEG = 12.0
+TURN_FIT_RISE = 0.1
+#: Mean turn (deg) by which the refinement's ICP moves its starts below which the turn is
+#: scanned for (a slotted screw head: 0.2-0.8; a nut: 1.3-7; a square bolt head: 5-19).
+TURN_ICP_PULL_DEG = 1.0
 
 
 def euler_deg(t: np.ndarray) -> tuple[float, float, float]:
@@ -210,6 +220,12 @@ def estimate_state(
             if math.radians(AssemblyState(best).error_to(helix, symmetry)[1]) > window:
                 best, span = helix, 2.0 * window
         best = _refine_about_axis(model_p, pts, t_ref, f_p, best, symmetry, v_p, a_prev, span)
+    elif symmetry is not None and not symmetry.is_none and REFINE_STARTS > 0:
+        # No previous state: the registered axis is kept, the turn about it refined the same way.
+        model_p = prepare(clean_pcd(part_model, "part model"), v_p)
+        pts = residual if len(residual) >= 10 else points_colours(assembled_model)[0]
+        a_reg = best[:3, :3] @ _unit(symmetry.axis)
+        best = _refine_about_axis(model_p, pts, reg_r.transform @ f_r, f_p, best, symmetry, v_p, a_reg)
     rms = math.sqrt((reg_r.inlier_rmse**2 + reg_p.inlier_rmse**2) / 2.0)
     return StateEstimate(
         matrix=best,
@@ -398,6 +414,7 @@ def _refine_about_axis(
     if span is not None:
         sector = min(span, sector)
     best: tuple[float, np.ndarray] | None = None
+    pulled: list[float] = []  # how far ICP turned each start (rad)
     for k in range(REFINE_STARTS):
         turn = sector * (k / REFINE_STARTS - 0.5) if k else 0.0
         g = np.eye(4)
@@ -412,6 +429,8 @@ def _refine_about_axis(
             c = _icp(local, m_pts, m_nrm, tree, c, dist, 30, a_m if keep_axis is not None else None,
                      REFINE_TURN_WEIGHT)
         moved = local @ c[:3, :3].T + c[:3, 3]
+        if k:
+            pulled.append(abs(_turn_about(c[:3, :3], a_m)))
         cost = _two_sided_cost(moved, m_pts, m_nrm, tree, voxel)
         # Another turn must explain the patch clearly better than the start: where the
         # feature fixing the turn is too small for the data (a 3 mm slot) the cost is flat.
@@ -419,7 +438,80 @@ def _refine_about_axis(
             refined = pose @ np.linalg.inv(c)
             best = (cost, np.linalg.inv(t_asm_ref) @ refined @ f_p)
     assert best is not None
-    return best[1]
+    # Where point-to-plane ICP pulls the starts towards a turn (a square head, a nut's flats)
+    # its choice stands; where it leaves them where they were (a round head with a slot: the
+    # turn's signal drowns in the shank's and the top's noise), the turn is scanned for.
+    if keep_axis is None or TURN_SCAN_STEP_DEG <= 0 or not pulled or (
+            float(np.mean(pulled)) > math.radians(TURN_ICP_PULL_DEG)):
+        return best[1]
+    turned = _scan_turn(m_pts, m_nrm, tree, x, t_asm_ref, f_p, best[1], symmetry, voxel, sector)
+    if turned is best[1]:
+        return turned
+    pose = t_asm_ref @ turned @ np.linalg.inv(f_p)
+    inv = np.linalg.inv(pose)
+    local = x @ inv[:3, :3].T + inv[:3, 3]
+    c = _icp(local, m_pts, m_nrm, tree, np.eye(4), voxel, 30, a_m, REFINE_TURN_WEIGHT)
+    return np.linalg.inv(t_asm_ref) @ (pose @ np.linalg.inv(c)) @ f_p
+
+
+def _scan_turn(
+    m_pts: np.ndarray, m_nrm: np.ndarray, tree: KDTree, x: np.ndarray, t_asm_ref: np.ndarray,
+    f_p: np.ndarray, state: np.ndarray, symmetry: Symmetry, voxel: float, sector: float,
+) -> np.ndarray:
+    """`state` turned about its axis to the turn the turn-sensitive part of the patch fits best.
+
+    Each patch point's truncated point-to-plane residual is weighted by how much a turn moves
+    it along its model normal, |n . (axis x lever)|: the points of a round shank or a flat head
+    top (weight 0) say nothing about the turn and only add noise, a slot's or a flat's walls
+    (weight ~ the radius) fix it. The cost is scanned over one sector in TURN_SCAN_STEP_DEG
+    steps; a parabola fitted over +-TURN_FIT_HALF_DEG about the (5-step smoothed) minimum gives
+    the turn: the minimum of the raw scan moves with the noise by a few degrees, the basin's
+    centre much less. Where the basin is shallow (the parabola rises by less than
+    TURN_FIT_RISE of its lowest cost over the half-width: the data do not resolve the turn)
+    `state` itself (the same object) is returned.
+    """
+    a_part = _unit(symmetry.axis)
+    p_part = np.asarray(symmetry.point, dtype=np.float64)
+    a_m = f_p[:3, :3] @ a_part
+    c_m = f_p[:3, :3] @ p_part + f_p[:3, 3]
+    pose = t_asm_ref @ state @ np.linalg.inv(f_p)
+    inv = np.linalg.inv(pose)
+    local = x @ inv[:3, :3].T + inv[:3, 3]
+    n = max(8, int(round(sector / math.radians(TURN_SCAN_STEP_DEG))))
+    step = sector / n
+    turns = (np.arange(n) - n // 2) * step  # turns[n // 2] == 0: the state as given
+
+    def cost(turn: float) -> float:
+        # the patch turned by -turn about the model's axis = the part turned by +turn
+        r = _axis_angle(a_m, -turn)
+        moved = (local - c_m) @ r.T + c_m
+        d, j = tree.query(moved, k=1, distance_upper_bound=3.0 * voxel)
+        ok = np.isfinite(d)
+        q, nq = m_pts[j[ok]], m_nrm[j[ok]]
+        res = np.einsum("ij,ij->i", moved[ok] - q, nq)
+        w = np.abs(np.einsum("ij,ij->i", nq, np.cross(a_m, q - c_m)))
+        if w.sum() <= 0.0:
+            return math.inf
+        # unmatched points count as fully truncated, at the mean weight
+        miss = float(ok.size - ok.sum()) * float(w.mean())
+        return float((w @ np.minimum(res**2, voxel**2) + miss * voxel**2) / (w.sum() + miss))
+
+    costs = np.array([cost(float(t)) for t in turns])
+    if not np.isfinite(costs).all():
+        return state
+    # the sector is periodic: smooth and fit across its ends
+    smooth = np.convolve(np.r_[costs[-2:], costs, costs[:2]], np.ones(5) / 5.0, mode="valid")
+    k = int(np.argmin(smooth))
+    half = max(2, min(int(round(math.radians(TURN_FIT_HALF_DEG) / step)), n // 4))
+    offs = np.arange(-half, half + 1)
+    c0, c1, c2 = np.polynomial.polynomial.polyfit(offs * step, costs[(k + offs) % n], 2)
+    if not (c2 > 0.0 and c0 > 0.0) or c2 * (half * step) ** 2 < TURN_FIT_RISE * c0:
+        return state
+    turn = float(turns[k] + np.clip(-c1 / (2.0 * c2), -half * step, half * step))
+    g = np.eye(4)
+    g[:3, :3] = _axis_angle(a_part, turn)
+    g[:3, 3] = p_part - g[:3, :3] @ p_part
+    return state @ g
 
 
 def _two_sided_cost(
@@ -478,6 +570,12 @@ def _icp(
         if abs(sol[0]) < 5e-5 and np.linalg.norm(sol[1:]) < 5e-6:
             break
     return t
+
+
+def _turn_about(r: np.ndarray, axis: np.ndarray) -> float:
+    """Signed angle (rad) of rotation `r` about unit `axis` (its component along the axis)."""
+    v = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    return math.atan2(float(v @ axis), float(np.trace(r)) - 1.0)
 
 
 def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:

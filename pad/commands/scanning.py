@@ -53,7 +53,7 @@ def scan_cmd(
         T = resting_pose(spec)
         bodies = [Body(object_mesh(spec), T, spec.id, shininess(spec))]
     info(f"scanning {obj}: {views} views")
-    model, vs, angles = scan_model(Turntable(), bodies, views, seed=seed, refine_icp=not no_icp)
+    model, vs, angles = scan_model(Turntable().scanning(), bodies, views, seed=seed, refine_icp=not no_icp)
     write_cloud(out, model)
     result = {
         "object": obj, "out": str(out), "points": int(len(model)), "views": int(views),

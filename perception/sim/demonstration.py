@@ -141,7 +141,7 @@ def write_demonstration(
         raise InputError(f"the simulated human (perception.sim.human) is not available: {err}") from None
     say = progress or (lambda _msg: None)
     rng = np.random.default_rng(seed)
-    tt = Turntable(camera=opts.camera)
+    tt = Turntable(camera=opts.camera).scanning()
     # every random draw up front, in the order a scan-by-scan run makes them (per object a start
     # angle then a scan seed, then per state a scan seed), so the scans can run in any order
     object_jobs = []
@@ -255,7 +255,7 @@ def _write_object_views(
     tmp: Path, camera: RGBDCamera, spec: ObjectSpec, T_tt_obj: np.ndarray, n: int, start: float, scan_seed: int
 ) -> list[dict[str, Any]]:
     """Scan one object over ``n`` angles from ``start`` (rad) and write its extracted views (a worker job)."""
-    tt = Turntable(camera=camera)
+    tt = Turntable(camera=camera).scanning()
     body = Body(object_mesh(spec), T_tt_obj, spec.id, shininess(spec))
     frames, angles = tt.scan([body], n, seed=scan_seed, start=start)
     entries = []
@@ -273,7 +273,7 @@ def _write_state_scan(
     members: dict[str, np.ndarray], n_views: int, scan_seed: int,
 ) -> dict[str, Any]:
     """Scan and fuse the assembled part after step ``i`` (members at T_root_member); its meta entry (a worker job)."""
-    tt = Turntable(camera=camera)
+    tt = Turntable(camera=camera).scanning()
     bodies = [Body(object_mesh(specs[m]), T_tt_root @ T, m, shininess(specs[m])) for m, T in members.items()]
     frames, angles = tt.scan(bodies, n_views, seed=scan_seed)
     views = object_views(tt, frames, angles)

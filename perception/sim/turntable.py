@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import open3d as o3d
@@ -42,6 +42,10 @@ class Turntable:
     marker_size_m: float = 0.04
     marker_ring_m: float = 0.135  # markers sit on this radius, 60 degrees apart
     camera_distance_m: float = 0.7  # camera centre to top-surface centre
+    #: Where the camera stands in scanning mode (`scanning()`): 3D models of the parts and of
+    #: the assembled parts. Closer than for recognition because the assembly state hangs on
+    #: millimetre features (a screw's 3 mm slot); the Kinect v1's near mode reaches 0.4 m.
+    scan_distance_m: float = 0.5
     camera_elevation_deg: float = 45.0
     camera_azimuth_deg: float = -90.0  # camera stands on the -y side of the turntable
     color: tuple[float, float, float] = (0.55, 0.55, 0.52)
@@ -54,6 +58,10 @@ class Turntable:
         T = np.eye(4)
         T[2, 3] = self.height_m
         return T
+
+    def scanning(self) -> Turntable:
+        """The rig in scanning (3D modelling) mode: the camera at ``scan_distance_m``, 45 deg down."""
+        return replace(self, camera_distance_m=self.scan_distance_m)
 
     def T_world_cam(self) -> np.ndarray:
         """Camera pose: 45 degrees down at the top-surface centre from ``camera_distance_m``."""

@@ -96,3 +96,43 @@ def test_thread_pitch_must_be_a_positive_length() -> None:
     part = _bolt()
     with pytest.raises(InputError, match="thread_pitch"):
         estimate_state(part, part, part, thread_pitch=-0.01)
+
+
+def _slotted_head(slot: bool = True) -> np.ndarray:
+    """A round 20 mm screw head (axis z, top at z = 8 mm) with a 3 x 3 mm slot along x."""
+    rng = np.random.default_rng(3)
+    r = 0.010 * np.sqrt(rng.uniform(size=6000))
+    a = rng.uniform(0, 2 * np.pi, size=6000)
+    top = np.c_[r * np.cos(a), r * np.sin(a), np.full(6000, 0.008)]
+    side_a = rng.uniform(0, 2 * np.pi, size=3000)
+    side = np.c_[0.010 * np.cos(side_a), 0.010 * np.sin(side_a), rng.uniform(0, 0.008, size=3000)]
+    if not slot:
+        return np.vstack([top, side])
+    inside = np.abs(top[:, 1]) < 0.0015
+    floor = top[inside] - [0.0, 0.0, 0.003]
+    wx = rng.uniform(-0.0099, 0.0099, size=2000)
+    walls = np.c_[wx, np.where(rng.uniform(size=2000) < 0.5, -0.0015, 0.0015), rng.uniform(0.005, 0.008, size=2000)]
+    return np.vstack([top[~inside], floor, walls, side])
+
+
+@pytest.mark.parametrize("slot", [True, False])
+def test_turn_scan_finds_a_slot_and_keeps_a_featureless_turn(slot: bool) -> None:
+    """A slotted head 20 deg off is turned onto its slot; a plain one keeps the start's turn."""
+    from perception.state import _scan_turn
+
+    part, sym = _slotted_head(slot), Symmetry((0.0, 0.0, 1.0), 2)
+    truth = _pose(-0.045, 0.0, 0.0, 35.0)
+    t_asm_ref = _pose(0.2, 0.1, 0.04, -60.0)
+    moved = part @ truth[:3, :3].T + truth[:3, 3]
+    patch = moved @ t_asm_ref[:3, :3].T + t_asm_ref[:3, 3]
+    patch = patch + np.random.default_rng(4).normal(scale=0.0004, size=patch.shape)
+    model = prepare(clean_pcd(part, "part model"), 0.002)
+    start = _pose(-0.045, 0.0, 0.0, 55.0)
+    out = _scan_turn(np.asarray(model.fine.points), model.fine_normals, model.fine_tree, patch, t_asm_ref,
+                     np.eye(4), start, sym, 0.002, math.pi)
+    if slot:
+        err = min(rotation_angle(out @ g, truth) for g in sym.rotations())
+        assert math.degrees(err) < 2.0
+        np.testing.assert_allclose(out[:3, 2], [0.0, 0.0, 1.0], atol=1e-9)  # the axis is kept
+    else:
+        assert out is start

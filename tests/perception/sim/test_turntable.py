@@ -20,6 +20,15 @@ def test_camera_looks_45_degrees_down_at_the_plate_centre_from_0_7_m() -> None:
     assert np.isclose(np.degrees(np.arccos(cos)), 135.0)
 
 
+def test_scanning_mode_moves_the_camera_to_0_5_m_at_the_same_angle() -> None:
+    tt = Turntable()
+    scan = tt.scanning()
+    T = scan.T_cam_top(0.0)
+    assert np.isclose(np.linalg.norm(T[:3, 3]), 0.5) and np.isclose(tt.scan_distance_m, 0.5)
+    assert np.allclose(T[:3, :3], tt.T_cam_top(0.0)[:3, :3])  # the same 45-degree view direction
+    assert scan.meta()["camera"]["distance_m"] == 0.5  # type: ignore[index]
+
+
 def test_six_markers_sixty_degrees_apart_on_the_plate() -> None:
     tt = Turntable()
     m = tt.marker_poses()
