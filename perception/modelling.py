@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 import open3d as o3d
-from scipy.spatial import cKDTree
 
 from domains.errors import CloudError
 from perception.clouds import Cloud, as_points, transform_points, voxel_down
+from perception.kdtree import KDTree
 
 
 def _rot_z(angle: float) -> np.ndarray:
@@ -81,7 +81,7 @@ def fuse_views(
     return out
 
 
-def _axis_icp(src: np.ndarray, tree: cKDTree, dist: float, max_r: float) -> float:
+def _axis_icp(src: np.ndarray, target: np.ndarray, tree: KDTree, dist: float, max_r: float) -> float:
     """Best rotation (rad) about the turntable axis aligning ``src`` to the tree's points.
 
     A coarse search over +-max_r, then ICP restricted to that one degree of freedom (closed
@@ -100,7 +100,7 @@ def _axis_icp(src: np.ndarray, tree: cKDTree, dist: float, max_r: float) -> floa
         ok = np.isfinite(d)
         if ok.sum() < 10:
             break
-        s, t = moved[ok], tree.data[idx[ok]]
+        s, t = moved[ok], target[idx[ok]]
         step = float(np.arctan2(np.sum(s[:, 0] * t[:, 1] - s[:, 1] * t[:, 0]), np.sum(s[:, 0] * t[:, 0] + s[:, 1] * t[:, 1])))
         best += step
         if abs(step) < 1e-5:
@@ -128,7 +128,8 @@ def _refine(
             target = np.vstack(others)
             if len(target) < 20 or len(small[i]) < 20:
                 continue
-            a = _axis_icp(small[i], cKDTree(target), dist, max_r)
+            # the compiled tree answers as scipy's cKDTree (k=1), at a fraction of the time
+            a = _axis_icp(small[i], target, KDTree(target), dist, max_r)
             if a != 0.0:
                 R = _rot_z(a)
                 placed[i] = (transform_points(placed[i][0], R), placed[i][1])
