@@ -278,7 +278,9 @@ def _write_state_scan(
     frames, angles = tt.scan(bodies, n_views, seed=scan_seed)
     views = object_views(tt, frames, angles)
     keep = [k for k, v in enumerate(views) if len(v)]
-    model = fuse_views([views[k] for k in keep], angles[keep], tt.T_cam_top(0.0))
+    # the simulated motor's angles are exact: fused by them, as Table 5's models are (the per-view
+    # ICP refinement only drifts the small near-symmetric parts; docs/perception.md)
+    model = fuse_views([views[k] for k in keep], angles[keep], tt.T_cam_top(0.0), refine_icp=False)
     rel = f"states/step_{i}.ply"
     write_cloud(tmp / rel, model)
     return {"step": i, "file": rel, "frame": "turntable", "views": len(keep), "angles_rad": [float(angles[k]) for k in keep]}
