@@ -88,6 +88,10 @@ HELIX_SLIDE_TOL = 0.001
 TURN_SCAN_STEP_DEG = 1.0
 TURN_FIT_HALF_DEG = 12.0
 TURN_FIT_RISE = 0.1
+#: ... and that rise over the scatter of the costs about the parabola: a basin no deeper than
+#: this many times its own noise is not trusted (recorded screw turns: 6.3-8.4 where the scan
+#: was right at 0.5 m, 4.6-4.9 where it went wrong at 0.7 m).
+TURN_FIT_SNR = 5.5
 #: Mean turn (deg) by which the refinement's ICP moves its starts below which the turn is
 #: scanned for (a slotted screw head: 0.2-0.8; a nut: 1.3-7; a square bolt head: 5-19).
 TURN_ICP_PULL_DEG = 1.0
@@ -467,8 +471,9 @@ def _scan_turn(
     steps; a parabola fitted over +-TURN_FIT_HALF_DEG about the (5-step smoothed) minimum gives
     the turn: the minimum of the raw scan moves with the noise by a few degrees, the basin's
     centre much less. Where the basin is shallow (the parabola rises by less than
-    TURN_FIT_RISE of its lowest cost over the half-width: the data do not resolve the turn)
-    `state` itself (the same object) is returned.
+    TURN_FIT_RISE of its lowest cost over the half-width) or noisy (by less than TURN_FIT_SNR
+    times the costs' scatter about it), the data do not resolve the turn and `state` itself
+    (the same object) is returned.
     """
     a_part = _unit(symmetry.axis)
     p_part = np.asarray(symmetry.point, dtype=np.float64)
@@ -504,8 +509,11 @@ def _scan_turn(
     k = int(np.argmin(smooth))
     half = max(2, min(int(round(math.radians(TURN_FIT_HALF_DEG) / step)), n // 4))
     offs = np.arange(-half, half + 1)
-    c0, c1, c2 = np.polynomial.polynomial.polyfit(offs * step, costs[(k + offs) % n], 2)
-    if not (c2 > 0.0 and c0 > 0.0) or c2 * (half * step) ** 2 < TURN_FIT_RISE * c0:
+    x_fit, y_fit = offs * step, costs[(k + offs) % n]
+    c0, c1, c2 = np.polynomial.polynomial.polyfit(x_fit, y_fit, 2)
+    rise = c2 * (half * step) ** 2
+    scatter = float(np.std(y_fit - (c0 + c1 * x_fit + c2 * x_fit**2)))
+    if not (c2 > 0.0 and c0 > 0.0) or rise < TURN_FIT_RISE * c0 or rise < TURN_FIT_SNR * scatter:
         return state
     turn = float(turns[k] + np.clip(-c1 / (2.0 * c2), -half * step, half * step))
     g = np.eye(4)
