@@ -145,7 +145,9 @@ def estimate_state(
     drives along its thread (screwing a screw); with `previous` and `symmetry`, a turn that its
     slide along the axis rules out (further than HELIX_SLIDE_TOL of slide from the thread's; a
     turn about +axis drives the part towards -axis, as in the executor) is replaced by the
-    slide's before the refinement.
+    slide's before the refinement. A symmetric part without `previous` keeps its registered axis
+    and has its turn about it refined the same way (multi-start ICP, then `_scan_turn` where ICP
+    cannot tell the turn).
     """
     f_p = np.eye(4) if part_frame is None else np.asarray(part_frame, dtype=np.float64)
     f_r = np.eye(4) if reference_frame is None else np.asarray(reference_frame, dtype=np.float64)
