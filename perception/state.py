@@ -187,11 +187,15 @@ def estimate_state(
         for st in (np.linalg.inv(t_r @ f_r) @ t_p @ f_p @ g for t_p in options for g in sym)
     ]
     states = [st for _, st in scored]
-    axis_prior = previous is not None and symmetry is not None and not symmetry.is_none
+    symmetric = symmetry is not None and not symmetry.is_none
+    axis_prior = previous is not None and symmetric
+    if symmetric:
+        # The part model at the part's resolution and its visible patch, shared by the
+        # searches and refinements below.
+        model_p = prepare(clean_pcd(part_model, "part model"), v_p)
+        pts = residual if len(residual) >= 10 else points_colours(assembled_model)[0]
     if axis_prior:
         assert symmetry is not None
-        # The part model at the part's resolution, shared by the searches below.
-        model_p = prepare(clean_pcd(part_model, "part model"), v_p)
         a = _unit(symmetry.axis)
         a_prev = prev[:3, :3] @ a
         # The paper's "solution that reflects the actual rotation": the axis does not flip.
@@ -200,7 +204,6 @@ def estimate_state(
         # when every registration flips the part, or when it explains the part's visible
         # patch clearly better than the registration does (a small patch misleads FPFH).
         t_ra = reg_r.transform @ f_r
-        pts = residual if len(residual) >= 10 else points_colours(assembled_model)[0]
         st, reg_s = _screw_search(model_p, pts, t_ra, f_p, prev, symmetry, v_p, reg_p)
         states.append(st)
         if kept:
@@ -226,10 +229,9 @@ def estimate_state(
             if math.radians(AssemblyState(best).error_to(helix, symmetry)[1]) > window:
                 best, span = helix, 2.0 * window
         best = _refine_about_axis(model_p, pts, t_ref, f_p, best, symmetry, v_p, a_prev, span)
-    elif symmetry is not None and not symmetry.is_none and REFINE_STARTS > 0:
+    elif symmetric and REFINE_STARTS > 0:
+        assert symmetry is not None
         # No previous state: the registered axis is kept, the turn about it refined the same way.
-        model_p = prepare(clean_pcd(part_model, "part model"), v_p)
-        pts = residual if len(residual) >= 10 else points_colours(assembled_model)[0]
         a_reg = best[:3, :3] @ _unit(symmetry.axis)
         best = _refine_about_axis(model_p, pts, reg_r.transform @ f_r, f_p, best, symmetry, v_p, a_reg)
     rms = math.sqrt((reg_r.inlier_rmse**2 + reg_p.inlier_rmse**2) / 2.0)
@@ -299,38 +301,26 @@ def _screw_search(
     """
     m_pts, m_nrm, tree = np.asarray(model.down.points), np.asarray(model.down.normals), model.down_tree
     x = subsample(np.asarray(patch, dtype=np.float64)[:, :3], PATCH_POINTS)
-    a, p = _unit(symmetry.axis), np.asarray(symmetry.point, dtype=np.float64)
+    a = _unit(symmetry.axis)
     # The slide is bounded by the part's own length along its axis.
     along = (m_pts - f_p[:3, 3]) @ f_p[:3, :3] @ a
     length = float(along.max() - along.min())
     slides = np.arange(-length, length + 1e-9, SCREW_STEP_VOXELS * voxel)
     turns = [2.0 * math.pi * k / (SCREW_TURNS * max(1, symmetry.order)) for k in range(SCREW_TURNS)]
 
-    def motion(turn: float, slide: float) -> np.ndarray:
-        m = np.eye(4)
-        m[:3, :3] = _axis_angle(a, turn)
-        m[:3, 3] = p - m[:3, :3] @ p + slide * a
-        return m
-
-    def model_pose(state: np.ndarray) -> np.ndarray:  # part model -> assembled coordinates
-        return t_asm_ref @ state @ np.linalg.inv(f_p)
-
     best: tuple[float, float, np.ndarray] | None = None
     for turn in turns:
         for slide in slides:
-            st = prev @ motion(turn, float(slide))
-            inv = np.linalg.inv(model_pose(st))
-            d, _ = tree.query(x @ inv[:3, :3].T + inv[:3, 3], k=1, distance_upper_bound=voxel)
+            st = prev @ _axis_motion(symmetry, turn, float(slide))
+            d, _ = tree.query(_patch_in_model(x, t_asm_ref, st, f_p)[1], k=1, distance_upper_bound=voxel)
             score = float(np.isfinite(d).mean())
             # Ties go to the smaller motion (the prior: the part moved as little as it must).
             key = (score, -abs(float(slide)) - abs(turn) * voxel)
             if best is None or key > best[:2]:
                 best = (key[0], key[1], st)
     assert best is not None  # slides and turns are never empty
-    pose = model_pose(best[2])
     # ICP of the patch onto the model (the patch is a subset of the model's surface).
-    inv = np.linalg.inv(pose)
-    local = x @ inv[:3, :3].T + inv[:3, 3]
+    pose, local = _patch_in_model(x, t_asm_ref, best[2], f_p)
     c = np.eye(4)
     for dist in (2.0 * voxel, voxel):
         c = icp_point_to_plane(local, m_pts, m_nrm, tree, c, dist, 30)
@@ -412,10 +402,8 @@ def _refine_about_axis(
     x = subsample(np.asarray(patch, dtype=np.float64)[:, :3], 3000)
     if keep_axis is not None:
         state = _align_axis(state, symmetry, keep_axis)
-    a_part = _unit(symmetry.axis)
-    p_part = np.asarray(symmetry.point, dtype=np.float64)
     # The axis in model coordinates (the correction below acts on model coordinates).
-    a_m = f_p[:3, :3] @ a_part
+    a_m = f_p[:3, :3] @ _unit(symmetry.axis)
     sector = 2.0 * math.pi / max(1, symmetry.order)
     if span is not None:
         sector = min(span, sector)
@@ -423,13 +411,7 @@ def _refine_about_axis(
     pulled: list[float] = []  # how far ICP turned each start (rad)
     for k in range(REFINE_STARTS):
         turn = sector * (k / REFINE_STARTS - 0.5) if k else 0.0
-        g = np.eye(4)
-        g[:3, :3] = _axis_angle(a_part, turn)
-        g[:3, 3] = p_part - g[:3, :3] @ p_part
-        st = state @ g
-        pose = t_asm_ref @ st @ np.linalg.inv(f_p)
-        inv = np.linalg.inv(pose)
-        local = x @ inv[:3, :3].T + inv[:3, 3]
+        pose, local = _patch_in_model(x, t_asm_ref, state @ _axis_motion(symmetry, turn), f_p)
         c = np.eye(4)
         for dist in (2.0 * voxel, voxel):
             c = _icp(local, m_pts, m_nrm, tree, c, dist, 30, a_m if keep_axis is not None else None,
@@ -453,9 +435,7 @@ def _refine_about_axis(
     turned = _scan_turn(m_pts, m_nrm, tree, x, t_asm_ref, f_p, best[1], symmetry, voxel, sector)
     if turned is best[1]:
         return turned
-    pose = t_asm_ref @ turned @ np.linalg.inv(f_p)
-    inv = np.linalg.inv(pose)
-    local = x @ inv[:3, :3].T + inv[:3, 3]
+    pose, local = _patch_in_model(x, t_asm_ref, turned, f_p)
     c = _icp(local, m_pts, m_nrm, tree, np.eye(4), voxel, 30, a_m, REFINE_TURN_WEIGHT)
     return np.linalg.inv(t_asm_ref) @ (pose @ np.linalg.inv(c)) @ f_p
 
@@ -477,13 +457,9 @@ def _scan_turn(
     times the costs' scatter about it), the data do not resolve the turn and `state` itself
     (the same object) is returned.
     """
-    a_part = _unit(symmetry.axis)
-    p_part = np.asarray(symmetry.point, dtype=np.float64)
-    a_m = f_p[:3, :3] @ a_part
-    c_m = f_p[:3, :3] @ p_part + f_p[:3, 3]
-    pose = t_asm_ref @ state @ np.linalg.inv(f_p)
-    inv = np.linalg.inv(pose)
-    local = x @ inv[:3, :3].T + inv[:3, 3]
+    a_m = f_p[:3, :3] @ _unit(symmetry.axis)
+    c_m = f_p[:3, :3] @ np.asarray(symmetry.point, dtype=np.float64) + f_p[:3, 3]
+    _, local = _patch_in_model(x, t_asm_ref, state, f_p)
     n = max(8, int(round(sector / math.radians(TURN_SCAN_STEP_DEG))))
     step = sector / n
     turns = (np.arange(n) - n // 2) * step  # turns[n // 2] == 0: the state as given
@@ -518,10 +494,25 @@ def _scan_turn(
     if not (c2 > 0.0 and c0 > 0.0) or rise < TURN_FIT_RISE * c0 or rise < TURN_FIT_SNR * scatter:
         return state
     turn = float(turns[k] + np.clip(-c1 / (2.0 * c2), -half * step, half * step))
-    g = np.eye(4)
-    g[:3, :3] = _axis_angle(a_part, turn)
-    g[:3, 3] = p_part - g[:3, :3] @ p_part
-    return state @ g
+    return state @ _axis_motion(symmetry, turn)
+
+
+def _axis_motion(symmetry: Symmetry, turn: float, slide: float = 0.0) -> np.ndarray:
+    """(4,4) turn (rad) about and slide (m) along the symmetry axis, in the part's own frame."""
+    a, p = _unit(symmetry.axis), np.asarray(symmetry.point, dtype=np.float64)
+    m = np.eye(4)
+    m[:3, :3] = _axis_angle(a, turn)
+    m[:3, 3] = p - m[:3, :3] @ p + slide * a
+    return m
+
+
+def _patch_in_model(
+    x: np.ndarray, t_asm_ref: np.ndarray, state: np.ndarray, f_p: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(pose of the part model in assembled coordinates at `state`, patch `x` in model coordinates)."""
+    pose = t_asm_ref @ state @ np.linalg.inv(f_p)
+    inv = np.linalg.inv(pose)
+    return pose, x @ inv[:3, :3].T + inv[:3, 3]
 
 
 def _two_sided_cost(
