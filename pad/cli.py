@@ -10,6 +10,7 @@ from pad.commands import (
     actions,
     bags,
     demo,
+    editing,
     execution,
     learning,
     perception,
@@ -44,7 +45,7 @@ def _root(
     _common.verbosity.level = -1 if quiet else verbose
 
 
-for _module in (planning, scanning, perception, actions, learning, execution, pipeline, demo, bags):
+for _module in (planning, editing, scanning, perception, actions, learning, execution, pipeline, demo, bags):
     _module.register(app)
 
 
