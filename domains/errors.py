@@ -68,6 +68,14 @@ class CloudError(InputError):
     """A point cloud is empty, malformed, or too large."""
 
 
+class DemoFolderError(InputError):
+    """A demonstration folder (or a rig file, which shares its meta.json blocks) lacks a file or holds a malformed one."""
+
+
+class DemoVersionError(DemoFolderError):
+    """A demonstration folder written in a format version this PAD does not read."""
+
+
 class BagError(InputError):
     """A ROS bag cannot be read or does not hold what was asked (topic, encoding, window)."""
 

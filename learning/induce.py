@@ -1,4 +1,4 @@
-"""From a demonstration folder (CONTRACTS.md §7) to a skill script (paper Eq. 24).
+"""From a demonstration folder (``perception.demofolder``) to a skill script (paper Eq. 24).
 
 Objects come from running the recogniser on the turntable scans, actions from spotting the
 skeleton stream, states from registering the part models into the model of the assembled part
@@ -22,9 +22,7 @@ Which part and reference a step has (the rule, also in docs/primitives.md):
 
 from __future__ import annotations
 
-import json
 import os
-import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +37,7 @@ from domains.errors import InputError, RecognitionError
 from domains.skills import Skill, SkillScript
 from domains.state import AssemblyState
 from domains.vocabulary import THREAD_ACTIONS, TOOL_FOR_ACTION
+from perception.demofolder import DemoMeta
 
 FloatArray = NDArray[np.float64]
 
@@ -52,7 +51,6 @@ MERGE_GAP_S = 1.0
 MOVED_SHARE = 0.5
 #: Shortest action the spotter may report (s); shorter runs join a neighbour.
 MIN_ACTION_S = 2.0
-_STEP_RE = re.compile(r"^step_([1-9][0-9]*)\.ply$")
 
 
 @dataclass(frozen=True)
@@ -72,7 +70,7 @@ class Demonstration:
     """What ``pad learn`` reads from a demonstration folder (never ``truth.json``)."""
 
     path: Path
-    meta: Mapping[str, Any]
+    meta: DemoMeta
     objects: tuple[TurntableObject, ...]
     stream: Any  # perception.skeleton.SkeletonStream
     states: tuple[FloatArray, ...]  # model after step i (turntable frame), i = 1..n
@@ -105,80 +103,23 @@ class SpottedAction:
 # ------------------------------------------------------------------------------ reading
 
 
-def _load_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: missing") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise InputError(f"{path}: not valid JSON ({err})") from None
-
-
 def read_demo_folder(path: str | os.PathLike[str]) -> Demonstration:
-    """Read meta.json, turntable/<id>/*.ply, skeleton.npz|csv and states/step_<i>.ply."""
-    from perception.io import read_cloud
-    from perception.skeleton import read_skeleton
+    """Read a demonstration folder (``perception.demofolder``): views, skeleton and states, all loaded.
 
-    root = Path(path)
-    if not root.is_dir():
-        raise InputError(f"{root}: no such demonstration folder")
-    meta = _load_json(root / "meta.json")
-    if not isinstance(meta, dict):
-        raise InputError(f"{root / 'meta.json'}: must hold a JSON object")
-    try:
-        T_cam_tt = np.asarray(meta["camera"]["T_cam_turntable"], dtype=float)
-    except (KeyError, TypeError, ValueError):
-        raise InputError(f"{root / 'meta.json'}: needs camera.T_cam_turntable (4x4)") from None
-    if T_cam_tt.shape != (4, 4) or not np.all(np.isfinite(T_cam_tt)):
-        raise InputError(f"{root / 'meta.json'}: camera.T_cam_turntable must be a finite 4x4 matrix")
-    tt = root / "turntable"
-    if not tt.is_dir():
-        raise InputError(f"{tt}: missing (one folder of scans per object shown)")
-    views_meta = meta.get("views", {}) if isinstance(meta.get("views"), dict) else {}
-    placements = meta.get("placements", {}) if isinstance(meta.get("placements"), dict) else {}
-    objects = []
-    for sub in sorted(p for p in tt.iterdir() if p.is_dir() and not p.name.startswith(".")):
-        entries = views_meta.get(sub.name)
-        if not isinstance(entries, list) or not entries:
-            raise InputError(f"{root / 'meta.json'}: views.{sub.name} must list the scans with their angle_rad")
-        views, angles = [], []
-        for e in entries:
-            try:
-                f, a = root / str(e["file"]), float(e["angle_rad"])
-            except (KeyError, TypeError, ValueError):
-                raise InputError(f"{root / 'meta.json'}: views.{sub.name} entries need file and angle_rad") from None
-            if not f.is_file():
-                raise InputError(f"{f}: missing (listed in meta.json)")
-            views.append(np.asarray(read_cloud(f), dtype=float))
-            angles.append(a)
-        frame = np.eye(4)
-        if sub.name in placements:
-            frame = np.asarray(placements[sub.name], dtype=float)
-            if frame.shape != (4, 4):
-                raise InputError(f"{root / 'meta.json'}: placements.{sub.name} must be 4x4")
-        objects.append(TurntableObject(sub.name, tuple(views), tuple(angles), frame))
-    if len(objects) < 2:
-        raise InputError(f"{tt}: needs scans of at least two objects; found {len(objects)}")
-    skel = [root / "skeleton.npz", root / "skeleton.csv"]
-    found = [p for p in skel if p.is_file()]
-    if not found:
-        raise InputError(f"{root}: missing skeleton.npz (or skeleton.csv)")
-    stream = read_skeleton(found[0])
-    sdir = root / "states"
-    steps = {}
-    if sdir.is_dir():
-        for p in sdir.iterdir():
-            m = _STEP_RE.match(p.name)
-            if m:
-                steps[int(m.group(1))] = p
-    if not steps:
-        raise InputError(f"{sdir}: no states/step_<i>.ply models of the assembled part")
-    n = max(steps)
-    gaps = [i for i in range(1, n + 1) if i not in steps]
-    if gaps:
-        raise InputError(f"{sdir}: step_{gaps[0]}.ply is missing (steps 1..{n} expected)")
-    states = tuple(np.asarray(read_cloud(steps[i]), dtype=float) for i in range(1, n + 1))
-    return Demonstration(root, meta, tuple(objects), stream, states, T_cam_tt)
+    Everything is read here, so a bad folder fails before any work; ``truth.json`` is not opened.
+    """
+    from perception.demofolder import read_folder
+
+    folder = read_folder(path)
+    meta = folder.meta
+    objects = [
+        TurntableObject(oid, tuple(np.asarray(v, dtype=float) for v in folder.load_views(oid)),
+                        tuple(float(v.angle_rad) for v in folder.views(oid)), meta.placements.get(oid, np.eye(4)))
+        for oid in folder.objects
+    ]
+    stream = folder.load_skeleton()
+    states = tuple(np.asarray(s, dtype=float) for s in folder.load_states())
+    return Demonstration(folder.path, meta, tuple(objects), stream, states, meta.camera.T_cam_turntable)
 
 
 def object_model(obj: TurntableObject, T_cam_turntable: FloatArray) -> FloatArray:

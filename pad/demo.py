@@ -82,6 +82,7 @@ class Run:
 
 def stage_demonstration(run: Run) -> str:
     """Simulate the human demonstration on the rig and write its folder (CONTRACTS.md §7)."""
+    from perception.demofolder import read_meta, read_truth
     from perception.sim.demonstration import DemoOptions, write_demonstration
 
     quick = run.config.quick
@@ -89,17 +90,16 @@ def stage_demonstration(run: Run) -> str:
     folder = run.out / "demonstration"
     res = write_demonstration(folder, scenario=run.config.scenario, seed=run.config.seed, options=opts,
                               pool=run.objects.get("pool"))
-    meta = json.loads((folder / "meta.json").read_text(encoding="utf-8"))
-    truth = json.loads((folder / "truth.json").read_text(encoding="utf-8"))
+    meta = read_meta(folder)
     run.objects["demo_dir"] = folder
-    run.objects["truth"] = truth  # only for the report's ground-truth column, never for learning
+    run.objects["truth"] = read_truth(folder).to_json()  # only for the report's ground-truth column, never for learning
     run.data["demonstration"] = {
         "folder": "demonstration/",
         "objects": list(res.objects),
-        "views": {k: len(v) for k, v in meta["views"].items()},
+        "views": {k: len(v) for k, v in meta.views.items()},
         "steps": res.steps,
         "skeleton_samples": res.samples,
-        "rate_hz": meta.get("rate_hz"),
+        "rate_hz": meta.rate_hz,
         "state_views": opts.state_views,
     }
     return f"{len(res.objects)} objects scanned, {res.samples} skeleton samples, {res.steps} assembled-part models"

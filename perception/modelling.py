@@ -7,10 +7,8 @@ and the calibration are never exact on a real rig), merged and voxel-downsampled
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 import open3d as o3d
@@ -140,28 +138,16 @@ def _refine(
 def demo_views(demo: str | os.PathLike[str], object_id: str) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
     """The turntable views of ``object_id`` in a demonstration folder -> (views, angles (rad), T_cam_turntable).
 
-    Angles come from ``meta.json["views"][id]``; without them the ``turntable/<id>/*.ply`` files,
-    in name order, are taken as equally spaced over one turn (a rig that logs no angles).
+    The views and their angles are the ones ``meta.json`` lists (``perception.demofolder``).
     """
-    from perception.io import read_cloud
+    from perception.demofolder import read_folder
 
-    root = Path(demo)
-    try:
-        meta = json.loads((root / "meta.json").read_text())
-        T0 = np.asarray(meta["camera"]["T_cam_turntable"], dtype=np.float64)
-    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as err:
-        raise CloudError(f"{root}: meta.json with camera.T_cam_turntable is needed ({err})") from None
-    entries = (meta.get("views") or {}).get(object_id)
-    if entries:
-        files = [root / e["file"] for e in entries]
-        angles = np.array([float(e["angle_rad"]) for e in entries])
-    else:
-        files = sorted((root / "turntable" / object_id).glob("*.p[lc][yd]"))
-        angles = np.arange(len(files)) * (2.0 * np.pi / max(len(files), 1))
-    if not files:
-        known = sorted(p.name for p in (root / "turntable").iterdir() if p.is_dir()) if (root / "turntable").is_dir() else []
-        raise CloudError(f"{root}: no turntable views of '{object_id}'; known: {', '.join(known) or 'none'}")
-    return [read_cloud(f) for f in files], angles, T0
+    folder = read_folder(demo)
+    views = folder.views(object_id)
+    if not views:
+        raise CloudError(f"{folder.path}: no turntable views of '{object_id}'; known: {', '.join(folder.objects) or 'none'}")
+    angles = np.array([float(v.angle_rad) for v in views])
+    return folder.load_views(object_id), angles, folder.meta.camera.T_cam_turntable
 
 
 def fuse_demo_views(demo: str | os.PathLike[str], object_id: str, *, refine_icp: bool = True, voxel: float = 0.0015) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Simulated demonstration folders (CONTRACTS.md §7), written as ``pad demonstrate`` does.
+"""Simulated demonstration folders (``perception.demofolder``), written as ``pad demonstrate`` does.
 
 From a scenario's ground-truth skill script: every part and tool is shown on the turntable
 first (object views, extracted as the PAD rig does), the simulated human performs the actions
@@ -8,10 +8,7 @@ fused (``states/step_<i>.ply``, i = 1..n). ``truth.json`` holds what really happ
 
 from __future__ import annotations
 
-import json
 import os
-import shutil
-import tempfile
 from collections.abc import Callable
 from concurrent.futures import Executor, Future, wait
 from dataclasses import dataclass, field
@@ -22,16 +19,27 @@ import numpy as np
 
 from domains.catalogue import Catalogue, ObjectSpec, load_catalogue
 from domains.errors import InputError
-from domains.files import write_atomic
 from domains.skills import SkillScript, read_skill_script
-from perception.io import write_cloud
+from perception.demofolder import (
+    DemoMeta,
+    DemoTruth,
+    SkeletonInfo,
+    StateModel,
+    TruthSegment,
+    TruthStep,
+    View,
+    building,
+    write_meta,
+    write_skeleton_stream,
+    write_state,
+    write_truth,
+    write_view,
+)
 from perception.meshes import object_mesh, resting_pose
 from perception.modelling import fuse_views
 from perception.sim.camera import Body, RGBDCamera
 from perception.sim.turntable import Turntable, object_views
 
-FORMAT = "pad.demonstration/1"
-TRUTH_FORMAT = "pad.demonstration-truth/1"
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "domains" / "assembly" / "scenarios"
 
 
@@ -156,9 +164,7 @@ def write_demonstration(
         T_tt_root = _assembly_rest(cat, root, members)
         specs = {m: cat.get(m) for m in members}
         state_jobs.append((i, specs, T_tt_root, members, opts.state_views, int(rng.integers(2**31 - 1))))
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
-    try:
+    with building(target) as tmp:
         run = _Jobs(pool)
         for spec, T_tt_obj, n, start, scan_seed in object_jobs:
             run.add(f"turntable: {spec.id} ({n} views)", _write_object_views, tmp, opts.camera, spec, T_tt_obj, n,
@@ -169,57 +175,36 @@ def write_demonstration(
 
         say("skeleton: simulated demonstrator")
         session = simulate_session([s.action for s in script.steps], subject=subject, seed=seed, rate_hz=opts.rate_hz)
-        from perception.skeleton import write_skeleton
-
-        write_skeleton(tmp / "skeleton.npz", session.stream)
+        skeleton_name = write_skeleton_stream(tmp, session.stream)
         results = run.results(say)
 
-        views_meta: dict[str, list[dict[str, Any]]] = {}
+        views: dict[str, tuple[View, ...]] = {}
         placements: dict[str, np.ndarray] = {}
         for (spec, T_tt_obj, *_), entries in zip(object_jobs, results[:len(object_jobs)], strict=True):
             placements[spec.id] = T_tt_obj
-            views_meta[spec.id] = entries
-        states_meta, truth_steps = [], []
-        for (i, _, T_tt_root, members, *_), step, (root, _), state_meta in zip(
-            state_jobs, script.steps, poses, results[len(object_jobs):], strict=True
-        ):
-            states_meta.append(state_meta)
-            truth_steps.append({
-                "step": i, "action": step.action, "tool": step.tool, "part": step.part,
-                "reference": step.reference, "result": step.result, "state": step.state.matrix.tolist(),
-                "root": root, "T_turntable_root": T_tt_root.tolist(),
-                "members": {m: T.tolist() for m, T in members.items()},
-            })
-
-        meta = {
-            "format": FORMAT,
-            "simulated": True,
-            "rate_hz": opts.rate_hz,
-            **tt.meta(),
-            "skeleton": {"file": "skeleton.npz", "rate_hz": opts.rate_hz, "channels": list(session.names),
-                         "camera": "horizontal, facing the demonstrator"},
-            "views": views_meta,
-            "placements": {k: v.tolist() for k, v in placements.items()},
-            "states": states_meta,
-        }
-        truth = {
-            "format": TRUTH_FORMAT,
-            "scenario": str(scenario), "subject": subject, "seed": seed,
-            "objects": {oid: {"kind": cat.get(oid).kind, "T_turntable_obj": placements[oid].tolist()} for oid in ids},
-            "steps": truth_steps,
-            "segments": [{"start": int(a), "end": int(b), "action": act,
-                          "t_start": float(session.t[a]), "t_end": float(session.t[min(b, len(session.t)) - 1])}
-                         for a, b, act in session.segments],
-            "script": script.to_json(),
-        }
-        write_atomic(tmp / "meta.json", json.dumps(meta, indent=1) + "\n")
-        write_atomic(tmp / "truth.json", json.dumps(truth, indent=1) + "\n")
-        if target.exists():
-            target.rmdir()  # empty (checked above): replaced by the finished folder in one rename
-        os.replace(tmp, target)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+            views[spec.id] = entries
+        truth_steps = [
+            TruthStep(i, step.action, step.tool, step.part, step.reference, step.result, step.state.matrix, root,
+                      T_tt_root, members)
+            for (i, _, T_tt_root, members, *_), step, (root, _) in zip(state_jobs, script.steps, poses, strict=True)
+        ]
+        camera, turntable = tt.rig()
+        meta = DemoMeta(
+            simulated=True, rate_hz=opts.rate_hz, camera=camera, turntable=turntable,
+            skeleton=SkeletonInfo(skeleton_name, opts.rate_hz, tuple(session.names),
+                                  camera="horizontal, facing the demonstrator"),
+            views=views, placements=placements, states=tuple(results[len(object_jobs):]),
+        )
+        truth = DemoTruth(
+            scenario=str(scenario), subject=subject, seed=seed,
+            objects={oid: (cat.get(oid).kind, placements[oid]) for oid in ids},
+            steps=tuple(truth_steps),
+            segments=tuple(TruthSegment(int(a), int(b), act, float(session.t[a]), float(session.t[min(b, len(session.t)) - 1]))
+                           for a, b, act in session.segments),
+            script=script.to_json(),
+        )
+        write_meta(tmp, meta)
+        write_truth(tmp, truth)
     return DemoResult(path=target, objects=tuple(ids), steps=len(script.steps), samples=int(len(session.t)))
 
 
@@ -253,7 +238,7 @@ class _Jobs:
 
 def _write_object_views(
     tmp: Path, camera: RGBDCamera, spec: ObjectSpec, T_tt_obj: np.ndarray, n: int, start: float, scan_seed: int
-) -> list[dict[str, Any]]:
+) -> tuple[View, ...]:
     """Scan one object over ``n`` angles from ``start`` (rad) and write its extracted views (a worker job)."""
     tt = Turntable(camera=camera).scanning()
     body = Body(object_mesh(spec), T_tt_obj, spec.id, shininess(spec))
@@ -262,16 +247,14 @@ def _write_object_views(
     for k, (view, angle) in enumerate(zip(object_views(tt, frames, angles), angles, strict=True)):
         if len(view) == 0:
             continue  # nothing above the plate in this view (every point of a flat part dropped)
-        rel = f"turntable/{spec.id}/view_{k:02d}.ply"
-        write_cloud(tmp / rel, view)
-        entries.append({"file": rel, "angle_rad": float(angle), "frame": "camera"})
-    return entries
+        entries.append(View(write_view(tmp, spec.id, k, view), float(angle)))
+    return tuple(entries)
 
 
 def _write_state_scan(
     tmp: Path, camera: RGBDCamera, i: int, specs: dict[str, ObjectSpec], T_tt_root: np.ndarray,
     members: dict[str, np.ndarray], n_views: int, scan_seed: int,
-) -> dict[str, Any]:
+) -> StateModel:
     """Scan and fuse the assembled part after step ``i`` (members at T_root_member); its meta entry (a worker job)."""
     tt = Turntable(camera=camera).scanning()
     bodies = [Body(object_mesh(specs[m]), T_tt_root @ T, m, shininess(specs[m])) for m, T in members.items()]
@@ -281,9 +264,8 @@ def _write_state_scan(
     # the simulated motor's angles are exact: fused by them, as Table 5's models are (the per-view
     # ICP refinement only drifts the small near-symmetric parts; docs/perception.md)
     model = fuse_views([views[k] for k in keep], angles[keep], tt.T_cam_top(0.0), refine_icp=False)
-    rel = f"states/step_{i}.ply"
-    write_cloud(tmp / rel, model)
-    return {"step": i, "file": rel, "frame": "turntable", "views": len(keep), "angles_rad": [float(angles[k]) for k in keep]}
+    rel = write_state(tmp, i, model)
+    return StateModel(i, rel, views=len(keep), angles_rad=tuple(float(angles[k]) for k in keep))
 
 
 def shininess(spec: ObjectSpec) -> float:

@@ -15,6 +15,7 @@ import numpy as np
 import open3d as o3d
 
 from domains.errors import InputError
+from perception.demofolder import RigCamera, RigTurntable
 from perception.sim.camera import Body, RGBDCamera, RGBDFrame, look_at
 
 
@@ -133,25 +134,25 @@ class Turntable:
         seeds = rng.integers(0, 2**31 - 1, size=n_views)
         return [self.view(objects, float(a), seed=int(s), camera=camera) for a, s in zip(angles, seeds, strict=True)], angles
 
+    def rig(self) -> tuple[RigCamera, RigTurntable]:
+        """The rig's blocks of a demonstration folder's ``meta.json``: camera (intrinsics,
+        extrinsics, distance) and turntable (marker frame, radius, markers)."""
+        camera = RigCamera(
+            model="kinect-v1-sim", intrinsics=self.camera.intrinsics, T_world_cam=self.T_world_cam(),
+            T_cam_turntable=self.T_cam_top(0.0), elevation_deg=self.camera_elevation_deg,
+            distance_m=self.camera_distance_m,
+        )
+        turntable = RigTurntable(
+            T_world_turntable=self.T_world_top, radius_m=self.radius_m, marker_size_m=self.marker_size_m,
+            markers=tuple(self.marker_poses()),
+            rotation_axis="z of the turntable frame; angle positive counter-clockwise seen from above",
+        )
+        return camera, turntable
+
     def meta(self) -> dict[str, object]:
-        """Rig description for ``meta.json``: intrinsics, extrinsics, turntable marker frame."""
-        return {
-            "camera": {
-                "model": "kinect-v1-sim",
-                "intrinsics": self.camera.intrinsics.to_dict(),
-                "T_world_cam": self.T_world_cam().tolist(),
-                "T_cam_turntable": self.T_cam_top(0.0).tolist(),
-                "elevation_deg": self.camera_elevation_deg,
-                "distance_m": self.camera_distance_m,
-            },
-            "turntable": {
-                "T_world_turntable": self.T_world_top.tolist(),
-                "radius_m": self.radius_m,
-                "marker_size_m": self.marker_size_m,
-                "markers": [T.tolist() for T in self.marker_poses()],
-                "rotation_axis": "z of the turntable frame; angle positive counter-clockwise seen from above",
-            },
-        }
+        """The rig's blocks of ``meta.json`` as JSON (``rig()``)."""
+        camera, turntable = self.rig()
+        return {"camera": camera.to_json(), "turntable": turntable.to_json()}
 
 
 def object_views(
