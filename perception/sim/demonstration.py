@@ -148,22 +148,8 @@ def write_demonstration(
     except ImportError as err:  # pragma: no cover - the simulated human ships with PAD
         raise InputError(f"the simulated human (perception.sim.human) is not available: {err}") from None
     say = progress or (lambda _msg: None)
-    rng = np.random.default_rng(seed)
     tt = Turntable(camera=opts.camera).scanning()
-    # every random draw up front, in the order a scan-by-scan run makes them (per object a start
-    # angle then a scan seed, then per state a scan seed), so the scans can run in any order
-    object_jobs = []
-    for oid in ids:
-        spec = cat.get(oid)
-        n = _views_for(spec, opts)
-        start = float(rng.uniform(0.0, 2.0 * np.pi / n))
-        object_jobs.append((spec, resting_pose(spec), n, start, int(rng.integers(2**31 - 1))))
-    poses = _assembly_poses(script)
-    state_jobs = []
-    for i, (root, members) in enumerate(poses, start=1):
-        T_tt_root = _assembly_rest(cat, root, members)
-        specs = {m: cat.get(m) for m in members}
-        state_jobs.append((i, specs, T_tt_root, members, opts.state_views, int(rng.integers(2**31 - 1))))
+    object_jobs, poses, state_jobs = _scan_jobs(script, cat, ids, opts, seed)
     with building(target) as tmp:
         run = _Jobs(pool)
         for spec, T_tt_obj, n, start, scan_seed in object_jobs:
@@ -183,11 +169,6 @@ def write_demonstration(
         for (spec, T_tt_obj, *_), entries in zip(object_jobs, results[:len(object_jobs)], strict=True):
             placements[spec.id] = T_tt_obj
             views[spec.id] = entries
-        truth_steps = [
-            TruthStep(i, step.action, step.tool, step.part, step.reference, step.result, step.state.matrix, root,
-                      T_tt_root, members)
-            for (i, _, T_tt_root, members, *_), step, (root, _) in zip(state_jobs, script.steps, poses, strict=True)
-        ]
         camera, turntable = tt.rig()
         meta = DemoMeta(
             simulated=True, rate_hz=opts.rate_hz, camera=camera, turntable=turntable,
@@ -198,7 +179,9 @@ def write_demonstration(
         truth = DemoTruth(
             scenario=str(scenario), subject=subject, seed=seed,
             objects={oid: (cat.get(oid).kind, placements[oid]) for oid in ids},
-            steps=tuple(truth_steps),
+            steps=tuple(TruthStep(i, step.action, step.tool, step.part, step.reference, step.result, step.state.matrix,
+                                  root, T_tt_root, members)
+                        for (i, _, T_tt_root, members, *_), step, (root, _) in zip(state_jobs, script.steps, poses, strict=True)),
             segments=tuple(TruthSegment(int(a), int(b), act, float(session.t[a]), float(session.t[min(b, len(session.t)) - 1]))
                            for a, b, act in session.segments),
             script=script.to_json(),
@@ -206,6 +189,32 @@ def write_demonstration(
         write_meta(tmp, meta)
         write_truth(tmp, truth)
     return DemoResult(path=target, objects=tuple(ids), steps=len(script.steps), samples=int(len(session.t)))
+
+
+def _scan_jobs(script: SkillScript, cat: Catalogue, ids: list[str], opts: DemoOptions, seed: int) -> tuple[
+    list[tuple[ObjectSpec, np.ndarray, int, float, int]], list[tuple[str, dict[str, np.ndarray]]],
+    list[tuple[int, dict[str, ObjectSpec], np.ndarray, dict[str, np.ndarray], int, int]],
+]:
+    """The scans to make: per object (spec, placement, views, start angle, seed), the assembly
+    poses, per state (step, member specs, T_turntable_root, members, views, seed).
+
+    Every random draw is made here, in the order a scan-by-scan run makes them (per object a
+    start angle then a scan seed, then per state a scan seed), so the scans can run in any order.
+    """
+    rng = np.random.default_rng(seed)
+    object_jobs = []
+    for oid in ids:
+        spec = cat.get(oid)
+        n = _views_for(spec, opts)
+        start = float(rng.uniform(0.0, 2.0 * np.pi / n))
+        object_jobs.append((spec, resting_pose(spec), n, start, int(rng.integers(2**31 - 1))))
+    poses = _assembly_poses(script)
+    state_jobs = []
+    for i, (root, members) in enumerate(poses, start=1):
+        T_tt_root = _assembly_rest(cat, root, members)
+        specs = {m: cat.get(m) for m in members}
+        state_jobs.append((i, specs, T_tt_root, members, opts.state_views, int(rng.integers(2**31 - 1))))
+    return object_jobs, poses, state_jobs
 
 
 class _Jobs:
