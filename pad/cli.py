@@ -1,8 +1,17 @@
-"""The ``pad`` command line. Commands live in ``pad.commands.*``, one module per area."""
+"""The ``pad`` command line. Commands live in ``pad.commands.*``, one module per area.
+
+The command modules import only typer and rich at the top (heavy packages inside the commands
+that need them), so ``pad --help`` and ``pad check`` start fast.
+"""
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Sequence
+from typing import Any
+
 import typer
+from typer.core import TyperGroup
 
 from pad import __version__
 from pad.commands import (
@@ -17,9 +26,45 @@ from pad.commands import (
     planning,
     scanning,
 )
+from pad.commands._common import click_exceptions
+
+
+class PadGroup(TyperGroup):
+    """The root group: usage errors print the one error line too (and JSON with --json)."""
+
+    def main(self, args: Sequence[str] | None = None, prog_name: str | None = None,
+             complete_var: str | None = None, standalone_mode: bool = True, windows_expand_args: bool = True,
+             **extra: Any) -> Any:
+        argv = list(sys.argv[1:] if args is None else args)
+        if not standalone_mode:
+            return super().main(argv, prog_name, complete_var, False, windows_expand_args, **extra)
+        try:
+            rv = super().main(argv, prog_name or "pad", complete_var, False, windows_expand_args, **extra)
+        except click_exceptions.NoArgsIsHelpError as e:
+            typer.echo(e.ctx.get_help() if e.ctx is not None else "")
+            sys.exit(0)
+        except click_exceptions.ClickException as e:
+            sys.exit(_usage_error(e, as_json="--json" in argv))
+        except typer.Abort:
+            sys.exit(_usage_error(click_exceptions.ClickException("aborted"), as_json="--json" in argv, code=1))
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+def _usage_error(e: click_exceptions.ClickException, *, as_json: bool, code: int | None = None) -> int:
+    """Render a click usage error as ``pad: error: ... (see 'pad CMD --help')``."""
+    code = e.exit_code if code is None else code
+    ctx = getattr(e, "ctx", None)
+    hint = f" (see '{ctx.command_path} --help')" if isinstance(e, click_exceptions.UsageError) and ctx is not None else ""
+    message = e.format_message() + hint
+    _common.stderr.print(f"pad: error: {message}", markup=False)
+    if as_json:
+        _common.emit_json({"error": message, "file": None, "line": None, "col": None, "exit_code": code})
+    return code
+
 
 app = typer.Typer(
     name="pad",
+    cls=PadGroup,
     help="PAD: learn robot assembly from human demonstration (PDDL 3.0, perception, learning, Baxter).",
     no_args_is_help=True,
     add_completion=False,
@@ -39,9 +84,13 @@ def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
     verbose: int = typer.Option(0, "-v", "--verbose", count=True, help="More output on stderr."),
     quiet: bool = typer.Option(False, "-q", "--quiet", help="Only errors on stderr."),
+    as_json: bool = typer.Option(False, "--json", help="Every command: one JSON object on stdout (errors too)."),
+    seed: int | None = typer.Option(None, "--seed", help="Every command: the seed of every random process."),
 ) -> None:
-    """PAD command line."""
+    """PAD command line. -v/-q/--json/--seed work here or after the command."""
     _common.verbosity.level = -1 if quiet else verbose
+    _common.root.json = as_json
+    _common.root.seed = seed
 
 
 for _module in (planning, scanning, perception, actions, learning, execution, pipeline, demo, bags):

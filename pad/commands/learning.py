@@ -6,7 +6,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import typer
 from rich.progress import Progress
 
@@ -30,6 +29,8 @@ def _parse_actions(text: str | None, default: tuple[str, ...]) -> list[str]:
 
 def _summary(prim: Any) -> dict[str, Any]:
     """End-point accuracy and spread of a primitive in its own part frame (mm, deg)."""
+    import numpy as np
+
     from domains.se3 import pose_error, quat_to_matrix
 
     traj = prim.generalize(np.eye(4))

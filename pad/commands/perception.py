@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
 import typer
+
+if TYPE_CHECKING:
+    import numpy as np
 
 from domains.errors import InputError
 from pad.commands._common import (
@@ -55,6 +58,8 @@ def register(app: typer.Typer) -> None:
         as_json: bool = JsonOpt,
     ) -> None:
         """Find known objects in a scene; exit 1 when none is found."""
+        import numpy as np
+
         from domains.files import write_atomic
         from perception.recognition import Recognizer
 
@@ -101,6 +106,8 @@ def register(app: typer.Typer) -> None:
         as_json: bool = JsonOpt,
     ) -> None:
         """Register SOURCE onto TARGET with no initial guess; exit 1 without a confident alignment."""
+        import numpy as np
+
         from domains.files import write_atomic
         from perception.registration import register as reg
         from perception.state import euler_deg

@@ -94,7 +94,7 @@ def test_bad_input_is_one_line_and_exit_2(small_demo, tmp_path) -> None:
         r = _run(args)
         assert r.exit_code == 2, (args, r.output)
         lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-        assert len(lines) == 1 and lines[0].startswith("error: ") and msg in lines[0], (args, lines)
+        assert len(lines) == 1 and lines[0].startswith("pad: error: ") and msg in lines[0], (args, lines)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["e.bag", "junk.bag", "mine"]
     assert [p.name for p in (tmp_path / "mine").iterdir()] == ["a.txt"]
 

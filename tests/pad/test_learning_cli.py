@@ -71,7 +71,7 @@ def test_learn_primitives_rejects_bad_input_with_one_line_exit_2(tmp_path) -> No
         r = _run(args)
         assert r.exit_code == 2, (args, r.output)
         lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-        assert len(lines) == 1 and lines[0].startswith("error: ") and msg in lines[0], lines
+        assert len(lines) == 1 and lines[0].startswith("pad: error: ") and msg in lines[0], lines
 
 
 def test_learn_rejects_bad_demonstration_folders_before_any_training(tmp_path) -> None:
@@ -88,7 +88,7 @@ def test_learn_rejects_bad_demonstration_folders_before_any_training(tmp_path) -
         r = _run(["learn", *demos, "--out", str(tmp_path / "out")])
         assert r.exit_code == 2, r.output
         lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-        assert len(lines) == 1 and lines[0].startswith("error: ") and msg in lines[0], lines
+        assert len(lines) == 1 and lines[0].startswith("pad: error: ") and msg in lines[0], lines
     assert not (tmp_path / "out").exists()
 
 
