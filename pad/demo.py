@@ -22,9 +22,10 @@ import numpy as np
 
 from domains.errors import ExecutionError, InputError, PadError
 from domains.files import write_atomic
+from pad import truth
 
 REPORT_FORMAT = "pad.demo-report/1"
-#: The artefacts every complete run writes (issue 6 §1).
+#: The artefacts every complete run writes.
 ARTEFACTS = ("scripts.json", "problem.pddl", "plan.pddl", "execution.json", "index.md", "index.html")
 DOMAIN_FILE = Path(__file__).resolve().parents[1] / "domains" / "assembly" / "domain.pddl"
 
@@ -43,7 +44,11 @@ class DemoConfig:
 
 @dataclass(frozen=True)
 class StageRecord:
-    """One stage as it ran: status 'ok' | 'failed', wall and CPU seconds, one-line summary or error."""
+    """One stage as it ran: status, wall and CPU seconds, one-line summary or error.
+
+    status is 'ok', 'warning' (it ran, but its result differs from the simulation's truth or
+    misses its target: ``warnings`` says where) or 'failed'.
+    """
 
     name: str
     title: str
@@ -53,6 +58,7 @@ class StageRecord:
     summary: str = ""
     error: str = ""
     exit_code: int = 0
+    warnings: tuple[str, ...] = ()
 
 
 @dataclass
@@ -81,7 +87,7 @@ class Run:
 
 
 def stage_demonstration(run: Run) -> str:
-    """Simulate the human demonstration on the rig and write its folder (CONTRACTS.md §7)."""
+    """Simulate the human demonstration on the rig and write its folder (the format `pad learn` reads)."""
     from perception.sim.demonstration import DemoOptions, write_demonstration
 
     quick = run.config.quick
@@ -90,9 +96,9 @@ def stage_demonstration(run: Run) -> str:
     res = write_demonstration(folder, scenario=run.config.scenario, seed=run.config.seed, options=opts,
                               pool=run.objects.get("pool"))
     meta = json.loads((folder / "meta.json").read_text(encoding="utf-8"))
-    truth = json.loads((folder / "truth.json").read_text(encoding="utf-8"))
+    truth_doc = json.loads((folder / "truth.json").read_text(encoding="utf-8"))
     run.objects["demo_dir"] = folder
-    run.objects["truth"] = truth  # only for the report's ground-truth column, never for learning
+    run.objects["truth"] = truth_doc  # only for the report's ground-truth column, never for learning
     run.data["demonstration"] = {
         "folder": "demonstration/",
         "objects": list(res.objects),
@@ -129,10 +135,14 @@ def stage_recognition(run: Run) -> str:
             tpl = views_of[min(int(getattr(hit[1], "template", 0)), len(views_of) - 1)]  # the view that matched
             overlays.append((obj.folder, hit[0], tpl, hit[1].transform, rec.name, hit[1].score))
     run.objects["recognition_overlays"] = overlays
-    rows: list[dict[str, Any]] = [{"shown": o.folder, "kind": o.kind, "recognised": o.name, "confidence": round(float(o.confidence), 3),
-             "views": len(d.views), "correct": o.name == o.folder,
-             "runner_up": next((str(n) for n in o.scores if n != o.name), None)}
-            for o, d in zip(objects, demo.objects, strict=True)]
+    # fit: the recogniser's score (share of template points explained), mean over the views;
+    # confidence: the decision's share of every candidate's summed fits (what the scripts carry)
+    rows: list[dict[str, Any]] = [{"shown": o.folder, "kind": o.kind, "recognised": o.name,
+                                   "fit": round(float(o.scores.get(o.name, 0.0)) / max(len(d.views), 1), 3),
+                                   "confidence": round(float(o.confidence), 3),
+                                   "views": len(d.views), "correct": o.name == o.folder,
+                                   "runner_up": next((str(n) for n in o.scores if n != o.name), None)}
+                                  for o, d in zip(objects, demo.objects, strict=True)]
     run.data["recognition"] = {"library": list(cat.ids()), "objects": rows,
                                "accuracy": round(float(np.mean([r["correct"] for r in rows])), 3)}
     ok = sum(r["correct"] for r in rows)
@@ -233,8 +243,10 @@ def stage_scripts(run: Run) -> str:
     write_skill_script(run.out / "scripts.json", script)
     run.objects["script"] = script
     run.objects["registrations"] = regs
-    run.data["scripts"] = {"steps": _compare_with_truth(script, run.objects.get("truth"))}
-    rows = run.data["scripts"]["steps"]
+    rows = truth.compare_steps(script, run.objects.get("truth"))
+    for row, act in zip(rows, run.objects["spotted"], strict=False):  # the label motion gave, before the part
+        row["spotted"] = {"action": act.action, "posterior": round(float(act.confidence), 3)}
+    run.data["scripts"] = {"steps": rows}
     within = [s["within_3mm_3deg"] for s in rows if s.get("within_3mm_3deg") is not None]
     same = [s["matches_truth"] for s in rows if s.get("matches_truth") is not None]
     return (f"{len(script.steps)} skill steps; {sum(same)}/{len(same)} match the demonstrated steps; "
@@ -396,7 +408,7 @@ class _Negative(PadError):
 
 
 class ExecutionFailed(ExecutionError):
-    """The robot did not reach a step's postcondition: a negative answer, exit 1 (CONTRACTS.md §9)."""
+    """The robot did not reach a step's postcondition: a negative answer, exit 1."""
 
     exit_code = 1
 
@@ -404,8 +416,8 @@ class ExecutionFailed(ExecutionError):
 # ----------------------------------------------------------------------------------- driver
 
 
-def prepare_out(out: Path) -> None:
-    """Create the report folder; a previous demo report there is replaced, anything else refused."""
+def check_out(out: Path) -> None:
+    """Refuse a report folder that is a file, or a non-empty folder other than a previous report."""
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder; choose another --out")
     if out.is_dir() and any(out.iterdir()):
@@ -416,6 +428,12 @@ def prepare_out(out: Path) -> None:
             ours = False
         if not ours:
             raise InputError(f"{out}: not empty and not a previous `pad demo` report; choose another --out")
+
+
+def prepare_out(out: Path) -> None:
+    """Create the report folder; a previous demo report there is replaced, anything else refused."""
+    check_out(out)
+    if out.is_dir() and any(out.iterdir()):
         for name in ("demonstration", "figures"):
             shutil.rmtree(out / name, ignore_errors=True)
         for name in (*ARTEFACTS, "demo.json"):
@@ -506,7 +524,9 @@ def _run_stages(
         t0, c0 = time.perf_counter(), time.process_time()
         try:
             summary = fn(run)
-            rec = StageRecord(name, title, "ok", time.perf_counter() - t0, time.process_time() - c0, summary)
+            warned = tuple(truth.warnings(run, name))
+            rec = StageRecord(name, title, "warning" if warned else "ok", time.perf_counter() - t0,
+                              time.process_time() - c0, summary, warnings=warned)
         except PadError as err:
             rec = StageRecord(name, title, "failed", time.perf_counter() - t0, time.process_time() - c0,
                               error=_one_line(str(err)), exit_code=int(err.exit_code))
@@ -546,14 +566,16 @@ def summary_json(run: Run) -> dict[str, Any]:
     out = run.out
     return {
         "format": REPORT_FORMAT,
-        "status": "ok" if run.stopped is None else "stopped",
+        "status": "stopped" if run.stopped is not None else (
+            "warning" if any(r.warnings for r in run.records) else "ok"),
         "out": str(out),
         "quick": run.config.quick,
         "seed": run.config.seed,
         "stopped": None if run.stopped is None else {"stage": run.stopped.name, "reason": run.stopped.error,
                                                      "exit_code": run.stopped.exit_code},
         "stages": [{"name": r.name, "status": r.status, "seconds": round(r.seconds, 3),
-                    "cpu_seconds": round(r.cpu_seconds, 3), "summary": r.summary, "error": r.error}
+                    "cpu_seconds": round(r.cpu_seconds, 3), "summary": r.summary, "error": r.error,
+                    "warnings": list(r.warnings)}
                    for r in run.records],
         "total_seconds": round(sum(r.seconds for r in run.records), 3),
         "artefacts": [a for a in ARTEFACTS if (out / a).is_file()],
@@ -573,41 +595,6 @@ def _one_line(text: str) -> str:
 
 
 # ----------------------------------------------------------------------------------- helpers
-
-
-def _compare_with_truth(script: Any, truth: dict[str, Any] | None) -> list[dict[str, Any]]:
-    """Per learned step: action/tool/part/reference/state next to the demonstration's truth (mm, deg)."""
-    from domains.catalogue import load_catalogue
-    from domains.state import AssemblyState
-
-    cat = load_catalogue()
-    t_steps = (truth or {}).get("steps", [])
-    rows = []
-    for i, s in enumerate(script.steps):
-        row: dict[str, Any] = {
-            "step": i + 1, "action": s.action, "tool": s.tool, "part": s.part, "reference": s.reference,
-            "result": s.result,
-            "translation_mm": [round(v, 2) for v in s.state.translation_mm],
-            "euler_deg": [round(v, 2) for v in s.state.euler_deg],
-            "confidence": dict(getattr(s, "confidence", None) or {}),
-        }
-        if i < len(t_steps):
-            t = t_steps[i]
-            T = AssemblyState.from_matrix(np.asarray(t["state"], dtype=float))
-            sym = cat.get(s.part).symmetry if s.part in cat else None
-            e_mm, e_deg = s.state.error_to(T, sym)
-            differs = {k: t[k] for k in ("action", "tool", "part", "reference") if row[k] != t[k]}
-            same = not differs
-            row["differs_from_truth"] = differs
-            row["truth"] = {"action": t["action"], "tool": t["tool"], "part": t["part"], "reference": t["reference"],
-                            "translation_mm": [round(v, 2) for v in T.translation_mm],
-                            "euler_deg": [round(v, 2) for v in T.euler_deg]}
-            row["matches_truth"] = same
-            row["error_mm"] = round(float(e_mm), 3)
-            row["error_deg"] = round(float(e_deg), 3)
-            row["within_3mm_3deg"] = bool(e_mm <= 3.0 and e_deg <= 3.0)
-        rows.append(row)
-    return rows
 
 
 def _catalogue() -> Any:

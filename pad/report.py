@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from domains.files import write_atomic
+from pad.truth import STATE_TARGET_DEG, STATE_TARGET_MM, executor_tolerances, overlapping_action
 
 if TYPE_CHECKING:
     from pad.demo import Run
@@ -53,6 +54,10 @@ def _matches(step: dict[str, Any]) -> str:
     return "**no**: " + ", ".join(f"{k} is {_fmt(v)}" for k, v in diff.items())
 
 
+def _fmt3(v: Any) -> str:
+    return "N/A" if v is None else f"{float(v):.3f}"
+
+
 def _yes(b: Any) -> str:
     return "N/A" if b is None else ("yes" if b else "**no**")
 
@@ -75,7 +80,10 @@ def blocks(run: Run) -> list[Block]:
     out.append(Block("h2", "Stages"))
     rows: list[tuple[str, ...]] = [("stage", "status", "wall s", "CPU s", "result")]
     for r in run.records:
-        rows.append((r.title, r.status, f"{r.seconds:.1f}", f"{r.cpu_seconds:.1f}", r.summary or r.error))
+        result = r.summary or r.error
+        if r.warnings:
+            result += "; **differs from the truth**: " + "; ".join(r.warnings)
+        rows.append((r.title, r.status, f"{r.seconds:.1f}", f"{r.cpu_seconds:.1f}", result))
     rows.append(("total", "", f"{sum(r.seconds for r in run.records):.1f}",
                  f"{sum(r.cpu_seconds for r in run.records):.1f}", ""))
     out.append(Block("table", rows=tuple(rows)))
@@ -88,7 +96,8 @@ def blocks(run: Run) -> list[Block]:
     if "demonstration" in d:
         dm = d["demonstration"]
         out.append(Block("h2", "1. The demonstration"))
-        out.append(Block("p", f"Folder `{dm['folder']}` (CONTRACTS.md §7): turntable views per object "
+        out.append(Block("p", f"Folder `{dm['folder']}` (the demonstration-folder format `pad learn` reads): "
+                              "turntable views per object "
                               f"{', '.join(f'{k} {v}' for k, v in dm['views'].items())}; skeleton stream of "
                               f"{dm['skeleton_samples']} samples at {dm['rate_hz']} Hz; {dm['steps']} assembled-part "
                               f"models ({dm['state_views']} views each). `truth.json` is read only for the "
@@ -97,12 +106,15 @@ def blocks(run: Run) -> list[Block]:
         rc = d["recognition"]
         out.append(Block("h2", "2. Objects recognised on the turntable"))
         out.append(Block("p", f"Template recogniser (perception.recognition) with a library of all "
-                              f"{len(rc['library'])} catalogue objects; confidence = share of template points "
-                              f"explained. Accuracy {rc['accuracy']:.2f}."))
-        rows = [("shown (truth)", "kind", "recognised", "confidence", "views", "correct")]
+                              f"{len(rc['library'])} catalogue objects. Fit: the share of the template's points "
+                              "the view explains, mean over the object's views (the overlays show one view's). "
+                              "Decision share: the recognised object's share of the summed fits of every "
+                              "candidate (1.000 when no other object matched any view); it is the confidence "
+                              f"the skill scripts carry. Accuracy {rc['accuracy']:.2f}."))
+        rows = [("shown (truth)", "kind", "recognised", "fit", "decision share", "views", "correct")]
         for r in rc["objects"]:
-            rows.append((r["shown"], r["kind"], _fmt(r["recognised"]), f"{r['confidence']:.3f}", str(r["views"]),
-                         _yes(r["correct"])))
+            rows.append((r["shown"], r["kind"], _fmt(r["recognised"]), _fmt3(r.get("fit")), f"{r['confidence']:.3f}",
+                         str(r["views"]), _yes(r["correct"])))
         out.append(Block("table", rows=tuple(rows)))
         out.extend(_images(run, "recognition"))
     if "actions" in d:
@@ -110,10 +122,16 @@ def blocks(run: Run) -> list[Block]:
         out.append(Block("h2", "3. Actions spotted in the skeleton stream"))
         out.append(Block("p", f"{ac['evidence']}; sliding window of 15 samples, step 1."))
         truth = (run.objects.get("truth") or {}).get("segments", [])
-        rows = [("#", "samples", "time (s)", "action", "posterior")]
+        steps = (d.get("scripts") or {}).get("steps", [])
+        rows = [("#", "samples", "time (s)", "spotted action", "posterior", "demonstrated", "re-decided by the part")]
         for i, s in enumerate(ac["segments"], 1):
+            real = overlapping_action(s, truth) if truth else None
+            shown = "N/A" if not truth else (real or "nothing") + ("" if real == s["action"] else " (**differs**)")
+            again = steps[i - 1] if i <= len(steps) else None
+            redecided = "N/A" if again is None else (
+                f"{again['action']} ({_fmt3(again.get('confidence', {}).get('action'))})")
             rows.append((str(i), f"{s['start']}-{s['end']}", f"{s['t_start_s']:.1f}-{s['t_end_s']:.1f}",
-                         str(s["action"]), f"{s['posterior']:.3f}"))
+                         str(s["action"]), f"{s['posterior']:.3f}", shown, redecided))
         out.append(Block("table", rows=tuple(rows)))
         if truth:
             out.append(Block("p", "Demonstrated (truth): " + ", ".join(
@@ -123,13 +141,19 @@ def blocks(run: Run) -> list[Block]:
         out.append(Block("h2", "4. Skill scripts (Eq. 24) next to the ground truth"))
         out.append(Block("p", "State S = pose of the part in the reference's frame (Eq. 16): translation in mm, "
                               "Euler angles (Eq. 15) in degrees; error modulo the part's symmetry. "
-                              "Target: within 3 mm and 3 deg. File: `scripts.json`."))
-        rows = [("step", "action", "tool", "part", "reference", "learned S (mm; deg)", "truth S (mm; deg)",
-                 "error mm", "error deg", "within 3 mm / 3 deg", "matches the truth", "confidence")]
+                              f"Target: within {STATE_TARGET_MM:g} mm and {STATE_TARGET_DEG:g} deg. A bare-hand "
+                              "action (inserting, aligning: they move alike) is re-decided with the step's part; "
+                              "'spotted' is the label and posterior motion gave, 'confidence' the ones the script "
+                              "carries. File: `scripts.json`."))
+        rows = [("step", "action", "spotted (posterior)", "tool", "part", "reference", "learned S (mm; deg)",
+                 "truth S (mm; deg)", "error mm", "error deg", "within 3 mm / 3 deg", "matches the truth",
+                 "confidence")]
         for s in d["scripts"]["steps"]:
             t = s.get("truth") or {}
             conf = ", ".join(f"{k} {_fmt(v)}" for k, v in s.get("confidence", {}).items())
-            rows.append((str(s["step"]), s["action"], _fmt(s["tool"]), s["part"], s["reference"],
+            sp = s.get("spotted")
+            spotted = "N/A" if not sp else f"{sp['action']} ({sp['posterior']:.2f})"
+            rows.append((str(s["step"]), s["action"], spotted, _fmt(s["tool"]), s["part"], s["reference"],
                          f"{_fmt(s['translation_mm'])}; {_fmt(s['euler_deg'])}",
                          f"{_fmt(t.get('translation_mm'))}; {_fmt(t.get('euler_deg'))}" if t else "N/A",
                          _fmt(s.get("error_mm")), _fmt(s.get("error_deg")), _yes(s.get("within_3mm_3deg")),
@@ -159,13 +183,21 @@ def blocks(run: Run) -> list[Block]:
         out.append(Block("h2", "8. Execution on the simulated Baxter"))
         timing = (f"simulated {ex['sim_time_s']:.1f} s in {ex['wall_time_s']:.1f} s wall (real-time factor "
                   f"{ex['real_time_factor']:.2f})" if "sim_time_s" in ex else "nothing was simulated")
+        tol = executor_tolerances()
         out.append(Block("p", f"success: **{_fmt(bool(ex['success']))}**; {timing}. Errors are the simulator's true "
-                              "final state against S'i. File: `execution.json`."))
-        rows = [("#", "plan step", "attempts", "reached postcondition", "error mm", "error deg", "cause", "sim s")]
+                              "final state against S'i. The executor counts a step as reached when the observed "
+                              f"state is within {tol['observed_mm']:g} mm / {tol['observed_deg']:g} deg of S'i and "
+                              f"the true one within {tol['true_mm']:g} mm / {tol['true_deg']:g} deg; the target of "
+                              f"an assembly state is {STATE_TARGET_MM:g} mm / {STATE_TARGET_DEG:g} deg (last "
+                              "column). File: `execution.json`."))
+        rows = [("#", "plan step", "attempts", "reached postcondition", "error mm", "error deg", "cause", "sim s",
+                 f"within {STATE_TARGET_MM:g} mm / {STATE_TARGET_DEG:g} deg")]
         for s in ex["steps"]:
-            rows.append((str(s["step"]), s["text"], str(s["attempts"]), _yes(s["success"]), _fmt(s.get("error_mm")),
-                         _fmt(s.get("error_deg")), _fmt(s.get("cause")) + (f": {s['detail']}" if s.get("detail") else ""),
-                         f"{s.get('sim_time_s', 0.0):.1f}"))
+            mm, deg = s.get("error_mm"), s.get("error_deg")
+            within = None if mm is None or deg is None else bool(mm <= STATE_TARGET_MM and deg <= STATE_TARGET_DEG)
+            rows.append((str(s["step"]), s["text"], str(s["attempts"]), _yes(s["success"]), _fmt(mm),
+                         _fmt(deg), _fmt(s.get("cause")) + (f": {s['detail']}" if s.get("detail") else ""),
+                         f"{s.get('sim_time_s', 0.0):.1f}", _yes(within)))
         out.append(Block("table", rows=tuple(rows)))
         if ex.get("failure"):
             f = ex["failure"]
@@ -353,7 +385,7 @@ def overlay(path: Path, items: list[tuple[str, Any, Any, np.ndarray, str, float]
         ax.scatter(s[:, 0], -s[:, 1], s=1, c="0.6")
         ax.scatter(t[:, 0], -t[:, 1], s=1, c="tab:red", alpha=0.5)
         ax.set_aspect("equal")
-        ax.set_title(f"{shown} -> {name} ({score:.2f})", fontsize=9)
+        ax.set_title(f"{shown} -> {name} (fit {score:.2f})", fontsize=9)
     fig.suptitle("Recognition: scene view (grey), matched template (red), camera image plane")
     fig.tight_layout()
     return _save(fig, path)
@@ -403,11 +435,7 @@ def write_figures(run: Run) -> int:
         pred = sorted({*labels_t, *(s["action"] for s in segs)}) + ["missed"]
         m = np.zeros((len(labels_t), len(pred)))
         for t in truth:  # each demonstrated action against the spotted segment overlapping it most
-            best, over = "missed", 0
-            for s in segs:
-                o = min(t["end"], s["end"]) - max(t["start"], s["start"])
-                if o > over:
-                    best, over = s["action"], o
+            best = overlapping_action(t, segs) or "missed"
             m[labels_t.index(t["action"]), pred.index(best)] += 1
         run.figure("actions", heatmap(folder / "confusion-actions.png", labels_t, pred, m, "Demonstrated actions"))
         n += 1

@@ -409,6 +409,12 @@ def debug(message: str) -> None:
         stderr.print(message, markup=False)
 
 
+def end_live(console: Console) -> None:
+    """End a finished rich Live/Progress display with a newline (rich adds one only on terminals)."""
+    if not console.is_terminal:
+        console.line()
+
+
 def wrote(what: str, path: str | os.PathLike[str]) -> None:
     """Say where a command wrote (unless -q): ``wrote PATH (what)``."""
     info(f"wrote {os.fspath(path)}" + (f" ({what})" if what else ""))

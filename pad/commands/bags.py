@@ -7,7 +7,18 @@ from pathlib import Path
 import typer
 
 from domains.errors import InputError
-from pad.commands._common import JsonOpt, SeedOpt, debug, emit_json, guard, info, stdout
+from pad.commands._common import (
+    JsonOpt,
+    SeedOpt,
+    check_input_file,
+    check_output_dir,
+    check_output_file,
+    debug,
+    emit_json,
+    guard,
+    info,
+    stdout,
+)
 
 
 def import_bag_cmd(
@@ -62,6 +73,8 @@ def import_bag_cmd(
         return
     if out is None:
         raise InputError("--out DIR is needed (or --list to show the topics)")
+    check_output_dir("--out", out)
+    check_input_file("--rig", rig)
     if rig is None and tf is None:
         raise InputError("--rig FILE.json (camera.T_cam_turntable) or --tf CAMERA:TURNTABLE (from /tf_static) is needed: "
                          "the camera-to-turntable calibration")
@@ -106,6 +119,14 @@ def export_bag_cmd(
     from perception.bags import export_bag
 
     del seed
+    if ros not in (None, 1, 2):
+        raise InputError(f"--ros: unknown ROS version {ros}; known: 1, 2")
+    if storage not in ("sqlite3", "mcap"):
+        raise InputError(f"--storage: unknown storage '{storage}'; known: sqlite3, mcap")
+    if out.suffix == ".bag" or ros == 1:
+        check_output_file("--out", out)
+    else:
+        check_output_dir("--out", out)
     res = export_bag(demo, out, ros=ros, storage=storage)
     doc = {"out": str(res.path), "ros": res.ros, "topics": dict(res.topics)}
     if json_out:

@@ -9,7 +9,20 @@ import typer
 from rich.live import Live
 from rich.table import Table
 
-from pad.commands._common import JsonOpt, SeedOpt, emit_json, guard, stderr, stdout, verbosity
+from pad.commands._common import (
+    JsonOpt,
+    SeedOpt,
+    check_number,
+    check_output_dir,
+    emit_json,
+    end_live,
+    guard,
+    stderr,
+    stdout,
+    verbosity,
+)
+
+_MARKS = {"ok": "[green]ok[/green]", "warning": "[yellow]warning[/yellow]", "failed": "[red]failed[/red]"}
 
 
 def _table(rows: list[tuple[str, str, str, str]]) -> Table:
@@ -25,13 +38,19 @@ def demo_cmd(
     out: Path = typer.Option(Path("pad-demo"), "-o", "--out", help="Report folder (created; a previous report is replaced)."),
     quick: bool = typer.Option(False, "--quick", help="Reduced run: fewer views and samples, smaller renders."),
     planner: str = typer.Option("fast-downward", "--planner", help="Planner engine (see `pad planners`)."),
-    timeout: float = typer.Option(60.0, "--timeout", min=0.1, help="Planner time-out (s)."),
+    timeout: float = typer.Option(60.0, "--timeout", help="Planner time-out (s), positive."),
     seed: int = SeedOpt,
     json_out: bool = JsonOpt,
 ) -> None:
     """Run the paper's scenario end to end: demonstration -> recognition -> skill scripts -> plan -> Baxter -> report."""
     from pad import demo
     from pad.commands import execution
+    from planner.engines import get_engine
+
+    check_number("--timeout", timeout, positive=True)
+    check_output_dir("--out", out)
+    demo.check_out(out)
+    get_engine(planner)  # an unknown planner fails now, not after the demonstration
 
     # MuJoCo fixes its GL backend at import: choose EGL or OSMesa first, as `pad execute` does
     choose_gl = getattr(execution, "_choose_gl", None)
@@ -49,12 +68,17 @@ def demo_cmd(
                 live.update(_table(rows))
 
         def end(rec: demo.StageRecord) -> None:
-            mark = "[green]ok[/green]" if rec.status == "ok" else "[red]failed[/red]"
-            rows[-1] = (rec.title, mark, f"{rec.seconds:.1f} s", rec.summary or rec.error)
+            mark = _MARKS.get(rec.status, rec.status)
+            result = rec.summary or rec.error
+            if rec.warnings:
+                result += "; differs from the truth: " + "; ".join(rec.warnings)
+            rows[-1] = (rec.title, mark, f"{rec.seconds:.1f} s", result)
             if show:
                 live.update(_table(rows))
 
         run = demo.run_demo(config, on_start=start, on_end=end)
+    if show:
+        end_live(stderr)
     code = demo.exit_code(run)
     if json_out:
         emit_json(demo.summary_json(run))

@@ -12,7 +12,18 @@ from rich.progress import Progress
 from domains.errors import InputError
 from domains.files import write_atomic
 from domains.vocabulary import ACTIONS
-from pad.commands._common import JsonOpt, SeedOpt, emit_json, guard, info, stderr, verbosity
+from pad.commands._common import (
+    JsonOpt,
+    SeedOpt,
+    check_input_dir,
+    check_input_file,
+    check_output_dir,
+    emit_json,
+    guard,
+    info,
+    stderr,
+    verbosity,
+)
 
 PAPER_PRIMITIVES = ("inserting", "hammering", "wrenching", "aligning", "screwing")
 
@@ -65,9 +76,9 @@ def learn_primitives(
     actions: str | None = typer.Option(
         None, "--actions", help="Comma list of actions (default: all in DEMOS; with --simulated the paper's five)."
     ),
-    n_demos: int = typer.Option(8, "--n-demos", help="Demonstrations per action with --simulated."),
-    components: int = typer.Option(3, "--components", help="Gaussians of each GMM (paper: 3)."),
-    steps: int = typer.Option(40, "--steps", help="Samples each demonstration is normalised to (paper: 40)."),
+    n_demos: int = typer.Option(8, "--n-demos", min=1, help="Demonstrations per action with --simulated."),
+    components: int = typer.Option(3, "--components", min=1, help="Gaussians of each GMM (paper: 3)."),
+    steps: int = typer.Option(40, "--steps", min=2, help="Samples each demonstration is normalised to (paper: 40)."),
     plots: bool = typer.Option(True, "--plots/--no-plots", help="Write Fig. 22/23-like PNGs."),
     json_out: bool = JsonOpt,
     seed: int = SeedOpt,
@@ -79,8 +90,8 @@ def learn_primitives(
 
     if simulated == (demos is not None):
         raise InputError("give either a DEMOS folder or --simulated (not both, not neither)")
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: exists and is not a folder")
+    check_output_dir("--out", out)
+    check_input_dir("DEMOS", demos)
     if demos is not None and out.resolve() == demos.resolve():
         raise InputError(f"{out}: output folder must differ from the demonstrations folder")
     if simulated:
@@ -170,8 +181,10 @@ def learn(
     for d in demos:
         if out.resolve() == d.resolve():
             raise InputError(f"{out}: output folder must differ from the demonstration folder")
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: exists and is not a folder")
+    check_output_dir("--out", out)
+    check_input_file("--catalogue", catalogue)
+    check_input_dir("--templates", templates)
+    check_input_dir("--actions-model", actions_model)
     cat = load_catalogue(catalogue) if catalogue is not None else load_catalogue()
     folders = [ind.read_demo_folder(d) for d in demos]  # read everything first: bad input fails fast
     if actions_model is not None:

@@ -15,8 +15,11 @@ from pad import journal, runner
 from pad.commands._common import (
     JsonOpt,
     SeedOpt,
+    check_output_dir,
     emit_json,
+    end_live,
     guard,
+    info,
     json_default,
     stderr,
     stdout,
@@ -93,6 +96,8 @@ def _run_logged(
         for i, result in runner.run_trials(table.run, specs, workers=workers, ray_address=ray_address, order=todo):
             log.add(i, result)
             progress.advance(task)
+    if show_progress:
+        end_live(stderr)
 
 
 ORDER = ["table1", "table2", "table3", "table5", "states", "table6"]
@@ -121,6 +126,7 @@ def register(app: typer.Typer) -> None:
         for n in names:
             if n not in runner.TABLES:
                 raise InputError(f"unknown table {n!r}; known: {', '.join([*ORDER, 'all'])}")
+        check_output_dir("--out", out)
         summaries = reproduce_tables(
             names,
             quick=quick,
@@ -138,3 +144,6 @@ def register(app: typer.Typer) -> None:
             for name, summary in summaries.items():
                 stdout.print(f"\n## {name}\n", markup=False)
                 stdout.print(str(summary.get("markdown", "")), markup=False)
+        for name, summary in summaries.items():
+            files = [out / f"{name}.md", out / f"{name}.json", out / f"{name}.trials.jsonl", *summary["figures"]]
+            info(f"wrote {', '.join(str(f) for f in files)}")

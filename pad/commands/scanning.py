@@ -8,8 +8,18 @@ from typing import TYPE_CHECKING
 import typer
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
-from domains.errors import InputError
-from pad.commands._common import JsonOpt, SeedOpt, emit_json, guard, info, stderr, verbosity
+from pad.commands._common import (
+    JsonOpt,
+    SeedOpt,
+    check_input_file,
+    check_output_dir,
+    check_output_file,
+    emit_json,
+    guard,
+    info,
+    stderr,
+    verbosity,
+)
 
 if TYPE_CHECKING:
     from domains.catalogue import Catalogue
@@ -43,8 +53,8 @@ def scan_cmd(
     from perception.sim.demonstration import composite_bodies, scenario_script, shininess
     from perception.sim.turntable import Turntable, scan_model
 
-    if out.suffix.lower() not in (".ply", ".pcd"):
-        raise InputError(f"{out}: the scan is written as .ply or .pcd")
+    check_output_file("--out", out, suffixes=(".ply", ".pcd"))
+    check_input_file("--catalogue", catalogue)
     cat = _catalogue(catalogue)
     if is_composite(obj):
         bodies, T = composite_bodies(cat, scenario_script(scenario), obj)
@@ -76,8 +86,15 @@ def demonstrate_cmd(
     seed: int = SeedOpt,
     json_out: bool = JsonOpt,
 ) -> None:
-    """Simulate a demonstration on the virtual PAD rig and write its folder (CONTRACTS.md §7)."""
+    """Simulate a demonstration on the virtual PAD rig and write its folder.
+
+    The folder holds meta.json, turntable/<id>/*.ply, skeleton.npz, states/step_<i>.ply and
+    truth.json (what was simulated; `pad learn` never reads it): the format `pad learn` reads.
+    """
     from perception.sim.demonstration import DemoOptions, write_demonstration
+
+    check_output_dir("--out", out, empty=True)
+    check_input_file("--catalogue", catalogue)
 
     opts = DemoOptions(part_views=part_views, state_views=state_views)
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=stderr,

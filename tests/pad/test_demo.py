@@ -10,6 +10,7 @@ from typer.testing import CliRunner
 
 from domains.errors import EngineError, InputError
 from pad import demo, report
+from pad import truth as truth_checks
 from pad.cli import app
 
 runner = CliRunner()
@@ -239,7 +240,7 @@ def test_learned_steps_are_compared_with_the_truth_in_mm_and_deg() -> None:
     moved[0, 3] += 0.004  # 4 mm off in x
     truth["steps"][0]["state"] = moved.tolist()
     truth["steps"][1]["part"] = "screw"
-    rows = demo._compare_with_truth(script, truth)
+    rows = truth_checks.compare_steps(script, truth)
     assert rows[0]["error_mm"] == pytest.approx(4.0, abs=1e-6) and rows[0]["within_3mm_3deg"] is False
     assert rows[1]["matches_truth"] is False and rows[1]["differs_from_truth"] == {"part": "screw"}
     assert all(r["within_3mm_3deg"] and r["error_deg"] == pytest.approx(0.0, abs=1e-6) for r in rows[1:])
