@@ -187,6 +187,9 @@ def _solve_with_up_tcr(domain: Domain, problem: Problem, planner: str, timeout: 
     get_environment().credits_stream = None
     up_name = planner[3:] if planner.startswith("up:") else _UP_NAMES.get(planner, planner)
     d, p = compile_negative_preconditions(domain, problem)  # TCR takes positive conditions only
+    # One static table per action: UP's grounder removes an object once per static precondition
+    # that excludes it and fails (list.remove) when two exclude the same one (partial reach facts)
+    d, p = compile_static_joins(d, p)
     d, p, back = avoid_name_clashes(d, p)
     try:
         up_problem = PDDLReader().parse_problem_string(write_domain(d), write_problem(p))
