@@ -1,8 +1,9 @@
 """Build a PDDL 3.0 problem for `domains/assembly/domain.pddl` from skill scripts (CONTRACTS.md §5).
 
 Objects by type (grippers, tools, single parts, assembled parts, stations); init: every
-single part and tool at the (first) station, every gripper reaching every part, able to do
-every action with a learned primitive, tool kinds, which part mates with which reference and
+single part and tool at the (first) station, each gripper reaching the parts the robot's
+geometry lets it reach (``reach``, computed on the executor side: this package imports no
+sibling), able to do every action with a learned primitive, tool kinds, which part mates with which reference and
 which step creates which assembled part; goal: the part states the demonstrations reach;
 constraints: `sometime-before` for dependent steps. With several demonstrations an ordering
 seen in all of them is hard, one seen in a majority (> 50 %) is a preference whose violation
@@ -11,7 +12,7 @@ the metric counts. Output is deterministic (the order of first appearance).
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from domains.errors import InputError
@@ -59,11 +60,14 @@ def build_problem(
     grippers: Sequence[str] = ("left-gripper",),
     stations: Sequence[str] = ("workstation",),
     primitives: Iterable[str] | None = None,
+    reach: Mapping[str, Iterable[str]] | None = None,
 ) -> str:
     """PDDL 3.0 problem text for the assembly domain from one or several demonstrations.
 
     primitives: the actions that have a learned primitive (grippers are able to do only
-    those); None means every action.
+    those); None means every action. reach: gripper -> the parts (single and assembled, as
+    the problem names them) it can reach; a gripper not in it reaches none. None states reach
+    of every part by every gripper (no geometry known: the planner's view only).
     """
     demos_in = [scripts] if isinstance(scripts, SkillScript) else list(scripts)
     if not demos_in:
@@ -110,6 +114,7 @@ def build_problem(
             mates.setdefault(m, None)
     station = stations[0]
     every_part = list(parts) + list(creates)
+    reachable = _reach(reach, grippers, every_part)
 
     lines = [f"(define (problem {name})", "  (:domain assembly)"]
     if soft:
@@ -125,7 +130,7 @@ def build_problem(
     init: list[str] = []
     init += [f"(part-at {p} {station})" for p in parts]
     init += [f"(tool-at {t} {station})" for t in tools]
-    init += [f"(gripper-can-reach {g} {p})" for g in grippers for p in every_part]
+    init += [f"(gripper-can-reach {g} {p})" for g in grippers for p in every_part if (g, p) in reachable]
     init += [f"(gripper-able {g} {ABILITY_FOR_ACTION[a]})" for g in grippers for a in actions]
     init += [f"(tool-for {t} {a})" for (t, a) in sorted(tool_for, key=lambda k: (list(tools).index(k[0]), k[1]))]
     init += [f"(part-ready {p})" for p in parts]
@@ -302,6 +307,24 @@ def _names(names: Sequence[str], what: str) -> list[str]:
         raise InputError(f"give at least one {what}")
     for n in out:
         _check_name(n, what)
+    return out
+
+
+def _reach(
+    reach: Mapping[str, Iterable[str]] | None, grippers: list[str], every_part: list[str]
+) -> set[tuple[str, str]]:
+    """The (gripper, part) pairs to state; InputError for names the problem does not have."""
+    if reach is None:
+        return {(g, p) for g in grippers for p in every_part}
+    known = set(every_part)
+    out: set[tuple[str, str]] = set()
+    for g, ps in reach.items():
+        if g not in grippers:
+            raise InputError(f"reach names gripper '{g}', which the problem does not have; grippers: {', '.join(grippers)}")
+        for p in ps:
+            if p not in known:
+                raise InputError(f"reach names part '{p}', which the problem does not have; parts: {', '.join(every_part)}")
+            out.add((g, p))
     return out
 
 

@@ -15,6 +15,7 @@ from pad.commands import (
     perception,
     pipeline,
     planning,
+    reach,
     scanning,
 )
 
@@ -44,7 +45,7 @@ def _root(
     _common.verbosity.level = -1 if quiet else verbose
 
 
-for _module in (planning, scanning, perception, actions, learning, execution, pipeline, demo, bags):
+for _module in (planning, scanning, perception, actions, learning, reach, execution, pipeline, demo, bags):
     _module.register(app)
 
 

@@ -156,6 +156,10 @@ def learn(
     ),
     catalogue: Path | None = typer.Option(None, "--catalogue", help="Extra catalogue TOML with your own objects."),
     name: str = typer.Option("demo", "--name", help="PDDL problem name."),
+    scene: Path | None = typer.Option(
+        None, "--scene", help="The robot's scene for the reach facts (pad.scene/1 or a folder with scene.json); "
+        "default: the first demonstration's scene.json, else `pad execute`'s first trial with the same --seed."),
+    arms: str | None = typer.Option("left", "--arms", help="Comma list of the robot's arms the problem may use."),
     json_out: bool = JsonOpt,
     seed: int = SeedOpt,
 ) -> None:
@@ -171,7 +175,16 @@ def learn(
             raise InputError(f"{out}: output folder must differ from the demonstration folder")
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
+    from pad.commands.reach import parse_arms
+
+    arm_list = parse_arms(arms)
+    if scene is None and (demos[0] / "scene.json").is_file():
+        scene = demos[0]
     cat = load_catalogue(catalogue) if catalogue is not None else load_catalogue()
+    if scene is not None:
+        from executor.scene_file import read_scene
+
+        read_scene(scene, cat)  # a bad scene fails before the work starts
     folders = [ind.read_demo_folder(d) for d in demos]  # read everything first: bad input fails fast
     if actions_model is not None:
         from learning.actions.hmm import HMMClassifier
@@ -213,7 +226,9 @@ def learn(
                            "confidence": dict(s.confidence)} for s in script.steps],
             })
     write_skill_script(out / "scripts.json", scripts[0])
-    problem = build_problem(scripts if len(scripts) > 1 else scripts[0], name=name)
+    reach = _reach(out / "scripts.json", scene, seed, arm_list, catalogue)
+    problem = build_problem(scripts if len(scripts) > 1 else scripts[0], name=name, grippers=tuple(reach.reach),
+                            reach=reach.reach)
     write_atomic(out / "problem.pddl", problem)
     result = {"out": str(out), "scripts": str(out / "scripts.json"), "problem": str(out / "problem.pddl"),
               "demonstrations": report}
@@ -226,6 +241,19 @@ def learn(
             info(f"  S{i} = <{st['action']}, {st['tool'] or 'N/A'}, {st['part']}, {st['reference']}, "
                  f"{st['translation_mm']} mm, {st['euler_deg']} deg>")
     info(f"wrote {out / 'scripts.json'} and {out / 'problem.pddl'}")
+
+
+def _reach(scripts: Path, scene: Path | None, seed: int, arms: list[str] | None, catalogue: Path | None) -> Any:
+    """The reach facts of the executed script (the first demonstration's) in the robot's scene,
+    which is written beside it (scene.json) for `pad check --scene` and `pad execute`."""
+    from executor.reach import reach_map
+    from executor.scene_file import SCENE_FILE, write_scene
+    from pad.commands.reach import scene_inputs
+    from robots import baxter
+
+    cat, script, setup, prims = scene_inputs(scripts, scene, seed, None, catalogue)
+    write_scene(scripts.parent / SCENE_FILE, setup)
+    return reach_map(baxter.load(), cat, script, setup.placements, prims, arms=arms)
 
 
 def register(app: typer.Typer) -> None:

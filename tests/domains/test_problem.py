@@ -172,3 +172,20 @@ def test_moving_a_composite_depends_on_the_step_that_made_it(paper: SkillScript)
     text = build_problem(SkillScript(steps, paper.objects))
     assert "(sometime-before (part-state cp1 aligned) (part-state bolt inserted))" in text
     assert "(mates cp1 nut)" in text and "(part-state cp1 aligned)" in _section(text, ":goal")
+
+
+def test_reach_states_only_the_given_facts(paper: SkillScript) -> None:
+    reach = {"left-gripper": ["bolt", "baseboard", "cp3"], "right-gripper": ["screw"]}
+    text = build_problem(paper, name="p", grippers=("left-gripper", "right-gripper"), reach=reach)
+    facts = re.findall(r"\(gripper-can-reach ([a-z-]+) ([a-z0-9-]+)\)", text)
+    # problem order: grippers, then parts as the problem lists them
+    assert facts == [("left-gripper", "baseboard"), ("left-gripper", "bolt"), ("left-gripper", "cp3"),
+                     ("right-gripper", "screw")]
+    assert "(gripper-able right-gripper can-screw)" in text
+
+
+def test_reach_names_are_checked(paper: SkillScript) -> None:
+    with pytest.raises(InputError, match="gripper 'right-gripper'"):
+        build_problem(paper, reach={"right-gripper": ["bolt"]})
+    with pytest.raises(InputError, match="part 'lid'"):
+        build_problem(paper, reach={"left-gripper": ["lid"]})

@@ -1,0 +1,453 @@
+"""Which parts each arm can reach: IK on the poses the robot's skills take, in a given scene.
+
+The robot's skills (executor.run) move the grasp centre through poses that follow from the
+scene and the skill script: an overhead grasp of a part where it stands and the approach above
+it; the learned primitive generalised at the step's anchor (its start, middle and end), with the
+part in hand or the tool mounted; an overhead pose above an assembled part. A step offers
+*options* (the grasps of a symmetric part, the sides a hammer may strike from, the two slot
+copies of a screw head); it is feasible for an arm when every pose of one option has an IK
+solution within the executor's tolerances.
+
+Facts for the planner (``reach_map``): an arm reaches
+- a single part when every step that acts on it is feasible for the arm (picking it where it
+  stands included) and, for a part no step moves (the baseboard), the pose above it;
+- an assembled part cpK when the pose above the part of step K, assembled, is reachable.
+So a plan step ``(action p r ... g)`` that the domain allows (reach of p and of r) is one the
+arm can make. Poses of later steps are predicted from the script: a part is where the last
+earlier step acting on it left it (its state S'), in its reference's frame where it stands.
+
+The same needs check a grounded plan before anything moves (``check_steps``). IK here is
+deterministic: a fixed iteration budget instead of a wall-clock one, so a problem built from
+the same scene is the same problem on any machine and under any load.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from domains.catalogue import Catalogue, ObjectSpec
+from domains.errors import ExecutionError
+from domains.se3 import inv_T, make_T, rot_x, rot_z
+from domains.skills import SkillScript
+from domains.vocabulary import TOOL_FOR_ACTION
+from executor.grounding import GroundedStep, arm_of
+from executor.ik_backends import PinocchioDLS
+from executor.world import approach_tcp
+from learning.primitives import Primitive
+from robots import Robot
+
+FloatArray = np.ndarray
+
+#: Actions whose skill carries the part to its goal (the others work on it with a tool).
+CARRY_ACTIONS = ("inserting", "aligning")
+#: Carried parts: the primitive's TCP is the part's frame turned to point down.
+T_PART_TCP = make_T(rot_x(math.pi))
+#: Tools mounted along the wrist axis (TCP straight ahead of the gripper), others at their grasp.
+AXIAL_MOUNT = ("screwdriver",)
+#: Tools are fixed this far (m) beyond the grasp centre: at the finger tips.
+TOOL_GRIP_DEPTH = 0.03
+#: Heights (m) of the approach above a grasp and of the pose above an assembled part.
+APPROACH = 0.08
+ABOVE = 0.05
+#: Yaw options (rad) of an overhead grasp of a part symmetric about its axis (continuous).
+CONTINUOUS_YAWS = tuple(k * math.pi / 4 for k in range(8))
+#: IK acceptance (the executor's waypoint tolerances) and the deterministic budget.
+TOL_POS = 2e-4
+TOL_ROT = 2e-3
+IK_ITERATIONS = 400
+
+
+def gripper_of(arm: str) -> str:
+    """The PDDL gripper object of an arm: ``left`` -> ``left-gripper``."""
+    return f"{arm}-gripper"
+
+
+def trans(x: float, y: float, z: float) -> FloatArray:
+    """4x4 translation (m)."""
+    return make_T(None, (x, y, z))
+
+
+def yaw_of(T: FloatArray) -> float:
+    """Rotation (rad) of a frame about the z axis of the frame it is expressed in."""
+    return math.atan2(float(T[1, 0]), float(T[0, 0]))
+
+
+# ---- what a step needs -------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Op:
+    """One skill step made concrete enough for geometry (poses 4x4, base frame unless said).
+
+    goal: pose of ``part`` in ``frame``'s model frame after the step (S'); before: the part's
+    pose before the step; T_frame: the reference frame object's pose.
+    """
+
+    index: int
+    text: str
+    action: str
+    part: str
+    tool: str | None
+    goal: FloatArray
+    before: FloatArray
+    T_frame: FloatArray
+
+
+@dataclass(frozen=True)
+class Need:
+    """A motion an arm must be able to make: every pose of one of ``options`` (grasp centre, base frame)."""
+
+    what: str
+    subject: str
+    options: tuple[tuple[FloatArray, ...], ...]
+
+
+def grasp_options(spec: ObjectSpec) -> list[FloatArray]:
+    """The overhead grasps of a part (its model frame): the catalogue's, turned by its symmetry, and flipped."""
+    G0 = np.asarray(spec.grasps[0], dtype=float) if spec.grasps else make_T(rot_x(math.pi))
+    if spec.symmetry.order == 0:
+        turns = [make_T(rot_z(a)) for a in CONTINUOUS_YAWS]
+    else:
+        turns = [np.asarray(R, dtype=float) for R in spec.symmetry.rotations()]
+    out = [R @ G0 for R in turns]
+    out += [R @ make_T(rot_z(math.pi)) @ G0 for R in turns]
+    return out
+
+
+def symmetric_goals(spec: ObjectSpec, goal: FloatArray) -> list[FloatArray]:
+    """The goal S' and its copies under the part's symmetry (all end in the same state)."""
+    if spec.symmetry.order == 0:
+        return [goal @ make_T(rot_z(a)) for a in CONTINUOUS_YAWS]
+    return [goal @ np.asarray(R, dtype=float) for R in spec.symmetry.rotations()]
+
+
+def mount_pose(spec: ObjectSpec) -> FloatArray:
+    """T_grasp_tool of a mounted tool: where the operator fixes it in the gripper (grasp-centre frame)."""
+    if not spec.grasps:
+        return np.eye(4)
+    G = np.asarray(spec.grasps[0], dtype=float)
+    if spec.id not in AXIAL_MOUNT or spec.tip_T is None:
+        # held at the finger tips, so the long fingers stay clear of what the tool works on
+        return trans(0, 0, TOOL_GRIP_DEPTH) @ inv_T(G)
+    tcp = approach_tcp(spec)
+    reach = float(np.linalg.norm(tcp[:3, 3] - G[:3, 3]))
+    return trans(0, 0, reach) @ inv_T(tcp)
+
+
+def tool_tcp_grasp(spec: ObjectSpec) -> FloatArray:
+    """T_tcp_grasp of a mounted tool: from its working frame to the grasp centre."""
+    return inv_T(mount_pose(spec) @ approach_tcp(spec))
+
+
+def _primitive_poses(prim: Primitive, anchor: FloatArray, T_tcp_grasp: FloatArray) -> tuple[FloatArray, ...]:
+    """The primitive's start, middle and end, generalised at ``anchor``, as grasp-centre poses."""
+    poses = np.asarray(prim.generalize(anchor).poses)
+    n = len(poses)
+    return tuple(poses[i] @ T_tcp_grasp for i in (0, n // 2, n - 1))
+
+
+def screw_anchors(op: Op, pitch: float) -> list[FloatArray]:
+    """Where the screwdriver's half turn may start (executor.run: the two copies of the slot).
+
+    The teacher's half turn starts 90 deg before the goal frame and half a pitch above it; the
+    turn left comes from the depth (whole half turns) and the slot's yaw (the fine angle).
+    """
+    S = inv_T(op.T_frame) @ op.before
+    coarse = 2 * math.pi * (S[2, 3] - op.goal[2, 3]) / pitch if pitch > 0 else math.pi
+    fine = math.remainder(yaw_of(inv_T(S) @ op.goal), math.pi)
+    left = float(np.clip(round((coarse - fine) / math.pi) * math.pi + fine, 0.0, math.pi))
+    advance = pitch / 2.0 * left / math.pi
+    return [op.before @ trans(0, 0, -advance) @ make_T(rot_z(left - math.pi / 2 + k * math.pi)) for k in (0, 1)]
+
+
+def op_needs(op: Op, catalogue: Catalogue, primitives: Mapping[str, Primitive]) -> Need:
+    """What one step needs of the arm doing it (options: grasps and goal copies, or anchors)."""
+    spec = catalogue.get(op.part)
+    prim = primitives[op.action]
+    what = f"step {op.index} {op.text}"
+    if op.action in CARRY_ACTIONS:
+        options = []
+        goals = symmetric_goals(spec, op.goal)
+        for G in grasp_options(spec):
+            T_tcp_grasp = inv_T(inv_T(G) @ T_PART_TCP)
+            T_grasp = op.before @ G  # picked where it stands
+            pick = (trans(0, 0, APPROACH) @ T_grasp, T_grasp)
+            for S in goals:
+                options.append(pick + _primitive_poses(prim, op.T_frame @ S, T_tcp_grasp))
+        return Need(what, op.part, tuple(options))
+    tool = op.tool or TOOL_FOR_ACTION.get(op.action)
+    if tool is None or tool not in catalogue:
+        raise ExecutionError(f"{what}: no tool known for '{op.action}'")
+    T_tcp_grasp = tool_tcp_grasp(catalogue.get(tool))
+    if op.action == "hammering":
+        anchors = [op.before @ make_T(rot_z(k * math.pi / 4)) for k in range(8)]
+    elif op.action == "screwing":
+        anchors = screw_anchors(op, float(spec.thread_pitch or 0.0))
+    else:  # wrenching (and the other tool actions): turn what remains to the goal
+        remaining = yaw_of(inv_T(inv_T(op.T_frame) @ op.before) @ op.goal)
+        anchors = [op.before @ make_T(rot_z(remaining))]
+    return Need(what, op.part, tuple(_primitive_poses(prim, A, T_tcp_grasp) for A in anchors))
+
+
+def above_need(subject: str, what: str, T_part: FloatArray, spec: ObjectSpec) -> Need:
+    """An overhead pose above a part where it is (any of its grasps) and the approach to it."""
+    options = tuple((trans(0, 0, ABOVE) @ T_part @ G, T_part @ G) for G in grasp_options(spec))
+    return Need(what, subject, options)
+
+
+def script_ops(script: SkillScript, placements: Mapping[str, FloatArray]) -> list[tuple[Op, str]]:
+    """Each script step as an Op with predicted poses, with the reference it names."""
+    now = {k: np.asarray(v, dtype=float) for k, v in placements.items()}
+    out = []
+    for i, st in enumerate(script.steps, start=1):
+        frame = script.base_of(st.reference)
+        if st.part not in now or frame not in now:
+            missing = st.part if st.part not in now else frame
+            raise ExecutionError(f"step {i} of the script: the scene has no '{missing}'")
+        goal = np.asarray(st.state.matrix, dtype=float)
+        text = f"({st.action} {st.part} {st.reference})"
+        out.append((Op(i, text, st.action, st.part, st.tool, goal, now[st.part], now[frame]), st.reference))
+        now[st.part] = now[frame] @ goal
+    return out
+
+
+# ---- IK ----------------------------------------------------------------------------------
+
+
+class _Ticks:
+    """A clock that advances one tick per reading: the IK budget becomes an iteration count."""
+
+    def __init__(self) -> None:
+        self._count = itertools.count()
+
+    def __call__(self) -> float:
+        return float(next(self._count))
+
+
+@dataclass(frozen=True)
+class Miss:
+    """A need an arm cannot meet: the closest pose's position (m, base frame) and IK's distance (m)."""
+
+    arm: str
+    what: str
+    subject: str
+    where: tuple[float, float, float]
+    error_m: float
+
+    def message(self) -> str:
+        """One line for the user."""
+        where = [round(v, 3) for v in self.where]
+        return (f"{self.what}: {self.subject} at {where} m is out of the {self.arm} arm's reach "
+                f"(IK {self.error_m * 1e3:.0f} mm off)")
+
+
+class ReachModel:
+    """Deterministic pose IK of a robot's arms for grasp-centre poses, with answers cached."""
+
+    def __init__(self, robot: Robot, *, iterations: int = IK_ITERATIONS) -> None:
+        self.robot = robot
+        self.iterations = iterations
+        self._solvers: dict[str, PinocchioDLS] = {}
+        self._T_grasp_site = self._grasp_to_site(robot)
+        self._cache: dict[tuple[str, bytes], tuple[bool, float]] = {}
+
+    @staticmethod
+    def _grasp_to_site(robot: Robot) -> dict[str, FloatArray]:
+        """Per arm, the gripper site in the grasp-centre frame (body ``<arm>_tool_mount``)."""
+        m = mujoco.MjModel.from_xml_path(str(robot.mjcf_path))
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        out = {}
+        for name, arm in robot.arms.items():
+            b, s = m.body(f"{name}_tool_mount").id, m.site(arm.site).id
+            T_b, T_s = np.eye(4), np.eye(4)
+            T_b[:3, :3], T_b[:3, 3] = d.xmat[b].reshape(3, 3), d.xpos[b]
+            T_s[:3, :3], T_s[:3, 3] = d.site_xmat[s].reshape(3, 3), d.site_xpos[s]
+            out[name] = inv_T(T_b) @ T_s
+        return out
+
+    def _solver(self, arm: str) -> PinocchioDLS:
+        if arm not in self._solvers:
+            s = PinocchioDLS(self.robot, arm, self.robot.arms[arm].site)
+            s.clock = _Ticks()
+            self._solvers[arm] = s
+        return self._solvers[arm]
+
+    def pose(self, arm: str, T_grasp: FloatArray) -> tuple[bool, float]:
+        """(reachable, IK position error in m) for the grasp centre at ``T_grasp`` (base frame)."""
+        T = np.ascontiguousarray(np.asarray(T_grasp, dtype=float) @ self._T_grasp_site[arm])
+        key = (arm, np.round(T, 9).tobytes())
+        if key not in self._cache:
+            s = self._solver(arm)
+            home = np.asarray(self.robot.arms[arm].home, dtype=float)
+            r = s.solve(T, home, TOL_POS, TOL_ROT, float(self.iterations))
+            self._cache[key] = (bool(r.success), float(r.error_pos))
+        return self._cache[key]
+
+    def meets(self, arm: str, need: Need) -> Miss | None:
+        """None when every pose of one option is reachable, else where the closest option fails."""
+        best_err, best_T = math.inf, need.options[0][0]
+        for option in need.options:
+            failed = next(((T, err) for T in option for ok, err in (self.pose(arm, T),) if not ok), None)
+            if failed is None:
+                return None
+            if failed[1] < best_err:
+                best_T, best_err = failed
+        x, y, z = (float(v) for v in best_T[:3, 3])
+        return Miss(arm, need.what, need.subject, (x, y, z), best_err)
+
+
+# ---- facts and checks ----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ReachMap:
+    """Per gripper the parts (single and assembled) it reaches, and per arm what it misses."""
+
+    reach: Mapping[str, tuple[str, ...]]
+    misses: tuple[Miss, ...]
+    objects: tuple[str, ...]  # every part and composite judged
+
+
+def object_needs(
+    script: SkillScript,
+    placements: Mapping[str, FloatArray],
+    catalogue: Catalogue,
+    primitives: Mapping[str, Primitive],
+) -> dict[str, list[Need]]:
+    """Per part and composite of the script, what an arm must be able to do to reach it."""
+    ops = script_ops(script, placements)
+    needs: dict[str, list[Need]] = {p: [] for p in script.parts()}
+    for op, _ref in ops:
+        needs.setdefault(op.part, []).append(op_needs(op, catalogue, primitives))
+    for p, listed in needs.items():
+        if not listed and p in placements:  # a part only worked on (the board): the pose above it
+            listed.append(above_need(p, f"the pose above {p}", np.asarray(placements[p], dtype=float),
+                                     catalogue.get(p)))
+    for op, _ref in ops:
+        st = script.steps[op.index - 1]
+        T_after = op.T_frame @ op.goal
+        needs[st.result] = [above_need(st.result, f"the pose above {st.result} ({op.part} assembled)",
+                                       T_after, catalogue.get(op.part))]
+    return needs
+
+
+def reach_map(
+    robot: Robot,
+    catalogue: Catalogue,
+    script: SkillScript,
+    placements: Mapping[str, FloatArray],
+    primitives: Mapping[str, Primitive],
+    *,
+    arms: Iterable[str] | None = None,
+    model: ReachModel | None = None,
+) -> ReachMap:
+    """gripper -> the parts it reaches in the scene ``placements`` (base frame), for ``build_problem``."""
+    model = model or ReachModel(robot)
+    arms = list(arms) if arms is not None else list(robot.arms)
+    for a in arms:
+        if a not in robot.arms:
+            raise ExecutionError(f"unknown arm '{a}'; known: {', '.join(robot.arms)}")
+    needs = object_needs(script, placements, catalogue, primitives)
+    reach: dict[str, tuple[str, ...]] = {}
+    misses: list[Miss] = []
+    for arm in arms:
+        got = []
+        for obj, listed in needs.items():
+            missed = [m for m in (model.meets(arm, n) for n in listed) if m is not None]
+            if missed:
+                misses.append(missed[0])
+            else:
+                got.append(obj)
+        reach[gripper_of(arm)] = tuple(got)
+    return ReachMap(reach, tuple(misses), tuple(needs))
+
+
+def check_ops(
+    ops: Sequence[tuple[Op, str]],
+    catalogue: Catalogue,
+    primitives: Mapping[str, Primitive],
+    model: ReachModel,
+) -> Miss | None:
+    """The first step (with its arm) whose needs the arm cannot meet; None when all can."""
+    for op, arm in ops:
+        if op.action not in primitives:
+            continue
+        miss = model.meets(arm, op_needs(op, catalogue, primitives))
+        if miss is not None:
+            return miss
+    return None
+
+
+def plan_ops(steps: Sequence[GroundedStep], placements: Mapping[str, FloatArray]) -> list[tuple[Op, str]]:
+    """The skill steps of a grounded plan as Ops with predicted poses, each with its arm."""
+    now = {k: np.asarray(v, dtype=float) for k, v in placements.items()}
+    out = []
+    for st in steps:
+        if st.part is None or st.frame is None or st.goal is None:
+            continue
+        if st.part not in now or st.frame not in now:
+            missing = st.part if st.part not in now else st.frame
+            raise ExecutionError(f"step {st.index} {st.text}: the scene has no '{missing}'")
+        goal = np.asarray(st.goal, dtype=float)
+        out.append((Op(st.index, st.text, st.action, st.part, st.tool, goal, now[st.part], now[st.frame]), st.arm))
+        now[st.part] = now[st.frame] @ goal
+    return out
+
+
+def check_steps(
+    steps: Sequence[GroundedStep],
+    placements: Mapping[str, FloatArray],
+    catalogue: Catalogue,
+    primitives: Mapping[str, Primitive],
+    model: ReachModel,
+) -> None:
+    """Before anything moves: ExecutionError (bad input) naming the first step its arm cannot make."""
+    miss = check_ops(plan_ops(steps, placements), catalogue, primitives, model)
+    if miss is not None:
+        raise ExecutionError(miss.message())
+
+
+def scene_objects(script: SkillScript, catalogue: Catalogue) -> list[str]:
+    """The objects a scene of the script holds: its objects, then the default tools of its steps."""
+    objects = list(script.objects)
+    for st in script.steps:
+        tool = st.tool or TOOL_FOR_ACTION.get(st.action)
+        if tool is not None:
+            objects.append(tool)
+    return [o for o in dict.fromkeys(objects) if o in catalogue]
+
+
+@dataclass(frozen=True)
+class Contradiction:
+    """A stated ``(gripper-can-reach g p)`` the geometry does not bear out, and why."""
+
+    gripper: str
+    part: str
+    why: str
+
+
+def contradictions(
+    stated: Iterable[tuple[str, str]], reach: ReachMap, robot: Robot
+) -> list[Contradiction]:
+    """The stated (gripper, part) reach facts the robot cannot honour in the scene of ``reach``."""
+    misses = {(gripper_of(m.arm), m.subject): m for m in reach.misses}
+    out = []
+    for g, p in stated:
+        try:
+            arm = arm_of(g)
+        except ExecutionError:
+            arm = ""
+        if arm not in robot.arms:
+            out.append(Contradiction(g, p, f"the robot has no arm for '{g}' (arms: {', '.join(robot.arms)})"))
+        elif p not in reach.objects:
+            out.append(Contradiction(g, p, f"the skill script has no part or assembled part '{p}' to judge"))
+        elif (g, p) in misses:
+            out.append(Contradiction(g, p, misses[(g, p)].message()))
+    return out

@@ -1,0 +1,103 @@
+"""Reach facts from the robot's geometry (executor.reach) and the two-arm paper problem."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from domains.catalogue import load_catalogue
+from domains.errors import ExecutionError
+from domains.problem import build_problem
+from domains.skills import read_skill_script
+from executor import teaching
+from executor.grounding import ground
+from executor.reach import (
+    ReachModel,
+    check_steps,
+    contradictions,
+    reach_map,
+    scene_objects,
+    trans,
+)
+from executor.scene_file import trial_setup
+from planner.plans import parse_plan
+from robots import baxter
+
+ROOT = Path(__file__).resolve().parents[2] / "domains" / "assembly"
+PAPER = ROOT / "scenarios" / "paper.json"
+TWO_ARMS = ROOT / "problems" / "paper-two-arms.pddl"
+
+
+@pytest.fixture(scope="module")
+def world():  # type: ignore[no-untyped-def]
+    cat = load_catalogue()
+    script = read_skill_script(PAPER)
+    robot = baxter.load()
+    setup = trial_setup(cat, scene_objects(script, cat), seed=0)
+    return cat, script, robot, setup, teaching.cached(cat), ReachModel(robot)
+
+
+@pytest.fixture(scope="module")
+def paper_reach(world):  # type: ignore[no-untyped-def]
+    cat, script, robot, setup, prims, model = world
+    return reach_map(robot, cat, script, setup.placements, prims, model=model)
+
+
+def test_paper_two_arms_pddl_is_build_problem_of_the_default_scene(world, paper_reach) -> None:  # type: ignore[no-untyped-def]
+    _, script, *_ = world
+    body = "".join(line + "\n" for line in TWO_ARMS.read_text().splitlines() if not line.startswith(";"))
+    expected = build_problem(script, name="paper-two-arms", grippers=("left-gripper", "right-gripper"),
+                             reach=paper_reach.reach)
+    assert body == expected
+
+
+def test_the_right_arm_misses_the_parts_standing_left(paper_reach) -> None:  # type: ignore[no-untyped-def]
+    reach = paper_reach.reach
+    assert set(reach["left-gripper"]) == set(paper_reach.objects)  # the parts stand on its side
+    assert "bolt" in reach["right-gripper"] and "baseboard" in reach["right-gripper"]
+    assert "screw" not in reach["right-gripper"]
+    missed = {m.subject: m for m in paper_reach.misses if m.arm == "right"}
+    assert "screw" in missed and "screw at [" in missed["screw"].message()
+    assert missed["screw"].error_m > 1e-3
+
+
+def test_a_pose_out_of_reach_and_one_at_home(world) -> None:  # type: ignore[no-untyped-def]
+    _, _, robot, _, _, model = world
+    far = trans(2.0, 0.0, 0.0)
+    ok, err = model.pose("left", far)
+    assert not ok and err > 0.5
+    fresh = ReachModel(robot)  # the answer does not depend on earlier queries or on the clock
+    assert fresh.pose("left", far) == (ok, err)
+
+
+def test_the_pre_check_names_the_step_its_arm_cannot_make(world) -> None:  # type: ignore[no-untyped-def]
+    cat, script, _, setup, prims, model = world
+    right = ground(parse_plan("(inserting bolt baseboard right-gripper)\n(aligning nut cp3 right-gripper)"), script)
+    with pytest.raises(ExecutionError, match=r"step 2 \(aligning nut cp3 right-gripper\): nut at .* right arm's reach"):
+        check_steps(right, setup.placements, cat, prims, model)
+    left = ground(parse_plan("(inserting bolt baseboard left-gripper)\n(aligning nut cp3 left-gripper)"), script)
+    check_steps(left, setup.placements, cat, prims, model)
+
+
+def test_stated_reach_the_geometry_denies(world, paper_reach) -> None:  # type: ignore[no-untyped-def]
+    robot = world[2]
+    stated = [("left-gripper", "screw"), ("right-gripper", "screw"), ("right-gripper", "bolt"),
+              ("middle-gripper", "bolt"), ("left-gripper", "lid")]
+    found = {(c.gripper, c.part): c.why for c in contradictions(stated, paper_reach, robot)}
+    assert set(found) == {("right-gripper", "screw"), ("middle-gripper", "bolt"), ("left-gripper", "lid")}
+    assert "out of the right arm's reach" in found[("right-gripper", "screw")]
+
+
+def test_reach_moves_with_the_scene(world) -> None:  # type: ignore[no-untyped-def]
+    cat, script, robot, setup, prims, model = world
+    # the screw and nut moved to the right side of the board: now the left arm misses them
+    placements = dict(setup.placements)
+    for part in ("nut", "screw"):
+        T = np.array(placements[part])
+        T[1, 3] = -T[1, 3]
+        placements[part] = T
+    rm = reach_map(robot, cat, script, placements, prims, model=model)
+    assert "screw" in rm.reach["right-gripper"]
+    assert "screw" not in rm.reach["left-gripper"]
