@@ -11,7 +11,15 @@ from typing import Any
 import typer
 
 from domains.errors import InputError
-from pad.commands._common import JsonOpt, SeedOpt, emit_json, guard, info, stdout
+from pad.commands._common import (
+    JsonOpt,
+    SeedOpt,
+    check_output_file,
+    emit_json,
+    guard,
+    stdout,
+    wrote,
+)
 
 ArmsOpt = typer.Option(
     None, "--arms", help="Comma list of arms (left,right); default: every arm of the robot."
@@ -80,9 +88,8 @@ def reach_cmd(
     from robots import baxter
 
     arm_list = parse_arms(arms)
-    for p in (problem, scene_out):
-        if p is not None and p.is_dir():
-            raise InputError(f"{p}: is a folder; give a file name")
+    check_output_file("--problem", problem, suffixes=(".pddl",))
+    check_output_file("--scene-out", scene_out, suffixes=(".json",))
     cat, script, setup, prims = scene_inputs(scripts, scene, seed, primitives, catalogue)
     rm = reach_map(baxter.load(), cat, script, setup.placements, prims, arms=arm_list)
     text = problem_text(script, rm, name=name) if problem is not None else None
@@ -104,7 +111,7 @@ def reach_cmd(
     for m in rm.misses:
         stdout.print(f"  {m.message()}", markup=False)
     if problem is not None:
-        info(f"wrote {problem}")
+        wrote("problem", problem)
 
 
 def reach_warnings(
