@@ -22,7 +22,7 @@ from domains.skills import read_skill_script  # noqa: E402
 from executor import teaching  # noqa: E402
 from executor.grounding import ground  # noqa: E402
 from executor.run import Executor  # noqa: E402
-from executor.scene import random_setup  # noqa: E402
+from executor.sim.scene import random_setup  # noqa: E402
 from planner.plans import parse_plan  # noqa: E402
 from robots import baxter  # noqa: E402
 

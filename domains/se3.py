@@ -11,9 +11,12 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from domains.errors import InputError
 
+#: A float array (a pose, a rotation, a vector): the type of poses in signatures.
+FloatArray = NDArray[np.float64]
 ArrayLike = np.ndarray | Sequence[float] | Sequence[Sequence[float]]
 
 #: Below this |cos theta| the Eq. 15 angles are in gimbal lock (theta = +-90 deg).
@@ -234,3 +237,30 @@ def pose_error(T_a: ArrayLike, T_b: ArrayLike) -> tuple[float, float]:
     A = np.asarray(T_a, dtype=np.float64)
     B = np.asarray(T_b, dtype=np.float64)
     return (float(np.linalg.norm(A[:3, 3] - B[:3, 3])), rotation_angle(A[:3, :3].T @ B[:3, :3]))
+
+
+# ---- 4x4 shorthands (the executor composes many poses: T_a_b @ trans(...) @ rot_z_T(...)) ----
+def trans(x: float, y: float, z: float) -> np.ndarray:
+    """(4, 4) pure translation by (x, y, z) m."""
+    return make_T(None, (x, y, z))
+
+
+def rot_x_T(angle: float) -> np.ndarray:
+    """(4, 4) pure rotation by `angle` (rad) about X."""
+    return make_T(rot_x(angle))
+
+
+def rot_z_T(angle: float) -> np.ndarray:
+    """(4, 4) pure rotation by `angle` (rad) about Z."""
+    return make_T(rot_z(angle))
+
+
+def yaw_about(T_a_b: ArrayLike) -> float:
+    """Rotation (rad) of frame b about frame a's Z axis: b's X axis projected onto a's XY plane."""
+    x = np.asarray(T_a_b, dtype=np.float64)[:3, 0]
+    return math.atan2(float(x[1]), float(x[0]))
+
+
+def wrap(angle: float, period: float = 2 * math.pi) -> float:
+    """`angle` wrapped into [-period/2, period/2)."""
+    return float((angle + period / 2) % period - period / 2)

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from domains.errors import ExecutionError, SkillScriptError
+from domains.se3 import FloatArray
 from domains.skills import SkillScript
-from executor.frames import FloatArray
 from planner.plans import Plan, PlanStep
 
 #: Actions the executor can run (CONTRACTS.md §1); the others have no robot skill here yet.

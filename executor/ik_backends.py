@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import get_lapack_funcs
 
+from domains.se3 import rotation_angle
 from robots import Robot
 from robots.pinocchio_model import arm_model
 
@@ -61,11 +62,6 @@ class PoseSolver(Protocol):
     ) -> RawResult:
         """Solve for the 4x4 base-frame target from ``q_seed`` (7,) within ``timeout`` seconds."""
         ...
-
-
-def _rotation_angle(R: np.ndarray) -> float:
-    """Angle (rad) of a rotation matrix."""
-    return float(np.arccos(np.clip((np.trace(R) - 1.0) * 0.5, -1.0, 1.0)))
 
 
 class PinocchioDLS:
@@ -292,7 +288,7 @@ class MinkPoseIK:
             p = data.site_xpos[self.site_id]
             R = data.site_xmat[self.site_id].reshape(3, 3)
             e_pos = float(np.linalg.norm(T_target[:3, 3] - p))
-            e_rot = _rotation_angle(R.T @ T_target[:3, :3])
+            e_rot = rotation_angle(R.T @ T_target[:3, :3])
             if (e_pos <= tol_pos and e_rot <= tol_rot) or self.clock() > deadline:
                 break
             vel = mink.solve_ik(

@@ -2,7 +2,7 @@
 
 While it moves, the paper's failure criterion 1 is watched (a joint actuator at its torque limit
 for a while: the robot stops itself), as are collisions of the arm's links. Every control tick
-gives the assembly physics (executor.contacts) a chance to engage tools. Joint positions are
+gives the assembly physics (executor.sim.contacts) a chance to engage tools. Joint positions are
 logged at the control rate for ``--export``.
 """
 
@@ -17,10 +17,11 @@ import mujoco
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from domains.se3 import FloatArray, inv_T
 from executor import ik
-from executor.contacts import AssemblyPhysics, arm_contact_force
-from executor.frames import FloatArray, inv
-from executor.world import World
+from executor.report import Cause
+from executor.sim.contacts import AssemblyPhysics, arm_contact_force
+from executor.sim.world import World
 
 CONTROL_HZ = 100.0
 LOG = logging.getLogger("pad.executor")
@@ -66,10 +67,10 @@ class Limits:
 
 @dataclass(frozen=True)
 class Outcome:
-    """How a motion ended: ok, or the failure cause (``torque`` / ``collision``) with a detail."""
+    """How a motion ended: ok, or the failure cause (torque / collision) with a detail."""
 
     ok: bool
-    cause: str | None = None
+    cause: Cause | None = None
     detail: str = ""
 
 
@@ -98,7 +99,7 @@ class Driver:
         self.log = log if log is not None else JointLog()
         self.site = world.gripper_site(arm)
         # commands are poses of the grasp centre; IK is asked for the gripper site
-        self.T_grasp_site = inv(world.grasp_frame(arm)) @ world.site_pose(self.site)
+        self.T_grasp_site = inv_T(world.grasp_frame(arm)) @ world.site_pose(self.site)
         m = world.model
         self.sim_time = 0.0
         self.on_tick: Callable[[], Any] | None = None  # e.g. an interactive viewer's sync
@@ -308,12 +309,12 @@ class Driver:
             name = self.world.robot.arms[self.arm].joints[j] if self.world.robot else str(j)
             return Outcome(
                 False,
-                "torque",
+                Cause.TORQUE,
                 f"joint {name} at {force[j]:.1f} N m (limit {self.force_limit[j]:.0f})",
             )
         f, what = arm_contact_force(self.world, self.arm)
         if f > self.limits.collision_force:
-            return Outcome(False, "collision", f"arm link contact force {f:.0f} N ({what})")
+            return Outcome(False, Cause.COLLISION, f"arm link contact force {f:.0f} N ({what})")
         return Outcome(True)
 
     def _step(self) -> None:

@@ -63,7 +63,7 @@ def run(trial: Trial) -> dict[str, Any]:
     from executor import teaching
     from executor.grounding import ground
     from executor.run import Executor
-    from executor.scene import random_setup
+    from executor.sim.scene import random_setup
     from planner.plans import parse_plan
     from robots import baxter
 
@@ -99,7 +99,7 @@ def run(trial: Trial) -> dict[str, Any]:
         "index": trial.index,
         "seed": trial.seed,
         "success": bool(step.success),
-        "cause": step.cause,
+        "cause": None if step.cause is None else str(step.cause),
         "attempts": step.attempts,
         "error_mm": step.error_mm,
         "error_deg": step.error_deg,

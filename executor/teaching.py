@@ -19,8 +19,8 @@ import platformdirs
 
 from domains.catalogue import Catalogue
 from domains.errors import ExecutionError
-from executor.contacts import part_extent_of
 from executor.grounding import SKILL_ACTIONS
+from executor.sim.contacts import part_extent_of
 from learning.primitives import Primitive
 from perception.sim.teacher import TeachGeometry, teach
 

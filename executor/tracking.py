@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from domains.errors import IKError
+from domains.se3 import rotation_angle
 from executor.ik import arm_for_site
 from robots import Robot
 from robots.mjcf import velocity_limits
@@ -158,7 +159,7 @@ class Tracker:
             p = cfg.data.site_xpos[sid]
             R = cfg.data.site_xmat[sid].reshape(3, 3)
             e_pos[i] = np.linalg.norm(T[:3, 3] - p)
-            e_rot[i] = np.arccos(np.clip((np.trace(R.T @ T[:3, :3]) - 1.0) / 2.0, -1.0, 1.0))
+            e_rot[i] = rotation_angle(R.T @ T[:3, :3])
         return Tracked(out_q, e_pos, e_rot)
 
 

@@ -288,57 +288,51 @@ def stage_validate(run: Run) -> str:
 def stage_execute(run: Run) -> str:
     """Execute the plan on the simulated Baxter (teacher primitives, cached); execution.json + key frames."""
     import robots
-    from executor.grounding import check_primitives, ground
-    from executor.run import Executor
-    from executor.scene import random_setup
+    from executor.execution import new_executor, prepare
+    from executor.report import Cause, ExecutionReport, Failure, write_report
     from executor.teaching import cached, primitives_summary
 
-    script = run.objects["script"]
     cat = run.objects.get("catalogue") or _catalogue()
-    steps = ground(run.objects["plan"], script)
-    prims = cached(cat)
-    check_primitives(steps, prims)
-    run.objects["primitives"] = prims
-    objects = [o for o in dict.fromkeys([*script.objects, *(s.tool for s in steps if s.tool)]) if o in cat]
-    setup = random_setup(cat, objects, np.random.default_rng([run.config.seed, 6]))
-    executor = Executor(cat, setup, prims, robot=robots.load("baxter"), seed=run.config.seed)
+    task = prepare(run.objects["plan"], run.objects["script"], cat, lambda: cached(cat))
+    run.objects["primitives"] = prims = task.primitives
+    seed = run.config.seed
+    executor = new_executor(task, robots.load("baxter"), np.random.default_rng([seed, 6]), seed)
     try:
-        executor.check_reachable(steps)
+        executor.check_reachable(task.steps)
     except ExecutionError as err:
         # the goals are the learned scripts', not the user's input: in the demo this is a failed execution
-        doc = {"format": "pad.execution-report/1", "success": False, "steps": [], "seed": run.config.seed,
-               "failure": {"step": None, "cause": "unreachable", "detail": _one_line(str(err)),
-                           "when": "reachability check before execution"}}
-        write_atomic(run.out / "execution.json", json.dumps(doc, indent=2) + "\n")
+        why = Failure(None, None, Cause.UNREACHABLE, _one_line(str(err)), when="reachability check before execution")
+        doc = {**ExecutionReport.not_started(why).to_json(), "seed": seed}
+        write_report(run.out / "execution.json", doc)
         run.data["execution"] = doc
         raise ExecutionFailed(f"execution not started: {_one_line(str(err))}") from None
     # the simulation keeps this process busy: a second one draws the GMR figures and the key frames
     aside = _aside_worker()
     gmr = None if aside is None else aside.submit(_draw_gmr, prims, str(run.out / "figures"))
     frames = _KeyFrames(executor, run.out / "figures" / "keyframes", small=run.config.quick, pool=aside)
-    executor.on_keyframe = frames  # type: ignore[assignment]  # the executor types it None, calls it with a label
+    executor.on_keyframe = frames
     frames("start")
     try:
-        report = executor.execute(steps)
+        report = executor.execute(task.steps)
         frames("end")
     finally:
         frames.close()
         if aside is not None:
             run.objects["gmr_figures"] = _drawn(gmr)
             aside.shutdown(wait=True, cancel_futures=True)
-    doc = {**report.to_json(), "seed": run.config.seed, "primitives": primitives_summary(prims),
+    doc = {**report.to_json(), "seed": seed, "primitives": primitives_summary(prims),
            "key_frames": [p.relative_to(run.out).as_posix() for p in frames.paths],
            "render_error": frames.error or None}
-    write_atomic(run.out / "execution.json", json.dumps(doc, indent=2) + "\n")
+    write_report(run.out / "execution.json", doc)
     run.data["execution"] = doc
     for p in frames.shown():
         run.figure("execute", p)
     done = sum(s.success for s in report.steps)
     if not report.success:
-        f = report.failure or {}
-        raise ExecutionFailed(f"execution failed at plan step {f.get('step')} ({f.get('action')}): "
-                              f"{f.get('cause')}: {f.get('detail')}")
-    return f"{done}/{len(steps)} plan steps reached their postcondition; real-time factor {report.real_time_factor:.2f}"
+        f = report.failure
+        assert f is not None
+        raise ExecutionFailed(f"execution failed at plan step {f.step} ({f.action}): {f.cause}: {f.detail}")
+    return f"{done}/{len(task.steps)} plan steps reached their postcondition; real-time factor {report.real_time_factor:.2f}"
 
 
 def _aside_worker() -> Any:
@@ -617,7 +611,7 @@ def _catalogue() -> Any:
 
 
 class _KeyFrames:
-    """Executor key-frame callback around executor.render; a missing GL is noted, not fatal.
+    """Executor key-frame callback around executor.sim.render; a missing GL is noted, not fatal.
 
     With a worker pool the frames are drawn there (the state is pickled when the executor calls,
     so the simulation goes on meanwhile); ``close`` waits for them. Without one, in this process.
@@ -641,7 +635,7 @@ class _KeyFrames:
             return
         try:
             if self._renderer is None:
-                from executor.render import KeyframeRenderer
+                from executor.sim.render import KeyframeRenderer
 
                 self._renderer = KeyframeRenderer(self.executor.world, self.folder, *self.size)
             self.paths.append(self._renderer(label))
@@ -692,7 +686,7 @@ class _KeyFrames:
             self._renderer = None
 
 
-#: Worker state: (width, height) -> executor.render.StateRenderer of the model being executed.
+#: Worker state: (width, height) -> executor.sim.render.StateRenderer of the model being executed.
 _STATE_RENDERERS: dict[tuple[int, int], Any] = {}
 
 
@@ -700,7 +694,7 @@ def _render_state(state: bytes, path: str, width: int, height: int) -> None:
     """Worker: a pickled MjData (it carries its model) as a PNG key frame at ``path``."""
     import pickle
 
-    from executor.render import StateRenderer
+    from executor.sim.render import StateRenderer
 
     data = pickle.loads(state)
     key = (width, height)

@@ -42,6 +42,25 @@ def _has_display() -> bool:
     )
 
 
+def _check_out_path(path: Path | None, option: str, *, folder: bool = False, suffix: str = "") -> None:
+    """InputError (exit 2) naming ``option`` when ``path`` cannot be written, before any work."""
+    from domains.errors import InputError
+
+    if path is None:
+        return
+    if suffix and path.suffix != suffix:
+        raise InputError(f"{option} {path}: the file must end in {suffix}")
+    if path.exists() and path.is_dir() != folder:
+        raise InputError(f"{option} {path}: {'not a folder' if folder else 'is a folder'}")
+    parent = path if folder and path.exists() else path.parent
+    while not parent.exists() and folder and parent != parent.parent:
+        parent = parent.parent  # a folder is created with its parents
+    if not parent.is_dir():
+        raise InputError(f"{option} {path}: no such folder {parent}")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{option} {path}: {parent} is not writable")
+
+
 @guard
 def execute_cmd(
     domain: Path = typer.Argument(..., help="Domain file (the assembly domain)."),
@@ -60,7 +79,7 @@ def execute_cmd(
         1, "--trials", min=1, help="Executions, each with new random part poses and noise."
     ),
     render: Path | None = typer.Option(
-        None, "--render", help="Write PNG key frames of the first trial here."
+        None, "--render", help="Write PNG key frames of the first trial into this folder."
     ),
     export: Path | None = typer.Option(
         None, "--export", help="Write the first trial's joint trajectories (.npz, 100 Hz)."
@@ -73,129 +92,57 @@ def execute_cmd(
     seed: int = SeedOpt,
 ) -> None:
     """Execute PLAN on the simulated robot; exit 1 when a step fails, 2 on bad input."""
+    _check_out_path(render, "--render", folder=True)
+    _check_out_path(export, "--export", suffix=".npz")
+    _check_out_path(out, "--out")
     if render is not None:
         _choose_gl()
     if viewer and not _has_display():
         info("no display: --viewer needs one (set DISPLAY); running headless")
         viewer = False
 
-    import json
-
-    import numpy as np
-
     from domains.catalogue import load_catalogue
-    from domains.errors import ExecutionError, InputError
-    from domains.files import write_atomic
     from domains.skills import read_skill_script
     from executor import teaching
-    from executor.export import export_npz
-    from executor.grounding import check_primitives, ground
-    from executor.run import Executor
-    from executor.scene import random_setup
+    from executor.execution import check_plan, execute_plan, execution_document, prepare
+    from executor.report import write_report
     from planner.load import load_task
     from planner.plans import read_plan
-    from planner.validate import validate
     from robots import baxter
 
     dom, prob = load_task(domain, problem)
     the_plan = read_plan(plan)
-    if not the_plan.steps:  # nothing would move, and "succeeded" would mislead
-        raise InputError(f"{plan}: the plan has no steps")
-    for i, step in enumerate(the_plan.steps, start=1):
-        if dom.action(step.name) is None:
-            known = ", ".join(a.name for a in dom.actions)
-            raise ExecutionError(
-                f"{plan}: step {i} {step} is not an action of domain '{dom.name}'; known: {known}"
-            )
-    verdict = validate(dom, prob, the_plan)
-    partial = verdict.failure is not None and verdict.failure.step > len(the_plan.steps)
-    if partial:  # every step applicable, the goal just not reached yet (a part of a plan)
+    if check_plan(dom, prob, the_plan, name=str(plan), problem_name=str(problem)):
         info(f"note: {plan} does not reach the goal of {problem}; executing its steps anyway")
-    elif not verdict.valid:
-        why = f": step {verdict.failure.step}: {verdict.failure.reason}" if verdict.failure else ""
-        raise InputError(f"{plan}: the plan is not valid for {problem}{why}")
     script = read_skill_script(scripts)
     cat = load_catalogue(catalogue)
-    steps = ground(the_plan, script)
-    if primitives is not None:
-        prims = teaching.load(primitives)
-    else:
+
+    def prims() -> Any:
+        if primitives is not None:
+            return teaching.load(primitives)
         info(f"primitives: the simulated teacher's (cache: {teaching.cache_dir()})")
-        prims = teaching.cached(cat)
-    check_primitives(steps, prims)
-    objects = list(dict.fromkeys([*script.objects, *(s.tool for s in steps if s.tool)]))
-    objects = [o for o in objects if o in cat]
-    if "baseboard" not in objects:
-        raise InputError(
-            "the scripts name no baseboard: the executor needs the board the parts go on"
-        )
+        return teaching.cached(cat)
 
+    task = prepare(the_plan, script, cat, prims)
     robot = baxter.load()
-    reports: list[dict[str, Any]] = []
-    for k in range(trials):
-        rng = np.random.default_rng([seed, k])
-        ex = Executor(
-            cat, random_setup(cat, objects, rng), prims, robot=robot, seed=int(rng.integers(2**31))
-        )
-        ex.check_reachable(steps)
-        renderer: Any = None
-        if render is not None and k == 0:
-            from executor.render import KeyframeRenderer
-
-            renderer = KeyframeRenderer(ex.world, render)
-            ex.on_keyframe = renderer
-            renderer("start")
-        handle = None
-        if viewer and k == 0:
-            import mujoco.viewer
-
-            handle = mujoco.viewer.launch_passive(ex.world.model, ex.world.data)
-            for d in ex.drivers.values():
-                d.on_tick = handle.sync
-        info(f"trial {k + 1}/{trials}: {len(steps)} steps")
-        report = ex.execute(steps)
-        for s in report.steps:
-            mark = "ok" if s.success else f"FAILED ({s.cause})"
-            info(
-                f"  step {s.step} {s.text}: {mark}, {s.attempts} attempt(s)"
-                + (
-                    f", error {s.error_mm:.1f} mm {s.error_deg:.1f} deg"
-                    if s.error_mm is not None
-                    else ""
-                )
-            )
-        if renderer is not None:
-            renderer("end")
-            renderer.close()
-        if handle is not None:
-            handle.close()
-        if export is not None and k == 0:
-            export_npz(ex.log, robot, export)
-        reports.append(report.to_json())
-
-    ok = [r["success"] for r in reports]
-    result: dict[str, Any] = {
-        "format": "pad.execution/1",
-        "domain": str(domain),
-        "problem": str(problem),
-        "plan": str(plan),
-        "seed": seed,
-        "success": all(ok),
-        "success_rate": sum(ok) / len(ok),
-        "steps": reports[0]["steps"],
-        "failure": reports[0]["failure"],
-        "real_time_factor": reports[0]["real_time_factor"],
-        "trials": reports,
-    }
+    watching = _Watch(render, export, viewer, robot, trials, len(task.steps))
+    reports = execute_plan(
+        task, robot, trials=trials, seed=seed, watch=watching.start, done=watching.done
+    )
+    result = execution_document(
+        reports, seed=seed, domain=str(domain), problem=str(problem), plan=str(plan)
+    )
     if render is not None:
         result["render"] = str(render)
     if export is not None:
         result["export"] = str(export)
     if out is not None:
-        write_atomic(out, json.dumps(result, indent=1) + "\n")
+        write_report(out, result)
+        info(f"report: {out}")
     if json_out:
         emit_json(result)
     elif out is None:
+        ok = [r.success for r in reports]
         stdout.print(
             f"execution {'succeeded' if result['success'] else 'failed'}: "
             f"{sum(ok)}/{len(ok)} trial(s), real-time factor {result['real_time_factor']:.2f}",
@@ -203,6 +150,53 @@ def execute_cmd(
         )
     if not result["success"]:
         raise typer.Exit(EXIT_NEGATIVE)
+
+
+class _Watch:
+    """What the command shows of the trials: progress lines, and for the first trial key frames
+    (--render), the interactive viewer (--viewer) and the joint export (--export)."""
+
+    def __init__(
+        self, render: Path | None, export: Path | None, viewer: bool, robot: Any, trials: int, steps: int
+    ) -> None:
+        self.render, self.export, self.viewer, self.robot = render, export, viewer, robot
+        self.trials, self.steps = trials, steps
+        self.renderer: Any = None
+        self.handle: Any = None
+
+    def start(self, k: int, ex: Any) -> None:
+        if self.render is not None and k == 0:
+            from executor.sim.render import KeyframeRenderer
+
+            self.renderer = KeyframeRenderer(ex.world, self.render)
+            ex.on_keyframe = self.renderer
+            self.renderer("start")
+        if self.viewer and k == 0:
+            import mujoco.viewer
+
+            self.handle = mujoco.viewer.launch_passive(ex.world.model, ex.world.data)
+            for d in ex.drivers.values():
+                d.on_tick = self.handle.sync
+        info(f"trial {k + 1}/{self.trials}: {self.steps} steps")
+
+    def done(self, k: int, ex: Any, report: Any) -> None:
+        for s in report.steps:
+            mark = "ok" if s.success else f"FAILED ({s.cause})"
+            error = "" if s.error_mm is None else f", error {s.error_mm:.1f} mm {s.error_deg:.1f} deg"
+            info(f"  step {s.step} {s.text}: {mark}, {s.attempts} attempt(s){error}")
+        if k != 0:
+            return
+        if self.renderer is not None:
+            self.renderer("end")
+            self.renderer.close()
+            info(f"key frames: {self.render}")
+        if self.handle is not None:
+            self.handle.close()
+        if self.export is not None:
+            from executor.export import export_npz
+
+            export_npz(ex.log, self.robot, self.export)
+            info(f"joint trajectories: {self.export}")
 
 
 def register(app: typer.Typer) -> None:

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from domains.catalogue import load_catalogue
-from executor.contacts import AssemblyPhysics, no_contact_pairs
-from executor.frames import inv, rot_x, rot_z, trans
-from executor.world import World, object_model
+from domains.se3 import inv_T, rot_x_T, rot_z_T, trans
+from executor.sim.contacts import AssemblyPhysics, no_contact_pairs
+from executor.sim.world import World, object_model
 
 BOARD = trans(0.5, 0.0, 0.045)  # board model frame: centre of its top face
 
@@ -37,7 +37,7 @@ def _drive(w, ph, T_goal, seconds):
         a = k / n
         T = T_goal.copy()
         T[:3, 3] = (1 - a) * T0[:3, 3] + a * T_goal[:3, 3]
-        w.drive_standin("left", T @ inv(trans(0, 0, 0.035)))
+        w.drive_standin("left", T @ inv_T(trans(0, 0, 0.035)))
         for _ in range(5):
             mujoco.mj_step(w.model, w.data)
         ph.update()
@@ -48,11 +48,11 @@ def _insert(cat, offset):
     G = np.asarray(cat.get("bolt").grasps[0])
     hole = w.socket_pose(0)  # the square bolt hole at x = +43 mm
     start = hole @ trans(offset, 0, 0.08) @ G
-    w.reset_standin("left", start @ inv(trans(0, 0, 0.035)))
-    w.set_object_pose("bolt", start @ inv(G))
+    w.reset_standin("left", start @ inv_T(trans(0, 0, 0.035)))
+    w.set_object_pose("bolt", start @ inv_T(G))
     w.grasp("left", "bolt")
     _drive(w, ph, hole @ trans(offset, 0, -0.006) @ G, 1.0)  # the goal of S1: tip 6 mm in
-    bottom = (inv(hole) @ w.pose("bolt"))[2, 3] - 0.006
+    bottom = (inv_T(hole) @ w.pose("bolt"))[2, 3] - 0.006
     w.release("left")
     return w, ph, bottom
 
@@ -63,7 +63,7 @@ def test_aligned_bolt_goes_into_the_hole_and_sits_there(cat):
     assert ph.try_seat("bolt") == 0
     for _ in range(500):
         mujoco.mj_step(w.model, w.data)
-    z = (inv(w.socket_pose(0)) @ w.pose("bolt"))[2, 3]
+    z = (inv_T(w.socket_pose(0)) @ w.pose("bolt"))[2, 3]
     assert abs(z - 0.0) < 0.002  # friction holds it; it does not drop 34 mm through the hole
 
 
@@ -80,11 +80,11 @@ def test_wrench_turns_the_bolt_only_when_engaged(cat):
     tcp_on_head = w.pose("bolt") @ trans(0, 0, 0.039)  # half a head height below the top
     for angle, expect in ((np.deg2rad(20.0), False), (0.0, True)):
         # TCP z down the bolt axis, jaw at `angle` to the head's flats
-        T_tcp = tcp_on_head @ rot_z(angle) @ rot_x(np.pi)
-        T_mount = T_tcp @ inv(wrench.tcp) @ inv(trans(0, 0, 0.03) @ inv(wrench.grasps[0]))
-        w.reset_standin("left", T_mount @ inv(trans(0, 0, 0.035)))
+        T_tcp = tcp_on_head @ rot_z_T(angle) @ rot_x_T(np.pi)
+        T_mount = T_tcp @ inv_T(wrench.tcp) @ inv_T(trans(0, 0, 0.03) @ inv_T(wrench.grasps[0]))
+        w.reset_standin("left", T_mount @ inv_T(trans(0, 0, 0.035)))
         w.unmount("left", trans(0.3, -0.2, 0.0))
-        w.mount("left", "wrench", trans(0, 0, 0.03) @ inv(wrench.grasps[0]))
+        w.mount("left", "wrench", trans(0, 0, 0.03) @ inv_T(wrench.grasps[0]))
         ph.update()
         assert ("wrench" in w.engaged) is expect
     before = w.carrier_joints("bolt")[1]

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from executor.frames import trans
-from executor.geometry import RING_SEGMENTS, Solid, decompose
+from domains.se3 import trans
+from executor.sim.geometry import RING_SEGMENTS, Solid, decompose
 
 
 def _covers(geoms, x, y, z):

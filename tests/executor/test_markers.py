@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from executor.frames import rot_x, trans
-from executor.geometry import Solid
-from executor.markers import MarkerNoise, MarkerTracker, PerceptionLost
-from executor.world import ObjectModel, World
+from domains.se3 import rot_x_T, trans
+from executor.sim.geometry import Solid
+from executor.sim.markers import MarkerNoise, MarkerTracker, PerceptionLost
+from executor.sim.world import ObjectModel, World
 
 
 def _world(T):
@@ -52,6 +52,6 @@ def test_same_seed_same_observations():
 
 
 def test_rejects_a_marker_facing_away_from_the_camera():
-    w = _world(trans(0.5, 0.0, 0.1) @ rot_x(np.pi))  # upside down: the marker looks at the floor
+    w = _world(trans(0.5, 0.0, 0.1) @ rot_x_T(np.pi))  # upside down: the marker looks at the floor
     with pytest.raises(PerceptionLost):
         MarkerTracker(w, np.random.default_rng(0)).observe("block")

@@ -13,8 +13,10 @@ from executor import teaching
 from executor.export import export_npz
 from executor.grounding import ground
 from executor.motion import Limits
+from executor.report import Cause
 from executor.run import Executor
-from executor.scene import random_setup
+from executor.sim.scene import random_setup
+from executor.skills.carry import probe_depth
 from planner.plans import parse_plan
 from robots import baxter
 
@@ -72,11 +74,11 @@ def test_excessive_torque_stops_the_step_and_later_steps_do_not_run(cat, prims):
     assert not report.success
     assert (
         report.failure is not None
-        and report.failure["cause"] == "torque"
-        and report.failure["step"] == 2
+        and report.failure.cause == Cause.TORQUE
+        and report.failure.step == 2
     )
     assert [s.step for s in report.steps] == [1, 2]  # the unmount never ran
-    assert "translation_mm" in report.failure["state"]
+    assert report.failure.state is not None and "translation_mm" in report.failure.state
     assert ex.world.engaged == {}  # left consistent
 
 
@@ -84,7 +86,7 @@ def test_a_step_without_primitive_is_reported_as_such(cat, prims):
     ex, _ = _executor(cat, {})
     script = read_skill_script(PAPER)
     rep = ex.execute(ground(parse_plan("(inserting bolt baseboard left-gripper)"), script))
-    assert rep.failure["cause"] == "no-primitive" and rep.steps[0].attempts == 0
+    assert rep.failure is not None and rep.failure.cause == Cause.NO_PRIMITIVE and rep.steps[0].attempts == 0
 
 
 def test_insertion_presses_a_screw_through_the_nut_into_its_hole_but_not_a_bolt(cat):
@@ -99,5 +101,5 @@ def test_insertion_presses_a_screw_through_the_nut_into_its_hole_but_not_a_bolt(
         )
     )
     # the screw's goal leaves its tip on top of the nut, 8 mm above the board: pressed 4 mm into the hole
-    assert ex._probe_depth(screw, screw.goal) == pytest.approx(0.012, abs=1e-4)
-    assert ex._probe_depth(bolt, bolt.goal) == 0.0  # the bolt's goal is deep in its hole already
+    assert probe_depth(ex.cell, screw, screw.goal) == pytest.approx(0.012, abs=1e-4)
+    assert probe_depth(ex.cell, bolt, bolt.goal) == 0.0  # the bolt's goal is deep in its hole already

@@ -162,7 +162,7 @@ def test_key_frames_drawn_in_a_worker_are_the_ones_drawn_in_process(tmp_path: Pa
     import robots
     from domains.catalogue import load_catalogue
     from executor.run import Executor
-    from executor.scene import random_setup
+    from executor.sim.scene import random_setup
     from pad.runner import worker_pool
 
     cat = load_catalogue()

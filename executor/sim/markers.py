@@ -14,8 +14,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from domains.errors import PadError
-from executor.frames import FloatArray, inv
-from executor.world import World
+from domains.se3 import FloatArray, inv_T
+from executor.sim.world import World
 
 #: A marker is seen while its normal is within this angle (rad) of the camera's view axis.
 MAX_VIEW_ANGLE = np.deg2rad(70.0)
@@ -80,14 +80,14 @@ class MarkerTracker:
         return T, best_k
 
     def observe(self, oid: str) -> FloatArray:
-        """Observed model-frame pose (4x4, base frame) of ``oid``: marker pose @ inv(T_model_marker) (Eq. 26).
+        """Observed model-frame pose (4x4, base frame) of ``oid``: marker pose @ inv_T(T_model_marker) (Eq. 26).
 
         The mean of ``noise.looks`` looks (positions averaged, rotations by the chordal mean).
         """
         poses = []
         for _ in range(max(1, self.noise.looks)):
             T_marker, k = self.observe_marker(oid)
-            poses.append(T_marker @ inv(self.world.objects[oid].markers[k]))
+            poses.append(T_marker @ inv_T(self.world.objects[oid].markers[k]))
         T = np.eye(4)
         T[:3, 3] = np.mean([P[:3, 3] for P in poses], axis=0)
         T[:3, :3] = Rotation.from_matrix(np.stack([P[:3, :3] for P in poses])).mean().as_matrix()

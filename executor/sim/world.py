@@ -1,9 +1,9 @@
 """The simulated workcell: the robot's scene plus parts and tools added at run time with MjSpec.
 
-Every object is a body built from its catalogue geometry (executor.geometry: holes as compound
+Every object is a body built from its catalogue geometry (executor.sim.geometry: holes as compound
 geoms). Movable objects have a free joint. Each hole of a fixed object becomes a *socket*: a
 mouth frame with carrier bodies on a slide joint (along the hole axis) and a hinge (about it),
-both with friction loss, to which a part is welded once it sits in the hole (executor.contacts).
+both with friction loss, to which a part is welded once it sits in the hole (executor.sim.contacts).
 Grasps and tool mounts are welds to the gripper body, switched on and off at run time.
 Without a robot a stand-in hand (a free body pulled by a mocap target) takes its place, for tests.
 """
@@ -15,11 +15,12 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from domains.catalogue import ObjectSpec
 from domains.errors import EngineError, ExecutionError
-from executor.frames import FloatArray, from_pos_quat, inv, quat_wxyz
-from executor.geometry import Solid, decompose
+from domains.se3 import FloatArray, inv_T, make_T
+from executor.sim.geometry import Solid, decompose
 from robots import Robot
 
 #: Contact bits of the robot's scene (robots/baxter/baxter.xml): 1 world, 2 left arm, 4 right arm.
@@ -82,6 +83,18 @@ class Friction:
     hinge: float = 0.6  # N m: torque a wrench or screwdriver must overcome
     slide_damping: float = 40.0  # N s/m
     hinge_damping: float = 0.05  # N m s/rad
+
+
+def mj_pose(p: FloatArray, q_wxyz: FloatArray) -> FloatArray:
+    """4x4 pose from a MuJoCo position and (w, x, y, z) quaternion (scipy's conversion)."""
+    q = np.asarray(q_wxyz, dtype=float)
+    return make_T(Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix(), p)
+
+
+def mj_quat(T: FloatArray) -> FloatArray:
+    """MuJoCo (w, x, y, z) quaternion of a pose's rotation (scipy's conversion)."""
+    x, y, z, w = Rotation.from_matrix(T[:3, :3]).as_quat()
+    return np.array([w, x, y, z])
 
 
 def object_model(spec: ObjectSpec) -> ObjectModel:
@@ -269,7 +282,7 @@ class World:
     def _add_objects(self, spec: mujoco.MjSpec, placements: Mapping[str, FloatArray]) -> None:
         for oid, obj in self.objects.items():
             T = np.asarray(placements[oid], dtype=float)
-            body = spec.worldbody.add_body(name=oid, pos=T[:3, 3], quat=quat_wxyz(T))
+            body = spec.worldbody.add_body(name=oid, pos=T[:3, 3], quat=mj_quat(T))
             if oid not in self.fixed:
                 body.add_freejoint(name=f"{oid}_free")
             geoms = decompose(list(obj.solids))
@@ -285,7 +298,7 @@ class World:
                     type=gtype,
                     size=size,
                     pos=g.pose[:3, 3],
-                    quat=quat_wxyz(g.pose),
+                    quat=mj_quat(g.pose),
                     rgba=list(obj.rgba),
                     contype=CONTYPE_OBJECT,
                     conaffinity=CONAFFINITY_OBJECT,
@@ -299,7 +312,7 @@ class World:
                 body.add_site(
                     name=f"{oid}/marker{k}",
                     pos=M[:3, 3],
-                    quat=quat_wxyz(M),
+                    quat=mj_quat(M),
                     size=[0.01, 0.01, 0.0005],
                     type=mujoco.mjtGeom.mjGEOM_BOX,
                     rgba=[0.05, 0.05, 0.05, 1],
@@ -310,7 +323,7 @@ class World:
             owner = spec.body(s.owner)
             for c in range(CARRIERS_PER_SOCKET):
                 M = s.T_owner_mouth
-                car = owner.add_body(name=f"{s.name}/carrier{c}", pos=M[:3, 3], quat=quat_wxyz(M))
+                car = owner.add_body(name=f"{s.name}/carrier{c}", pos=M[:3, 3], quat=mj_quat(M))
                 car.add_joint(
                     name=f"{s.name}/slide{c}",
                     type=mujoco.mjtJoint.mjJNT_SLIDE,
@@ -475,7 +488,7 @@ class World:
     def pose(self, body: str) -> FloatArray:
         """True pose (4x4, base frame) of a body's frame (an object id gives its model frame)."""
         b = self.model.body(body)
-        return from_pos_quat(self.data.xpos[b.id], self.data.xquat[b.id])
+        return mj_pose(self.data.xpos[b.id], self.data.xquat[b.id])
 
     def site_pose(self, site: str) -> FloatArray:
         """True pose (4x4, base frame) of a site."""
@@ -494,7 +507,7 @@ class World:
         j = self.model.joint(f"{oid}_free")
         a, v = int(j.qposadr[0]), int(j.dofadr[0])
         self.data.qpos[a : a + 3] = T[:3, 3]
-        self.data.qpos[a + 3 : a + 7] = quat_wxyz(T)
+        self.data.qpos[a + 3 : a + 7] = mj_quat(T)
         self.data.qvel[v : v + 6] = 0.0
         mujoco.mj_forward(self.model, self.data)
 
@@ -502,10 +515,10 @@ class World:
     def weld(self, name: str, body1: str, body2: str) -> None:
         """Switch on weld ``name`` at the current relative pose of body2 in body1 (no jump)."""
         eid = self._eq(name)
-        rel = inv(self.pose(body1)) @ self.pose(body2)
+        rel = inv_T(self.pose(body1)) @ self.pose(body2)
         self.model.eq_data[eid, 0:3] = 0.0
         self.model.eq_data[eid, 3:6] = rel[:3, 3]
-        self.model.eq_data[eid, 6:10] = quat_wxyz(rel)
+        self.model.eq_data[eid, 6:10] = mj_quat(rel)
         self.data.eq_active[eid] = 1
 
     def unweld(self, name: str) -> None:
@@ -545,7 +558,7 @@ class World:
             raise ExecutionError(f"{arm} gripper is not free")
         obj = self.objects[tool]
         if T_gripper_tool is None:
-            T_gripper_tool = inv(obj.grasps[0]) if obj.grasps else np.eye(4)
+            T_gripper_tool = inv_T(obj.grasps[0]) if obj.grasps else np.eye(4)
         self.set_object_pose(tool, self.grasp_frame(arm) @ T_gripper_tool)
         self.weld(f"hold:{arm}:{tool}", f"{arm}_tool_mount", tool)
         self.mounted[arm] = tool
@@ -589,7 +602,7 @@ class World:
             raise ExecutionError(f"socket {self.sockets[socket].name} is full")
         c = free[0]
         s = self.sockets[socket]
-        T_mouth_part = inv(self.socket_pose(socket)) @ self.pose(part)
+        T_mouth_part = inv_T(self.socket_pose(socket)) @ self.pose(part)
         if centre:
             # the hole's lead-in chamfer centres the part on its axis, upright
             yaw = np.arctan2(T_mouth_part[1, 0], T_mouth_part[0, 0])
@@ -663,7 +676,7 @@ class World:
             raise ExecutionError("the world has a robot; drive it through its joints")
         k = self._mocap(arm)
         self.data.mocap_pos[k] = T_base_gripper[:3, 3]
-        self.data.mocap_quat[k] = quat_wxyz(T_base_gripper)
+        self.data.mocap_quat[k] = mj_quat(T_base_gripper)
 
     def reset_standin(self, arm: str, T_base_gripper: FloatArray) -> None:
         """Put the stand-in hand and its target at a pose at once."""
@@ -671,7 +684,7 @@ class World:
         j = self.model.joint(f"{arm}_hand_free")
         a = int(j.qposadr[0])
         self.data.qpos[a : a + 3] = T_base_gripper[:3, 3]
-        self.data.qpos[a + 3 : a + 7] = quat_wxyz(T_base_gripper)
+        self.data.qpos[a + 3 : a + 7] = mj_quat(T_base_gripper)
         mujoco.mj_forward(self.model, self.data)
 
 

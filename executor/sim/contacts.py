@@ -21,9 +21,9 @@ import mujoco
 import numpy as np
 
 from domains.catalogue import ObjectSpec
-from executor.frames import FloatArray, inv, wrap
-from executor.geometry import Solid
-from executor.world import World, object_model
+from domains.se3 import FloatArray, inv_T, wrap
+from executor.sim.geometry import Solid
+from executor.sim.world import World, object_model
 
 LOG = logging.getLogger("pad.executor")
 
@@ -113,7 +113,7 @@ class AssemblyPhysics:
         lo, _, r = part_extent(w, part)
         best = None
         for si, s in enumerate(w.sockets):
-            T = inv(w.socket_pose(si)) @ w.pose(part)
+            T = inv_T(w.socket_pose(si)) @ w.pose(part)
             axis = T[:3, 2]
             if np.arccos(np.clip(axis[2], -1.0, 1.0)) > SEAT_TILT:
                 continue
@@ -165,7 +165,7 @@ class AssemblyPhysics:
             if tool in w.engaged:
                 part = w.engaged[tool]
                 if not self._engages(tool, rule, part, T_tcp, slack=SLIP_SLACK, angle=False):
-                    Tp = inv(w.pose(part)) @ T_tcp
+                    Tp = inv_T(w.pose(part)) @ T_tcp
                     LOG.debug(
                         "%s slipped off %s at t=%.2f: TCP at %s mm in the part",
                         tool,
@@ -209,7 +209,7 @@ class AssemblyPhysics:
         if part not in self._extents:  # a part's solids never change; this runs every tick
             self._extents[part] = part_extent(w, part)
         _, top, _ = self._extents[part]
-        T = inv(w.pose(part)) @ T_base_tcp
+        T = inv_T(w.pose(part)) @ T_base_tcp
         if np.hypot(T[0, 3], T[1, 3]) > slack * rule.lateral:
             return False
         if abs((top - T[2, 3]) - rule.height) > slack * rule.height_tol:
@@ -235,7 +235,7 @@ class AssemblyPhysics:
 
 def _yaw_in(T_base_frame: FloatArray, T_base_tcp: FloatArray) -> float:
     """Angle (rad) of the TCP's x axis about the frame's z axis."""
-    T = inv(T_base_frame) @ T_base_tcp
+    T = inv_T(T_base_frame) @ T_base_tcp
     return float(np.arctan2(T[1, 0], T[0, 0]))
 
 

@@ -2,20 +2,31 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from domains.catalogue import Catalogue
-from executor.contacts import part_extent_of
-from executor.frames import FloatArray, rot_z, trans
-from executor.run import Setup
+from domains.se3 import FloatArray, rot_z_T, trans
+from executor.sim.contacts import part_extent_of
 
 #: The workstation (robots/baxter/scene.xml) in the base frame; robot-less worlds use the same.
 WORKSTATION = trans(0.65, 0.0, -0.15)
 #: Where loose parts stand (relative to the workstation) and where tools rest.
 PART_SLOTS = {"bolt": (-0.02, 0.17), "nut": (0.06, 0.15), "screw": (0.04, 0.22)}
 TOOL_REST = (0.05, -0.35)
+
+
+@dataclass(frozen=True)
+class Setup:
+    """The initial scene: model-frame poses (base frame) of every object; ``fixed`` ones never move."""
+
+    placements: Mapping[str, FloatArray]
+    fixed: tuple[str, ...] = ("baseboard",)
+    rests: Mapping[str, FloatArray] = field(
+        default_factory=dict
+    )  # where the operator puts tools back
 
 
 def random_setup(
@@ -38,13 +49,13 @@ def random_setup(
         if oid == "baseboard":
             dx, dy = rng.uniform(-board_xy, board_xy, 2)
             placements[oid] = (
-                workstation @ trans(dx, dy, -lo) @ rot_z(rng.uniform(-board_yaw, board_yaw))
+                workstation @ trans(dx, dy, -lo) @ rot_z_T(rng.uniform(-board_yaw, board_yaw))
             )
         elif spec.kind == "part":
             sx, sy = PART_SLOTS.get(oid, (0.0, 0.12 + 0.05 * len(placements)))
             dx, dy = rng.uniform(-part_xy, part_xy, 2)
             placements[oid] = (
-                workstation @ trans(sx + dx, sy + dy, -lo) @ rot_z(rng.uniform(-np.pi, np.pi))
+                workstation @ trans(sx + dx, sy + dy, -lo) @ rot_z_T(rng.uniform(-np.pi, np.pi))
             )
         else:
             # tools wait on the table out of the way until the operator mounts them

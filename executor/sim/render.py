@@ -13,7 +13,7 @@ import numpy as np
 
 from domains.errors import EngineError
 from domains.files import write_atomic
-from executor.world import World
+from executor.sim.world import World
 
 #: Look at the workstation from the front-left, a little above (metres, degrees).
 LOOKAT = (0.65, 0.0, -0.1)

@@ -1,0 +1,229 @@
+"""The robot's means in the workcell, shared by every skill: the simulated world, its marker
+tracker, one motion driver per arm, the learned primitives, and the motions skills compose.
+
+A skill sees the world only as a real robot would: it commands its arms (executor.motion), reads
+its own joint sensors (``Driver.gripper_pose``) and observes parts through the marker tracker.
+The true poses of the simulator are for the step loop's report, never for a skill's decision.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Mapping
+
+import numpy as np
+
+from domains.catalogue import Catalogue
+from domains.errors import ExecutionError
+from domains.se3 import FloatArray, inv_T, rot_z_T, rotation_angle, trans
+from executor.grounding import GroundedStep
+from executor.motion import Driver, JointLog, Limits, Outcome, Unreachable
+from executor.report import Cause
+from executor.sim.contacts import AssemblyPhysics, no_contact_pairs
+from executor.sim.markers import MarkerNoise, MarkerTracker
+from executor.sim.scene import Setup
+from executor.sim.world import Friction, ObjectModel, World, object_model
+from learning.primitives import Primitive
+from robots import Robot
+
+LOG = logging.getLogger("pad.executor")
+
+#: Tools mounted along the wrist axis (their TCP straight ahead of the gripper): a screwdriver
+#: turns with the last wrist joint, as in the paper's Fig. 27. Others use their catalogue grasp.
+AXIAL_MOUNT = ("screwdriver",)
+#: The robot replays some primitives slower than the teacher showed them (its servos lag).
+SLOWDOWN = {"wrenching": 3.0, "screwing": 2.0, "inserting": 1.5, "aligning": 1.5}
+#: Tools are fixed this far (m) beyond the grasp centre: at the finger tips.
+TOOL_GRIP_DEPTH = 0.03
+
+
+class StepFailed(Exception):
+    """A skill's attempt ended with a failure cause (the step loop reports it)."""
+
+    def __init__(self, cause: Cause, detail: str) -> None:
+        super().__init__(f"{cause}: {detail}")
+        self.cause, self.detail = cause, detail
+
+
+def upright(T_obs: FloatArray, T_nominal: FloatArray) -> FloatArray:
+    """``T_obs`` with the tilt of ``T_nominal`` kept: only position and yaw (about the nominal z) observed."""
+    R_rel = T_nominal[:3, :3].T @ T_obs[:3, :3]
+    yaw = float(np.arctan2(R_rel[1, 0], R_rel[0, 0]))
+    out = T_nominal @ rot_z_T(yaw)
+    out[:3, 3] = T_obs[:3, 3]
+    return out
+
+
+class Cell:
+    """A World with its assembly physics, a seeded marker tracker and a driver per arm."""
+
+    def __init__(
+        self,
+        catalogue: Catalogue,
+        setup: Setup,
+        primitives: Mapping[str, Primitive],
+        *,
+        robot: Robot | None,
+        seed: int = 0,
+        noise: MarkerNoise | None = None,
+        limits: Limits | None = None,
+        friction: Friction | None = None,
+        active_arm: str = "left",
+    ) -> None:
+        self.catalogue = catalogue
+        self.objects: dict[str, ObjectModel] = {
+            oid: object_model(catalogue.get(oid)) for oid in setup.placements
+        }
+        tools = [o for o, m in self.objects.items() if m.kind == "tool"]
+        self.world = World(
+            self.objects,
+            setup.placements,
+            robot=robot,
+            fixed=setup.fixed,
+            friction=friction,
+            no_contact=no_contact_pairs(self.objects, tools),
+        )
+        self.setup = setup
+        self.physics = AssemblyPhysics(self.world)
+        self.rng = np.random.default_rng(seed)
+        self.tracker = MarkerTracker(self.world, self.rng, noise)
+        self.primitives = primitives
+        self.log = JointLog()
+        self.drivers = {
+            a: Driver(self.world, self.physics, a, limits=limits, log=self.log)
+            for a in self.world.arms
+        }
+        for arm in self.world.arms:
+            if arm != active_arm:
+                self.world.park(arm)
+        self.grasp_of: dict[str, FloatArray] = {}  # part -> nominal T_grasp_part of its grasp
+
+    # ---- motions ----------------------------------------------------------------------------
+    def do(self, outcome: Outcome) -> None:
+        """Raise StepFailed when a motion ended on a failure criterion."""
+        if not outcome.ok:
+            LOG.debug(
+                "motion failed at t=%.2f: %s %s",
+                self.world.data.time,
+                outcome.cause,
+                outcome.detail,
+            )
+            raise StepFailed(outcome.cause or Cause.TORQUE, outcome.detail)
+
+    def safe_stop(self, arm: str) -> None:
+        """Leave the simulator consistent after a failure: tools disengaged, the held part let go."""
+        self.physics.disengage()
+        if arm in self.world.grasped:
+            self.world.release(arm)
+
+    def ready(self, arm: str) -> None:
+        """Back to the arm's home joints (a joint-space move): every attempt starts from there."""
+        robot = self.world.robot
+        if robot is None:
+            return
+        drv = self.drivers[arm]
+        home = np.array(robot.arms[arm].home)
+        if np.abs(drv.q() - home).max() > 0.05:
+            self.do(drv.move_joints(home, 1.0))
+
+    def move(self, arm: str, T: FloatArray, duration: float) -> None:
+        """A straight Cartesian move of the grasp centre to ``T`` in ``duration`` s."""
+        self.do(self.drivers[arm].move_to(T, duration))
+
+    def hold(self, arm: str, duration: float) -> None:
+        """Keep the arm where it is for ``duration`` s (let things settle)."""
+        self.do(self.drivers[arm].hold(duration))
+
+    def lift(self, arm: str, dz: float, duration: float = 0.6) -> None:
+        """Raise the grasp centre by ``dz`` m."""
+        T = self.drivers[arm].gripper_pose()
+        self.move(arm, trans(0, 0, dz) @ T, duration)
+
+    def follow_primitive(
+        self, arm: str, action: str, T_base_anchor: FloatArray, T_tcp_gripper: FloatArray
+    ) -> FloatArray:
+        """Generalise the primitive in the anchor frame (Eq. 25) and track it; returns the last gripper pose."""
+        traj = self.primitives[action].generalize(T_base_anchor)
+        poses = np.asarray(traj.poses) @ T_tcp_gripper
+        drv = self.drivers[arm]
+        # reach the primitive's start first (the demos started from random poses above the part)
+        self.do(drv.move_to(poses[0], 1.2))
+        self.do(drv.follow(np.asarray(traj.times) * SLOWDOWN.get(action, 1.0), poses))
+        if LOG.isEnabledFor(logging.DEBUG):
+            E = inv_T(poses[-1]) @ drv.gripper_pose()
+            LOG.debug(
+                "%s end: grasp centre off by %s mm, %.2f deg",
+                action,
+                np.round(E[:3, 3] * 1e3, 2),
+                np.degrees(rotation_angle(E)),
+            )
+        return poses[-1]
+
+    def roomiest(
+        self, arm: str, action: str, anchors: list[FloatArray], T_tcp_gripper: FloatArray
+    ) -> FloatArray:
+        """The anchor whose primitive starts and ends farthest inside the arm's joint limits."""
+        drv = self.drivers[arm]
+        if self.world.robot is None:
+            return anchors[0]
+        best, best_margin = anchors[0], -np.inf
+        for A in anchors:
+            traj = self.primitives[action].generalize(A)
+            poses = np.asarray(traj.poses) @ T_tcp_gripper
+            # the way there (as follow_primitive will move) and the primitive's key poses
+            path = np.concatenate([drv.line_poses(poses[0]), poses[[len(poses) // 2, -1]]])
+            try:
+                qs = drv.solve_path(path)
+            except Unreachable:
+                continue
+            if any(drv.self_collides(q) for q in qs):
+                continue
+            qs = qs[-3:]
+            margin = float(np.min(np.minimum(qs - drv.q_lo, drv.q_hi - qs)))
+            if margin > best_margin:
+                best, best_margin = A, margin
+        return best
+
+    # ---- what the robot knows ---------------------------------------------------------------
+    def observe_on_table(self, oid: str) -> FloatArray:
+        """A fixed object's observed pose, levelled: it lies flat on the table the robot knows."""
+        T = self.tracker.observe(oid)
+        if oid in self.world.fixed:
+            T = upright(T, np.eye(4))
+        return T
+
+    def mount_pose(self, arm: str, tool: str) -> FloatArray | None:
+        """T_gripper_tool of a mounted tool (None: the catalogue grasp)."""
+        obj = self.objects[tool]
+        if not obj.grasps:
+            return None
+        if tool not in AXIAL_MOUNT or obj.tcp is None:
+            # held at the finger tips, so the long fingers stay clear of what the tool works on
+            return trans(0, 0, TOOL_GRIP_DEPTH) @ inv_T(obj.grasps[0])
+        tcp = self.tcp(tool)
+        reach = float(np.linalg.norm(tcp[:3, 3] - obj.grasps[0][:3, 3]))
+        return trans(0, 0, reach) @ inv_T(tcp)
+
+    def tcp(self, tool: str) -> FloatArray:
+        """The tool's working frame with z along the approach (flipped if the catalogue's points back)."""
+        tcp = self.objects[tool].tcp
+        assert tcp is not None
+        return np.asarray(tcp, dtype=float)
+
+    def tool_tcp_gripper(self, arm: str, tool: str) -> FloatArray:
+        """T_tcp_gripper of the tool mounted on ``arm`` (the mount is calibrated)."""
+        T_gripper_tool = inv_T(self.drivers[arm].gripper_pose()) @ self.world.pose(tool)
+        return inv_T(T_gripper_tool @ self.tcp(tool))
+
+    def need_tool(self, st: GroundedStep) -> str:
+        """The tool mounted on the step's arm; ExecutionError when it is not the step's tool."""
+        tool = self.world.mounted.get(st.arm)
+        if tool is None or (st.tool is not None and tool != st.tool):
+            raise ExecutionError(
+                f"step {st.index} {st.text}: {st.tool} is not mounted on the {st.arm} gripper"
+            )
+        return tool
+
+
+#: A robot skill: one attempt at a plan step (raises StepFailed, Unreachable or PerceptionLost).
+Skill = Callable[[Cell, GroundedStep], None]
