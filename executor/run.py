@@ -30,8 +30,8 @@ from executor.grounding import GroundedStep
 from executor.motion import Limits, Unreachable
 from executor.report import Cause, ExecutionReport, Failure, StepReport
 from executor.sim.markers import MarkerNoise, PerceptionLost
+from executor.sim.objects import Friction
 from executor.sim.scene import Setup
-from executor.sim.world import Friction
 from executor.skills import SKILLS, Cell, StepFailed
 from learning.primitives import Primitive
 from robots import Robot

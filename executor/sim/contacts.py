@@ -23,7 +23,8 @@ import numpy as np
 from domains.catalogue import ObjectSpec
 from domains.se3 import FloatArray, inv_T, wrap
 from executor.sim.geometry import Solid
-from executor.sim.world import World, object_model
+from executor.sim.objects import object_model
+from executor.sim.world import World
 
 LOG = logging.getLogger("pad.executor")
 

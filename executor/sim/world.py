@@ -11,166 +11,22 @@ Without a robot a stand-in hand (a free body pulled by a mocap target) takes its
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from domains.catalogue import ObjectSpec
 from domains.errors import EngineError, ExecutionError
-from domains.se3 import FloatArray, inv_T, make_T
-from executor.sim.geometry import Solid, decompose
+from domains.se3 import FloatArray, inv_T
+from executor.sim.build import (
+    CARRIERS_PER_SOCKET,
+    SpecBuilder,
+    hand_root,
+    mj_pose,
+    mj_quat,
+    subtree_from,
+)
+from executor.sim.objects import Friction, ObjectModel, sockets_of
 from robots import Robot
-
-#: Contact bits of the robot's scene (robots/baxter/baxter.xml): 1 world, 2 left arm, 4 right arm.
-CONTYPE_OBJECT, CONAFFINITY_OBJECT = 1, 7
-#: Carriers per socket: a nut and a screw may share one hole.
-CARRIERS_PER_SOCKET = 2
-#: Stand-in hand: tool mount offset along the gripper z axis (m), like Baxter's.
-STANDIN_TOOLMOUNT_Z = 0.035
-
-
-@dataclass(frozen=True)
-class ObjectModel:
-    """What the world needs of a catalogue object (poses are 4x4 in the object's model frame).
-
-    markers: T_model_marker per tracking marker (Eq. 26's T_r2a / T_p2a); grasps: gripper-site
-    poses of the overhead grasps; tcp: a tool's working frame (z down along the approach);
-    symmetry_order: rotational symmetry about the model z axis (1 none, 0 continuous);
-    thread_pitch: m per turn for threaded parts (0 for none).
-    """
-
-    id: str
-    kind: str
-    solids: tuple[Solid, ...]
-    mass: float
-    markers: tuple[FloatArray, ...] = field(default_factory=lambda: (np.eye(4),))
-    grasps: tuple[FloatArray, ...] = field(default_factory=tuple)
-    symmetry_order: int = 1
-    rgba: tuple[float, float, float, float] = (0.6, 0.6, 0.6, 1.0)
-    tcp: FloatArray | None = None
-    thread_pitch: float = 0.0
-
-
-@dataclass(frozen=True)
-class Socket:
-    """A hole of ``owner``: mouth frame (z out of the hole, origin on the surface), radius and depth (m)."""
-
-    name: str
-    owner: str
-    T_owner_mouth: FloatArray
-    radius: float
-    depth: float
-    square: bool = False  # a square hole of half-width ``radius`` (axes of the mouth frame)
-
-    def fits(self, x: float, y: float, r: float, slack: float = 1.5e-3) -> bool:
-        """Whether a shaft of radius ``r`` (m) with its axis at (x, y) in the mouth frame finds the hole.
-
-        ``slack`` is the lead-in (chamfer) that guides a compliant part into the hole.
-        """
-        room = self.radius - r + slack
-        if self.square:
-            return abs(x) <= room and abs(y) <= room
-        return float(np.hypot(x, y)) <= room
-
-
-@dataclass(frozen=True)
-class Friction:
-    """Friction loss of the socket joints (the simplified contact model of parts in holes)."""
-
-    slide: float = 25.0  # N: axial friction a strike must overcome
-    hinge: float = 0.6  # N m: torque a wrench or screwdriver must overcome
-    slide_damping: float = 40.0  # N s/m
-    hinge_damping: float = 0.05  # N m s/rad
-
-
-def mj_pose(p: FloatArray, q_wxyz: FloatArray) -> FloatArray:
-    """4x4 pose from a MuJoCo position and (w, x, y, z) quaternion (scipy's conversion)."""
-    q = np.asarray(q_wxyz, dtype=float)
-    return make_T(Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix(), p)
-
-
-def mj_quat(T: FloatArray) -> FloatArray:
-    """MuJoCo (w, x, y, z) quaternion of a pose's rotation (scipy's conversion)."""
-    x, y, z, w = Rotation.from_matrix(T[:3, :3]).as_quat()
-    return np.array([w, x, y, z])
-
-
-def object_model(spec: ObjectSpec) -> ObjectModel:
-    """The executor's view of a catalogue object (hexagonal prisms collide as their inscribed cylinder)."""
-    solids = []
-    for p in spec.primitives:
-        if p.shape == "box":
-            solids.append(Solid("box", tuple(p.half_size), np.asarray(p.T), p.subtract))
-        else:
-            r, half = p.half_size
-            if p.shape == "hexprism":
-                r = r * np.cos(np.pi / 6)
-            solids.append(Solid("cylinder", (float(r), float(half)), np.asarray(p.T), p.subtract))
-    if not solids:
-        raise ExecutionError(
-            f"{spec.id}: mesh-only objects cannot be simulated yet; give primitives"
-        )
-    rgba = (*spec.color, 1.0)
-    markers = (
-        tuple(np.asarray(G) @ np.asarray(spec.marker_T) for G in spec.symmetry.rotations())
-        if spec.id == "screw"
-        else (np.asarray(spec.marker_T),)
-    )
-    return ObjectModel(
-        id=spec.id,
-        kind=spec.kind,
-        solids=tuple(solids),
-        mass=float(spec.mass),
-        markers=markers,
-        grasps=tuple(np.asarray(g) for g in spec.grasps),
-        symmetry_order=int(spec.symmetry.order),
-        rgba=(float(rgba[0]), float(rgba[1]), float(rgba[2]), 1.0),
-        tcp=None if spec.tip_T is None else approach_tcp(spec),
-        thread_pitch=float(spec.thread_pitch or 0.0),
-    )
-
-
-def approach_tcp(spec: ObjectSpec) -> FloatArray:
-    """A tool's working frame with z along its approach (the catalogue's, flipped if it points back)."""
-    assert spec.tip_T is not None
-    tcp = np.asarray(spec.tip_T, dtype=float)
-    approach = np.asarray(spec.grasps[0])[:3, 2] if spec.grasps else np.array([0.0, 0.0, -1.0])
-    if tcp[:3, 2] @ approach < -0.5:
-        return tcp @ np.diag([1.0, -1.0, -1.0, 1.0])  # half turn about x
-    return tcp
-
-
-def sockets_of(obj: ObjectModel) -> list[Socket]:
-    """The vertical holes of an object (subtracted solids along the model z; mouth at the top end)."""
-    out = []
-    for k, s in enumerate(obj.solids):
-        if not s.subtract:
-            continue
-        T = np.asarray(s.pose, dtype=float)
-        if abs(abs(T[2, 2]) - 1.0) > 1e-6:
-            continue
-        half = s.size[1] if s.kind == "cylinder" else s.size[2]
-        radius = s.size[0] if s.kind == "cylinder" else min(s.size[0], s.size[1])
-        top = max(_solid_top(o) for o in obj.solids if not o.subtract)
-        mouth_z = min(T[2, 3] + half, top)
-        M = np.eye(4)
-        M[:3, :3] = T[:3, :3] if T[2, 2] > 0 else T[:3, :3] @ np.diag([1.0, -1.0, -1.0])
-        M[:3, 3] = [T[0, 3], T[1, 3], mouth_z]
-        depth = mouth_z - (T[2, 3] - half)
-        out.append(
-            Socket(
-                f"{obj.id}/hole{k}", obj.id, M, float(radius), float(depth), square=s.kind == "box"
-            )
-        )
-    return out
-
-
-def _solid_top(s: Solid) -> float:
-    T = np.asarray(s.pose, dtype=float)
-    half = np.array(s.size if s.kind == "box" else (s.size[0], s.size[0], s.size[1]), dtype=float)
-    return float(T[2, 3] + np.abs(T[:3, :3])[2] @ half)
 
 
 class World:
@@ -199,14 +55,17 @@ class World:
         self.arms = tuple(robot.arms) if robot is not None else ("left",)
         self.no_contact = [(a, b) for a, b in no_contact if a in self.objects and b in self.objects]
         self.sockets = [s for f in self.fixed for s in sockets_of(self.objects[f])]
-        spec = self._spec(timestep)
-        self._add_objects(spec, placements)
-        self._add_equalities(spec)
+        build = SpecBuilder(
+            self.objects, robot, self.fixed, self.friction, self.sockets, self.arms, self.no_contact
+        )
+        spec = build.spec(timestep)
+        build.add_objects(spec, placements)
+        build.add_equalities(spec)
         try:
             self.model = spec.compile()
         except Exception as err:  # MuJoCo raises ValueError with its compiler message
             raise EngineError(f"MuJoCo could not compile the workcell: {err}") from err
-        self._add_excludes(spec)
+        build.add_excludes(spec, self.model)
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         if robot is not None:
@@ -224,223 +83,18 @@ class World:
         self.engaged: dict[str, str] = {}  # tool -> part
         self._arm_link_geoms: dict[str, np.ndarray] = {}  # arm -> geom mask (arm_link_geoms)
 
-    # ---- building -------------------------------------------------------------------------
-    def _spec(self, timestep: float) -> mujoco.MjSpec:
-        if self.robot is not None:
-            spec = mujoco.MjSpec.from_file(str(self.robot.scene_path))
-        else:
-            spec = mujoco.MjSpec()
-            spec.worldbody.add_geom(
-                name="floor",
-                type=mujoco.mjtGeom.mjGEOM_PLANE,
-                size=[2, 2, 0.1],
-                contype=1,
-                conaffinity=1,
-            )
-            for arm in self.arms:
-                tgt = spec.worldbody.add_body(name=f"{arm}_target", mocap=True)
-                tgt.add_geom(
-                    type=mujoco.mjtGeom.mjGEOM_SPHERE,
-                    size=[0.005, 0, 0],
-                    contype=0,
-                    conaffinity=0,
-                    rgba=[0, 1, 0, 0.3],
-                )
-                hand = spec.worldbody.add_body(name=f"{arm}_gripper_base", gravcomp=1.0)
-                hand.add_freejoint(name=f"{arm}_hand_free")
-                hand.add_geom(
-                    type=mujoco.mjtGeom.mjGEOM_BOX,
-                    size=[0.02, 0.04, 0.01],
-                    pos=[0, 0, -0.02],
-                    mass=0.5,
-                    contype=2,
-                    conaffinity=5,
-                    rgba=[0.2, 0.2, 0.2, 1],
-                )
-                hand.add_site(name=f"{arm}_gripper")
-                mount = hand.add_body(name=f"{arm}_tool_mount", pos=[0, 0, STANDIN_TOOLMOUNT_Z])
-                mount.add_site(name=f"{arm}_tool_mount")
-                mount.add_geom(
-                    type=mujoco.mjtGeom.mjGEOM_SPHERE,
-                    size=[0.003, 0, 0],
-                    contype=0,
-                    conaffinity=0,
-                    mass=0.01,
-                )
-                spec.add_equality(
-                    type=mujoco.mjtEq.mjEQ_WELD,
-                    name=f"{arm}_drive",
-                    name1=f"{arm}_target",
-                    name2=f"{arm}_gripper_base",
-                    objtype=mujoco.mjtObj.mjOBJ_BODY,
-                    solref=[0.05, 1.0],
-                )
-        spec.option.timestep = timestep
-        spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-        return spec
-
-    def _add_objects(self, spec: mujoco.MjSpec, placements: Mapping[str, FloatArray]) -> None:
-        for oid, obj in self.objects.items():
-            T = np.asarray(placements[oid], dtype=float)
-            body = spec.worldbody.add_body(name=oid, pos=T[:3, 3], quat=mj_quat(T))
-            if oid not in self.fixed:
-                body.add_freejoint(name=f"{oid}_free")
-            geoms = decompose(list(obj.solids))
-            volumes = [_volume(g.kind, g.size) for g in geoms]
-            density = obj.mass / max(sum(volumes), 1e-12)
-            for i, g in enumerate(geoms):
-                gtype = (
-                    mujoco.mjtGeom.mjGEOM_BOX if g.kind == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
-                )
-                size = list(g.size) + [0.0] * (3 - len(g.size))
-                body.add_geom(
-                    name=f"{oid}/g{i}",
-                    type=gtype,
-                    size=size,
-                    pos=g.pose[:3, 3],
-                    quat=mj_quat(g.pose),
-                    rgba=list(obj.rgba),
-                    contype=CONTYPE_OBJECT,
-                    conaffinity=CONAFFINITY_OBJECT,
-                    density=density,
-                    condim=4,
-                    friction=[0.6, 0.02, 0.002],
-                    solref=[0.004, 1.0],
-                )
-            for k, M in enumerate(obj.markers):
-                M = np.asarray(M, dtype=float)
-                body.add_site(
-                    name=f"{oid}/marker{k}",
-                    pos=M[:3, 3],
-                    quat=mj_quat(M),
-                    size=[0.01, 0.01, 0.0005],
-                    type=mujoco.mjtGeom.mjGEOM_BOX,
-                    rgba=[0.05, 0.05, 0.05, 1],
-                    group=1,
-                )
-        fr = self.friction
-        for si, s in enumerate(self.sockets):
-            owner = spec.body(s.owner)
-            for c in range(CARRIERS_PER_SOCKET):
-                M = s.T_owner_mouth
-                car = owner.add_body(name=f"{s.name}/carrier{c}", pos=M[:3, 3], quat=mj_quat(M))
-                car.add_joint(
-                    name=f"{s.name}/slide{c}",
-                    type=mujoco.mjtJoint.mjJNT_SLIDE,
-                    axis=[0, 0, 1],
-                    frictionloss=fr.slide,
-                    damping=fr.slide_damping,
-                    range=[-s.depth - 0.05, 0.2],
-                    armature=0.01,
-                )
-                car.add_joint(
-                    name=f"{s.name}/hinge{c}",
-                    type=mujoco.mjtJoint.mjJNT_HINGE,
-                    axis=[0, 0, 1],
-                    frictionloss=fr.hinge,
-                    damping=fr.hinge_damping,
-                    armature=0.001,
-                )
-                car.add_geom(
-                    type=mujoco.mjtGeom.mjGEOM_SPHERE,
-                    size=[0.002, 0, 0],
-                    contype=0,
-                    conaffinity=0,
-                    mass=0.02,
-                    group=4,
-                )
-            del si
-
-    def _add_equalities(self, spec: mujoco.MjSpec) -> None:
-        weld, body = mujoco.mjtEq.mjEQ_WELD, mujoco.mjtObj.mjOBJ_BODY
-        movable = [o for o in self.objects if o not in self.fixed]
-        for arm in self.arms:
-            for oid in movable:
-                target = f"{arm}_tool_mount"
-                spec.add_equality(
-                    type=weld,
-                    name=f"hold:{arm}:{oid}",
-                    name1=target,
-                    name2=oid,
-                    objtype=body,
-                    active=False,
-                    solref=[0.004, 1.0],
-                    solimp=[0.95, 0.99, 0.001, 0.5, 2.0],
-                )
-        parts = [o for o in movable if self.objects[o].kind == "part"]
-        tools = [o for o in movable if self.objects[o].kind == "tool"]
-        for s in self.sockets:
-            for c in range(CARRIERS_PER_SOCKET):
-                for oid in parts:
-                    spec.add_equality(
-                        type=weld,
-                        name=f"seat:{s.name}:{c}:{oid}",
-                        name1=f"{s.name}/carrier{c}",
-                        name2=oid,
-                        objtype=body,
-                        active=False,
-                        solref=[0.004, 1.0],
-                    )
-                spec.add_equality(
-                    type=mujoco.mjtEq.mjEQ_JOINT,
-                    name=f"thread:{s.name}:{c}",
-                    name1=f"{s.name}/slide{c}",
-                    name2=f"{s.name}/hinge{c}",
-                    objtype=mujoco.mjtObj.mjOBJ_JOINT,
-                    active=False,
-                )
-        for t in tools:
-            for p in parts:
-                spec.add_equality(
-                    type=weld,
-                    name=f"engage:{t}:{p}",
-                    name1=t,
-                    name2=p,
-                    objtype=body,
-                    active=False,
-                    solref=[0.02, 1.0],
-                )
-
-    def _add_excludes(self, spec: mujoco.MjSpec) -> None:
-        # a held object never collides with the hand holding it (fingers close around it)
-        m = self.model
-        for arm in self.arms:
-            hand_bodies = self._subtree_from(m, self._hand_root(arm))
-            for oid in self.objects:
-                if oid in self.fixed:
-                    continue
-                for b in hand_bodies:
-                    spec.add_exclude(bodyname1=b, bodyname2=oid)
-        for a, b in self.no_contact:
-            spec.add_exclude(bodyname1=a, bodyname2=b)
-
     def arm_link_geoms(self, arm: str) -> np.ndarray:
         """(ngeom,) bool: geoms of ``arm``'s links outside its hand (cached: the model's geoms never change)."""
         cache = self._arm_link_geoms
         if arm not in cache:
             m = self.model
-            hand = set(World._subtree_from(m, self._hand_root(arm)))
+            hand = set(subtree_from(m, hand_root(self.robot, arm)))
             bit = 2 if arm == "left" else 4
             cache[arm] = np.array(
                 [int(m.geom_contype[g]) == bit and m.body(m.geom_bodyid[g]).name not in hand for g in range(m.ngeom)],
                 dtype=bool,
             )
         return cache[arm]
-
-    def _hand_root(self, arm: str) -> str:
-        return f"{arm}_hand" if self.robot is not None else f"{arm}_gripper_base"
-
-    @staticmethod
-    def _subtree_from(m: mujoco.MjModel, root: str) -> list[str]:
-        rid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, root)
-        out = []
-        for b in range(m.nbody):
-            x = b
-            while x > 0 and x != rid:
-                x = int(m.body_parentid[x])
-            if x == rid:
-                out.append(m.body(b).name)
-        return out
 
     def _home(self) -> None:
         assert self.robot is not None
@@ -686,9 +340,3 @@ class World:
         self.data.qpos[a : a + 3] = T_base_gripper[:3, 3]
         self.data.qpos[a + 3 : a + 7] = mj_quat(T_base_gripper)
         mujoco.mj_forward(self.model, self.data)
-
-
-def _volume(kind: str, size: tuple[float, ...]) -> float:
-    if kind == "box":
-        return 8.0 * size[0] * size[1] * size[2]
-    return float(np.pi * size[0] ** 2 * 2.0 * size[1])

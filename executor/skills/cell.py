@@ -21,8 +21,9 @@ from executor.motion import Driver, JointLog, Limits, Outcome, Unreachable
 from executor.report import Cause
 from executor.sim.contacts import AssemblyPhysics, no_contact_pairs
 from executor.sim.markers import MarkerNoise, MarkerTracker
+from executor.sim.objects import Friction, ObjectModel, object_model
 from executor.sim.scene import Setup
-from executor.sim.world import Friction, ObjectModel, World, object_model
+from executor.sim.world import World
 from learning.primitives import Primitive
 from robots import Robot
 

@@ -105,7 +105,6 @@ def execute_cmd(
     from domains.skills import read_skill_script
     from executor import teaching
     from executor.execution import check_plan, execute_plan, execution_document, prepare
-    from executor.report import write_report
     from planner.load import load_task
     from planner.plans import read_plan
     from robots import baxter
@@ -136,13 +135,20 @@ def execute_cmd(
         result["render"] = str(render)
     if export is not None:
         result["export"] = str(export)
+    _emit(result, out, json_out)
+
+
+def _emit(result: dict[str, Any], out: Path | None, json_out: bool) -> None:
+    """The document to --out and/or stdout (JSON or one line); exit 1 when a trial failed."""
+    from executor.report import write_report
+
     if out is not None:
         write_report(out, result)
         info(f"report: {out}")
     if json_out:
         emit_json(result)
     elif out is None:
-        ok = [r.success for r in reports]
+        ok = [t["success"] for t in result["trials"]]
         stdout.print(
             f"execution {'succeeded' if result['success'] else 'failed'}: "
             f"{sum(ok)}/{len(ok)} trial(s), real-time factor {result['real_time_factor']:.2f}",

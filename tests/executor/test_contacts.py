@@ -9,7 +9,8 @@ import pytest
 from domains.catalogue import load_catalogue
 from domains.se3 import inv_T, rot_x_T, rot_z_T, trans
 from executor.sim.contacts import AssemblyPhysics, no_contact_pairs
-from executor.sim.world import World, object_model
+from executor.sim.objects import object_model
+from executor.sim.world import World
 
 BOARD = trans(0.5, 0.0, 0.045)  # board model frame: centre of its top face
 

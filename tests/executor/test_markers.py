@@ -8,7 +8,8 @@ import pytest
 from domains.se3 import rot_x_T, trans
 from executor.sim.geometry import Solid
 from executor.sim.markers import MarkerNoise, MarkerTracker, PerceptionLost
-from executor.sim.world import ObjectModel, World
+from executor.sim.objects import ObjectModel
+from executor.sim.world import World
 
 
 def _world(T):

@@ -102,3 +102,26 @@ def test_rejects_an_empty_plan(tmp_path):
     r = _run(tmp_path, "; no steps\n")
     assert r.exit_code == 2
     assert "the plan has no steps" in r.output and "Traceback" not in r.output
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "says"),
+    [
+        ("--export", "joints.csv", "must end in .npz"),
+        ("--export", "nowhere/joints.npz", "no such folder"),
+        ("--render", "plan.txt", "not a folder"),
+        ("--out", ".", "is a folder"),
+        ("--out", "nowhere/r.json", "no such folder"),
+    ],
+)
+def test_rejects_an_output_path_before_anything_runs(tmp_path, monkeypatch, option, value, says):
+    monkeypatch.chdir(tmp_path)
+    r = _run(tmp_path, "(stack a b)\n", option, value)  # the plan is bad too: the option is checked first
+    assert r.exit_code == 2, r.output
+    assert option in r.output and says in r.output and "Traceback" not in r.output
+    assert len([line for line in r.output.splitlines() if "error" in line]) == 1
+
+
+def test_rejects_a_non_positive_trial_count(tmp_path):
+    r = _run(tmp_path, PLAN, "--trials", "0")
+    assert r.exit_code == 2 and "--trials" in r.output
