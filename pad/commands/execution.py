@@ -10,7 +10,18 @@ from typing import Any
 
 import typer
 
-from pad.commands._common import EXIT_NEGATIVE, JsonOpt, SeedOpt, emit_json, guard, info, stdout
+from pad.commands._common import (
+    EXIT_NEGATIVE,
+    JsonOpt,
+    SeedOpt,
+    check_output_dir,
+    check_output_file,
+    emit_json,
+    guard,
+    info,
+    stdout,
+    wrote,
+)
 
 
 def _choose_gl() -> None:
@@ -40,25 +51,6 @@ def _has_display() -> bool:
         "darwin",
         "win32",
     )
-
-
-def _check_out_path(path: Path | None, option: str, *, folder: bool = False, suffix: str = "") -> None:
-    """InputError (exit 2) naming ``option`` when ``path`` cannot be written, before any work."""
-    from domains.errors import InputError
-
-    if path is None:
-        return
-    if suffix and path.suffix != suffix:
-        raise InputError(f"{option} {path}: the file must end in {suffix}")
-    if path.exists() and path.is_dir() != folder:
-        raise InputError(f"{option} {path}: {'not a folder' if folder else 'is a folder'}")
-    parent = path if folder and path.exists() else path.parent
-    while not parent.exists() and folder and parent != parent.parent:
-        parent = parent.parent  # a folder is created with its parents
-    if not parent.is_dir():
-        raise InputError(f"{option} {path}: no such folder {parent}")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise InputError(f"{option} {path}: {parent} is not writable")
 
 
 @guard
@@ -92,9 +84,9 @@ def execute_cmd(
     seed: int = SeedOpt,
 ) -> None:
     """Execute PLAN on the simulated robot; exit 1 when a step fails, 2 on bad input."""
-    _check_out_path(render, "--render", folder=True)
-    _check_out_path(export, "--export", suffix=".npz")
-    _check_out_path(out, "--out")
+    check_output_dir("--render", render)
+    check_output_file("--export", export, suffixes=(".npz",))
+    check_output_file("--out", out)
     if render is not None:
         _choose_gl()
     if viewer and not _has_display():
@@ -144,7 +136,7 @@ def _emit(result: dict[str, Any], out: Path | None, json_out: bool) -> None:
 
     if out is not None:
         write_report(out, result)
-        info(f"report: {out}")
+        wrote("execution report", out)
     if json_out:
         emit_json(result)
     elif out is None:
@@ -195,14 +187,14 @@ class _Watch:
         if self.renderer is not None:
             self.renderer("end")
             self.renderer.close()
-            info(f"key frames: {self.render}")
+            wrote("key frames", self.render or "")
         if self.handle is not None:
             self.handle.close()
         if self.export is not None:
             from executor.export import export_npz
 
             export_npz(ex.log, self.robot, self.export)
-            info(f"joint trajectories: {self.export}")
+            wrote("joint trajectories", self.export)
 
 
 def register(app: typer.Typer) -> None:

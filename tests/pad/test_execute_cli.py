@@ -107,11 +107,11 @@ def test_rejects_an_empty_plan(tmp_path):
 @pytest.mark.parametrize(
     ("option", "value", "says"),
     [
-        ("--export", "joints.csv", "must end in .npz"),
-        ("--export", "nowhere/joints.npz", "no such folder"),
-        ("--render", "plan.txt", "not a folder"),
+        ("--export", "joints.csv", "expected a .npz file"),
+        ("--export", "plan.txt/joints.npz", "is not a folder"),
+        ("--render", "plan.txt", "is not a folder"),
         ("--out", ".", "is a folder"),
-        ("--out", "nowhere/r.json", "no such folder"),
+        ("--out", "plan.txt/r.json", "is not a folder"),
     ],
 )
 def test_rejects_an_output_path_before_anything_runs(tmp_path, monkeypatch, option, value, says):
