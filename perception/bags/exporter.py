@@ -86,7 +86,7 @@ def _messages(folder: DemoFolder, store: Any, version: int) -> list[_Message]:
     msgs.append((EXPORT_TOPICS["tf_static"], TF_MESSAGE, t, _tf_message(store, version, t, EXPORT_CAMERA_FRAME,
                                                                          "turntable", folder.meta.camera.T_cam_turntable)))
     gap = int(EXPORT_GAP_S * 1e9)
-    for oid, entries in folder.meta.views.items():
+    for oid, entries in folder.object_views.items():
         msgs.append((EXPORT_TOPICS["labels"], STRING, t, store.types[STRING](data=f"object {oid}")))
         for e in entries:
             t += gap

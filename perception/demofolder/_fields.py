@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from pathlib import PurePosixPath
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 import numpy as np
@@ -12,6 +12,16 @@ from numpy.typing import NDArray
 from domains.errors import DemoFolderError
 
 FloatArray = NDArray[np.float64]
+
+
+def load_json(path: Path, missing: str) -> Any:
+    """The JSON in ``path``; DemoFolderError "PATH: <missing>" when absent, "PATH: not valid JSON" when unreadable."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DemoFolderError(f"{path}: {missing}") from None
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise DemoFolderError(f"{path}: not valid JSON ({err})") from None
 
 
 def put(out: dict[str, Any], key: str, value: Any) -> None:

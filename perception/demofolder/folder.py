@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +18,7 @@ import numpy as np
 
 from domains.errors import DemoFolderError
 from domains.files import write_atomic
+from perception.demofolder._fields import load_json
 from perception.demofolder.meta import META, SKELETON_FILES, DemoMeta, View, state_file, view_file
 
 if TYPE_CHECKING:
@@ -33,15 +35,17 @@ class DemoFolder:
     meta: DemoMeta
     skeleton_file: Path
     state_files: tuple[Path, ...]  # the models after actions 1..n
+    #: every object's views: meta.json's, then those of turntable/<id>/ folders it does not list
+    object_views: Mapping[str, tuple[View, ...]]
 
     @property
     def objects(self) -> tuple[str, ...]:
         """The ids of the objects with at least one view, in name order."""
-        return tuple(sorted(oid for oid, vs in self.meta.views.items() if vs))
+        return tuple(sorted(oid for oid, vs in self.object_views.items() if vs))
 
     def views(self, object_id: str) -> tuple[View, ...]:
-        """The views of ``object_id`` as meta.json lists them (empty for an unknown id)."""
-        return tuple(self.meta.views.get(object_id, ()))
+        """The views of ``object_id`` (empty for an unknown id)."""
+        return tuple(self.object_views.get(object_id, ()))
 
     def load_views(self, object_id: str) -> list[np.ndarray]:
         """The view clouds of ``object_id`` (camera frame), in meta.json's order."""
@@ -74,12 +78,7 @@ def peek_meta(folder: str | os.PathLike[str]) -> dict[str, Any] | None:
 def read_meta(folder: str | os.PathLike[str]) -> DemoMeta:
     """The validated meta.json of ``folder``."""
     path = Path(folder) / META
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DemoFolderError(f"{path}: missing; not a demonstration folder") from None
-    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise DemoFolderError(f"{path}: not valid JSON ({err})") from None
+    data = load_json(path, "missing; not a demonstration folder")
     return DemoMeta.from_json(data, str(path))
 
 
@@ -87,8 +86,9 @@ def read_folder(folder: str | os.PathLike[str]) -> DemoFolder:
     """Validate a demonstration folder: meta.json, every listed view, the skeleton and the state models.
 
     What ``pad learn`` needs is what a folder must hold: views of at least two objects, a
-    skeleton stream, and states 1..n (n >= 1) without gaps. Every ``turntable/<id>/`` folder
-    must be listed in meta.json with the angles of its views.
+    skeleton stream, and states 1..n (n >= 1) without gaps. A ``turntable/<id>/`` folder that
+    meta.json does not list holds views of one full turn from angle 0, equally spaced, in name
+    order (a rig that logs no angles).
     """
     root = Path(folder)
     if not root.is_dir():
@@ -98,17 +98,29 @@ def read_folder(folder: str | os.PathLike[str]) -> DemoFolder:
     tt = root / "turntable"
     if not tt.is_dir():
         raise DemoFolderError(f"{tt}: missing (one folder of scans per object shown)")
+    views = dict(meta.views)
     for sub in sorted(p for p in tt.iterdir() if p.is_dir() and not p.name.startswith(".")):
-        if not meta.views.get(sub.name):
+        if sub.name not in views:
+            views[sub.name] = _unlisted_views(sub)
+        elif not views[sub.name]:
             raise DemoFolderError(f"{where}: views.{sub.name} must list the scans with their angle_rad")
-    for oid, views in meta.views.items():
-        for v in views:
+    for oid, vs in meta.views.items():
+        for v in vs:
             if not (root / v.file).is_file():
                 raise DemoFolderError(f"{root / v.file}: missing (listed in meta.json views.{oid})")
-    n_objects = sum(1 for vs in meta.views.values() if vs)
+    n_objects = sum(1 for vs in views.values() if vs)
     if n_objects < 2:
         raise DemoFolderError(f"{tt}: needs scans of at least two objects; found {n_objects}")
-    return DemoFolder(root, meta, _skeleton_file(root, meta), _state_files(root, meta))
+    return DemoFolder(root, meta, _skeleton_file(root, meta), _state_files(root, meta), views)
+
+
+def _unlisted_views(sub: Path) -> tuple[View, ...]:
+    """The clouds of a turntable/<id>/ folder meta.json does not list: one turn, equally spaced, name order."""
+    files = sorted(p.name for p in sub.iterdir() if p.is_file() and p.suffix.lower() in (".ply", ".pcd"))
+    if not files:
+        raise DemoFolderError(f"{sub}: no views (.ply or .pcd), and meta.json lists none for '{sub.name}'")
+    step = 2.0 * math.pi / len(files)
+    return tuple(View(f"turntable/{sub.name}/{name}", k * step) for k, name in enumerate(files))
 
 
 def _skeleton_file(root: Path, meta: DemoMeta) -> Path:

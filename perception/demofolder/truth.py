@@ -11,7 +11,7 @@ from typing import Any
 
 from domains.errors import DemoFolderError
 from domains.files import write_atomic
-from perception.demofolder._fields import FloatArray, matrix
+from perception.demofolder._fields import FloatArray, load_json, matrix
 
 #: The format of ``truth.json``.
 TRUTH_FORMAT = "pad.demonstration-truth/1"
@@ -100,12 +100,7 @@ class DemoTruth:
 def read_truth(folder: str | os.PathLike[str]) -> DemoTruth:
     """``truth.json`` of a simulated folder (DemoFolderError if there is none)."""
     path = Path(folder) / TRUTH
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DemoFolderError(f"{path}: missing (only simulated folders have one)") from None
-    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise DemoFolderError(f"{path}: not valid JSON ({err})") from None
+    data = load_json(path, "missing (only simulated folders have one)")
     return DemoTruth.from_json(data, str(path))
 
 

@@ -60,7 +60,7 @@ def test_a_folder_is_validated_without_loading_clouds_and_loads_on_demand(small_
         (lambda m: m["views"]["bolt"][0].update(angle_rad="north"), DemoFolderError, "angle_rad must be a finite number"),
         (lambda m: m["views"]["bolt"][0].update(frame="turntable"), DemoFolderError, "views are camera-frame scans"),
         (lambda m: m["views"]["bolt"][0].update(file="../elsewhere.ply"), DemoFolderError, "must be a path inside the folder"),
-        (lambda m: m["views"].pop("hammer"), DemoFolderError, "views.hammer must list the scans"),
+        (lambda m: m["views"].update(hammer=[]), DemoFolderError, "views.hammer must list the scans"),
         (lambda m: m["placements"].update(bolt=[1, 2, 3]), DemoFolderError, "placements.bolt must be a finite 4x4"),
         (lambda m: m["states"].pop(), DemoFolderError, "states lists 1 models; states/ holds 2"),
         (lambda m: m["states"][1].update(step=3), DemoFolderError, r"states\[1\].step must be 2"),
@@ -86,7 +86,7 @@ def test_malformed_meta_is_one_line_naming_the_file_and_the_field(demo, change, 
         (lambda r: shutil.rmtree(r / "turntable"), "turntable: missing"),
         (lambda r: (r / "skeleton.npz").unlink(), "missing skeleton.npz"),
         (lambda r: (r / "states" / "step_1.ply").unlink(), "step_1.ply is missing"),
-        (lambda r: (r / "turntable" / "drill").mkdir(), "views.drill must list the scans"),
+        (lambda r: (r / "turntable" / "drill").mkdir(), "no views .*lists none for 'drill'"),
     ],
 )
 def test_missing_or_broken_files_are_named(demo, breakage, match) -> None:
@@ -95,12 +95,18 @@ def test_missing_or_broken_files_are_named(demo, breakage, match) -> None:
         df.read_folder(demo)
 
 
-def test_hand_written_folders_need_only_the_calibration_and_the_views(demo) -> None:
+def test_hand_written_folders_need_only_the_calibration(demo) -> None:
     # no format, no rig description, no states list: read as pad.demonstration/1
     _edit_meta(demo, lambda m: [m.pop(k) for k in ("format", "simulated", "rate_hz", "turntable", "skeleton", "states")])
     folder = df.read_folder(demo)
     assert folder.meta.format == df.FORMAT and not folder.meta.simulated and len(folder.state_files) == 2
     assert folder.skeleton_file.name == "skeleton.npz"
+    # views meta.json does not list: the folder's files in name order over one turn from 0
+    (demo / "turntable" / "hammer" / "view_00.ply").rename(demo / "turntable" / "hammer" / "z.ply")
+    _edit_meta(demo, lambda m: m["views"].pop("hammer"))
+    views = df.read_folder(demo).views("hammer")
+    assert [v.file for v in views] == [f"turntable/hammer/view_0{k}.ply" for k in (1, 2, 3)] + ["turntable/hammer/z.ply"]
+    assert [v.angle_rad for v in views] == pytest.approx([0.0, np.pi / 2, np.pi, 1.5 * np.pi])
 
 
 def test_building_renames_a_valid_folder_into_place_and_leaves_nothing_on_failure(small_demo, tmp_path) -> None:
