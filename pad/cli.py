@@ -24,6 +24,7 @@ from pad.commands import (
     perception,
     pipeline,
     planning,
+    reach,
     scanning,
 )
 from pad.commands._common import click_exceptions
@@ -93,7 +94,7 @@ def _root(
     _common.root.seed = seed
 
 
-for _module in (planning, scanning, perception, actions, learning, execution, pipeline, demo, bags):
+for _module in (planning, scanning, perception, actions, learning, reach, execution, pipeline, demo, bags):
     _module.register(app)
 
 
