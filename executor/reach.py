@@ -1,6 +1,6 @@
 """Which parts each arm can reach: IK on the poses the robot's skills take, in a given scene.
 
-The robot's skills (executor.run) move the grasp centre through poses that follow from the
+The robot's skills (executor.skills) move the grasp centre through poses that follow from the
 scene and the skill script: an overhead grasp of a part where it stands and the approach above
 it; the learned primitive generalised at the step's anchor (its start, middle and end), with the
 part in hand or the tool mounted; an overhead pose above an assembled part. A step offers
@@ -38,7 +38,7 @@ from domains.skills import SkillScript
 from domains.vocabulary import TOOL_FOR_ACTION
 from executor.grounding import GroundedStep, arm_of
 from executor.ik_backends import PinocchioDLS
-from executor.world import approach_tcp
+from executor.sim.objects import approach_tcp
 from learning.primitives import Primitive
 from robots import Robot
 
@@ -153,7 +153,7 @@ def _primitive_poses(prim: Primitive, anchor: FloatArray, T_tcp_grasp: FloatArra
 
 
 def screw_anchors(op: Op, pitch: float) -> list[FloatArray]:
-    """Where the screwdriver's half turn may start (executor.run: the two copies of the slot).
+    """Where the screwdriver's half turn may start (executor.skills.tools: the two copies of the slot).
 
     The teacher's half turn starts 90 deg before the goal frame and half a pitch above it; the
     turn left comes from the depth (whole half turns) and the slot's yaw (the fine angle).
