@@ -1,4 +1,4 @@
-"""The parts catalogue (CONTRACTS.md §2): one TOML table per object, read with tomllib and numpy only.
+"""The parts catalogue: one TOML table per object, read with tomllib and numpy only.
 
 Every length is in metres and every frame is given as ``{pos = [x, y, z], euler_deg = [psi,
 theta, phi]}`` (Eq. 15: R = Rz(phi) Ry(theta) Rx(psi)), the pose of that frame in the object's

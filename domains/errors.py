@@ -1,6 +1,6 @@
 """The one exception root of PAD and its subclasses, one per concern.
 
-Every error carries the process exit code the CLI maps it to (DESIGN.md §3):
+Every error carries the process exit code the CLI maps it to:
 ``2`` bad input or usage, ``3`` an engine failure. "No plan" or "invalid plan" are result
 statuses, never exceptions.
 """

@@ -1,4 +1,4 @@
-"""Build a PDDL 3.0 problem for `domains/assembly/domain.pddl` from skill scripts (CONTRACTS.md §5).
+"""Build a PDDL 3.0 problem for `domains/assembly/domain.pddl` from skill scripts.
 
 Objects by type (grippers, tools, single parts, assembled parts, stations); init: every
 single part and tool at the (first) station, each gripper reaching the parts the robot's

@@ -1,6 +1,6 @@
 """Skill scripts (paper Eq. 6-7, 24): Sigma = (Sigma_1..Sigma_n), Sigma_i = <A, T, P1, P2, S>.
 
-The JSON form is `pad.skill-script/1` (CONTRACTS.md §4), validated against
+The JSON form is `pad.skill-script/1`, validated against
 `domains/schemas/skill-script.schema.json` and then checked for meaning (known actions, the
 tool an action needs, composites cp1.. created in order before they are used). Unknown keys
 are kept (`extra`) and written back unchanged.
@@ -55,7 +55,7 @@ class Skill:
     state_extra: Mapping[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
-        """The step as a JSON object (CONTRACTS.md §4)."""
+        """The step as a JSON object."""
         state = self.state.to_json()
         state.update(self.state_extra)
         out: dict[str, Any] = {

@@ -163,7 +163,7 @@ class AssemblyState:
     # --- JSON -------------------------------------------------------------------------------
 
     def to_json(self) -> dict[str, Any]:
-        """{"matrix", "translation_mm", "euler_deg"} as in CONTRACTS.md §4."""
+        """{"matrix", "translation_mm", "euler_deg"} as in a skill script (docs/formats.md)."""
         return {
             "matrix": [[float(x) for x in row] for row in self.matrix],
             "translation_mm": list(self.translation_mm),

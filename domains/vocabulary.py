@@ -1,4 +1,4 @@
-"""The shared vocabulary of CONTRACTS.md §1: actions, their tools, states and abilities, object ids."""
+"""The shared vocabulary (docs/formats.md, "Vocabulary"): actions, their tools, states and abilities, object ids."""
 
 from __future__ import annotations
 

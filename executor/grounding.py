@@ -1,7 +1,7 @@
 """Plan step -> what the robot does: the skill (Σi of the scripts), its primitive, objects and arm.
 
 A plan step is ``(action ?p ?r ?g)`` or ``(action ?p ?r ?t ?g)`` of the assembly domain
-(CONTRACTS.md §3), or ``(mount-tool ?t ?g ?s)`` / ``(unmount-tool ?t ?g ?s)``. The skill is the
+(docs/formats.md, "Assembly domain"), or ``(mount-tool ?t ?g ?s)`` / ``(unmount-tool ?t ?g ?s)``. The skill is the
 script step with the same action, part and reference; its state is the goal S'i of the step.
 """
 
@@ -17,7 +17,7 @@ from domains.se3 import FloatArray
 from domains.skills import SkillScript
 from planner.plans import Plan, PlanStep
 
-#: Actions the executor can run (CONTRACTS.md §1); the others have no robot skill here yet.
+#: Actions the executor can run; the others have no robot skill here yet.
 SKILL_ACTIONS = ("inserting", "aligning", "hammering", "wrenching", "screwing")
 TOOL_ACTIONS = ("mount-tool", "unmount-tool")
 

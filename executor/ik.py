@@ -1,4 +1,4 @@
-"""Pose inverse kinematics for a robot's end-effector site (CONTRACTS.md §9).
+"""Pose inverse kinematics for a robot's end-effector site.
 
 Frames: ``T_base_target`` is the 4x4 pose of the site wanted in the robot base frame, which for
 the robots of ``robots/`` is the MuJoCo world frame of their MJCF (Baxter: URDF link ``base``).

@@ -4,7 +4,7 @@ Each trial builds the workcell with the baseboard and the parts in seeded random
 operator put the parts in the state the script starts from (the earlier scripts' results), mounts
 the tool, and runs the script on the simulated Baxter with marker-tracking noise. A trial
 succeeds when the step reports success (true final state within tolerance of S'i); failures are
-counted by cause (CONTRACTS.md §9).
+counted by cause.
 """
 
 from __future__ import annotations

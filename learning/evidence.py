@@ -79,7 +79,7 @@ class ConfusionEvidence:
         return self._conf[kind]
 
 
-ScanFn = Callable[[str, int], Any]  # (object id, seed) -> scene cloud (CONTRACTS.md §6)
+ScanFn = Callable[[str, int], Any]  # (object id, seed) -> scene cloud
 
 
 class RecognizerEvidence:

@@ -7,7 +7,7 @@ after each action. ``truth.json`` is never opened.
 Which part and reference a step has (the rule, also in docs/primitives.md):
 
 1. The *base* is the largest recognised part (by model extent): everything is assembled on it
-   and a composite ``cp<i>`` has its frame (CONTRACTS.md §4).
+   and a composite ``cp<i>`` has its frame.
 2. Model i-1 is registered onto model i (model 0 = the base alone). If enough points of model
    i-1 are gone (and at least half as many as are new: a joining part only hides a little of
    what it lands on) and an assembled part's last estimated place is near them, that part moved

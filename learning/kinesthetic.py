@@ -2,7 +2,7 @@
 
 A CSV has the 8 columns ``t,x,y,z,qw,qx,qy,qz`` (s, m; gripper in the part frame), an optional
 header line naming them, comma separated. An ``.npz`` holds one (T, 8) array named ``demo`` (or
-its only array). Folder names must be action names (CONTRACTS.md §1).
+its only array). Folder names must be action names.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Point clouds in every accepted form (CONTRACTS.md §6) reduced to xyz + rgb arrays.
+"""Point clouds in every accepted form reduced to xyz + rgb arrays.
 
 A *cloud* is an open3d ``PointCloud``, an (N,3) array (xyz, metres), an (N,6) array (xyz +
 rgb in [0,1]) or an organized (H,W,3)/(H,W,6) array with NaN where depth is missing.
@@ -15,7 +15,7 @@ import open3d as o3d
 
 from domains.errors import CloudError
 
-#: Clouds larger than this are refused (CONTRACTS.md §6).
+#: Clouds larger than this are refused.
 MAX_POINTS = 5_000_000
 #: Coordinates beyond this (m) are glitches, not measurements (a flipped exponent bit in a
 #: binary file): such points are dropped like NaN ones (open3d's voxel grids overflow on them).

@@ -1,6 +1,6 @@
 """Template extraction (paper 3.2): distance filter, support-plane fit, points above it, clusters.
 
-Works on any cloud (CONTRACTS.md §6) in the sensor frame: real PCD/PLY recordings as well as
+Works on any cloud in the sensor frame: real PCD/PLY recordings as well as
 the simulated rig. The support plane is the turntable top (or the table): fitted by RANSAC
 when not given, or given by the rig's calibration (the paper: "the plane function of the
 turntable corresponds to the camera pose").

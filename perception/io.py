@@ -1,6 +1,6 @@
 """Reading and writing point clouds: PCD (ascii/binary/binary_compressed), PLY, depth images.
 
-``read_cloud`` returns an array cloud (CONTRACTS.md §6): organized (H,W,3|6) with NaN where
+``read_cloud`` returns an array cloud: organized (H,W,3|6) with NaN where
 depth is missing when the file is organized, else (N,3|6) finite points. ``write_cloud``
 writes PCD (organized kept) or binary PLY atomically.
 """

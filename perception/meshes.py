@@ -1,4 +1,4 @@
-"""Triangle meshes of catalogue objects (CONTRACTS.md §2): solids minus holes, or a mesh file.
+"""Triangle meshes of catalogue objects: solids minus holes, or a mesh file.
 
 Primitives are combined with exact mesh booleans (manifold3d) so holes are really cut: a bolt
 hammered into the board's square hole sits 34 mm deep in the rendered scene. Meshes are in

@@ -135,7 +135,7 @@ class Recognizer:
         min_coverage: float = MIN_COVERAGE,
         max_iter: int = 20_000,
     ) -> None:
-        """templates: object id -> one cloud or a list of clouds (views), CONTRACTS.md §6."""
+        """templates: object id -> one cloud or a list of clouds (views), any cloud form."""
         if not isinstance(templates, Mapping) or not templates:
             raise RecognitionError("Recognizer needs a non-empty dict: object id -> template cloud(s)")
         self.seed = seed

@@ -410,7 +410,7 @@ def register(
     max_iter: int = 100_000,
     rank: str = "source",
 ) -> Registration:
-    """Register `source` onto `target` (clouds of CONTRACTS.md §6) with no initial guess.
+    """Register `source` onto `target` (any cloud form: docs/formats.md, "Point clouds") with no initial guess.
 
     voxel: working resolution in metres (chosen from the data when None). rank: how candidate
     alignments are compared: "source" (share of source explained: a part in a larger scene)

@@ -1,6 +1,6 @@
 """Skeleton streams: joint angles over time, read from and written to `skeleton.npz` / `.csv`.
 
-A stream is what a skeleton tracker gives (CONTRACTS.md §7): sample times `t` (s), joint angles
+A stream is what a skeleton tracker gives: sample times `t` (s), joint angles
 (rad), one named channel per angle. Any number of channels and any rate are accepted; times must
 increase strictly but need not be uniform (`resample` makes them so).
 """

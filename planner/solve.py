@@ -46,7 +46,7 @@ class PlanResult:
         return self.validation.metric if self.validation and self.validation.metric is not None else self.plan.cost
 
     def to_json(self) -> dict[str, Any]:
-        """The ``pad plan --json`` object (CONTRACTS.md §10) plus violated preferences."""
+        """The ``pad plan --json`` object plus violated preferences."""
         return {
             "status": self.status,
             "planner": self.planner,

@@ -48,7 +48,7 @@ class Validation:
     length: int
 
     def to_json(self) -> dict[str, object]:
-        """The ``pad validate --json`` object (CONTRACTS.md §10)."""
+        """The ``pad validate --json`` object."""
         return {
             "valid": self.valid,
             "metric": self.metric,

@@ -1,6 +1,6 @@
 """Robots PAD can drive. Each robot is a folder ``robots/<name>/`` whose ``load()`` returns a Robot.
 
-This package imports nothing else from PAD (DESIGN.md §2).
+This package imports nothing else from PAD.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ class Arm:
 
 @runtime_checkable
 class Robot(Protocol):
-    """What the executor needs of a robot (CONTRACTS.md §9)."""
+    """What the executor needs of a robot."""
 
     # read-only properties so that frozen dataclasses satisfy the protocol
     @property

@@ -1,7 +1,7 @@
 ; PAD assembly domain (PDDL 3.0): the nine demonstrated actions of the PAD paper.
 ;
-; Vocabulary fixed by CONTRACTS.md §1 and §3. Choices where the contracts are silent
-; (documented in docs/domains.md):
+; Vocabulary and conventions: docs/formats.md ("Vocabulary", "Assembly domain"). Choices
+; documented in docs/domains.md:
 ;  - Abilities are constants of type `ability` named `can-<verb>` (`can-screw`, ...), so they
 ;    clash neither with action names (`screwing`) nor with catalogue ids (`screw`).
 ;  - The kind of a tool is the static fact `(tool-for ?t ?a)`: the tool ?t serves ability ?a.

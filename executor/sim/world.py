@@ -153,7 +153,7 @@ class World:
         return T
 
     def gripper_site(self, arm: str) -> str:
-        """The gripper site of an arm (CONTRACTS.md §1: left_gripper, right_gripper)."""
+        """The gripper site of an arm (left_gripper, right_gripper)."""
         return f"{arm}_gripper"
 
     def set_object_pose(self, oid: str, T: FloatArray) -> None:

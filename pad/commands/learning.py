@@ -158,7 +158,7 @@ def _templates(folder: Path | None, ids: list[str]) -> dict[str, Any]:
 
 
 def learn(
-    demos: list[Path] = typer.Argument(..., help="Demonstration folder(s) of one task (CONTRACTS.md §7)."),
+    demos: list[Path] = typer.Argument(..., help="Demonstration folder(s) of one task."),
     out: Path = typer.Option(..., "-o", "--out", help="Output folder: scripts.json, problem.pddl (+ per-demo scripts)."),
     templates: Path | None = typer.Option(
         None, "--templates", help="Recognition templates DIR/<id>.ply|<id>/*.ply (default: the simulated rig's)."

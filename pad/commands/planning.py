@@ -1,4 +1,4 @@
-"""`pad` commands for planning: check, fmt, plan, validate, planners (DESIGN.md §3)."""
+"""`pad` commands for planning: check, fmt, plan, validate, planners."""
 
 from __future__ import annotations
 

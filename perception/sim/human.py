@@ -21,7 +21,7 @@ from domains.vocabulary import ACTIONS as VOCAB_ACTIONS
 from domains.vocabulary import TOOL_FOR_ACTION
 from perception.skeleton import PAPER_CHANNELS, SkeletonStream
 
-#: Action labels (CONTRACTS.md §1), in the paper's table order, and the tool each uses.
+#: Action labels, in the paper's table order, and the tool each uses.
 ACTIONS: tuple[str, ...] = VOCAB_ACTIONS
 ACTION_TOOL: dict[str, str | None] = dict(TOOL_FOR_ACTION)
 

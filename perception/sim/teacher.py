@@ -200,7 +200,7 @@ def _fixing(st: Style, g: TeachGeometry) -> list[Keyframe]:
     ]
 
 
-#: Motion model per action (CONTRACTS.md §1 names).
+#: Motion model per action (by action name).
 MOTIONS: dict[str, Callable[[Style, TeachGeometry], list[Keyframe]]] = {
     "inserting": _inserting,
     "hammering": _hammering,

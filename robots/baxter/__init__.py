@@ -64,7 +64,7 @@ def _arm(side: str, home: tuple[float, ...]) -> Arm:
 
 @dataclass(frozen=True)
 class Baxter:
-    """Baxter as a ``robots.Robot`` (CONTRACTS.md §9), plus the workcell constants of its scene."""
+    """Baxter as a ``robots.Robot``, plus the workcell constants of its scene."""
 
     name: str = "baxter"
     mjcf_path: Path = MJCF_PATH

@@ -1,4 +1,4 @@
-"""The assembly domain: vocabulary of CONTRACTS.md §1/§3, and the paper problem plans and validates."""
+"""The assembly domain: its vocabulary and conventions, and the paper problem plans and validates."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""`pad check|fmt|plan|validate|planners`: output shapes (CONTRACTS.md §10) and exit codes."""
+"""`pad check|fmt|plan|validate|planners`: output shapes and exit codes."""
 
 from __future__ import annotations
 

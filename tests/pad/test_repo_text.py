@@ -1,4 +1,4 @@
-"""The repository's own text files hold no unresolved merge-conflict markers."""
+"""The repository's own text files: no unresolved merge-conflict markers, no reference outside it."""
 
 from __future__ import annotations
 
@@ -24,3 +24,21 @@ def test_no_conflict_markers() -> None:
             if m := MARKER.search(text):
                 bad.append(f"{path.relative_to(ROOT)}:{text.count(chr(10), 0, m.start()) + 1}")
     assert not bad, f"merge-conflict markers in {bad}"
+
+
+OUTSIDE = re.compile(r"\b(CONTRACTS|DESIGN|PAPER)\.md\b|/work/(shared|helpers|wt)\b")
+
+
+def test_no_text_refers_to_files_outside_the_repository() -> None:
+    # The repository stands alone: docs, --help texts, reports and tests cite only its own files.
+    bad = []
+    for folder, dirs, files in os.walk(ROOT):
+        dirs[:] = [d for d in dirs if d not in SKIP and not d.startswith("pad-")]
+        for name in files:
+            path = Path(folder, name)
+            if path.suffix not in SUFFIXES or path == Path(__file__):
+                continue
+            text = path.read_text(encoding="utf-8", errors="replace")
+            for m in OUTSIDE.finditer(text):
+                bad.append(f"{path.relative_to(ROOT)}:{text.count(chr(10), 0, m.start()) + 1}: {m.group(0)}")
+    assert not bad, bad

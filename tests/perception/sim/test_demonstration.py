@@ -1,4 +1,4 @@
-"""Demonstration folders (CONTRACTS.md §7) from the simulated rig, and `pad scan` / `pad demonstrate`."""
+"""Demonstration folders from the simulated rig, and `pad scan` / `pad demonstrate`."""
 
 from __future__ import annotations
 
