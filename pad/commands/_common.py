@@ -4,8 +4,9 @@ Every command is wrapped by :func:`guard`, which
 
 - gives it ``-v/-q`` (and ``--json``/``--seed`` if it lacks them), so the four work before or
   after the subcommand name (``pad -q plan ...`` and ``pad plan ... -q`` alike);
-- rejects a ``nan``/``inf`` value of any float option and an output path (``-o/--out``) in a
-  place nothing can be written, before the command does any work;
+- rejects a ``nan``/``inf`` value of any float option and an output path (``-o/--out``, or an
+  option whose help says "Write ...") in a place nothing can be written, before the command
+  does any work, and afterwards says where it wrote each output the command did not name;
 - turns every error into one line on stderr, ``pad: error: ...`` (``file:line:col: error: ...``
   for an error located in a file), and with ``--json`` also into one JSON object on stdout,
   ``{"error", "file", "line", "col", "exit_code"}``, then exits with the error's code.
@@ -78,6 +79,7 @@ class _RootOptions:
 verbosity = _Verbosity()
 root = _RootOptions()
 _json_errors = [False]  # whether the running command prints its errors as JSON too
+_announced: list[str] = []  # the running command's own "wrote ..." lines
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -277,8 +279,35 @@ def _option_name(param: inspect.Parameter) -> str:
 
 
 def _is_output(param: inspect.Parameter) -> bool:
-    decls = getattr(param.default, "param_decls", None) or ()
-    return isinstance(param.default, typer.models.OptionInfo) and ("--out" in decls or "-o" in decls)
+    """An output path option: ``-o/--out``, or one whose help says "Write ..."."""
+    if not isinstance(param.default, typer.models.OptionInfo):
+        return False
+    decls = param.default.param_decls or ()
+    return "--out" in decls or "-o" in decls or (param.default.help or "").startswith("Write ")
+
+
+def _outputs(sig: inspect.Signature, kwargs: dict[str, Any]) -> dict[Path, int | None]:
+    """Each output path given, with its modification time now (None: absent)."""
+    out: dict[Path, int | None] = {}
+    for name, param in sig.parameters.items():
+        value = kwargs.get(name)
+        if isinstance(value, Path) and _is_output(param):
+            try:
+                out[value] = value.stat().st_mtime_ns
+            except OSError:
+                out[value] = None
+    return out
+
+
+def _say_where(before: dict[Path, int | None]) -> None:
+    """``wrote PATH`` for each output the command wrote without saying so itself."""
+    for path, mtime in before.items():
+        try:
+            now: int | None = path.stat().st_mtime_ns
+        except OSError:
+            now = None
+        if now is not None and now != mtime and not any(str(path) in line for line in _announced):
+            info(f"wrote {path}")
 
 
 def _with_common_params(fn: Callable[..., Any]) -> tuple[inspect.Signature, str, str]:
@@ -346,11 +375,20 @@ def guard(fn: F) -> F:
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        outputs: dict[Path, int | None] = {}
         try:
             _apply_common(kwargs, json_name, seed_name, own)
             _check_params(sig, kwargs)
-            return fn(*args, **kwargs)
-        except (typer.Exit, typer.Abort, SystemExit):
+            outputs = _outputs(sig, kwargs)
+            _announced.clear()
+            result = fn(*args, **kwargs)
+            _say_where(outputs)
+            return result
+        except typer.Exit as done:
+            if done.exit_code in (EXIT_OK, EXIT_NEGATIVE):  # an answer, maybe written: say where
+                _say_where(outputs)
+            raise
+        except (typer.Abort, SystemExit):
             raise
         except PadError as err:
             fail(err, err.exit_code)
@@ -399,6 +437,8 @@ def json_default(o: Any) -> Any:
 
 def info(message: str) -> None:
     """A progress/info line on stderr unless -q."""
+    if message.startswith("wrote "):
+        _announced.append(message)
     if verbosity.level >= 0:
         stderr.print(message, markup=False)
 

@@ -105,3 +105,21 @@ def test_help_imports_no_heavy_package() -> None:
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_every_output_option_is_checked_before_work() -> None:
+    # --render and --export are outputs too ("Write ..."): refused before the simulation starts
+    for opt in ("--render", "--export"):
+        result = _run(["execute", D, P, "no-such.plan", "--scripts", "no-such.json", opt, "/proc/pad-test/x"])
+        assert result.exit_code == 2, result.output
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"pad: error: {opt}: "), lines
+
+
+def test_a_command_that_writes_says_where(tmp_path: Path) -> None:
+    out = tmp_path / "paper.plan"
+    result = _run(["plan", D, P, "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert f"wrote {out}" in result.stderr
+    quiet = _run(["plan", D, P, "-o", str(tmp_path / "again.plan"), "-q"])
+    assert quiet.exit_code == 0 and quiet.stderr == ""
