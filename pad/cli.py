@@ -70,6 +70,7 @@ app = typer.Typer(
     help="PAD: learn robot assembly from human demonstration (PDDL 3.0, perception, learning, Baxter).",
     no_args_is_help=True,
     add_completion=False,
+    rich_markup_mode=None,  # plain help: rich's help renderer costs more start-up than all of pad
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )

@@ -28,10 +28,9 @@ import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, NoReturn, TypeVar
+from typing import TYPE_CHECKING, Any, NoReturn, TypeVar, cast
 
 import typer
-from rich.console import Console
 
 try:  # typer vendors its click from 0.2x on; both expose the same names
     from typer._click import exceptions as click_exceptions  # noqa: F401 (pad.cli uses it)
@@ -43,6 +42,9 @@ except ImportError:  # pragma: no cover - an older typer on the click package
     from click.core import ParameterSource  # type: ignore[no-redef, assignment]
 
 from domains.errors import InputError, PadError
+
+if TYPE_CHECKING:
+    from rich.console import Console
 
 EXIT_OK = 0
 EXIT_NEGATIVE = 1  # a negative answer: no plan, invalid plan, failed execution, no confident alignment
@@ -61,8 +63,32 @@ EXIT_CODES: dict[int, str] = {
     EXIT_INTERRUPTED: "interrupted (Ctrl-C)",
 }
 
-stdout = Console(soft_wrap=True, highlight=False)
-stderr = Console(stderr=True, soft_wrap=True, highlight=False)
+class _LazyConsole:
+    """A rich Console made on first use: importing rich costs start-up `pad --help` does not need."""
+
+    def __init__(self, **options: Any) -> None:
+        self._options = options
+        self._console: Console | None = None
+
+    def _get(self) -> Console:
+        if self._console is None:
+            from rich.console import Console
+
+            self._console = Console(**self._options)
+        return self._console
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._get(), name)
+
+    def __enter__(self) -> Console:  # `with console:` looks these up on the type
+        return self._get().__enter__()
+
+    def __exit__(self, *exc: Any) -> None:
+        self._get().__exit__(*exc)
+
+
+stdout = cast("Console", _LazyConsole(soft_wrap=True, highlight=False))
+stderr = cast("Console", _LazyConsole(stderr=True, soft_wrap=True, highlight=False))
 
 
 class _Verbosity:

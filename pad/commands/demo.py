@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import contextlib
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
-from rich.live import Live
-from rich.table import Table
+
+if TYPE_CHECKING:
+    from rich.table import Table
 
 from pad.commands._common import (
     JsonOpt,
@@ -26,6 +28,8 @@ _MARKS = {"ok": "[green]ok[/green]", "warning": "[yellow]warning[/yellow]", "fai
 
 
 def _table(rows: list[tuple[str, str, str, str]]) -> Table:
+    from rich.table import Table
+
     t = Table(title="pad demo", show_lines=False, expand=False)
     for col in ("stage", "status", "time", "result"):
         t.add_column(col, overflow="fold")
@@ -59,6 +63,8 @@ def demo_cmd(
     config = demo.DemoConfig(out=out, quick=quick, seed=seed, planner=planner, timeout=timeout)
     rows: list[tuple[str, str, str, str]] = []
     show = not json_out and verbosity.level >= 0
+    from rich.live import Live
+
     live = Live(_table(rows), console=stderr, refresh_per_second=4, transient=False)
     with live if show else contextlib.nullcontext():
 

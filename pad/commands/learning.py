@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Any
 
 import typer
-from rich.progress import Progress
 
 from domains.errors import InputError
 from domains.files import write_atomic
@@ -110,6 +109,8 @@ def learn_primitives(
                 raise InputError(f"{demos}: no demonstrations of '{missing[0]}'; found: {', '.join(sorted(data))}")
             data = {a: data[a] for a in names}
     results: dict[str, Any] = {}
+    from rich.progress import Progress
+
     with Progress(console=stderr, transient=True, disable=verbosity.level < 0 or json_out) as bar:
         task = bar.add_task("learning primitives", total=len(data))
         for action, items in data.items():
@@ -213,6 +214,8 @@ def learn(
     finder = Recognizer(_templates(templates, cat.ids()), seed=seed)
     scripts: list[Any] = []
     report: list[dict[str, Any]] = []
+    from rich.progress import Progress
+
     with Progress(console=stderr, transient=True, disable=verbosity.level < 0 or json_out) as bar:
         task = bar.add_task("learning", total=len(folders) * 3)
         for k, demo in enumerate(folders):

@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+if TYPE_CHECKING:
+    from pad import journal
 
 from domains.errors import InputError
 from domains.files import write_atomic
-from pad import journal, runner
 from pad.commands._common import (
     JsonOpt,
     SeedOpt,
@@ -45,6 +46,8 @@ def reproduce_tables(
     a journal of the same run already holds. Trials run interleaved (`runner.interleaved`);
     ``max_trials`` stops after that many new ones and summarises those done so far.
     """
+    from pad import journal, runner
+
     summaries: dict[str, Any] = {}
     out.mkdir(parents=True, exist_ok=True)
     for name in names:
@@ -83,6 +86,10 @@ def _run_logged(
     workers: int, ray_address: str | None, show_progress: bool,
 ) -> None:
     """Run the trials ``todo`` (in that order), logging each as it finishes, with a progress bar."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from pad import runner
+
     with Progress(
         TextColumn(f"[bold]{name}[/bold]"),
         BarColumn(),
@@ -122,6 +129,8 @@ def register(app: typer.Typer) -> None:
         as_json: bool = JsonOpt,
     ) -> None:
         """Regenerate the paper's tables on the simulated rig, side by side with the paper's numbers."""
+        from pad import runner
+
         names = ORDER if table == "all" else [table]
         for n in names:
             if n not in runner.TABLES:

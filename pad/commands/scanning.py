@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import typer
-from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
 from pad.commands._common import (
     JsonOpt,
@@ -91,6 +90,8 @@ def demonstrate_cmd(
     The folder holds meta.json, turntable/<id>/*.ply, skeleton.npz, states/step_<i>.ply and
     truth.json (what was simulated; `pad learn` never reads it): the format `pad learn` reads.
     """
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
     from perception.sim.demonstration import DemoOptions, write_demonstration
 
     check_output_dir("--out", out, empty=True)
