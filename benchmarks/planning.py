@@ -161,8 +161,9 @@ def _baseline(problem: Path, timeout: float) -> Result:
 
 def ablation(n_parts: int, seed: int, timeout: float, with_tcr: bool = True) -> str:
     """Which part of PAD's pipeline buys what, on one size: a markdown table of variants."""
-    from planner.compile import compile_constraints, compile_static_joins, strip_preferences
+    from planner.compile import compile_constraints, strip_preferences
     from planner.engines import FastDownward
+    from planner.joins import compile_static_joins
     from planner.load import load_task
     from planner.writer import write_domain, write_problem
 

@@ -1,6 +1,6 @@
 """The one exception root of PAD and its subclasses, one per concern.
 
-Every error carries the process exit code the CLI maps it to (DESIGN.md §3):
+Every error carries the process exit code the CLI maps it to:
 ``2`` bad input or usage, ``3`` an engine failure. "No plan" or "invalid plan" are result
 statuses, never exceptions.
 """
@@ -26,14 +26,27 @@ class InputError(PadError):
 
 
 class PDDLError(InputError):
-    """A PDDL problem located in a file: rendered as ``file:line:col: error: message``."""
+    """A PDDL problem located in a file: rendered as ``file:line:col: error: message``.
+
+    ``severity`` is ``"error"``; a :class:`PDDLWarning` is the same located diagnostic with
+    severity ``"warning"`` (reported, never raised).
+    """
+
+    severity = "error"
 
     def __init__(self, message: str, *, file: str = "<string>", line: int = 1, column: int = 1) -> None:
         self.file = file
         self.line = line
         self.column = column
         self.detail = message
-        super().__init__(f"{file}:{line}:{column}: error: {message}")
+        super().__init__(f"{file}:{line}:{column}: {self.severity}: {message}")
+
+
+class PDDLWarning(PDDLError):
+    """Sloppy PDDL that VAL and Fast Downward accept: ``file:line:col: warning: message``."""
+
+    severity = "warning"
+    exit_code = 0
 
 
 class PDDLSyntaxError(PDDLError):

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
-from domains.errors import PDDLError, PDDLSemanticError
+from domains.errors import PDDLError, PDDLSemanticError, PDDLWarning
 from planner.model import (
     Action,
     And,
@@ -27,6 +27,7 @@ from planner.model import (
     NumExpr,
     Or,
     Pos,
+    Predicate,
     Preference,
     Problem,
     Quantified,
@@ -99,6 +100,17 @@ class TypeTable:
         return all(any(self.is_subtype(h, w) for w in want) for h in have)
 
 
+def type_table(domain: Domain) -> TypeTable:
+    """The domain's types; a type declared more than once has every parent it was given."""
+    table = TypeTable()
+    for t in domain.types:
+        if t.name == "object":
+            continue
+        old = table.parents.get(t.name, ())
+        table.parents[t.name] = old + tuple(p for p in t.types if p != t.name and p not in old)
+    return table
+
+
 class _Checker:
     def __init__(self, domain: Domain, domain_file: str) -> None:
         self.d = domain
@@ -111,14 +123,24 @@ class _Checker:
         self.preds = {p.name: p for p in domain.predicates}
         self.funcs = {f.name: f for f in domain.functions}
         self.prefs: set[str] = set()
+        self.derived: set[str] = set()
+        self.told: set[tuple[str, str]] = set()
 
     def err(self, pos: Pos | None, message: str) -> None:
         line, col = (pos.line, pos.col) if pos else (1, 1)
         self.errors.append(PDDLSemanticError(message, file=self.file, line=line, column=col))
 
+    def warn(self, pos: Pos | None, message: str) -> None:
+        """Sloppy PDDL that VAL and Fast Downward accept (an error under ``strict``)."""
+        line, col = (pos.line, pos.col) if pos else (1, 1)
+        self.errors.append(PDDLWarning(message, file=self.file, line=line, column=col))
+
     def need(self, req: str, pos: Pos | None, what: str, *alternatives: str) -> None:
-        if req not in self.reqs and not any(a in self.reqs for a in alternatives):
-            self.err(pos, f"{what} needs requirement '{req}' (add it to ':requirements')")
+        # VAL warns and Fast Downward does not look: a missing flag never changes the meaning
+        # (one warning per flag and file, at its first use: the flag is added once)
+        if req not in self.reqs and not any(a in self.reqs for a in alternatives) and (self.file, req) not in self.told:
+            self.told.add((self.file, req))
+            self.warn(pos, f"{what} needs requirement '{req}' (add it to ':requirements')")
 
     # ---------------------------------------------------------------- declarations
     def domain(self) -> None:
@@ -127,12 +149,23 @@ class _Checker:
             self.need(":typing", d.types[0].pos, "':types'")
         for t in d.types:
             if t.name in self.types.parents and t.name != "object":
-                self.err(t.pos, f"type '{t.name}' declared twice")
+                old = self.types.parents[t.name]
+                new = tuple(p for p in t.types if p != t.name and p not in old)
+                if new:
+                    both = " and ".join(f"'{p}'" for p in old + new)
+                    self.warn(t.pos, f"type '{t.name}' declared twice: it is a subtype of both {both}")
+                else:
+                    self.warn(t.pos, f"type '{t.name}' declared twice")
+                self.types.parents[t.name] = old + new
+                continue
             self.types.parents[t.name] = tuple(p for p in t.types if p != t.name) if t.name != "object" else ()
         for t in d.types:
             for p in t.types:
                 if p not in self.types.parents:
-                    self.err(t.pos, f"undeclared type '{p}' (parent of '{t.name}')")
+                    # VAL and Fast Downward take a parent type as declared (under 'object')
+                    self.warn(t.pos, f"type '{p}' (parent of '{t.name}') is not declared itself: read as a "
+                                     "subtype of 'object'")
+                    self.types.parents[p] = ()
                 elif t.name != "object" and self.types.is_subtype(p, t.name):
                     self.err(t.pos, f"type '{t.name}' is its own ancestor (cycle through '{p}')")
         self.declare_objects(d.constants, "constant")
@@ -141,7 +174,8 @@ class _Checker:
             if pred.name in seen:
                 self.err(pred.pos, f"predicate '{pred.name}' declared twice")
             seen[pred.name] = pred.pos
-            self.params(pred.params, f"predicate '{pred.name}'")
+            self.params(pred.params, f"predicate '{pred.name}'", repeat_ok=True)
+        self.derived_rules()
         for f in d.functions:
             self.need(":numeric-fluents", f.pos, "':functions'", ":action-costs")
             self.params(f.params, f"function '{f.name}'")
@@ -155,10 +189,37 @@ class _Checker:
             self.need(":constraints", d.constraints.pos, "':constraints'")
             self.formula(d.constraints, {}, where="constraint")
 
-    def params(self, params: tuple[Typed, ...], owner: str) -> dict[str, tuple[str, ...]]:
+    def derived_rules(self) -> None:
+        """Derived predicates: declared (else declared here, with a warning), arity, bodies, strata."""
+        from planner.derived import strata
+
+        for r in self.d.derived:
+            self.need(":derived-predicates", r.pos, "':derived'")
+            pred = self.preds.get(r.pred)
+            if pred is None:
+                self.warn(r.pos, f"derived predicate '{r.pred}' is not declared in ':predicates'")
+                self.preds[r.pred] = Predicate(r.pred, r.params, r.pos)
+            elif len(pred.params) != len(r.params):
+                self.err(r.pos, f"'{r.pred}' is declared with {len(pred.params)} argument(s), its rule has "
+                                f"{len(r.params)}")
+        self.derived = {r.pred for r in self.d.derived}
+        for r in self.d.derived:
+            self.formula(r.body, self.params(r.params, f"derived predicate '{r.pred}'"), where="derived")
+        if self.d.derived:
+            _, cyclic = strata(self.d.derived)
+            if cyclic is not None:
+                self.err(cyclic.pos, f"derived predicate '{cyclic.pred}' depends on its own negation (the rules "
+                                     "are not stratified)")
+
+    def params(self, params: tuple[Typed, ...], owner: str, *, repeat_ok: bool = False) -> dict[str, tuple[str, ...]]:
+        """Scope of a parameter list; a repeated name is an error, or a warning with ``repeat_ok``."""
         scope: dict[str, tuple[str, ...]] = {}
         for p in params:
-            if p.name in scope:
+            if p.name in scope and repeat_ok:
+                # a declaration's names only count its arguments: VAL warns, Fast Downward ignores them
+                self.warn(p.pos, f"parameter '{p.name}' of {owner} declared twice (the arguments are read by "
+                                 "position)")
+            elif p.name in scope:
                 self.err(p.pos, f"parameter '{p.name}' of {owner} declared twice")
             scope[p.name] = p.types
             self.type_refs(p)
@@ -200,9 +261,13 @@ class _Checker:
             return None
         return self.objects[term]
 
-    def atom(self, a: Atom, scope: dict[str, tuple[str, ...]], *, effect: bool = False) -> None:
+    def atom(self, a: Atom, scope: dict[str, tuple[str, ...]], *, effect: bool = False, init: bool = False) -> None:
+        if a.pred in self.derived and (effect or init):
+            where = "an initial fact" if init else "an effect"
+            self.err(a.pos, f"derived predicate '{a.pred}' cannot be {where} (its rules decide its truth)")
+            return
         if a.pred == "=":
-            if effect:
+            if effect or init:
                 self.err(a.pos, "equality cannot be an effect")
             self.need(":equality", a.pos, "'='")
             if len(a.args) != 2:
@@ -325,7 +390,7 @@ class _Checker:
         self.file = file
         self.reqs |= expand_requirements(p.requirements) if p.requirements else set()
         if p.domain != self.d.name and p.domain != "?":
-            self.err(p.pos, f"problem is for domain '{p.domain}', but the domain is '{self.d.name}'")
+            self.err(p.domain_pos or p.pos, f"problem is for domain '{p.domain}', but the domain is '{self.d.name}'")
         self.declare_objects(p.objects, "object")
         for fact in p.init:
             if isinstance(fact, NumericFact):
@@ -334,7 +399,7 @@ class _Checker:
                 if any(t.startswith("?") for t in fact.args):
                     self.err(fact.pos, "initial facts must be ground (no ?variables)")
                     continue
-                self.atom(fact, {}, effect=True)
+                self.atom(fact, {}, init=True)
         if p.goal is not None:
             self.formula(p.goal, {}, where="goal")
         if p.constraints is not None:
@@ -378,7 +443,7 @@ def preference_names(f: Formula | None) -> Iterator[str]:
 
 def check(domain: Domain, problem: Problem | None = None, *, domain_file: str = "<domain>",
           problem_file: str = "<problem>") -> list[PDDLError]:
-    """Every semantic error of the domain (and problem), in source order per file."""
+    """Every semantic diagnostic (errors, and warnings with ``severity == "warning"``), in source order per file."""
     c = _Checker(domain, domain_file)
     c.domain()
     c.prefs.update(_action_prefs(domain))

@@ -12,22 +12,29 @@ one effect per action and ordering group: the task grows linearly with the order
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, is_dataclass, replace
+from typing import Any
 
-from domains.errors import UnsupportedFeature
 from planner.model import (
-    Action,
     And,
     AndEffect,
     Atom,
+    BinOp,
+    Compare,
     Domain,
     Effect,
+    FExp,
     ForallEffect,
     Formula,
+    Function,
     Imply,
+    IsViolated,
     Metric,
     Not,
+    Num,
     NumericEffect,
+    NumericFact,
+    NumExpr,
     Or,
     Predicate,
     Preference,
@@ -57,9 +64,7 @@ class Compiled:
 def strip_preferences(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
     """The hard part: preferences removed from preconditions, goal and constraints."""
     actions = tuple(replace(a, precondition=_drop(a.precondition)) for a in domain.actions)
-    metric = problem.metric
-    if metric is not None and _mentions_violated(metric):
-        metric = None
+    metric = _hard_metric(problem.metric)
     return (
         replace(domain, actions=actions, constraints=_drop(domain.constraints),
                 requirements=tuple(r for r in domain.requirements if r != ":preferences")),
@@ -68,13 +73,31 @@ def strip_preferences(domain: Domain, problem: Problem) -> tuple[Domain, Problem
     )
 
 
-def _mentions_violated(metric: Metric) -> bool:
-    from planner.model import BinOp, IsViolated
+def _hard_metric(metric: Metric | None) -> Metric | None:
+    """The metric without its ``is-violated`` terms (None when nothing else is left).
 
-    def walk(e: object) -> bool:
-        return isinstance(e, IsViolated) or (isinstance(e, BinOp) and any(walk(a) for a in e.args))
+    ``(+ (* 5 (is-violated p)) (cost))`` keeps ``(cost)``; a metric that mixes preferences in
+    any other way is dropped (the plan is then judged by the original metric only).
+    """
+    def violated(e: NumExpr) -> bool:
+        return isinstance(e, IsViolated) or (isinstance(e, BinOp) and any(violated(a) for a in e.args))
 
-    return walk(metric.expr)
+    if metric is None or not violated(metric.expr):
+        return metric
+    e = metric.expr
+    if isinstance(e, BinOp) and e.op == "+":
+        rest = [a for a in e.args if not violated(a)]
+        if len(rest) == 1:
+            return replace(metric, expr=rest[0])
+        if rest:
+            return replace(metric, expr=BinOp("+", tuple(rest)))
+    return None
+
+
+def uses_total_cost(metric: Metric | None) -> bool:
+    """Whether the metric is ``(:metric minimize (total-cost))``, the one classical planners optimise."""
+    return (metric is not None and metric.direction == "minimize" and isinstance(metric.expr, FExp)
+            and metric.expr.name == "total-cost" and not metric.expr.args)
 
 
 def _drop(f: Formula | None) -> Formula | None:
@@ -155,10 +178,11 @@ def compile_constraints(domain: Domain, problem: Problem) -> Compiled:
         slot_of[atom_key] = slot + 1
         groups.setdefault((phi.pred, psi.pred, slot), []).append((phi, psi))
     preds = {p.name: p for p in domain.predicates}
-    # a group whose predicates are added conditionally cannot use the simple monitor
+    # a group whose predicates are added conditionally (or derived) cannot use the simple monitor
     cond_added = {a.pred for act in domain.actions for a, top in _adds(act.effect) if not top}
+    cond_added |= {r.pred for r in domain.derived}
     for key in list(groups):
-        if key[0] in cond_added or key[1] in cond_added or _tuple_count(world, preds[key[0]]) > MAX_TUPLES:
+        if key[0] in cond_added or key[1] in cond_added or tuple_count(world, preds[key[0]]) > MAX_TUPLES:
             general += [Trajectory("sometime-before", (), pair) for pair in groups.pop(key)]
     new_preds: list[Predicate] = []
     new_init: list[Atom] = []
@@ -188,7 +212,7 @@ def compile_constraints(domain: Domain, problem: Problem) -> Compiled:
     for act in domain.actions:
         pre_parts = [p for p in (act.precondition,) if p is not None] + extra_pre.get(act.name, [])
         eff_parts = [e for e in (act.effect,) if e is not None] + extra_eff.get(act.name, [])
-        actions.append(replace(act, precondition=conjoin(pre_parts), effect=_effects(eff_parts)))
+        actions.append(replace(act, precondition=conjoin(pre_parts), effect=flatten_effects(eff_parts)))
     goal_parts = [g for g in (problem.goal,) if g is not None] + goal_extra
     reqs = [r for r in domain.requirements if r != ":constraints"]
     if groups:
@@ -210,87 +234,20 @@ def conjoin(parts: list[Formula]) -> Formula | None:
     return flat[0] if len(flat) == 1 else And(tuple(flat)) if flat else None
 
 
-def _effects(parts: list[Effect]) -> Effect | None:
+def flatten_effects(parts: list[Effect]) -> Effect | None:
+    """One flat conjunction of effects (None when empty)."""
     flat: list[Effect] = []
     for p in parts:
         flat.extend(p.args if isinstance(p, AndEffect) else (p,))
     return flat[0] if len(flat) == 1 else AndEffect(tuple(flat)) if flat else None
 
 
-def _tuple_count(world: World, pred: Predicate) -> int:
+def tuple_count(world: World, pred: Predicate) -> int:
+    """How many ground atoms the predicate has."""
     n = 1
     for p in pred.params:
         n *= len(world.objects_of(p.types))
     return n
-
-
-# ---------------------------------------------------------------- negative preconditions
-def _negated(f: Formula | None, out: set[str]) -> None:
-    if f is None:
-        return
-    if isinstance(f, Not) and isinstance(f.arg, Atom) and f.arg.pred != "=":
-        out.add(f.arg.pred)
-    elif isinstance(f, (And, Or)):
-        for g in f.args:
-            _negated(g, out)
-    elif isinstance(f, Imply):
-        _negated(f.left, out)
-        _negated(f.right, out)
-    elif isinstance(f, Quantified):
-        _negated(f.body, out)
-
-
-def _positive(f: Formula | None, preds: set[str]) -> Formula | None:
-    if f is None:
-        return None
-    if isinstance(f, Not) and isinstance(f.arg, Atom) and f.arg.pred in preds:
-        return Atom(f"pad-not-{f.arg.pred}", f.arg.args, f.pos)
-    if isinstance(f, (And, Or)):
-        return type(f)(tuple(g for g in (_positive(x, preds) for x in f.args) if g is not None), f.pos)
-    return f
-
-
-def _mirror(e: Effect | None, preds: set[str]) -> Effect | None:
-    if e is None:
-        return None
-    if isinstance(e, Atom) and e.pred in preds:
-        return AndEffect((e, Not(Atom(f"pad-not-{e.pred}", e.args))))
-    if isinstance(e, Not) and isinstance(e.arg, Atom) and e.arg.pred in preds:
-        return AndEffect((e, Atom(f"pad-not-{e.arg.pred}", e.arg.args)))
-    if isinstance(e, AndEffect):
-        return _effects([x for x in (_mirror(a, preds) for a in e.args) if x is not None])
-    if isinstance(e, (When, ForallEffect)):
-        inner = _mirror(e.effect, preds)
-        assert inner is not None
-        return replace(e, effect=inner)
-    return e
-
-
-def compile_negative_preconditions(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
-    """Replace ``(not (p ..))`` in preconditions and goal by a mirrored ``pad-not-p`` predicate."""
-    negs: set[str] = set()
-    for a in domain.actions:
-        _negated(a.precondition, negs)
-    _negated(problem.goal, negs)
-    if not negs:
-        return domain, problem
-    world = World(domain, problem)
-    preds = {p.name: p for p in domain.predicates}
-    init = {(f.pred, *f.args) for f in problem.init if isinstance(f, Atom)}
-    extra: list[Atom] = []
-    for name in sorted(negs):
-        if _tuple_count(world, preds[name]) > MAX_TUPLES:
-            raise UnsupportedFeature(f"negative precondition on '{name}' has too many ground atoms to compile")
-        for combo in itertools.product(*(world.objects_of(p.types) for p in preds[name].params)):
-            if (name, *combo) not in init:
-                extra.append(Atom(f"pad-not-{name}", combo))
-    new_preds = domain.predicates + tuple(Predicate(f"pad-not-{n}", preds[n].params) for n in sorted(negs))
-    actions = tuple(replace(a, precondition=_positive(a.precondition, negs),
-                            effect=_effects([x for x in (_mirror(a.effect, negs),) if x is not None]))
-                    for a in domain.actions)
-    reqs = tuple(r for r in domain.requirements if r != ":negative-preconditions")
-    return (replace(domain, predicates=new_preds, actions=actions, requirements=reqs),
-            replace(problem, init=problem.init + tuple(extra), goal=_positive(problem.goal, negs)))
 
 
 def features(domain: Domain, problem: Problem) -> set[str]:
@@ -319,6 +276,8 @@ def features(domain: Domain, problem: Problem) -> set[str]:
             used.add(":constraints")
         elif isinstance(f, Preference):
             used.add(":preferences")
+        elif isinstance(f, Compare):
+            used.add(":numeric-fluents")
 
     def e_walk(e: Effect | None) -> None:
         if isinstance(e, AndEffect):
@@ -338,190 +297,142 @@ def features(domain: Domain, problem: Problem) -> set[str]:
     f_walk(problem.goal)
     f_walk(problem.constraints)
     f_walk(domain.constraints)
+    for r in domain.derived:
+        used.add(":derived-predicates")
+        f_walk(r.body)
     if any(len(t.types) > 1 for a in domain.actions for t in a.params):
         used.add(":either")
     return used
 
 
-# ---------------------------------------------------------------- ADL preconditions -> STRIPS
-MAX_DISJUNCTS = 64
-SPLIT = "--pad"
+def engine_requirements(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
+    """The task with ``:requirements`` saying what it uses (classical readers such as Fast
+    Downward's refuse flags they do not plan for, like ``:fluents`` or ``:preferences``)."""
+    used = features(domain, problem) - {":either", ":constraints", ":preferences"}
+    base = [":strips"] + ([":typing"] if domain.types or _typed(domain, problem) else [])
+    order = {r: i for i, r in enumerate(REQUIREMENT_ORDER)}
+    reqs = tuple(base + sorted(used - set(base), key=lambda r: order.get(r, len(order))))
+    return replace(domain, requirements=reqs), replace(problem, requirements=())
 
 
-def _nnf(f: Formula, neg: bool = False) -> Formula:
-    """Negation normal form (``imply`` expanded); raises UnsupportedFeature for ``forall``."""
-    if isinstance(f, Atom):
-        return Not(f) if neg else f
-    if isinstance(f, Not):
-        return _nnf(f.arg, not neg)
-    if isinstance(f, Imply):
-        return _nnf(Or((Not(f.left), f.right)), neg)
-    if isinstance(f, (And, Or)):
-        kind = (Or if isinstance(f, And) else And) if neg else type(f)
-        return kind(tuple(_nnf(g, neg) for g in f.args))
-    if isinstance(f, Quantified) and (f.kind == "exists") != neg:
-        return Quantified("exists", f.vars, _nnf(f.body, neg))
-    raise UnsupportedFeature("a universally quantified precondition cannot be compiled to STRIPS")
+REQUIREMENT_ORDER = (":strips", ":typing", ":negative-preconditions", ":disjunctive-preconditions", ":equality",
+                     ":existential-preconditions", ":universal-preconditions", ":conditional-effects",
+                     ":derived-predicates", ":action-costs", ":numeric-fluents")
 
 
-def _dnf(f: Formula, counter: list[int]) -> list[tuple[tuple[Typed, ...], tuple[Formula, ...]]]:
-    """Disjuncts (existential variables lifted to parameters, literals) of an NNF formula."""
-    if isinstance(f, (Atom, Not)):
-        return [((), (f,))]
-    if isinstance(f, Or):
-        out = [d for g in f.args for d in _dnf(g, counter)]
-    elif isinstance(f, And):
-        out = [((), ())]
+def _typed(domain: Domain, problem: Problem) -> bool:
+    names = [*domain.constants, *problem.objects, *(p for a in domain.actions for p in a.params),
+             *(p for q in domain.predicates for p in q.params)]
+    return any(t.types != ("object",) for t in names)
+
+
+# ---------------------------------------------------------------- cost fluents -> total-cost
+def _increases(e: Effect | None) -> list[NumericEffect]:
+    if isinstance(e, NumericEffect):
+        return [e]
+    if isinstance(e, AndEffect):
+        return [x for a in e.args for x in _increases(a)]
+    if isinstance(e, (When, ForallEffect)):
+        return _increases(e.effect)
+    return []
+
+
+def _compared(f: Formula | None, out: set[str]) -> None:
+    """Functions a formula compares (numeric conditions)."""
+    if isinstance(f, Compare):
+        for side in (f.left, f.right):
+            for x in _functions(side):
+                out.add(x)
+    elif isinstance(f, (And, Or)):
         for g in f.args:
-            out = [(v1 + v2, l1 + l2) for v1, l1 in out for v2, l2 in _dnf(g, counter)]
-            if len(out) > MAX_DISJUNCTS:
-                break
-    else:
-        assert isinstance(f, Quantified)
-        counter[0] += 1
-        fresh = {v.name: f"{v.name}-pad{counter[0]}" for v in f.vars}
-        vars_ = tuple(Typed(fresh[v.name], v.types) for v in f.vars)
-        out = [(vars_ + v, lits) for v, lits in _dnf(substitute(f.body, fresh), counter)]
-    if len(out) > MAX_DISJUNCTS:
-        raise UnsupportedFeature(f"a precondition has more than {MAX_DISJUNCTS} disjuncts; cannot compile to STRIPS")
-    return out
+            _compared(g, out)
+    elif isinstance(f, Not):
+        _compared(f.arg, out)
+    elif isinstance(f, Imply):
+        _compared(f.left, out)
+        _compared(f.right, out)
+    elif isinstance(f, (Quantified, Preference)):
+        _compared(f.body, out)
+    elif isinstance(f, Trajectory):
+        for g in f.args:
+            _compared(g, out)
 
 
-def compile_disjunctions(domain: Domain) -> Domain:
-    """Split actions with ``or``/``imply``/``exists`` preconditions into STRIPS actions.
+def _functions(e: NumExpr) -> list[str]:
+    if isinstance(e, FExp):
+        return [e.name]
+    if isinstance(e, BinOp):
+        return [x for a in e.args for x in _functions(a)]
+    return []
 
-    Disjunct k of action ``a`` becomes ``a--padK`` with the existential variables appended as
-    parameters; plans map back by dropping the suffix and the extra arguments.
+
+def compile_cost_fluents(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
+    """A metric over a cost-like fluent becomes ``(:metric minimize (total-cost))``.
+
+    A 0-ary function that actions only ``increase`` by a number or a function no action
+    changes, that no condition reads and that is the whole minimised metric is an action
+    cost under another name (IPC-2006 rovers' ``sum-traverse-cost``): it is renamed
+    ``total-cost``, which classical planners optimise.
     """
-    actions: list[Action] = []
-    for act in domain.actions:
-        if act.precondition is None or not _needs_split(act.precondition):
-            actions.append(act)
-            continue
-        disjuncts = _dnf(_nnf(act.precondition), [0])
-        for k, (vars_, lits) in enumerate(disjuncts):
-            name = act.name if len(disjuncts) == 1 else f"{act.name}{SPLIT}{k}"
-            actions.append(replace(act, name=name, params=act.params + vars_, precondition=conjoin(list(lits))))
-    return replace(domain, actions=tuple(actions))
-
-
-def _needs_split(f: Formula) -> bool:
-    if isinstance(f, (Or, Imply, Quantified)):
-        return True
-    if isinstance(f, And):
-        return any(_needs_split(g) for g in f.args)
-    return False
-
-
-def original_action(name: str) -> str:
-    """The original action name of a possibly split one."""
-    return name.split(SPLIT, 1)[0]
-
-
-# ---------------------------------------------------------------- static pre-joins
-MAX_JOIN = 200_000
-
-
-def static_predicates(domain: Domain) -> set[str]:
-    """Predicates no action changes (no add or delete effect anywhere)."""
-    changed: set[str] = set()
-
-    def walk(e: Effect | None) -> None:
-        if isinstance(e, Atom):
-            changed.add(e.pred)
-        elif isinstance(e, Not) and isinstance(e.arg, Atom):
-            changed.add(e.arg.pred)
-        elif isinstance(e, AndEffect):
-            for x in e.args:
-                walk(x)
-        elif isinstance(e, (When, ForallEffect)):
-            walk(e.effect)
-
-    for a in domain.actions:
-        walk(a.effect)
-    return {p.name for p in domain.predicates} - changed
-
-
-def _join(atoms: list[Atom], facts: dict[str, list[tuple[str, ...]]], domains: dict[str, set[str]]
-          ) -> list[dict[str, str]] | None:
-    """Bindings satisfying every static atom (hash joins, most selective atom first); None if too many."""
-    def rows(a: Atom) -> list[dict[str, str]]:
-        out = []
-        for f in facts.get(a.pred, []):
-            b: dict[str, str] = {}
-            ok = True
-            for term, value in zip(a.args, f, strict=True):
-                if term.startswith("?"):
-                    if b.get(term, value) != value or value not in domains[term]:
-                        ok = False
-                        break
-                    b[term] = value
-                elif term != value:
-                    ok = False
-                    break
-            if ok:
-                out.append(b)
-        return out
-
-    tables = sorted((rows(a) for a in atoms), key=len)
-    result = tables.pop(0)
-    while tables:
-        bound = set(result[0]) if result else set()
-        # next: the smallest table sharing a variable with what is bound (else the smallest)
-        k = next((i for i, t in enumerate(tables) if t and bound & set(t[0])), 0)
-        table = tables.pop(k)
-        if not result or not table:
-            return []
-        shared = sorted(bound & set(table[0]))
-        index: dict[tuple[str, ...], list[dict[str, str]]] = {}
-        for r in table:
-            index.setdefault(tuple(r[v] for v in shared), []).append(r)
-        joined = []
-        for r in result:
-            for m in index.get(tuple(r[v] for v in shared), ()):
-                joined.append({**r, **m})
-                if len(joined) > MAX_JOIN:
-                    return None
-        result = joined
-    return result
-
-
-def compile_static_joins(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
-    """Replace each action's static precondition atoms by one pre-joined static table.
-
-    Grounders (Fast Downward's Datalog model, pyperplan's instantiation) otherwise join
-    static relations in an order blind to their sizes; in assembly tasks the join of
-    ``gripper-can-reach`` with itself before ``mates`` grows with the square of the parts.
-    """
-    statics = static_predicates(domain)
-    world = World(domain, problem)
-    facts: dict[str, list[tuple[str, ...]]] = {}
-    for f in problem.init:
-        if isinstance(f, Atom):
-            facts.setdefault(f.pred, []).append(f.args)
-    new_preds: list[Predicate] = []
-    new_init: list[Atom] = []
-    actions: list[Action] = []
-    for act in domain.actions:
-        pre = act.precondition
-        conj = list(pre.args) if isinstance(pre, And) else [pre] if pre is not None else []
-        static = [c for c in conj if isinstance(c, Atom) and c.pred in statics and c.pred != "="
-                  and all(not t.startswith("?") or t in {p.name for p in act.params} for t in c.args)]
-        if len(static) < 2:
-            actions.append(act)
-            continue
-        used = [p for p in act.params if any(p.name in a.args for a in static)]
-        domains = {p.name: set(world.objects_of(p.types)) for p in used}
-        rows = _join(static, facts, domains)
-        if rows is None:
-            actions.append(act)
-            continue
-        name = f"pad-static-{act.name}"
-        new_preds.append(Predicate(name, tuple(used)))
-        new_init += [Atom(name, tuple(r[p.name] for p in used)) for r in rows]
-        rest = [c for c in conj if not any(c is s for s in static)]
-        actions.append(replace(act, precondition=conjoin([Atom(name, tuple(p.name for p in used)), *rest])))
-    if not new_preds:
+    metric = problem.metric
+    if metric is None or metric.direction != "minimize" or not isinstance(metric.expr, FExp) or metric.expr.args:
         return domain, problem
-    return (replace(domain, predicates=domain.predicates + tuple(new_preds), actions=tuple(actions)),
-            replace(problem, init=problem.init + tuple(new_init)))
+    name = metric.expr.name
+    if name == "total-cost" or any(f.name == "total-cost" for f in domain.functions):
+        return domain, problem
+    effects = [e for a in domain.actions for e in _increases(a.effect)]
+    changed = {e.fluent.name for e in effects}
+    read: set[str] = set()
+    for a in domain.actions:
+        _compared(a.precondition, read)
+    _compared(problem.goal, read)
+    ok = name not in read and all(
+        e.op == "increase" and not e.fluent.args and (isinstance(e.value, Num) and e.value.value >= 0
+                                                        or isinstance(e.value, FExp) and e.value.name not in changed)
+        for e in effects if e.fluent.name == name)
+    if not ok or name not in changed:
+        return domain, problem
+    rename = {name: "total-cost"}
+    return integer_costs(_rename_function(domain, rename), _rename_function(problem, rename))
+
+
+def integer_costs(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
+    """Action costs scaled by the least power of ten that makes them whole numbers.
+
+    Fast Downward reads only whole costs; scaling keeps their ratios, so the plans it prefers
+    are the same (each plan is judged by the original metric afterwards).
+    """
+    effects = [e for a in domain.actions for e in _increases(a.effect) if e.fluent.name == "total-cost"]
+    static = {e.value.name for e in effects if isinstance(e.value, FExp)}
+    values = [e.value.value for e in effects if isinstance(e.value, Num)]
+    values += [f.value for f in problem.init if isinstance(f, NumericFact) and f.fluent.name in static]
+    scale = next((10 ** k for k in range(5) if all(abs(v * 10 ** k - round(v * 10 ** k)) < 1e-9 for v in values)),
+                 10 ** 4)
+    if scale == 1:
+        return domain, problem
+
+    def scaled(e: Effect) -> Effect:
+        if isinstance(e, NumericEffect) and e.fluent.name == "total-cost" and isinstance(e.value, Num):
+            return replace(e, value=Num(float(round(e.value.value * scale))))
+        if isinstance(e, AndEffect):
+            return replace(e, args=tuple(scaled(x) for x in e.args))
+        if isinstance(e, (When, ForallEffect)):
+            return replace(e, effect=scaled(e.effect))
+        return e
+
+    actions = tuple(replace(a, effect=scaled(a.effect) if a.effect is not None else None) for a in domain.actions)
+    init = tuple(replace(f, value=float(round(f.value * scale))) if isinstance(f, NumericFact)
+                 and f.fluent.name in static else f for f in problem.init)
+    return replace(domain, actions=actions), replace(problem, init=init)
+
+
+def _rename_function(obj: Any, m: dict[str, str]) -> Any:
+    """Rename functions everywhere in a model tree (declarations and applications)."""
+    if isinstance(obj, tuple):
+        return tuple(_rename_function(x, m) for x in obj)
+    if isinstance(obj, (FExp, Function)):
+        return replace(obj, name=m.get(obj.name, obj.name))
+    if is_dataclass(obj) and not isinstance(obj, type):
+        return replace(obj, **{f.name: _rename_function(getattr(obj, f.name), m) for f in fields(obj)
+                               if f.name not in ("pos", "domain_pos")})
+    return obj

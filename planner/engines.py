@@ -1,8 +1,8 @@
 """Planning engines behind one registry (name -> factory), each a small stateful wrapper.
 
-``fast-downward`` and ``pyperplan`` run the bundled planners in a subprocess on PDDL text we
+``fast-downward`` and ``pyperplan`` run the bundled planners in subprocesses on PDDL text we
 write (so a time-out can always be enforced); every other unified-planning OneshotPlanner is
-reached through unified-planning.
+reached through unified-planning, in a child process too.
 """
 
 from __future__ import annotations
@@ -10,33 +10,23 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import os
-import re
 import signal
 import subprocess
 import sys
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from domains.errors import BackendMissing, EngineError, InputError
+from planner import fast_downward as fd
+from planner.status import RawResult, Search, Status, read_steps
 
 STRIPS = (":strips", ":typing", ":action-costs")
 ADL = STRIPS + (
     ":negative-preconditions", ":disjunctive-preconditions", ":equality", ":existential-preconditions",
     ":universal-preconditions", ":conditional-effects", ":either",
 )
-
-
-@dataclass(frozen=True)
-class RawResult:
-    """What an engine returned: status ('solved'|'unsolvable'|'timeout'), ground steps, seconds."""
-
-    status: str
-    steps: tuple[tuple[str, tuple[str, ...]], ...] = ()
-    time_s: float = 0.0
-    log: str = field(default="", repr=False)
 
 
 class Engine:
@@ -50,22 +40,15 @@ class Engine:
         """Whether the engine can run here."""
         raise NotImplementedError
 
-    def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False) -> RawResult:
-        """Solve a classical task given as PDDL text within ``timeout`` seconds (``costs``: minimise cost)."""
+    def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False,
+              mode: Search = Search.FIRST, constrained: bool = False) -> RawResult:
+        """Solve a classical task given as PDDL text within ``timeout`` seconds.
+
+        ``costs``: the task minimises ``total-cost``; ``mode``: the first plan, an optimal one,
+        or improving plans until the time-out; ``constrained``: the task carries PAD's
+        compiled trajectory-constraint monitors. Engines ignore what they cannot use.
+        """
         raise NotImplementedError
-
-
-_STEP = re.compile(r"^\s*\(([^()]*)\)")
-
-
-def _read_steps(text: str) -> tuple[tuple[str, tuple[str, ...]], ...]:
-    out = []
-    for line in text.splitlines():
-        m = _STEP.match(line.split(";", 1)[0])
-        if m:
-            words = m.group(1).lower().split()
-            out.append((words[0], tuple(words[1:])))
-    return tuple(out)
 
 
 def _run(cmd: list[str], cwd: Path, timeout: float, *, pythonpath: str | None = None) -> tuple[int | None, str]:
@@ -86,72 +69,50 @@ def _run(cmd: list[str], cwd: Path, timeout: float, *, pythonpath: str | None = 
 
 
 class FastDownward(Engine):
-    """Fast Downward (bundled with up-fast-downward): lazy greedy search, FF with preferred operators."""
+    """Fast Downward (bundled with up-fast-downward), translator and search called directly.
+
+    First plan: FD's ``lama-first``, or PAD's lazy greedy FF search for tasks carrying PAD's
+    constraint monitors (the assembly tasks, where ``lama-first`` is slow on large problems).
+    ``OPTIMAL``: that first plan, then A* with LM-cut on the time left. ``ANYTIME``: FD's
+    ``lama`` (iterated searches), the last plan found before the time-out.
+    """
 
     name = "fast-downward"
-    features = ADL
+    features = ADL + (":derived-predicates",)
     install_hint = "pip install up-fast-downward"
-    search = ["--evaluator", "h=ff()", "--search", "lazy_greedy([h], preferred=[h])"]
-    # with a total-cost metric: LAMA's first iteration, which takes costs into account
-    cost_search = ["--alias", "lama-first"]
-    optimal_search = ["--search", "astar(lmcut())"]
-
-    def _driver(self) -> Path | None:
-        # locate the package without importing it (importing pulls in unified-planning: seconds)
-        spec = importlib.util.find_spec("up_fast_downward")
-        if spec is None or not spec.submodule_search_locations:
-            return None
-        for folder in spec.submodule_search_locations:
-            path = Path(folder) / "downward" / "fast-downward.py"
-            if path.is_file():
-                return path
-        return None
 
     def installed(self) -> bool:
         """Whether the Fast Downward driver is present."""
-        return self._driver() is not None
+        return fd.downward_dir() is not None
 
-    def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False) -> RawResult:
-        """Run translate + search; with ``costs`` then A* with LM-cut on what time is left (optimal)."""
-        driver = self._driver()
-        if driver is None:
-            raise BackendMissing(f"planner 'fast-downward' is not installed; install it with: {self.install_hint}")
+    def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False,
+              mode: Search = Search.FIRST, constrained: bool = False) -> RawResult:
+        """Translate once, then search as ``mode`` asks, all within ``timeout`` seconds."""
+        t0 = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="pad-fd-") as tmp:
             d = Path(tmp)
             (d / "domain.pddl").write_text(domain_text, encoding="utf-8")
             (d / "problem.pddl").write_text(problem_text, encoding="utf-8")
-            t0 = time.perf_counter()
-            first = self._once(driver, d, self.cost_search if costs else self.search, timeout)
-            left = timeout - (time.perf_counter() - t0)
-            if costs and first.status == "solved" and left > 1.0:
-                try:
-                    best = self._once(driver, d, self.optimal_search, left)
-                except EngineError:  # e.g. LM-cut does not take conditional effects: keep the first plan
-                    best = first
-                if best.status == "solved":
-                    first = best
-            return dataclasses.replace(first, time_s=time.perf_counter() - t0)
+            ended, log = fd.translate(d, timeout)
+            if ended is not None:
+                return RawResult(ended, (), time.perf_counter() - t0, log)
 
-    def _once(self, driver: Path, d: Path, search: list[str], timeout: float) -> RawResult:
-        """One driver run in folder ``d``; exit codes per fast-downward.org/ExitCodes."""
-        plan = d / "plan"
-        plan.unlink(missing_ok=True)
-        t0 = time.perf_counter()
-        alias = search[:1] == ["--alias"]  # driver options go before the files
-        cmd = [sys.executable, str(driver), "--plan-file", "plan", *(search if alias else []),
-               "domain.pddl", "problem.pddl", *([] if alias else search)]
-        code, log = _run(cmd, d, timeout)
-        elapsed = time.perf_counter() - t0
-        if code is None or code in (21, 23):
-            return RawResult("timeout", (), elapsed, log)
-        if code in (10, 11, 12):
-            return RawResult("unsolvable", (), elapsed, log)
-        if code in (0, 1, 2, 3) and plan.exists():
-            return RawResult("solved", _read_steps(plan.read_text(encoding="utf-8")), elapsed, log)
-        if code in (20, 22, 24):
-            raise EngineError("fast-downward ran out of memory")
-        last = [x for x in log.splitlines() if x.strip()][-3:]
-        raise EngineError(f"fast-downward failed (exit {code}): {' | '.join(last)}")
+            def left() -> float:
+                return timeout - (time.perf_counter() - t0)
+
+            if mode is Search.ANYTIME:
+                result = fd.search(d, fd.alias("lama", unit_cost=not costs), left(), anytime=True)
+            else:
+                first = fd.PAD_SEARCH if constrained else fd.alias("lama-first", unit_cost=not costs)
+                result = fd.search(d, first, left())
+                if mode is Search.OPTIMAL and result.status is Status.SOLVED and left() > 0.5:
+                    try:
+                        best = fd.search(d, fd.OPTIMAL_SEARCH, left())
+                    except EngineError:  # e.g. LM-cut does not take conditional effects: keep the first plan
+                        best = result
+                    if best.status is Status.SOLVED:
+                        result = best
+            return dataclasses.replace(result, time_s=time.perf_counter() - t0)
 
 
 class Pyperplan(Engine):
@@ -165,7 +126,8 @@ class Pyperplan(Engine):
         """Whether pyperplan is importable."""
         return importlib.util.find_spec("pyperplan") is not None
 
-    def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False) -> RawResult:
+    def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False,
+              mode: Search = Search.FIRST, constrained: bool = False) -> RawResult:
         """Run ``python -m pyperplan -s gbf -H hff`` and read its ``.soln`` file."""
         if not self.installed():
             raise BackendMissing(f"planner 'pyperplan' is not installed; install it with: {self.install_hint}")
@@ -178,12 +140,12 @@ class Pyperplan(Engine):
             code, log = _run(cmd, d, timeout)
             elapsed = time.perf_counter() - t0
             if code is None:
-                return RawResult("timeout", (), elapsed, log)
+                return RawResult(Status.TIMEOUT, (), elapsed, log)
             soln = d / "problem.pddl.soln"
             if code == 0 and soln.exists():
-                return RawResult("solved", _read_steps(soln.read_text(encoding="utf-8")), elapsed, log)
+                return RawResult(Status.SOLVED, read_steps(soln.read_text(encoding="utf-8")), elapsed, log)
             if code == 0 and "No solution" in log or "unsolvable" in log.lower():
-                return RawResult("unsolvable", (), elapsed, log)
+                return RawResult(Status.UNSOLVABLE, (), elapsed, log)
             last = [x for x in log.splitlines() if x.strip()][-2:]
             raise EngineError(f"pyperplan failed (exit {code}): {' | '.join(last)}")
 
@@ -202,7 +164,8 @@ class UPEngine(Engine):
         """Whether unified-planning knows the engine."""
         return self.up_name in up_oneshot_engines()
 
-    def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False) -> RawResult:
+    def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False,
+              mode: Search = Search.FIRST, constrained: bool = False) -> RawResult:
         """Parse with UP's PDDLReader and solve with ``OneshotPlanner(name=...)`` in a child process."""
         import json
 
@@ -218,7 +181,7 @@ class UPEngine(Engine):
             code, log = _run(cmd, d, timeout + 10, pythonpath=env_root)
             elapsed = time.perf_counter() - t0
         if code is None:
-            return RawResult("timeout", (), elapsed, log)
+            return RawResult(Status.TIMEOUT, (), elapsed, log)
         try:
             obj = json.loads(log.strip().splitlines()[-1])
         except (json.JSONDecodeError, IndexError):
@@ -226,7 +189,7 @@ class UPEngine(Engine):
         if obj["status"] == "error":
             raise EngineError(f"{self.name} failed: {obj.get('message', '')}")
         steps = tuple((n, tuple(a)) for n, a in obj["steps"])
-        return RawResult(obj["status"], steps, elapsed, log)
+        return RawResult(Status(obj["status"]), steps, elapsed, log)
 
 
 _UP_KINDS = {

@@ -13,7 +13,7 @@ from planner.sexpr import Comment, Node, SList, Source, Sym, parse_text
 
 WIDTH = 100
 _ALWAYS_BREAK = {"define", ":action", ":init", ":predicates", ":objects", ":constants", ":types", ":functions"}
-_KEEP_FIRST_LIST = {"forall", "exists", "when"}
+_KEEP_FIRST_LIST = {"forall", "exists", "when", ":derived"}
 _KEYED = {":action"}
 
 
@@ -127,6 +127,10 @@ class _Printer:
             if isinstance(x, Sym) and x.text.startswith(":") and i + 1 < len(items) and head in _KEYED:
                 out.append(("pair", [x, items[i + 1]]))
                 i += 2
+                continue
+            if head == ":functions" and isinstance(x, SList) and i + 2 < len(items) and _text(items[i + 1]) == "-":
+                out.append(("typed", items[i : i + 3]))  # '(f ?x - t) - number' on one line
+                i += 3
                 continue
             if typed and isinstance(x, Sym) and x.text != "-":
                 j = i

@@ -240,8 +240,23 @@ class Action:
 
 
 @dataclass(frozen=True)
+class Derived:
+    """A derived-predicate rule ``(:derived (pred ?x - t ..) body)`` (PDDL 2.2 axioms)."""
+
+    pred: str
+    params: tuple[Typed, ...]
+    body: Formula
+    pos: Pos | None = _pos()
+
+
+@dataclass(frozen=True)
 class Domain:
-    """A PDDL domain; ``types`` maps each declared type to its parent(s) (``object`` at the root)."""
+    """A PDDL domain.
+
+    ``types`` lists each declared type with its parent(s) (``object`` at the root; a type
+    declared under two parents is a subtype of both); ``derived`` holds the derived-predicate
+    rules, several rules for one predicate meaning their disjunction.
+    """
 
     name: str
     requirements: tuple[str, ...]
@@ -252,6 +267,7 @@ class Domain:
     actions: tuple[Action, ...]
     constraints: Formula | None = None
     pos: Pos | None = _pos()
+    derived: tuple[Derived, ...] = ()
 
     def action(self, name: str) -> Action | None:
         """The action called ``name`` (lower case) or None."""
@@ -289,3 +305,4 @@ class Problem:
     constraints: Formula | None = None
     metric: Metric | None = None
     pos: Pos | None = _pos()
+    domain_pos: Pos | None = _pos()  # where the '(:domain NAME)' name is

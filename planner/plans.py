@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from domains.errors import InputError, PDDLSyntaxError
@@ -17,11 +17,13 @@ _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_\-]*$")
 
 @dataclass(frozen=True)
 class PlanStep:
-    """One ground action of a plan: lower-case name, arguments, 1-based source line (0 if built)."""
+    """One ground action of a plan: lower-case name, arguments, 1-based source line and column
+    of the action name (0 if built)."""
 
     name: str
     args: tuple[str, ...]
     line: int = 0
+    col: int = field(default=0, compare=False)
 
     def __str__(self) -> str:
         return "(" + " ".join((self.name, *self.args)) + ")"
@@ -64,7 +66,7 @@ def parse_plan(text: str, *, file: str = "<plan>") -> Plan:
         for word in words:
             if not _NAME.match(word):
                 raise PDDLSyntaxError(f"invalid name {word!r} in plan step", file=file, line=number, column=column)
-        steps.append(PlanStep(words[0].lower(), tuple(w.lower() for w in words[1:]), number))
+        steps.append(PlanStep(words[0].lower(), tuple(w.lower() for w in words[1:]), number, m.start("body") + 1))
     if cost is not None and cost == int(cost):
         cost = float(int(cost))
     return Plan(tuple(steps), cost)

@@ -22,6 +22,7 @@ from planner.model import (
     Quantified,
     Trajectory,
 )
+from planner.status import Status
 from planner.validate import instances
 from planner.world import World, substitute
 
@@ -90,26 +91,31 @@ def harden(domain: Domain, problem: Problem, name: str) -> tuple[Domain, Problem
 
 
 def improve(domain: Domain, problem: Problem, base: PlanResult, solve: Solver, deadline: float) -> PlanResult:
-    """Greedy improvement of ``base`` (a solved PlanResult) before ``deadline`` (perf_counter s)."""
+    """Greedy improvement of ``base`` (a solved PlanResult) before ``deadline`` (perf_counter s).
+
+    Each round makes the heaviest preference the best plan so far violates (and that was not
+    tried yet) hard, and keeps the new plan when its metric is better; a preference that the
+    new plan violates afresh gets its turn in a later round.
+    """
     best = base
     direction = problem.metric.direction if problem.metric else "minimize"
     weights = metric_weights(problem.metric.expr if problem.metric else None)
-    assert best.validation is not None
-    violated = list(best.validation.violated)
-    order = sorted(violated, key=lambda n: (-abs(weights.get(n, 1.0)), n))
     task_d, task_p = domain, problem
-    for name in order:
-        if best.validation is None or name not in best.validation.violated:
-            continue  # satisfied on the way by an earlier one
+    tried: set[str] = set()
+    while best.validation is not None:
         left = deadline - time.perf_counter()
-        if left < 1.0:
+        todo = sorted((n for n in best.validation.violated if n not in tried),
+                      key=lambda n: (-abs(weights.get(n, 1.0)), n))
+        if not todo or left < 1.0:
             break
+        name = todo[0]
+        tried.add(name)
         try_d, try_p = harden(task_d, task_p, name)
         try:
             result = solve(try_d, try_p, left)
         except PadError:  # this preference cannot be compiled or planned for: keep it soft
             continue
-        if result.status != "solved" or result.validation is None:
+        if result.status != Status.SOLVED or result.validation is None:
             continue
         new, old = result.validation.metric, best.validation.metric
         if new is not None and old is not None and (new < old if direction == "minimize" else new > old):

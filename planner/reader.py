@@ -14,6 +14,7 @@ from planner.model import (
     Atom,
     BinOp,
     Compare,
+    Derived,
     Domain,
     Effect,
     FExp,
@@ -358,6 +359,7 @@ class _Reader:
         predicates: list[Predicate] = []
         functions: list[Function] = []
         actions: list[Action] = []
+        derived: list[Derived] = []
         constraints: Formula | None = None
         for key, node in self.sections(top):
             body = node.items[1:]
@@ -377,7 +379,11 @@ class _Reader:
                 act = self.action(node)
                 if act:
                     actions.append(act)
-            elif key in (":durative-action", ":derived", ":process", ":event"):
+            elif key == ":derived":
+                rule = self.derived(node)
+                if rule:
+                    derived.append(rule)
+            elif key in (":durative-action", ":process", ":event"):
                 self.err(node, f"'{key}' is not supported (PAD reads sequential PDDL 3.0)")
             elif key in (":domain", ":objects", ":init", ":goal", ":metric"):
                 self.err(node, f"'{key}' belongs in a problem, not a domain")
@@ -385,8 +391,21 @@ class _Reader:
                 self.err(node, f"unknown domain section '{key}'")
         return Domain(
             name, tuple(reqs), tuple(types), tuple(constants), tuple(predicates), tuple(functions),
-            tuple(actions), constraints, _pos(top),
+            tuple(actions), constraints, _pos(top), tuple(derived),
         )
+
+    def derived(self, node: SList) -> Derived | None:
+        """``(:derived (pred ?x - t ...) formula)``."""
+        if len(node.items) != 3 or not isinstance(node.items[1], SList) or not node.items[1].items:
+            self.err(node, "expected '(:derived (NAME ?x - type ...) FORMULA)'")
+            return None
+        head = node.items[1]
+        pname = self.name(head.items[0], "derived predicate")
+        params = self.typed_list(head.items[1:], "variable", variables=True)
+        body = self.formula(node.items[2], prefs=False, traj=False)
+        if pname is None or body is None:
+            return None
+        return Derived(pname, tuple(params), body, _pos(head))
 
     def requirements(self, body: tuple[Node, ...]) -> list[str]:
         out = []
@@ -479,6 +498,7 @@ class _Reader:
         goal: Formula | None = None
         constraints: Formula | None = None
         metric: Metric | None = None
+        domain_pos: Pos | None = None
         seen_domain = False
         for key, node in self.sections(top):
             body = node.items[1:]
@@ -488,6 +508,7 @@ class _Reader:
                     self.err(node, "expected '(:domain NAME)'")
                 else:
                     domain_name = self.name(body[0], "domain") or "?"
+                    domain_pos = _pos(body[0])
             elif key == ":requirements":
                 reqs += self.requirements(body)
             elif key == ":objects":
@@ -515,7 +536,8 @@ class _Reader:
         if not seen_domain:
             self.err(top, "missing '(:domain NAME)'")
         return Problem(
-            name, domain_name, tuple(reqs), tuple(objects), tuple(init), goal, constraints, metric, _pos(top)
+            name, domain_name, tuple(reqs), tuple(objects), tuple(init), goal, constraints, metric, _pos(top),
+            domain_pos,
         )
 
     def init_fact(self, node: Node) -> Atom | NumericFact | None:
@@ -549,14 +571,18 @@ def _numbers(args: tuple[Node, ...]) -> bool:
 
 # ---------------------------------------------------------------- public API
 def read_source(source: Source) -> tuple[Domain | Problem | None, list[PDDLError]]:
-    """Model of a parsed source and the structural errors met (model None when unreadable)."""
+    """Model of a parsed source and the diagnostics met (model None when unreadable).
+
+    The list holds the errors in reading order, then the lexical warnings (``severity`` tells
+    them apart).
+    """
     reader = _Reader(source)
     head = reader.header()
     if head is None:
-        return None, reader.errors
+        return None, reader.errors + list(source.warnings)
     kind, name, top = head
     model: Domain | Problem = reader.domain(name, top) if kind == "domain" else reader.problem(name, top)
-    return model, reader.errors
+    return model, reader.errors + list(source.warnings)
 
 
 def load_text(text: str, *, file: str = "<string>") -> tuple[Domain | Problem | None, list[PDDLError]]:
@@ -585,7 +611,8 @@ def load_file(path: str | Path) -> tuple[Domain | Problem | None, list[PDDLError
 
 
 def raise_errors(errors: list[PDDLError]) -> None:
-    """Raise the errors as one PDDLErrors (or the single error) when there are any."""
+    """Raise the errors as one PDDLErrors (or the single error) when there are any; warnings are skipped."""
+    errors = [e for e in errors if e.severity == "error"]
     if len(errors) == 1:
         raise errors[0]
     if errors:

@@ -1,14 +1,18 @@
-"""PDDL text -> s-expression tree with source positions and comments (lark LALR)."""
+"""PDDL text -> s-expression tree with source positions and comments.
+
+The lexical level of PDDL is small: ``(``, ``)``, ``;`` comments and symbols. One regular
+expression reads it; a stack builds the lists. ``?`` always starts a new symbol, as in VAL and
+Fast Downward, so ``(aircraft?a)`` is the two symbols ``aircraft`` and ``?a`` (with a warning,
+since it is usually a missing space).
+"""
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 
-import lark
-
-from domains.errors import PDDLSyntaxError
+from domains.errors import PDDLSyntaxError, PDDLWarning
 
 
 @dataclass(frozen=True)
@@ -45,17 +49,16 @@ class Comment:
 
 @dataclass(frozen=True)
 class Source:
-    """A parsed text: top-level nodes and every comment, in order."""
+    """A parsed text: top-level nodes, every comment in order, and the lexical warnings."""
 
     file: str
     nodes: tuple[Node, ...]
     comments: tuple[Comment, ...] = field(default=())
+    warnings: tuple[PDDLWarning, ...] = field(default=())
 
 
-@lru_cache(maxsize=1)
-def _parser() -> lark.Lark:
-    grammar = (Path(__file__).parent / "sexpr.lark").read_text(encoding="utf-8")
-    return lark.Lark(grammar, parser="lalr", lexer="contextual", maybe_placeholders=False, start="start")
+# one token per match: a comment, a parenthesis or a symbol ('?' starts a new one)
+_TOKEN = re.compile(r"(;[^\n]*)|([()])|(\??[^\s();?]+|\?)")
 
 
 def decode(data: bytes, *, file: str) -> str:
@@ -76,7 +79,7 @@ def _check_balance(text: str, file: str) -> None:
 
     When a line starting with '(' is indented no deeper than the line that opened a
     still-open list, that list probably lacks its ')': the innermost such list is reported
-    (clearer than the outermost '(define' a parser would blame).
+    (clearer than the outermost '(define' a parser would blame). Run only on unbalanced text.
     """
     stack: list[tuple[int, int, int]] = []  # (line, col, indentation of the opening line)
     suspect: tuple[int, int] | None = None
@@ -106,30 +109,48 @@ def parse_text(text: str, *, file: str = "<string>") -> Source:
     """Parse PDDL text into s-expressions; raises PDDLSyntaxError (empty, unbalanced, bad chars)."""
     if "\x00" in text:
         raise PDDLSyntaxError("binary file, not PDDL text", file=file, line=1, column=1)
-    _check_balance(text, file)
-    try:
-        tree = _parser().parse(text)
-    except lark.exceptions.UnexpectedInput as err:  # balance was checked: only odd input gets here
-        raise PDDLSyntaxError(
-            "unexpected input", file=file, line=getattr(err, "line", 1) or 1, column=getattr(err, "column", 1) or 1
-        ) from None
     comments: list[Comment] = []
-    nodes = tuple(n for n in (_convert(child, comments) for child in tree.children) if n is not None)
-    if not nodes:
+    warnings: list[PDDLWarning] = []
+    stack: list[tuple[list[Node], int, int]] = []  # (items, line, col) of each open list
+    top: list[Node] = []
+    items = top
+    line, line_start = 1, 0
+    pos = 0
+    prev_end = -1  # offset just after the previous symbol (to spot '?' glued to it)
+    for m in _TOKEN.finditer(text):
+        start = m.start()
+        nl = text.count("\n", pos, start)
+        if nl:
+            line += nl
+            line_start = text.rindex("\n", pos, start) + 1
+        pos = start
+        col = start - line_start + 1
+        comment, paren, symbol = m.groups()
+        if symbol is not None:
+            if symbol[0] == "?" and prev_end == start:
+                warnings.append(PDDLWarning(f"no space before '{symbol.lower()}': read as a separate variable, "
+                                            "as VAL and Fast Downward do", file=file, line=line, column=col))
+            items.append(Sym(symbol.lower(), line, col))
+            prev_end = m.end()
+        elif paren == "(":
+            stack.append((items, line, col))
+            items = []
+        elif paren == ")":
+            if not stack:
+                _check_balance(text, file)
+                raise PDDLSyntaxError("unmatched ')'", file=file, line=line, column=col)  # pragma: no cover
+            outer, ln, cl = stack.pop()
+            outer.append(SList(tuple(items), ln, cl, line, col))
+            items = outer
+        else:
+            comments.append(Comment(comment.rstrip(), line, col))
+    if stack:
+        _check_balance(text, file)
+        _, ln, cl = stack[-1]  # pragma: no cover - _check_balance raises first
+        raise PDDLSyntaxError("unclosed '(': missing ')' before the end of the file", file=file, line=ln, column=cl)
+    if not top:
         raise PDDLSyntaxError("empty file: no PDDL definition", file=file, line=1, column=1)
-    return Source(file, nodes, tuple(sorted(comments, key=lambda c: (c.line, c.col))))
-
-
-def _convert(item: lark.Tree | lark.Token, comments: list[Comment]) -> Node | None:
-    if isinstance(item, lark.Token):
-        if item.type == "COMMENT":
-            comments.append(Comment(str(item).rstrip(), item.line or 1, item.column or 1))
-            return None
-        return Sym(str(item).lower(), item.line or 1, item.column or 1)
-    lpar, *inner, rpar = item.children
-    assert isinstance(lpar, lark.Token) and isinstance(rpar, lark.Token)
-    kids = tuple(n for n in (_convert(c, comments) for c in inner) if n is not None)
-    return SList(kids, lpar.line or 1, lpar.column or 1, rpar.line or 1, rpar.column or 1)
+    return Source(file, tuple(top), tuple(comments), tuple(warnings))
 
 
 def parse_file(path: str | Path) -> Source:

@@ -11,27 +11,30 @@ from domains.errors import EngineError, UnsupportedFeature
 from planner.check import check
 from planner.compile import (
     compile_constraints,
-    compile_disjunctions,
-    compile_negative_preconditions,
-    compile_static_joins,
+    compile_cost_fluents,
+    engine_requirements,
     features,
-    original_action,
+    integer_costs,
     strip_preferences,
+    uses_total_cost,
 )
-from planner.engines import Engine, RawResult, get_engine
+from planner.engines import Engine, get_engine
+from planner.joins import compile_static_joins
 from planner.model import Domain, Problem, Typed
 from planner.pddl_bridge import write_strips
 from planner.plans import Plan, PlanStep
 from planner.reader import raise_errors
+from planner.status import RawResult, Search, Status
+from planner.strips import compile_disjunctions, compile_negative_preconditions, original_action
 from planner.validate import Validation, validate
 from planner.writer import write_domain, write_problem
 
 
 @dataclass(frozen=True)
 class PlanResult:
-    """Outcome of ``plan``: status 'solved' | 'unsolvable' | 'timeout', plan and its validation."""
+    """Outcome of ``plan``: its status, the plan and its validation, how the task was compiled."""
 
-    status: str
+    status: Status
     planner: str
     plan: Plan | None
     time_s: float
@@ -46,9 +49,9 @@ class PlanResult:
         return self.validation.metric if self.validation and self.validation.metric is not None else self.plan.cost
 
     def to_json(self) -> dict[str, Any]:
-        """The ``pad plan --json`` object (CONTRACTS.md §10) plus violated preferences."""
+        """The ``pad plan --json`` object: status, planner, plan, cost, time, violated preferences."""
         return {
-            "status": self.status,
+            "status": self.status.value,
             "planner": self.planner,
             "plan": [str(s) for s in self.plan.steps] if self.plan else [],
             "cost": self.cost,
@@ -60,11 +63,14 @@ class PlanResult:
 
 
 def plan(domain: Domain, problem: Problem, *, planner: str = "fast-downward", timeout: float = 60.0,
-         optimise: bool = True, domain_file: str = "<domain>", problem_file: str = "<problem>") -> PlanResult:
+         optimise: bool = True, domain_file: str = "<domain>", problem_file: str = "<problem>",
+         mode: Search = Search.FIRST) -> PlanResult:
     """Solve ``problem`` within ``timeout`` s: hard constraints enforced, violated preferences reported.
 
-    With ``optimise`` the violated preferences are then made hard one by one, heaviest metric
-    weight first, keeping each one whose plan improves the metric (greedy, within the time-out).
+    ``mode`` asks the engine for the first plan (default), an optimal one, or improving plans
+    until the time-out. With ``optimise`` the violated preferences are then made hard one by
+    one, heaviest metric weight first, keeping each one whose plan improves the metric
+    (greedy, within the time-out).
     """
     t0 = time.perf_counter()
     raise_errors(check(domain, problem, domain_file=domain_file, problem_file=problem_file))
@@ -73,27 +79,38 @@ def plan(domain: Domain, problem: Problem, *, planner: str = "fast-downward", ti
         from domains.errors import BackendMissing
 
         raise BackendMissing(f"planner '{planner}' is not installed; install it with: {engine.install_hint}")
-    result = _solve(domain, problem, domain, problem, engine, planner, timeout, t0)
-    if optimise and result.status == "solved" and result.validation and result.validation.violated:
+    result = _solve(domain, problem, domain, problem, engine, planner, timeout, t0, mode)
+    if optimise and result.status is Status.SOLVED and result.validation and result.validation.violated:
         from planner.preferences import improve
 
         result = improve(domain, problem, result, lambda d, p, left: _solve(domain, problem, d, p, engine, planner,
-                                                                             left, t0), t0 + timeout)
+                                                                             left, t0, mode), t0 + timeout)
     return dataclasses.replace(result, time_s=time.perf_counter() - t0)
 
 
+def _declares_constraints(domain: Domain, problem: Problem) -> bool:
+    return ":constraints" in domain.requirements or ":constraints" in problem.requirements
+
+
 def _solve(domain: Domain, problem: Problem, task_d: Domain, task_p: Problem, engine: Engine, planner: str,
-           timeout: float, t0: float) -> PlanResult:
+           timeout: float, t0: float, mode: Search) -> PlanResult:
     """Plan for the hard part of (task_d, task_p); validate against the original (domain, problem)."""
     hard_d, hard_p = strip_preferences(task_d, task_p)
+    constrained = _declares_constraints(hard_d, hard_p) or hard_d.constraints is not None \
+        or hard_p.constraints is not None
     compiled = compile_constraints(hard_d, hard_p)
     if compiled.impossible:
-        return PlanResult("unsolvable", planner, None, time.perf_counter() - t0, None, "monitor")
+        return PlanResult(Status.UNSOLVABLE, planner, None, time.perf_counter() - t0, None, "monitor")
+    left = timeout - (time.perf_counter() - t0)
     if compiled.general:
-        raw, how = _solve_with_up_tcr(hard_d, hard_p, planner, timeout), "unified-planning TrajectoryConstraintsRemover"
+        raw, how = _solve_with_up_tcr(hard_d, hard_p, planner, left), "unified-planning TrajectoryConstraintsRemover"
         arity: dict[str, int] = {}
     else:
-        d, p = compiled.domain, compiled.problem
+        d, p = compile_cost_fluents(compiled.domain, compiled.problem)
+        if not uses_total_cost(p.metric):  # classical engines optimise total-cost, nothing else
+            p = dataclasses.replace(p, metric=None)
+        else:
+            d, p = integer_costs(d, p)
         if ":disjunctive-preconditions" not in engine.features:
             d = compile_disjunctions(d)
         if ":negative-preconditions" not in engine.features:
@@ -103,18 +120,21 @@ def _solve(domain: Domain, problem: Problem, task_d: Domain, task_p: Problem, en
             raise UnsupportedFeature(
                 f"planner '{planner}' does not support {', '.join(sorted(used))}; use --planner fast-downward"
             )
-        d, p = compile_static_joins(d, p)
-        d, p, back = avoid_name_clashes(d, p)
+        if constrained:  # PAD's tasks: their static relations joined before FD's grounder sees them
+            d, p = compile_static_joins(d, p)
+        d, p = engine_requirements(d, p)
+        back: dict[str, str] = {}
+        if planner.startswith("up:"):
+            d, p, back = avoid_name_clashes(d, p)
         if ":disjunctive-preconditions" in engine.features:
             texts = write_domain(d), write_problem(p)
         else:  # STRIPS engines get the task as the `pddl` package models and writes it
             texts = write_strips(d, p)
-        costs = p.metric is not None and "total-cost" in repr(p.metric.expr)
-        raw = engine.solve(*texts, timeout, costs=costs)
+        raw = engine.solve(*texts, left, costs=uses_total_cost(p.metric), mode=mode, constrained=constrained)
         raw = dataclasses.replace(raw, steps=tuple((n, tuple(back.get(a, a) for a in args)) for n, args in raw.steps))
         arity, how = compiled.arity, ("monitor" if compiled.monitored else "direct")
     elapsed = time.perf_counter() - t0
-    if raw.status != "solved":
+    if raw.status is not Status.SOLVED:
         return PlanResult(raw.status, planner, None, elapsed, None, how)
     named = [(original_action(n), args) for n, args in raw.steps]
     steps = tuple(PlanStep(n, args[: arity.get(n, len(args))], i) for i, (n, args) in enumerate(named, 1))
@@ -125,7 +145,7 @@ def _solve(domain: Domain, problem: Problem, task_d: Domain, task_p: Problem, en
         raise EngineError(f"{planner} returned a plan that does not validate: step {validation.failure.step}: "
                           f"{validation.failure.reason}")
     result_plan = Plan(steps, validation.cost)
-    return PlanResult("solved", planner, result_plan, elapsed, validation, how)
+    return PlanResult(Status.SOLVED, planner, result_plan, elapsed, validation, how)
 
 
 # ---------------------------------------------------------------- names unified-planning refuses
@@ -216,9 +236,9 @@ def _solve_with_up_tcr(domain: Domain, problem: Problem, planner: str, timeout: 
         plan_back = res.plan.replace_action_instances(compiled.map_back_action_instance)
         steps = tuple((ai.action.name.lower(), tuple(back.get(str(a).lower(), str(a).lower())
                                                      for a in ai.actual_parameters)) for ai in plan_back.actions)
-        return RawResult("solved", steps, elapsed)
+        return RawResult(Status.SOLVED, steps, elapsed)
     if res.status == S.TIMEOUT:
-        return RawResult("timeout", (), elapsed)
+        return RawResult(Status.TIMEOUT, (), elapsed)
     if res.status in (S.UNSOLVABLE_PROVEN, S.UNSOLVABLE_INCOMPLETELY):
-        return RawResult("unsolvable", (), elapsed)
+        return RawResult(Status.UNSOLVABLE, (), elapsed)
     raise EngineError(f"{planner} failed on the compiled task: {res.status.name}")

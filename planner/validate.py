@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
-from domains.errors import InputError
+from domains.errors import InputError, PDDLError, PDDLSemanticError
 from planner.model import (
     And,
     Atom,
@@ -48,7 +48,7 @@ class Validation:
     length: int
 
     def to_json(self) -> dict[str, object]:
-        """The ``pad validate --json`` object (CONTRACTS.md §10)."""
+        """The ``pad validate --json`` object."""
         return {
             "valid": self.valid,
             "metric": self.metric,
@@ -178,6 +178,40 @@ def _describe(f: Formula, b: Binding) -> str:
     else:
         inner = substitute(f, b)
     return " ".join(format_tree((formula_node(inner),)).split())
+
+
+def malformed_steps(domain: Domain, problem: Problem, plan: Plan, *, file: str = "<plan>") -> list[PDDLError]:
+    """Steps that are no ground instance of a domain action, located in the plan file.
+
+    A step naming an action the domain lacks, with the wrong number of arguments, an unknown
+    object or an object of the wrong type is malformed input (exit 2), not a plan that fails
+    (exit 1): ``pad validate`` and ``pad execute`` reject it before running the plan.
+    """
+    world = World(domain, problem)
+    out: list[PDDLError] = []
+    for step in plan.steps:
+        action = world.actions.get(step.name)
+        why = None
+        if action is None:
+            why = f"unknown action '{step.name}'; the domain has: {', '.join(sorted(world.actions)) or 'none'}"
+        else:
+            try:
+                world.bind_action(action, step.args)
+            except InputError as err:
+                why = f"{step}: {err}"
+        if why is not None:
+            out.append(PDDLSemanticError(why, file=file, line=step.line or 1, column=step.col or 1))
+    return out
+
+
+def describe_failure(failure: Failure, length: int) -> str:
+    """One line saying where and why a plan fails (the empty plan's goal is the initial state's)."""
+    if failure.step <= length:
+        return f"step {failure.step}: {failure.reason}"
+    if length == 0:
+        reason = failure.reason.replace("goal not satisfied", "the goal does not hold in the initial state", 1)
+        return f"the empty plan: {reason}"
+    return f"after the last step ({length}): {failure.reason}"
 
 
 def validate(domain: Domain, problem: Problem, plan: Plan) -> Validation:

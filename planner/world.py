@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 from domains.errors import InputError
-from planner.check import TypeTable
+from planner.check import type_table
+from planner.derived import Deriver, changed_predicates
 from planner.model import (
     Action,
     And,
@@ -53,14 +55,28 @@ class World:
 
     def __init__(self, domain: Domain, problem: Problem) -> None:
         self.domain, self.problem = domain, problem
-        self.types = TypeTable()
-        for t in domain.types:
-            self.types.parents[t.name] = tuple(p for p in t.types if p != t.name) if t.name != "object" else ()
+        self.types = type_table(domain)
         self.object_types: dict[str, tuple[str, ...]] = {}
         for o in (*domain.constants, *problem.objects):
             self.object_types[o.name] = o.types
         self._by_type: dict[tuple[str, ...], tuple[str, ...]] = {}
         self.actions = {a.name: a for a in domain.actions}
+        self._deriver: Deriver | None = None
+        self.derived = {r.pred for r in domain.derived}
+
+    @functools.cached_property
+    def static_true(self) -> frozenset[GroundAtom]:
+        """Initial atoms of the predicates no action changes (true in every state)."""
+        changed = changed_predicates(self.domain) | self.derived
+        return frozenset((f.pred, *f.args) for f in self.problem.init if isinstance(f, Atom) and f.pred not in changed)
+
+    def _with_derived(self, atoms: frozenset[GroundAtom]) -> frozenset[GroundAtom]:
+        """The basic atoms plus the derived ones they imply (rules ground on first use)."""
+        if not self.derived:
+            return atoms
+        if self._deriver is None:
+            self._deriver = Deriver(self)
+        return self._deriver.closure(atoms)
 
     def objects_of(self, types: tuple[str, ...]) -> tuple[str, ...]:
         """Objects of any of ``types`` (declaration order)."""
@@ -82,7 +98,7 @@ class World:
         """The problem's initial state."""
         atoms = frozenset((f.pred, *f.args) for f in self.problem.init if isinstance(f, Atom))
         values = {(f.fluent.name, *f.fluent.args): f.value for f in self.problem.init if isinstance(f, NumericFact)}
-        return State(atoms, values)
+        return State(self._with_derived(atoms), values)
 
     # ---------------------------------------------------------------- truth
     def ground(self, a: Atom, b: Mapping[str, str]) -> GroundAtom:
@@ -185,7 +201,10 @@ class World:
                 raise InputError(f"numeric fluent ({' '.join(key)}) has no value")
             values[key] = {"assign": v, "increase": (old or 0) + v, "decrease": (old or 0) - v,
                            "scale-up": (old or 0) * v, "scale-down": (old or 0) / v if v else float("nan")}[op]
-        return State(frozenset((s.atoms - dels) | adds), values)
+        atoms = (s.atoms - dels) | adds
+        if self.derived:
+            atoms = self._with_derived(frozenset(a for a in atoms if a[0] not in self.derived))
+        return State(frozenset(atoms), values)
 
     def _collect(self, e: Effect, s: State, b: Mapping[str, str], adds: set[GroundAtom], dels: set[GroundAtom],
                  updates: list[tuple[str, Fluent, float]]) -> None:

@@ -135,6 +135,7 @@ def domain_node(d: Domain) -> Node:
         items.append(_l(*fs))
     if d.constraints is not None:
         items.append(_l(_s(":constraints"), formula_node(d.constraints)))
+    items += [_l(_s(":derived"), _l(_s(r.pred), *typed_nodes(r.params)), formula_node(r.body)) for r in d.derived]
     items += [_action(a) for a in d.actions]
     return _l(*items)
 
@@ -153,8 +154,9 @@ def problem_node(p: Problem) -> Node:
         else:
             init.append(formula_node(fact))
     items.append(_l(_s(":init"), *init))
-    if p.goal is not None:
-        items.append(_l(_s(":goal"), formula_node(p.goal)))
+    # a goal of preferences only leaves nothing hard: '(and)', since readers such as Fast
+    # Downward's want a goal section
+    items.append(_l(_s(":goal"), formula_node(p.goal if p.goal is not None else And(()))))
     if p.constraints is not None:
         items.append(_l(_s(":constraints"), formula_node(p.constraints)))
     if p.metric is not None:

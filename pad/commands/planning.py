@@ -1,14 +1,18 @@
-"""`pad` commands for planning: check, fmt, plan, validate, planners (DESIGN.md §3)."""
+"""`pad` commands for planning: check, fmt, plan, validate, planners.
+
+Every heavy import happens inside the command that needs it: `pad check`, `pad fmt` and
+`pad validate` import only the planner's reader, checker and validator.
+"""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import typer
 
 from pad.commands._common import (
     EXIT_BAD_INPUT,
-    EXIT_ENGINE,
     EXIT_NEGATIVE,
     JsonOpt,
     SeedOpt,
@@ -19,40 +23,74 @@ from pad.commands._common import (
     stdout,
 )
 
-_STATUS_EXIT = {"solved": 0, "unsolvable": EXIT_NEGATIVE, "timeout": EXIT_ENGINE}
+
+def _diagnostic_json(e: object) -> dict[str, object]:
+    return {"file": getattr(e, "file", None), "line": getattr(e, "line", None), "col": getattr(e, "column", None),
+            "message": getattr(e, "detail", str(e)), "severity": getattr(e, "severity", "error")}
 
 
-def _error_json(e: object) -> dict[str, object]:
-    return {"file": getattr(e, "file", None), "line": getattr(e, "line", None), "column": getattr(e, "column", None),
-            "message": getattr(e, "detail", str(e))}
+def _output_file(option: str, path: Path | None) -> None:
+    """``path`` can be written as a file (checked before any work): not a folder, in a folder that takes files.
+
+    Tried for real with a temporary file, since permission bits do not tell (root, /proc).
+    """
+    import os
+    import tempfile
+
+    from domains.errors import InputError
+
+    if path is None:
+        return
+    if path.is_dir():
+        raise InputError(f"{option}: {path} is a folder; give a file name")
+    folder = path.absolute().parent
+    if not folder.is_dir():
+        raise InputError(f"{option}: {path}: folder {folder} does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".pad-check-", dir=folder)
+    except OSError as err:
+        raise InputError(f"{option}: {path}: cannot write in {folder} ({err.strerror or err})") from None
+    os.close(fd)
+    os.unlink(tmp)
 
 
 @guard
 def check_cmd(
     domain: Path = typer.Argument(..., help="Domain file."),
     problem: Path | None = typer.Argument(None, help="Problem file."),
+    strict: bool = typer.Option(False, "--strict", help="Warnings are errors (exit 2, at the same positions)."),
     out: Path | None = typer.Option(None, "-o", "--out", help="Write the JSON report here."),
     json_out: bool = JsonOpt,
     seed: int = SeedOpt,
 ) -> None:
-    """Parse and lint; prints file:line:col: error: message per problem found."""
+    """Parse and lint: one file:line:col: error|warning: message line per problem found.
+
+    Sloppy PDDL that VAL and Fast Downward accept (a missing requirement flag, a type under two
+    parents, a repeated name in a predicate declaration, no space before a ?variable) is a
+    warning (exit 0); --strict makes it an error.
+    """
     import json
 
     from domains.files import write_atomic
     from planner.load import diagnose
 
-    _, _, errors = diagnose(domain, problem)
-    report = {"ok": not errors, "errors": [_error_json(e) for e in errors]}
+    _output_file("--out", out)
+    _, _, found = diagnose(domain, problem, strict=strict)
+    errors = [e for e in found if e.severity == "error"]
+    warnings = [e for e in found if e.severity == "warning"]
+    report = {"ok": not errors, "errors": [_diagnostic_json(e) for e in errors],
+              "warnings": [_diagnostic_json(e) for e in warnings]}
     if out is not None:
         write_atomic(out, json.dumps(report, indent=2) + "\n")
     if json_out:
         emit_json(report)
-    for e in errors:
+    for e in found:
         stderr.print(str(e), markup=False)
     if errors:
         raise typer.Exit(EXIT_BAD_INPUT)
     if not json_out:
-        info(f"ok: {domain}" + (f" {problem}" if problem else ""))
+        tail = f" ({len(warnings)} warning{'s' if len(warnings) != 1 else ''})" if warnings else ""
+        info(f"ok: {domain}" + (f" {problem}" if problem else "") + tail)
 
 
 @guard
@@ -73,6 +111,7 @@ def fmt_cmd(
 
     if write and check_only:
         raise InputError("--write and --check exclude each other")
+    _output_file("--out", out)
     source = parse_file(file)
     _, errors = read_source(source)
     raise_errors(errors)  # only text that reads as PDDL is rewritten
@@ -89,9 +128,11 @@ def fmt_cmd(
     if write:
         if not canonical:
             write_atomic(file, text)
+            info(f"wrote {file}")
         return
     if out is not None:
         write_atomic(out, text)
+        info(f"wrote {out}")
     elif not json_out:
         typer.echo(text, nl=False)
 
@@ -105,24 +146,41 @@ def plan_cmd(
     out: Path | None = typer.Option(None, "-o", "--out", help="Write the plan (IPC format) here."),
     optimise: bool = typer.Option(True, "--optimise/--no-optimise",
                                   help="Try to satisfy violated preferences (greedy, within --timeout)."),
+    optimal: bool = typer.Option(False, "--optimal",
+                                 help="After the first plan, search an optimal one (A* with LM-cut) on the time left."),
+    anytime: bool = typer.Option(False, "--anytime",
+                                 help="Keep improving the plan until --timeout (Fast Downward's LAMA); the last one wins."),
     json_out: bool = JsonOpt,
     seed: int = SeedOpt,
 ) -> None:
-    """Solve; prints the plan, one (action arg ...) per line, then ; cost = N."""
+    """Solve; prints the plan, one (action arg ...) per line, then ; cost = N.
+
+    The first valid plan found is returned at once (--optimal and --anytime ask for better
+    ones). Problems with preferences then make violated preferences hard one at a time,
+    heaviest first, keeping every improvement (--no-optimise skips that).
+    """
     from domains.errors import InputError
     from domains.files import write_atomic
+    from planner.engines import get_engine
     from planner.load import load_task
     from planner.plans import format_plan
     from planner.solve import plan
+    from planner.status import Search
 
-    if timeout <= 0:
-        raise InputError(f"--timeout must be positive, got {timeout}")
+    if not math.isfinite(timeout) or timeout <= 0:
+        raise InputError(f"--timeout must be a positive number of seconds, got {timeout}")
+    if optimal and anytime:
+        raise InputError("--optimal and --anytime exclude each other")
+    _output_file("--out", out)
+    get_engine(planner)  # an unknown planner is bad usage, said before any work
+    mode = Search.OPTIMAL if optimal else Search.ANYTIME if anytime else Search.FIRST
     d, p = load_task(domain, problem)
     result = plan(d, p, planner=planner, timeout=timeout, optimise=optimise, domain_file=str(domain),
-                  problem_file=str(problem))
+                  problem_file=str(problem), mode=mode)
     text = format_plan(result.plan) if result.plan is not None else ""
     if out is not None and result.plan is not None:
         write_atomic(out, text)
+        info(f"wrote {out}")
     if json_out:
         emit_json(result.to_json())
     elif result.plan is not None:
@@ -131,7 +189,7 @@ def plan_cmd(
             info("violated preferences: " + ", ".join(result.validation.violated))
     else:
         stderr.print(f"{result.status}: no plan found by {planner} ({result.time_s:.1f} s)", markup=False)
-    raise typer.Exit(_STATUS_EXIT[result.status])
+    raise typer.Exit(result.status.exit_code)
 
 
 @guard
@@ -143,16 +201,24 @@ def validate_cmd(
     json_out: bool = JsonOpt,
     seed: int = SeedOpt,
 ) -> None:
-    """Check a plan: preconditions, goal, trajectory constraints, preference violations."""
+    """Check a plan: preconditions, goal, trajectory constraints, preference violations.
+
+    Exit 1 when a well-formed plan breaks a precondition, a constraint or the goal; exit 2 when
+    a step is no instance of a domain action (unknown action or object, wrong arity or type).
+    """
     import json
 
     from domains.files import write_atomic
     from planner.load import load_task
     from planner.plans import read_plan
-    from planner.validate import validate
+    from planner.reader import raise_errors
+    from planner.validate import describe_failure, malformed_steps, validate
 
+    _output_file("--out", out)
     d, p = load_task(domain, problem)
-    result = validate(d, p, read_plan(plan_file))
+    steps = read_plan(plan_file)
+    raise_errors(malformed_steps(d, p, steps, file=str(plan_file)))
+    result = validate(d, p, steps)
     if out is not None:
         write_atomic(out, json.dumps(result.to_json(), indent=2) + "\n")
     if json_out:
@@ -163,7 +229,7 @@ def validate_cmd(
         stdout.print(f"valid plan ({result.length} steps{metric}){violated}", markup=False)
     else:
         assert result.failure is not None
-        stdout.print(f"invalid plan: step {result.failure.step}: {result.failure.reason}", markup=False)
+        stdout.print(f"invalid plan: {describe_failure(result.failure, result.length)}", markup=False)
     raise typer.Exit(0 if result.valid else EXIT_NEGATIVE)
 
 
@@ -179,6 +245,7 @@ def planners_cmd(
     from domains.files import write_atomic
     from planner.engines import engine_names, get_engine
 
+    _output_file("--out", out)
     rows = []
     for name in engine_names():
         engine = get_engine(name)

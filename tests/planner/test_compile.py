@@ -6,18 +6,12 @@ from pathlib import Path
 
 import pytest
 
-from planner.compile import (
-    compile_constraints,
-    compile_disjunctions,
-    compile_negative_preconditions,
-    compile_static_joins,
-    original_action,
-    static_predicates,
-    strip_preferences,
-)
+from planner.compile import compile_constraints, strip_preferences
+from planner.joins import compile_static_joins, static_predicates
 from planner.load import load_task
 from planner.plans import Plan, PlanStep, parse_plan
 from planner.reader import load_text
+from planner.strips import compile_disjunctions, compile_negative_preconditions, original_action
 from planner.validate import validate
 
 TASK_D = """(define (domain seq)

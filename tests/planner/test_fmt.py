@@ -21,10 +21,10 @@ FIXTURES = sorted((Path(__file__).parent / "fixtures").rglob("*.pddl")) + sorted
 def test_format_round_trip_keeps_model_and_is_idempotent(path: Path) -> None:
     text = path.read_text()
     model, errors = load_text(text)
-    assert not errors
+    assert not [e for e in errors if e.severity == "error"]
     formatted = format_text(text)
     again, errors2 = load_text(formatted)
-    assert not errors2
+    assert not [e for e in errors2 if e.severity == "error"]
     assert again == model
     assert format_text(formatted) == formatted
 

@@ -7,16 +7,12 @@ from pathlib import Path
 import pytest
 
 from domains.errors import UnsupportedFeature
-from planner.compile import (
-    compile_constraints,
-    compile_disjunctions,
-    compile_negative_preconditions,
-    compile_static_joins,
-    strip_preferences,
-)
+from planner.compile import compile_constraints, strip_preferences
+from planner.joins import compile_static_joins
 from planner.load import load_task
 from planner.pddl_bridge import to_pddl_package, write_strips
 from planner.reader import load_text
+from planner.strips import compile_disjunctions, compile_negative_preconditions
 
 MINI = Path(__file__).parent / "fixtures" / "mini"
 

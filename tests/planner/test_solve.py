@@ -10,6 +10,7 @@ from domains.errors import InputError, UnsupportedFeature
 from planner.load import load_task
 from planner.reader import load_text
 from planner.solve import avoid_name_clashes, plan
+from planner.status import Search, Status
 
 MINI = Path(__file__).parent / "fixtures" / "mini"
 
@@ -124,18 +125,35 @@ def test_unknown_planner_lists_known_ones() -> None:
         plan(d, p, planner="fdd")
 
 
-def test_total_cost_metric_gets_the_cheapest_plan() -> None:
+def test_total_cost_metric_with_optimal_gets_the_cheapest_plan() -> None:
+    folder = Path(__file__).parent / "fixtures" / "costs"
+    d, p = load_task(folder / "domain.pddl", folder / "problem.pddl")
+    res = plan(d, p, planner="fast-downward", timeout=60, mode=Search.OPTIMAL)
+    assert res.status is Status.SOLVED and res.cost == 16  # via 'far' (2 + 3 + 1 + 10), not 10 + 1 + 10
+
+
+def test_first_plan_with_costs_returns_at_once() -> None:
+    """Without --optimal the first plan (LAMA's first iteration) comes back, long before the time-out."""
     folder = Path(__file__).parent / "fixtures" / "costs"
     d, p = load_task(folder / "domain.pddl", folder / "problem.pddl")
     res = plan(d, p, planner="fast-downward", timeout=60)
-    assert res.status == "solved" and res.cost == 16  # via 'far' (2 + 3 + 1 + 10), not 10 + 1 + 10
+    assert res.status is Status.SOLVED and res.time_s < 30 and res.cost is not None and res.cost >= 16
+
+
+def test_anytime_returns_a_valid_plan_no_worse_than_the_first() -> None:
+    folder = Path(__file__).parent / "fixtures" / "costs"
+    d, p = load_task(folder / "domain.pddl", folder / "problem.pddl")
+    first = plan(d, p, planner="fast-downward", timeout=60)
+    best = plan(d, p, planner="fast-downward", timeout=3, mode=Search.ANYTIME)
+    assert best.status is Status.SOLVED and best.validation is not None and best.validation.valid
+    assert first.cost is not None and best.cost is not None and best.cost <= first.cost
 
 
 def test_missing_engine_says_how_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
     from domains.errors import BackendMissing
-    from planner.engines import FastDownward
+    from planner import fast_downward
 
-    monkeypatch.setattr(FastDownward, "_driver", lambda self: None)
+    monkeypatch.setattr(fast_downward, "downward_dir", lambda: None)
     d, p = _task(CLASH_DOMAIN, CLASH_PROBLEM)
     with pytest.raises(BackendMissing, match="pip install up-fast-downward"):
         plan(d, p, planner="fast-downward")
@@ -143,4 +161,4 @@ def test_missing_engine_says_how_to_install(monkeypatch: pytest.MonkeyPatch) -> 
 
 def test_timeout_is_a_status() -> None:
     d, p = _task(CLASH_DOMAIN, CLASH_PROBLEM)
-    assert plan(d, p, planner="fast-downward", timeout=0.01).status == "timeout"
+    assert plan(d, p, planner="fast-downward", timeout=0.01).status is Status.TIMEOUT

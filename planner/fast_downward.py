@@ -1,0 +1,155 @@
+"""Fast Downward, bundled with up-fast-downward, run component by component.
+
+The translator (``python -m fast_downward.translate``) and the search binary are called
+directly, as FD's driver calls them, without the driver process in between (one Python
+start-up less per run). The search configurations are FD's own aliases, read from the
+driver's ``aliases`` module, so ``lama-first`` here is exactly ``fast-downward.py --alias
+lama-first``. Exit codes per fast-downward.org's exit-code table.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import signal
+import subprocess
+import sys
+import time
+from functools import lru_cache
+from pathlib import Path
+
+from domains.errors import BackendMissing, EngineError
+from planner.status import RawResult, Status, read_steps
+
+#: PAD's own configuration: lazy greedy best-first search, FF with preferred operators.
+PAD_SEARCH = ["--evaluator", "h=ff()", "--search", "lazy_greedy([h], preferred=[h])"]
+OPTIMAL_SEARCH = ["--search", "astar(lmcut())"]
+UNSOLVABLE = (10, 11, 12)  # translator or search proved (or gave up on) the task
+OUT_OF_TIME = (21, 23, 24)
+OUT_OF_MEMORY = (20, 22)
+PLAN_FOUND = (0, 1, 2, 3)
+
+
+def downward_dir() -> Path | None:
+    """The ``downward`` folder of up-fast-downward, located without importing the package."""
+    spec = importlib.util.find_spec("up_fast_downward")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    for folder in spec.submodule_search_locations:
+        path = Path(folder) / "downward"
+        if (path / "fast-downward.py").is_file():
+            return path
+    return None
+
+
+def _require() -> Path:
+    root = downward_dir()
+    if root is None:
+        raise BackendMissing("planner 'fast-downward' is not installed; install it with: pip install up-fast-downward")
+    return root
+
+
+def driver() -> Path:
+    """The ``fast-downward.py`` driver (what benchmarks call as the reference)."""
+    return _require() / "fast-downward.py"
+
+
+@lru_cache(maxsize=1)
+def _aliases() -> dict[str, list[str]]:
+    """FD's alias table, loaded from the driver's ``aliases`` module under a private package name."""
+    folder = _require() / "driver"
+    name = "pad_fast_downward_driver"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, folder / "__init__.py",
+                                                      submodule_search_locations=[str(folder)])
+        assert spec is not None and spec.loader is not None
+        package = importlib.util.module_from_spec(spec)
+        sys.modules[name] = package
+        spec.loader.exec_module(package)
+    module = importlib.import_module(f"{name}.aliases")
+    return dict(module.ALIASES)
+
+
+def alias(name: str, *, unit_cost: bool) -> list[str]:
+    """The search options of FD's alias ``name`` (its ``--if-unit-cost`` branch chosen here)."""
+    options = list(_aliases()[name])
+    if "--if-unit-cost" not in options:
+        return options
+    out: list[str] = []
+    keep = True
+    for opt in options:
+        if opt in ("--if-unit-cost", "--if-non-unit-cost", "--always"):
+            keep = opt == "--always" or (opt == "--if-unit-cost") == unit_cost
+            continue
+        if keep:
+            out.append(opt)
+    return out
+
+
+def _run(cmd: list[str], cwd: Path, timeout: float, *, stdin: Path | None = None,
+         env: dict[str, str] | None = None) -> tuple[int | None, str]:
+    """Run a command in its own session; (exit code, or None when killed at the time-out; output)."""
+    handle = stdin.open("rb") if stdin is not None else subprocess.DEVNULL
+    try:
+        proc = subprocess.Popen(cmd, cwd=cwd, stdin=handle, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                start_new_session=True, env=env)
+        try:
+            out, _ = proc.communicate(timeout=max(timeout, 0.01))
+            return proc.returncode, out.decode("utf-8", "replace")
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            out, _ = proc.communicate()
+            return None, (out or b"").decode("utf-8", "replace")
+    finally:
+        if stdin is not None:
+            handle.close()  # type: ignore[union-attr]
+
+
+def translate(folder: Path, timeout: float) -> tuple[Status | None, str]:
+    """``domain.pddl`` + ``problem.pddl`` in ``folder`` -> ``output.sas``; a status when it ends the run."""
+    root = _require()
+    env = dict(os.environ)
+    # the driver puts the translator's build folder first on the path; so do we
+    build = str(root / "builds" / "release" / "bin")
+    env["PYTHONPATH"] = build + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    cmd = [sys.executable, "-m", "fast_downward.translate", "domain.pddl", "problem.pddl", "--sas-file", "output.sas"]
+    code, log = _run(cmd, folder, timeout, env=env)
+    if code is None or code in OUT_OF_TIME:
+        return Status.TIMEOUT, log
+    if code == 0:
+        return None, log
+    if code in UNSOLVABLE:
+        return Status.UNSOLVABLE, log
+    if code in OUT_OF_MEMORY:
+        raise EngineError("fast-downward's translator ran out of memory")
+    last = [x for x in log.splitlines() if x.strip()][-2:]
+    raise EngineError(f"fast-downward's translator failed (exit {code}): {' | '.join(last)}")
+
+
+def search(folder: Path, options: list[str], timeout: float, *, anytime: bool = False) -> RawResult:
+    """Search ``output.sas`` in ``folder``; the plan of an anytime search is its last (best) one."""
+    binary = _require() / "builds" / "release" / "bin" / "downward"
+    for old in folder.glob("sas_plan*"):
+        old.unlink()
+    t0 = time.perf_counter()
+    code, log = _run([str(binary), *options, "--internal-plan-file", "sas_plan"], folder, timeout,
+                     stdin=folder / "output.sas")
+    elapsed = time.perf_counter() - t0
+    plans = sorted(folder.glob("sas_plan.*"), key=lambda p: int(p.suffix[1:]) if p.suffix[1:].isdigit() else -1)
+    plan = folder / "sas_plan" if (folder / "sas_plan").exists() else (plans[-1] if plans else None)
+    if anytime and plans:
+        # a plan cut short by the kill has no final '; cost' line: take the last complete one
+        complete = [p for p in plans if "; cost" in p.read_text(encoding="utf-8")]
+        plan = complete[-1] if complete else None
+    if plan is not None and (code is None or code in PLAN_FOUND or code in OUT_OF_TIME or anytime):
+        text = plan.read_text(encoding="utf-8")
+        if "; cost" in text:
+            return RawResult(Status.SOLVED, read_steps(text), elapsed, log)
+    if code is None or code in OUT_OF_TIME:
+        return RawResult(Status.TIMEOUT, (), elapsed, log)
+    if code in UNSOLVABLE:
+        return RawResult(Status.UNSOLVABLE, (), elapsed, log)
+    if code in OUT_OF_MEMORY:
+        raise EngineError("fast-downward ran out of memory")
+    last = [x for x in log.splitlines() if x.strip()][-2:]
+    raise EngineError(f"fast-downward's search failed (exit {code}): {' | '.join(last)}")
