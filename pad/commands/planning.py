@@ -6,7 +6,6 @@ Every heavy import happens inside the command that needs it: `pad check`, `pad f
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import typer
@@ -16,42 +15,20 @@ from pad.commands._common import (
     EXIT_NEGATIVE,
     JsonOpt,
     SeedOpt,
+    check_number,
+    check_output_file,
     emit_json,
     guard,
     info,
     stderr,
     stdout,
+    wrote,
 )
 
 
 def _diagnostic_json(e: object) -> dict[str, object]:
     return {"file": getattr(e, "file", None), "line": getattr(e, "line", None), "col": getattr(e, "column", None),
             "message": getattr(e, "detail", str(e)), "severity": getattr(e, "severity", "error")}
-
-
-def _output_file(option: str, path: Path | None) -> None:
-    """``path`` can be written as a file (checked before any work): not a folder, in a folder that takes files.
-
-    Tried for real with a temporary file, since permission bits do not tell (root, /proc).
-    """
-    import os
-    import tempfile
-
-    from domains.errors import InputError
-
-    if path is None:
-        return
-    if path.is_dir():
-        raise InputError(f"{option}: {path} is a folder; give a file name")
-    folder = path.absolute().parent
-    if not folder.is_dir():
-        raise InputError(f"{option}: {path}: folder {folder} does not exist")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=".pad-check-", dir=folder)
-    except OSError as err:
-        raise InputError(f"{option}: {path}: cannot write in {folder} ({err.strerror or err})") from None
-    os.close(fd)
-    os.unlink(tmp)
 
 
 @guard
@@ -74,7 +51,7 @@ def check_cmd(
     from domains.files import write_atomic
     from planner.load import diagnose
 
-    _output_file("--out", out)
+    check_output_file("--out", out)
     _, _, found = diagnose(domain, problem, strict=strict)
     errors = [e for e in found if e.severity == "error"]
     warnings = [e for e in found if e.severity == "warning"]
@@ -82,6 +59,7 @@ def check_cmd(
               "warnings": [_diagnostic_json(e) for e in warnings]}
     if out is not None:
         write_atomic(out, json.dumps(report, indent=2) + "\n")
+        wrote("report", out)
     if json_out:
         emit_json(report)
     for e in found:
@@ -111,7 +89,7 @@ def fmt_cmd(
 
     if write and check_only:
         raise InputError("--write and --check exclude each other")
-    _output_file("--out", out)
+    check_output_file("--out", out)
     source = parse_file(file)
     _, errors = read_source(source)
     raise_errors(errors)  # only text that reads as PDDL is rewritten
@@ -128,11 +106,11 @@ def fmt_cmd(
     if write:
         if not canonical:
             write_atomic(file, text)
-            info(f"wrote {file}")
+            wrote("formatted", file)
         return
     if out is not None:
         write_atomic(out, text)
-        info(f"wrote {out}")
+        wrote("formatted", out)
     elif not json_out:
         typer.echo(text, nl=False)
 
@@ -167,11 +145,10 @@ def plan_cmd(
     from planner.solve import plan
     from planner.status import Search
 
-    if not math.isfinite(timeout) or timeout <= 0:
-        raise InputError(f"--timeout must be a positive number of seconds, got {timeout}")
+    check_number("--timeout", timeout, positive=True)
     if optimal and anytime:
         raise InputError("--optimal and --anytime exclude each other")
-    _output_file("--out", out)
+    check_output_file("--out", out)
     get_engine(planner)  # an unknown planner is bad usage, said before any work
     mode = Search.OPTIMAL if optimal else Search.ANYTIME if anytime else Search.FIRST
     d, p = load_task(domain, problem)
@@ -180,7 +157,7 @@ def plan_cmd(
     text = format_plan(result.plan) if result.plan is not None else ""
     if out is not None and result.plan is not None:
         write_atomic(out, text)
-        info(f"wrote {out}")
+        wrote("plan", out)
     if json_out:
         emit_json(result.to_json())
     elif result.plan is not None:
@@ -214,13 +191,14 @@ def validate_cmd(
     from planner.reader import raise_errors
     from planner.validate import describe_failure, malformed_steps, validate
 
-    _output_file("--out", out)
+    check_output_file("--out", out)
     d, p = load_task(domain, problem)
     steps = read_plan(plan_file)
     raise_errors(malformed_steps(d, p, steps, file=str(plan_file)))
     result = validate(d, p, steps)
     if out is not None:
         write_atomic(out, json.dumps(result.to_json(), indent=2) + "\n")
+        wrote("report", out)
     if json_out:
         emit_json(result.to_json())
     elif result.valid:
@@ -245,7 +223,7 @@ def planners_cmd(
     from domains.files import write_atomic
     from planner.engines import engine_names, get_engine
 
-    _output_file("--out", out)
+    check_output_file("--out", out)
     rows = []
     for name in engine_names():
         engine = get_engine(name)
@@ -253,6 +231,7 @@ def planners_cmd(
                      "install": engine.install_hint})
     if out is not None:
         write_atomic(out, json.dumps(rows, indent=2) + "\n")
+        wrote("engine list", out)
     if json_out:
         emit_json(rows)
         return
