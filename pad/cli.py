@@ -19,6 +19,7 @@ from pad.commands import (
     actions,
     bags,
     demo,
+    editing,
     execution,
     learning,
     perception,
@@ -94,7 +95,7 @@ def _root(
     _common.root.seed = seed
 
 
-for _module in (planning, scanning, perception, actions, learning, reach, execution, pipeline, demo, bags):
+for _module in (planning, editing, scanning, perception, actions, learning, reach, execution, pipeline, demo, bags):
     _module.register(app)
 
 
