@@ -111,13 +111,13 @@ def _readme_bag_lines() -> list[str]:
 
 
 def test_readme_bag_commands_run_on_a_small_demonstration(small_demo, tmp_path, monkeypatch) -> None:
-    """The README's lines, run in order beside a `demo-folder` (here the small one)."""
+    """The README's lines, run in order on the tour's `$OUT/demo` (here the small one)."""
     lines = _readme_bag_lines()
     assert len(lines) >= 3 and any("--list" in ln for ln in lines)
-    (tmp_path / "demo-folder").symlink_to(small_demo)
+    (tmp_path / "demo").symlink_to(small_demo)
     monkeypatch.chdir(tmp_path)
     for line in lines:
-        r = _run(shlex.split(line)[1:])
+        r = _run(shlex.split(line.replace("$OUT/", f"{tmp_path}/"))[1:])
         assert r.exit_code == 0, (line, r.output)
 
 
