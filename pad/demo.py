@@ -529,7 +529,7 @@ def _run_stages(
                               error="out of memory", exit_code=3)
         run.records.append(rec)
         run.data["host"]["load_now"] = _load()
-        if rec.status != "ok":
+        if rec.status == "failed":  # a warning is reported, the run goes on
             run.stopped = rec
         report.write_report(run)
         if on_end is not None:

@@ -481,6 +481,11 @@ def end_live(console: Console) -> None:
         console.line()
 
 
+def said_where(path: str | os.PathLike[str]) -> None:
+    """Note that the command named ``path`` in its own output (the guard then does not repeat it)."""
+    _announced.append(f"wrote {os.fspath(path)}")
+
+
 def wrote(what: str, path: str | os.PathLike[str]) -> None:
     """Say where a command wrote (unless -q): ``wrote PATH (what)``."""
     info(f"wrote {os.fspath(path)}" + (f" ({what})" if what else ""))

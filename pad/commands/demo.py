@@ -18,7 +18,9 @@ from pad.commands._common import (
     check_output_dir,
     emit_json,
     end_live,
+    error_lines,
     guard,
+    said_where,
     stderr,
     stdout,
     verbosity,
@@ -91,8 +93,10 @@ def demo_cmd(
     elif verbosity.level >= 0:
         total = sum(r.seconds for r in run.records)
         stdout.print(f"report: {out / 'index.html'} ({total:.1f} s)", markup=False)
-    if run.stopped is not None:
-        stderr.print(f"error: stopped at stage {run.stopped.name}: {run.stopped.error}", markup=False)
+        said_where(out)
+    if run.stopped is not None:  # the one error line (the JSON summary above already says where)
+        for line in error_lines(f"stopped at stage {run.stopped.name}: {run.stopped.error}"):
+            stderr.print(line, markup=False)
         raise typer.Exit(code)
 
 

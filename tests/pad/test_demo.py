@@ -261,3 +261,22 @@ def test_report_explains_an_execution_refused_before_it_started() -> None:
     md = report.to_markdown(report.blocks(run))
     assert "success: **no**; nothing was simulated" in md
     assert "Failure at reachability check: unreachable: goal out of reach" in md
+
+
+def test_a_stage_that_differs_from_the_truth_warns_and_the_run_goes_on(tmp_path: Path) -> None:
+    def spotted(run: demo.Run) -> str:
+        run.objects["truth"] = {"segments": [{"start": 0, "end": 10, "action": "aligning", "t_start": 0.0,
+                                              "t_end": 0.5}]}
+        run.data["actions"] = {"segments": [{"start": 0, "end": 10, "action": "inserting", "posterior": 0.5,
+                                             "t_start_s": 0.0, "t_end_s": 0.5}], "evidence": "test"}
+        return "1 action: inserting"
+
+    run = demo.run_demo(demo.DemoConfig(out=tmp_path / "r"),
+                        stages=[("actions", "Actions", spotted), ("next", "Next", _ok("next"))])
+    assert run.stopped is None and demo.exit_code(run) == 0
+    assert [r.status for r in run.records] == ["warning", "ok"]
+    assert run.records[0].warnings == ("action 1 spotted as inserting (posterior 0.50), demonstrated aligning",)
+    md = (tmp_path / "r" / "index.md").read_text(encoding="utf-8")
+    assert "| Actions | warning |" in md and "**differs from the truth**" in md
+    assert "| 1 | 0-10 | 0.0-0.5 | inserting | 0.500 | aligning (**differs**) | N/A |" in md
+    assert demo.summary_json(run)["status"] == "warning"
