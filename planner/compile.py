@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, fields, is_dataclass, replace
 from typing import Any
 
 from planner.model import (
+    Action,
     And,
     AndEffect,
     Atom,
@@ -310,6 +311,10 @@ def engine_requirements(domain: Domain, problem: Problem) -> tuple[Domain, Probl
     Downward's refuse flags they do not plan for, like ``:fluents`` or ``:preferences``)."""
     used = features(domain, problem) - {":either", ":constraints", ":preferences"}
     base = [":strips"] + ([":typing"] if domain.types or _typed(domain, problem) else [])
+    if ":action-costs" in used and not any(isinstance(f, NumericFact) and f.fluent.name == "total-cost"
+                                           for f in problem.init):
+        # total-cost starts at 0 (Fast Downward and VAL assume it; unified-planning's reader needs it said)
+        problem = replace(problem, init=problem.init + (NumericFact(FExp("total-cost"), 0.0),))
     order = {r: i for i, r in enumerate(REQUIREMENT_ORDER)}
     reqs = tuple(base + sorted(used - set(base), key=lambda r: order.get(r, len(order))))
     return replace(domain, requirements=reqs), replace(problem, requirements=())
@@ -424,6 +429,60 @@ def integer_costs(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
     init = tuple(replace(f, value=float(round(f.value * scale))) if isinstance(f, NumericFact)
                  and f.fluent.name in static else f for f in problem.init)
     return replace(domain, actions=actions), replace(problem, init=init)
+
+
+MAX_COST_VALUES = 64
+
+
+def constant_costs(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
+    """Actions whose cost is a static function split into one copy per cost value.
+
+    ``(increase (total-cost) (f ?x))`` with ``f`` given in ``:init`` only becomes, for each
+    value v of f, an action ``NAME--padcK`` with the static precondition ``(pad-cost-f-K ?x)``
+    (the tuples where f is v) and the constant cost v. For engines that take action costs but
+    not functions (unified-planning writes such tasks with ``:numeric-fluents``, which Fast
+    Downward refuses); plans map back by name (``strips.original_action``).
+    """
+    changed = {e.fluent.name for a in domain.actions for e in _increases(a.effect)}
+    values: dict[str, dict[float, list[tuple[str, ...]]]] = {}
+    for f in problem.init:
+        if isinstance(f, NumericFact) and f.fluent.name not in changed:
+            values.setdefault(f.fluent.name, {}).setdefault(f.value, []).append(f.fluent.args)
+    funcs = {f.name: f for f in domain.functions}
+    actions: list[Action] = []
+    preds: list[Predicate] = []
+    init: list[Atom] = []
+    made: set[str] = set()
+    for a in domain.actions:
+        costs = [e for e in _increases(a.effect) if e.fluent.name == "total-cost"]
+        top = a.effect.args if isinstance(a.effect, AndEffect) else (a.effect,)
+        cost = costs[0] if len(costs) == 1 and costs[0] in top else None
+        if cost is None or not isinstance(cost.value, FExp) or cost.value.name not in values or \
+                len(values[cost.value.name]) > MAX_COST_VALUES:
+            actions.append(a)
+            continue
+        fexp = cost.value
+        for k, (v, tuples) in enumerate(sorted(values[fexp.name].items())):
+            name = f"pad-cost-{fexp.name}-{k}"
+            if name not in made:
+                made.add(name)
+                preds.append(Predicate(name, funcs[fexp.name].params))
+                init += [Atom(name, args) for args in tuples]
+            rest = [e for e in top if e is not cost] + [replace(cost, value=Num(v))]
+            pre = conjoin([x for x in (a.precondition, Atom(name, fexp.args)) if x is not None])
+            actions.append(replace(a, name=f"{a.name}--padc{k}", precondition=pre, effect=flatten_effects(rest)))
+    if not made:
+        return domain, problem
+    # the split functions are no longer read: drop them (their values are the new static facts)
+    read = {x for a in actions for e in _increases(a.effect) for x in _functions(e.value)} | {"total-cost"}
+    _compared_all = set()
+    for a in actions:
+        _compared(a.precondition, _compared_all)
+    read |= _compared_all
+    functions = tuple(f for f in domain.functions if f.name in read)
+    kept = tuple(f for f in problem.init if not isinstance(f, NumericFact) or f.fluent.name in read)
+    return (replace(domain, actions=tuple(actions), predicates=domain.predicates + tuple(preds), functions=functions),
+            replace(problem, init=kept + tuple(init)))
 
 
 def _rename_function(obj: Any, m: dict[str, str]) -> Any:

@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from functools import lru_cache
 from pathlib import Path
@@ -108,12 +109,15 @@ def _run(cmd: list[str], cwd: Path, timeout: float, *, stdin: Path | None = None
 def translate(folder: Path, timeout: float) -> tuple[Status | None, str]:
     """``domain.pddl`` + ``problem.pddl`` in ``folder`` -> ``output.sas``; a status when it ends the run."""
     root = _require()
-    env = dict(os.environ)
-    # the driver puts the translator's build folder first on the path; so do we
     build = str(root / "builds" / "release" / "bin")
-    env["PYTHONPATH"] = build + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    cmd = [sys.executable, "-m", "fast_downward.translate", "domain.pddl", "problem.pddl", "--sas-file", "output.sas"]
-    code, log = _run(cmd, folder, timeout, env=env)
+    if threading.active_count() == 1:
+        code, log = _translate_forked(folder, timeout, build)
+    else:  # forking a threaded process is unsafe: a fresh interpreter instead
+        env = dict(os.environ)
+        # the driver puts the translator's build folder first on the path; so do we
+        env["PYTHONPATH"] = build + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        cmd = [sys.executable, "-m", "fast_downward.translate", *_TRANSLATE_ARGS]
+        code, log = _run(cmd, folder, timeout, env=env)
     if code is None or code in OUT_OF_TIME:
         return Status.TIMEOUT, log
     if code == 0:
@@ -124,6 +128,55 @@ def translate(folder: Path, timeout: float) -> tuple[Status | None, str]:
         raise EngineError("fast-downward's translator ran out of memory")
     last = [x for x in log.splitlines() if x.strip()][-2:]
     raise EngineError(f"fast-downward's translator failed (exit {code}): {' | '.join(last)}")
+
+
+_TRANSLATE_ARGS = ["domain.pddl", "problem.pddl", "--sas-file", "output.sas"]
+
+
+def _translate_forked(folder: Path, timeout: float, build: str) -> tuple[int | None, str]:
+    """The translator in a forked copy of this process: no interpreter start-up (a tenth of a
+    second, a third of a small task's translation), the same code FD's driver runs."""
+    log_path = folder / "translate.log"
+    pid = os.fork()
+    if pid == 0:  # the child: run FD's translator module as its __main__, exit with its code
+        code = 1
+        try:
+            os.setsid()
+            os.chdir(folder)
+            fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+            os.dup2(fd, 1)
+            os.dup2(fd, 2)
+            sys.stdout = sys.stderr = open(fd, "w", buffering=1, closefd=False)  # noqa: SIM115
+            sys.path.insert(0, build)
+            sys.argv = ["translate", *_TRANSLATE_ARGS]
+            import runpy
+
+            runpy.run_module("fast_downward.translate", run_name="__main__", alter_sys=True)
+            code = 0
+        except SystemExit as stop:
+            code = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
+        except BaseException:  # noqa: BLE001 - reported in the log, the exit code says it failed
+            import traceback
+
+            traceback.print_exc()
+            code = 30
+        finally:
+            sys.stdout.flush()
+            os._exit(code)
+    deadline = time.monotonic() + timeout
+    code: int | None = None
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            code = os.waitstatus_to_exitcode(status)
+            break
+        if time.monotonic() > deadline:
+            os.killpg(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            break
+        time.sleep(0.005)
+    log = log_path.read_text(encoding="utf-8", errors="replace") if log_path.exists() else ""
+    return code, log
 
 
 def search(folder: Path, options: list[str], timeout: float, *, anytime: bool = False) -> RawResult:

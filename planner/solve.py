@@ -12,6 +12,7 @@ from planner.check import check
 from planner.compile import (
     compile_constraints,
     compile_cost_fluents,
+    constant_costs,
     engine_requirements,
     features,
     integer_costs,
@@ -125,6 +126,7 @@ def _solve(domain: Domain, problem: Problem, task_d: Domain, task_p: Problem, en
         d, p = engine_requirements(d, p)
         back: dict[str, str] = {}
         if planner.startswith("up:"):
+            d, p = constant_costs(d, p)
             d, p, back = avoid_name_clashes(d, p)
         if ":disjunctive-preconditions" in engine.features:
             texts = write_domain(d), write_problem(p)
