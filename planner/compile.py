@@ -455,7 +455,8 @@ def constant_costs(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
     made: set[str] = set()
     for a in domain.actions:
         costs = [e for e in _increases(a.effect) if e.fluent.name == "total-cost"]
-        top = a.effect.args if isinstance(a.effect, AndEffect) else (a.effect,)
+        top: tuple[Effect, ...] = a.effect.args if isinstance(a.effect, AndEffect) else (
+            (a.effect,) if a.effect is not None else ())
         cost = costs[0] if len(costs) == 1 and costs[0] in top else None
         if cost is None or not isinstance(cost.value, FExp) or cost.value.name not in values or \
                 len(values[cost.value.name]) > MAX_COST_VALUES:
@@ -475,10 +476,8 @@ def constant_costs(domain: Domain, problem: Problem) -> tuple[Domain, Problem]:
         return domain, problem
     # the split functions are no longer read: drop them (their values are the new static facts)
     read = {x for a in actions for e in _increases(a.effect) for x in _functions(e.value)} | {"total-cost"}
-    _compared_all = set()
     for a in actions:
-        _compared(a.precondition, _compared_all)
-    read |= _compared_all
+        _compared(a.precondition, read)
     functions = tuple(f for f in domain.functions if f.name in read)
     kept = tuple(f for f in problem.init if not isinstance(f, NumericFact) or f.fluent.name in read)
     return (replace(domain, actions=tuple(actions), predicates=domain.predicates + tuple(preds), functions=functions),

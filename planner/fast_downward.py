@@ -139,7 +139,7 @@ def _translate_forked(folder: Path, timeout: float, build: str) -> tuple[int | N
     log_path = folder / "translate.log"
     pid = os.fork()
     if pid == 0:  # the child: run FD's translator module as its __main__, exit with its code
-        code = 1
+        exit_code = 1
         try:
             os.setsid()
             os.chdir(folder)
@@ -152,17 +152,17 @@ def _translate_forked(folder: Path, timeout: float, build: str) -> tuple[int | N
             import runpy
 
             runpy.run_module("fast_downward.translate", run_name="__main__", alter_sys=True)
-            code = 0
+            exit_code = 0
         except SystemExit as stop:
-            code = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
+            exit_code = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
         except BaseException:  # noqa: BLE001 - reported in the log, the exit code says it failed
             import traceback
 
             traceback.print_exc()
-            code = 30
+            exit_code = 30
         finally:
             sys.stdout.flush()
-            os._exit(code)
+            os._exit(exit_code)
     deadline = time.monotonic() + timeout
     code: int | None = None
     while True:
