@@ -103,7 +103,8 @@ def improve(domain: Domain, problem: Problem, base: PlanResult, solve: Solver, d
     task_d, task_p = domain, problem
     tried: set[str] = set()
     while best.validation is not None:
-        left = deadline - time.perf_counter()
+        # a tenth of what is left (and a third of a second) for compiling and validating around the engine
+        left = (deadline - time.perf_counter()) * 0.9 - 0.3
         todo = sorted((n for n in best.validation.violated if n not in tried),
                       key=lambda n: (-abs(weights.get(n, 1.0)), n))
         if not todo or left < 1.0:

@@ -84,8 +84,10 @@ def plan(domain: Domain, problem: Problem, *, planner: str = "fast-downward", ti
     if optimise and result.status is Status.SOLVED and result.validation and result.validation.violated:
         from planner.preferences import improve
 
-        result = improve(domain, problem, result, lambda d, p, left: _solve(domain, problem, d, p, engine, planner,
-                                                                             left, t0, mode), t0 + timeout)
+        def again(d: Domain, p: Problem, left: float) -> PlanResult:
+            return _solve(domain, problem, d, p, engine, planner, left, time.perf_counter(), mode)
+
+        result = improve(domain, problem, result, again, t0 + timeout)
     return dataclasses.replace(result, time_s=time.perf_counter() - t0)
 
 
@@ -102,8 +104,8 @@ def _solve(domain: Domain, problem: Problem, task_d: Domain, task_p: Problem, en
     compiled = compile_constraints(hard_d, hard_p)
     if compiled.impossible:
         return PlanResult(Status.UNSOLVABLE, planner, None, time.perf_counter() - t0, None, "monitor")
-    left = timeout - (time.perf_counter() - t0)
     if compiled.general:
+        left = timeout - (time.perf_counter() - t0)
         raw, how = _solve_with_up_tcr(hard_d, hard_p, planner, left), "unified-planning TrajectoryConstraintsRemover"
         arity: dict[str, int] = {}
     else:
@@ -132,6 +134,7 @@ def _solve(domain: Domain, problem: Problem, task_d: Domain, task_p: Problem, en
             texts = write_domain(d), write_problem(p)
         else:  # STRIPS engines get the task as the `pddl` package models and writes it
             texts = write_strips(d, p)
+        left = timeout - (time.perf_counter() - t0)
         raw = engine.solve(*texts, left, costs=uses_total_cost(p.metric), mode=mode, constrained=constrained)
         raw = dataclasses.replace(raw, steps=tuple((n, tuple(back.get(a, a) for a in args)) for n, args in raw.steps))
         arity, how = compiled.arity, ("monitor" if compiled.monitored else "direct")
