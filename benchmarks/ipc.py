@@ -285,10 +285,10 @@ def main(argv: list[str] | None = None) -> int:
             progress.update(job, description=f"{variant}/{problem.name}")
             rows.append(run_task(variant, problem, args.timeout, Path(tmp), fd_driver))
             progress.advance(job)
+            if args.json is not None:  # after every task: a long run interrupted keeps what it measured
+                doc = {"timeout": args.timeout, "rows": [asdict(r) for r in rows], "totals": totals(rows)}
+                args.json.write_text(json.dumps(doc, indent=1) + "\n")
     print_table(rows)
-    if args.json is not None:
-        doc = {"timeout": args.timeout, "rows": [asdict(r) for r in rows], "totals": totals(rows)}
-        args.json.write_text(json.dumps(doc, indent=1) + "\n")
     return 0
 
 
