@@ -12,7 +12,7 @@ is then one pass over the ground rules with a counter of unmet conditions per ru
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -217,6 +217,13 @@ def _ground(spec: tuple[str, tuple[tuple[str, bool], ...]], b: Mapping[str, str]
     return (spec[0], *[b[x] if var else x for x, var in spec[1]])
 
 
+def _grounder(pred: str, args: tuple[str, ...]) -> Callable[[Mapping[str, str]], GroundAtom]:
+    """A function binding -> ground atom, compiled once per literal (rules are ground by the
+    ten thousand: one call instead of a loop over the arguments each time)."""
+    parts = ", ".join([repr(pred)] + [f"b[{a!r}]" if a.startswith("?") else repr(a) for a in args])
+    return eval(f"lambda b: ({parts},)")  # noqa: S307 - built from names the reader checked
+
+
 def _bindings(rule: _Rule, world: World, facts: Mapping[str, list[GroundAtom]], static: set[str]
               ) -> Iterator[dict[str, str]]:
     """Bindings of the rule's variables meeting its static literals and (in)equalities."""
@@ -300,13 +307,23 @@ class Deriver:
         self.atoms: list[GroundAtom] = [("pad-true",), ("pad-false",)]
         layers: list[list[tuple[int, list[int], list[int]]]] = [[] for _ in range(max(level.values(), default=0) + 1)]
         total = 0
+        ids, atoms = self.ids, self.atoms
         for r in splitter.rules:
-            pos_specs = [_spec(a) for a in r.pos if a.pred not in static]
-            neg_specs = [_spec(a) for a in r.neg if a.pred not in static]
+            pos_g = [_grounder(a.pred, a.args) for a in r.pos if a.pred not in static]
+            neg_g = [_grounder(a.pred, a.args) for a in r.neg if a.pred not in static]
+            head_g = _grounder(r.head, r.args)
+            layer = layers[level[r.head]]
             for b in _bindings(r, world, facts, static):
-                pos = [self._id(_ground(s, b)) for s in pos_specs]
-                neg = [self._id(_ground(s, b)) for s in neg_specs]
-                layers[level[r.head]].append((self._id((r.head, *(b[v] for v in r.args))), pos, neg))
+                row: list[list[int]] = [[], []]
+                for out, makers in ((row[0], pos_g), (row[1], neg_g)):
+                    for make in makers:
+                        g = make(b)
+                        i = ids.get(g)
+                        if i is None:
+                            i = ids[g] = len(atoms)
+                            atoms.append(g)
+                        out.append(i)
+                layer.append((self._id(head_g(b)), row[0], row[1]))
                 total += 1
                 if total > MAX_GROUND_RULES:
                     raise UnsupportedFeature(f"the derived predicates have more than {MAX_GROUND_RULES} ground rules")
