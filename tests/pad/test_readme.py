@@ -42,24 +42,31 @@ def _script(block: str, keep: set[str] | None) -> str:
     return "set -euo pipefail\n" + "\n".join(lines) + "\n"
 
 
-def _git_status() -> str | None:
+CACHES = ("__pycache__", ".mypy_cache", ".ruff_cache", ".pytest_cache", ".venv")
+
+
+def _new_files() -> set[str] | None:
+    """Untracked and ignored paths of the checkout (caches aside): what a run could have added."""
     if shutil.which("git") is None or not (REPO / ".git").exists():
         return None
-    proc = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=REPO,
+    proc = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all", "--ignored"], cwd=REPO,
                           capture_output=True, text=True)
-    return proc.stdout if proc.returncode == 0 else None
+    if proc.returncode != 0:
+        return None
+    return {line[3:] for line in proc.stdout.splitlines()
+            if line[:2] in ("??", "!!") and not any(c in line for c in CACHES)}
 
 
 def _run_tour(tmp_path: Path, keep: set[str] | None) -> None:
-    before = _git_status()
+    before = _new_files()
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"), PYTHONPATH=str(REPO),
                TMPDIR=str(tmp_path))  # the tour's `mktemp -d` lands in pytest's folder
     for block in _blocks():
         proc = subprocess.run(["bash", "-c", _script(block, keep)], cwd=REPO, capture_output=True, text=True,
                               env=env, timeout=3600)
         assert proc.returncode == 0, f"{block}\n{proc.stderr[-3000:]}"
-    after = _git_status()
-    assert before == after, f"the tour changed the checkout:\n{after}"
+    after = _new_files()
+    assert before == after, f"the tour wrote into the checkout: {sorted((after or set()) - (before or set()))}"
 
 
 def test_readme_is_short_and_has_no_history() -> None:
