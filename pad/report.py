@@ -82,7 +82,7 @@ def blocks(run: Run) -> list[Block]:
     for r in run.records:
         result = r.summary or r.error
         if r.warnings:
-            result += "; **differs from the truth**: " + "; ".join(r.warnings)
+            result += "; **warning**: " + "; ".join(r.warnings)
         rows.append((r.title, r.status, f"{r.seconds:.1f}", f"{r.cpu_seconds:.1f}", result))
     rows.append(("total", "", f"{sum(r.seconds for r in run.records):.1f}",
                  f"{sum(r.cpu_seconds for r in run.records):.1f}", ""))

@@ -79,7 +79,7 @@ def demo_cmd(
             mark = _MARKS.get(rec.status, rec.status)
             result = rec.summary or rec.error
             if rec.warnings:
-                result += "; differs from the truth: " + "; ".join(rec.warnings)
+                result += "; warning: " + "; ".join(rec.warnings)
             rows[-1] = (rec.title, mark, f"{rec.seconds:.1f} s", result)
             if show:
                 live.update(_table(rows))

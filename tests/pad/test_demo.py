@@ -277,6 +277,6 @@ def test_a_stage_that_differs_from_the_truth_warns_and_the_run_goes_on(tmp_path:
     assert [r.status for r in run.records] == ["warning", "ok"]
     assert run.records[0].warnings == ("action 1 spotted as inserting (posterior 0.50), demonstrated aligning",)
     md = (tmp_path / "r" / "index.md").read_text(encoding="utf-8")
-    assert "| Actions | warning |" in md and "**differs from the truth**" in md
+    assert "| Actions | warning |" in md and "**warning**: action 1 spotted" in md
     assert "| 1 | 0-10 | 0.0-0.5 | inserting | 0.500 | aligning (**differs**) | N/A |" in md
     assert demo.summary_json(run)["status"] == "warning"
