@@ -1,0 +1,530 @@
+"""An edited PDDL document read incrementally, with the diagnostics of `pad check`.
+
+A document is split at the items of its ``(define ...)`` list (the header, each section):
+an edit re-scans only the items it touches, and each item's text is parsed and read once
+(planner.sexpr, planner.reader) and cached by its text, so a keystroke in a 20 000-line
+domain costs what its section costs. Every item is parsed on its own at a *virtual* line
+number of its own, which never changes while the item's text does not; a span table maps
+virtual lines to the document's lines, so positions from the parser, the reader and the
+checker (planner.check) are translated only when they are reported.
+
+The result equals reading the whole text: the reader reads one section at a time anyway
+(sections are independent), so the sections are read inside a synthetic ``(define ...)``
+with the real header and the partial models merged field by field; whatever does not fit
+this shape (an unbalanced text, several top-level forms, text outside the definition) is
+read whole by ``planner.reader.load_text``. tests/editing/test_lsp_document.py checks the
+equivalence on the corpus and on random edits.
+"""
+
+from __future__ import annotations
+
+import bisect
+import dataclasses
+import re
+from dataclasses import dataclass, field
+
+from domains.errors import PDDLError
+from planner.model import Domain, Problem
+from planner.reader import read_source
+from planner.sexpr import Comment, Node, SList, Source, Sym, parse_text
+
+_PAREN = re.compile(r";[^\n]*|[()]")
+_SYMBOL = re.compile(r"[^\s();]+")
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    """A located message (1-based lines and columns in code points; the end is exclusive)."""
+
+    line: int
+    col: int
+    end_line: int
+    end_col: int
+    severity: str  # "error" | "warning"
+    message: str
+    file: str
+
+
+@dataclass
+class Entry:
+    """One parsed item of the define list, at its own virtual lines (shared by equal texts)."""
+
+    text: str
+    base: int
+    nlines: int
+    node: Node | None
+    comments: tuple[Comment, ...]
+    warnings: tuple[PDDLError, ...]
+    error: PDDLError | None
+    read: dict[str, tuple[Domain | Problem | None, list[PDDLError]]] = field(default_factory=dict)
+    extents: dict[tuple[int, int], tuple[int, int]] | None = None
+    symbols: object = None  # planner.lsp.symbols' occurrences, built on first use
+
+
+@dataclass
+class Chunk:
+    """An item of the define list in the current text: offsets, first line and column, entry."""
+
+    start: int
+    end: int
+    line: int
+    col: int
+    text: str
+    entry: Entry | None = None
+
+
+@dataclass
+class Analysis:
+    """One version of a document: its model, reader diagnostics and position map."""
+
+    file: str
+    text: str
+    kind: str | None  # "domain" | "problem" | None (unreadable header)
+    name: str | None
+    model: Domain | Problem | None
+    diagnostics: list[PDDLError]  # reader errors and warnings, at virtual positions
+    chunks: list[Chunk]
+    open_at: int = -1  # offset of the define's '(' (-1: read whole)
+    close_at: int = -1  # offset of its ')'
+    frame: Entry | None = None  # the virtual place of the define list itself
+    whole: Source | None = None  # the parsed text when it was read whole
+    _bases: list[int] = field(default_factory=list, repr=False)
+    _spans: list[tuple[Entry, Chunk | None, int, int]] = field(default_factory=list, repr=False)
+
+    # ---------------------------------------------------------------- positions
+    def index(self) -> None:
+        """Build the virtual-line lookup table."""
+        rows: list[tuple[Entry, Chunk | None, int, int]] = []
+        if self.frame is not None:
+            line, col = line_col(self.text, self.open_at)
+            rows.append((self.frame, None, line, col))
+        rows += [(c.entry, c, c.line, c.col) for c in self.chunks if c.entry is not None]
+        rows.sort(key=lambda r: r[0].base)
+        self._spans = rows
+        self._bases = [r[0].base for r in rows]
+
+    def real(self, line: int, col: int) -> tuple[int, int]:
+        """Document position of a virtual position (identity when the text was read whole)."""
+        if not self._spans:
+            return line, col
+        k = bisect.bisect_right(self._bases, line) - 1
+        if k < 0:
+            return line, col
+        entry, _chunk, first, first_col = self._spans[k]
+        if line >= entry.base + entry.nlines:
+            return line, col
+        return first + (line - entry.base), col + (first_col - 1 if line == entry.base else 0)
+
+    def chunk_at_line(self, line: int) -> Chunk | None:
+        """The chunk whose text covers document line ``line`` (None outside every chunk)."""
+        starts = [c.line for c in self.chunks]
+        k = bisect.bisect_right(starts, line) - 1
+        while k >= 0:
+            c = self.chunks[k]
+            if c.entry is not None and c.line + c.entry.nlines - 1 >= line:
+                return c
+            if c.line < line:
+                return None
+            k -= 1
+        return None
+
+    def virtual(self, chunk: Chunk, line: int, col: int) -> tuple[int, int]:
+        """Virtual position inside ``chunk`` of a document position."""
+        assert chunk.entry is not None
+        vline = chunk.entry.base + (line - chunk.line)
+        return vline, col - (chunk.col - 1 if line == chunk.line else 0)
+
+    def extent(self, line: int, col: int) -> tuple[int, int] | None:
+        """Virtual end (exclusive) of the node starting at a virtual position, if one does."""
+        k = bisect.bisect_right(self._bases, line) - 1
+        if k < 0 or not self._spans:
+            return None
+        entry = self._spans[k][0]
+        if entry.node is None:
+            return None
+        if entry.extents is None:
+            entry.extents = {}
+            _extents(entry.node, entry.extents)
+        return entry.extents.get((line, col))
+
+    def nodes(self) -> tuple[Node, ...]:
+        """The items of the define list in document order (virtual positions)."""
+        return tuple(c.entry.node for c in self.chunks if c.entry is not None and c.entry.node is not None)
+
+    def located(self, errors: list[PDDLError], file: str | None = None) -> list[Diagnostic]:
+        """Diagnostics at document positions for the errors of this document's file."""
+        out = []
+        for e in errors:
+            if file is not None and e.file != file:
+                continue
+            end = self.extent(e.line, e.column)
+            line, col = self.real(e.line, e.column)
+            if end is not None:
+                end_line, end_col = self.real(*end)
+            else:
+                end_line, end_col = line, col + max(1, _word_length(self.text, line, col))
+            out.append(Diagnostic(line, col, end_line, end_col, getattr(e, "severity", "error"), e.detail, e.file))
+        return out
+
+
+def _extents(node: Node, out: dict[tuple[int, int], tuple[int, int]]) -> None:
+    if isinstance(node, Sym):
+        out[(node.line, node.col)] = (node.line, node.col + len(node.text))
+        return
+    out[(node.line, node.col)] = (node.end_line, node.end_col + 1)
+    for item in node.items:
+        _extents(item, out)
+
+
+def _word_length(text: str, line: int, col: int) -> int:
+    lines = text.split("\n", line)
+    if line - 1 >= len(lines):
+        return 1
+    m = _SYMBOL.match(lines[line - 1], col - 1)
+    return len(m.group()) if m else 1
+
+
+def line_col(text: str, offset: int) -> tuple[int, int]:
+    """1-based line and column of an offset."""
+    line = text.count("\n", 0, offset) + 1
+    return line, offset - (text.rfind("\n", 0, offset) + 1) + 1
+
+
+# ---------------------------------------------------------------- scanning
+def _scan(text: str, start: int, end: int, depth: int) -> tuple[list[tuple[int, int]], int] | None:
+    """Items at depth 1 between ``start`` and ``end`` (entered at ``depth``) and the depth left.
+
+    None when the range closes more lists than it opens.
+    """
+    items: list[tuple[int, int]] = []
+    gap = start
+    item_start = -1
+    for m in _PAREN.finditer(text, start, end):
+        if depth == 1:
+            items += [(s.start(), s.end()) for s in _SYMBOL.finditer(text, gap, m.start())]
+        ch = text[m.start()]
+        if ch == "(":
+            if depth == 1:
+                item_start = m.start()
+            depth += 1
+        elif ch == ")":
+            depth -= 1
+            if depth == 1:
+                items.append((item_start, m.end()))
+            if depth < 1:
+                return None
+        gap = m.end()
+    if depth == 1:
+        items += [(s.start(), s.end()) for s in _SYMBOL.finditer(text, gap, end)]
+    return items, depth
+
+
+def _frame(text: str) -> tuple[int, int] | None:
+    """Offsets of the single top-level list's '(' and ')', or None when the text is not one list."""
+    opening = -1
+    for m in _PAREN.finditer(text):
+        if text[m.start()] == "(":
+            opening = m.start()
+            break
+        if text[m.start()] == ")":
+            return None
+    if opening < 0 or _outside_comments(text, 0, opening):
+        return None
+    depth = 0
+    for m in _PAREN.finditer(text, opening):
+        ch = text[m.start()]
+        if ch == "(":
+            depth += 1
+        elif ch == ")":
+            depth -= 1
+            if depth == 0:
+                close = m.start()
+                rest = text[close + 1:]
+                if _outside_comments(rest, 0, len(rest)):
+                    return None
+                return opening, close
+    return None
+
+
+def _outside_comments(text: str, start: int, end: int) -> bool:
+    """Whether ``text[start:end]`` holds anything but whitespace and comments."""
+    return bool(re.sub(r";[^\n]*", "", text[start:end]).strip())
+
+
+# ---------------------------------------------------------------- the reader, one section at a time
+class Reader:
+    """Reads documents into Analyses, reusing parsed and read sections across versions."""
+
+    def __init__(self) -> None:
+        self.cache: dict[str, list[Entry]] = {}
+        self.next_base = 1
+
+    def entry(self, text: str, k: int, file: str) -> Entry:
+        """The k-th entry for an item text (parsed on first use)."""
+        entries = self.cache.setdefault(text, [])
+        while len(entries) <= k:
+            entries.append(self._parse(text, file))
+        return entries[k]
+
+    def _parse(self, text: str, file: str) -> Entry:
+        base = self.next_base
+        nlines = text.count("\n") + 1
+        self.next_base += nlines + 1
+        try:
+            source = parse_text(text, file=file)
+        except PDDLError as err:
+            return Entry(text, base, nlines, None, (), (), err)
+        shift = base - 1
+        node = _shift(source.nodes[0], shift) if len(source.nodes) == 1 else None
+        comments = tuple(Comment(c.text, c.line + shift, c.col) for c in source.comments)
+        warnings = tuple(_moved(w, w.line + shift, w.column) for w in getattr(source, "warnings", ()))
+        return Entry(text, base, nlines, node, comments, warnings, None)
+
+    def frame_entry(self) -> Entry:
+        """A fresh virtual place for a define list's own '('."""
+        base = self.next_base
+        self.next_base += 2
+        return Entry("(", base, 1, None, (), (), None)
+
+    def forget_unused(self, used: list[Analysis]) -> None:
+        """Drop cached entries no analysis uses any more."""
+        keep: dict[str, int] = {}
+        for a in used:
+            count: dict[str, int] = {}
+            for c in a.chunks:
+                count[c.text] = count.get(c.text, 0) + 1
+            for t, n in count.items():
+                keep[t] = max(keep.get(t, 0), n)
+        for t in list(self.cache):
+            if t not in keep:
+                del self.cache[t]
+            else:
+                del self.cache[t][keep[t]:]
+
+    # ---------------------------------------------------------------- analyse
+    def analyse(self, text: str, file: str, previous: Analysis | None = None) -> Analysis:
+        """Read ``text`` (reusing ``previous``'s chunks where the text did not change)."""
+        layout = self._layout(text, previous)
+        if layout is None:
+            return self._whole(text, file)
+        open_at, close_at, chunks = layout
+        counts: dict[str, int] = {}
+        for c in chunks:
+            k = counts.get(c.text, 0)
+            counts[c.text] = k + 1
+            c.entry = self.entry(c.text, k, file)
+            if c.entry.error is not None or c.entry.node is None:
+                return self._whole(text, file)
+        frame = previous.frame if previous is not None and previous.frame is not None else self.frame_entry()
+        analysis = Analysis(file, text, None, None, None, [], chunks, open_at, close_at, frame)
+        analysis.index()
+        self._read(analysis)
+        return analysis
+
+    def _whole(self, text: str, file: str) -> Analysis:
+        """The text read in one piece, as `pad check` reads it (positions are the document's)."""
+        try:
+            whole: Source | None = parse_text(text, file=file)
+        except PDDLError as err:
+            return Analysis(file, text, None, None, None, [err], [])
+        assert whole is not None
+        model, errors = read_source(whole)
+        kind = "domain" if isinstance(model, Domain) else "problem" if isinstance(model, Problem) else None
+        return Analysis(file, text, kind, model.name if model else None, model, errors, [], whole=whole)
+
+    def _layout(self, text: str, previous: Analysis | None) -> tuple[int, int, list[Chunk]] | None:
+        if previous is not None and previous.chunks:
+            spliced = _splice(previous, text)
+            if spliced is not None:
+                return spliced
+        frame = _frame(text)
+        if frame is None:
+            return None
+        open_at, close_at = frame
+        scanned = _scan(text, open_at + 1, close_at, 1)
+        if scanned is None or scanned[1] != 1:
+            return None
+        return open_at, close_at, _chunks(text, scanned[0])
+
+    def _read(self, a: Analysis) -> None:
+        """Header, then each section inside a synthetic define; the partial models merged."""
+        assert a.frame is not None
+        nodes = a.nodes()
+        top_pos = (a.frame.base, 1)
+        lexical = [w for c in a.chunks if c.entry is not None for w in c.entry.warnings]
+        model, head = read_source(Source(a.file, (_top(nodes[:2], top_pos),), ()))
+        if model is None:
+            a.diagnostics = head + lexical
+            return
+        kind = "domain" if isinstance(model, Domain) else "problem"
+        a.kind, a.name = kind, model.name
+        sections = a.chunks[2:]
+        dummy: tuple[Node, ...] = ()
+        alone: Domain | Problem | None = None  # the header read alone, when no section is (:domain ...)
+        if kind == "problem":
+            # every problem section is read beside a stand-in (:domain x), so that only the header
+            # read says "missing (:domain NAME)", and only when no section is one
+            dummy = (SList((Sym(":domain", top_pos[0], 1), Sym("x", top_pos[0], 1)), top_pos[0], 1, top_pos[0], 1),)
+            alone = model
+            model, with_dummy = read_source(Source(a.file, (_top(nodes[:2] + dummy, top_pos),), ()))
+            if any(_section(c) == ":domain" for c in sections):
+                head, alone = with_dummy, None
+        header_key = ":".join(str(c.entry.base) for c in a.chunks[:2] if c.entry is not None)
+        key = f"{kind}:{a.frame.base}:{header_key}"
+        found: list[PDDLError] = []
+        parts: list[Domain | Problem] = []
+        for c in sections:
+            assert c.entry is not None and c.entry.node is not None
+            if key not in c.entry.read:
+                extra = dummy if _section(c) != ":domain" else ()
+                top = _top(nodes[:2] + extra + (c.entry.node,), top_pos)
+                c.entry.read = {key: read_source(Source(a.file, (top,), ()))}
+            part, errs = c.entry.read[key]
+            found += errs
+            if part is not None:
+                parts.append(part)
+        assert model is not None
+        a.model = _merge(model, parts)
+        if isinstance(a.model, Problem) and isinstance(alone, Problem):
+            a.model = dataclasses.replace(a.model, domain=alone.domain)
+        a.diagnostics = found + head + lexical
+
+
+def _section(c: Chunk) -> str | None:
+    node = c.entry.node if c.entry is not None else None
+    if isinstance(node, SList) and node.items and isinstance(node.items[0], Sym):
+        return node.items[0].text
+    return None
+
+
+def _top(items: tuple[Node, ...], pos: tuple[int, int]) -> SList:
+    return SList(items, pos[0], pos[1], pos[0], pos[1])
+
+
+def _merge(empty: Domain | Problem, parts: list[Domain | Problem]) -> Domain | Problem:
+    """The model of the whole define list from the models of its sections (read with one header).
+
+    Lists concatenate in section order; any other field takes the value of the last section
+    that sets it (``:goal``, ``:constraints``, ``:metric``, ``:domain``).
+    """
+    values: dict[str, object] = {}
+    for f in dataclasses.fields(empty):
+        base = getattr(empty, f.name)
+        if isinstance(base, tuple):
+            values[f.name] = base + tuple(x for p in parts for x in getattr(p, f.name)[len(base):])
+        else:
+            value = base
+            for p in parts:
+                if getattr(p, f.name) != base:
+                    value = getattr(p, f.name)
+            values[f.name] = value
+    return dataclasses.replace(empty, **values)  # type: ignore[arg-type]
+
+
+def _shift(node: Node, dl: int) -> Node:
+    if isinstance(node, Sym):
+        return Sym(node.text, node.line + dl, node.col)
+    return SList(tuple(_shift(x, dl) for x in node.items), node.line + dl, node.col, node.end_line + dl, node.end_col)
+
+
+def _moved(e: PDDLError, line: int, col: int) -> PDDLError:
+    out = type(e).__new__(type(e))
+    out.__dict__.update(e.__dict__)
+    out.line, out.column = line, col
+    out.args = e.args
+    return out
+
+
+def _chunks(text: str, items: list[tuple[int, int]], first: tuple[int, int, int] | None = None) -> list[Chunk]:
+    """Chunks for item offsets, their lines counted from ``first`` (offset, line, col) or the start."""
+    out = []
+    at, line, col = first if first is not None else (0, 1, 1)
+    for s, e in items:
+        nl = text.count("\n", at, s)
+        if nl:
+            line += nl
+            col = s - text.rfind("\n", at, s)
+        else:
+            col += s - at
+        out.append(Chunk(s, e, line, col, text[s:e]))
+        at = s
+    return out
+
+
+def _common_prefix(a: str, b: str) -> int:
+    lo, hi = 0, min(len(a), len(b))
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if a[:mid] == b[:mid]:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+def _common_suffix(a: str, b: str, limit: int) -> int:
+    lo, hi = 0, limit
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if a[len(a) - mid:] == b[len(b) - mid:]:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+def _splice(prev: Analysis, text: str) -> tuple[int, int, list[Chunk]] | None:
+    """The new chunk list when only items inside the define list changed (else None)."""
+    old = prev.text
+    p = _common_prefix(old, text)
+    s = _common_suffix(old, text, min(len(old), len(text)) - p)
+    old_end, delta = len(old) - s, len(text) - len(old)
+    if p <= prev.open_at or old_end > prev.close_at:
+        return None
+    chunks = prev.chunks
+    i = bisect.bisect_left([c.end for c in chunks], p)  # first chunk ending at or after p
+    j = bisect.bisect_right([c.start for c in chunks], old_end) - 1  # last chunk starting at or before old_end
+    ws = chunks[i - 1].end if i > 0 else prev.open_at + 1
+    we = chunks[j + 1].start + delta if j + 1 < len(chunks) else prev.close_at + delta
+    if we < ws:
+        return None
+    scanned = _scan(text, ws, we, 1)
+    if scanned is None or scanned[1] != 1:
+        return None
+    items = scanned[0]
+    if items and items[-1][1] == we and we < len(text) and _SYMBOL.match(text, we):
+        return None  # the last new symbol runs into the next item
+    if _comment_crosses(text, ws, we):
+        return None
+    before = [dataclasses.replace(c) for c in chunks[:i]]
+    if before:
+        last = before[-1]
+        assert last.entry is not None
+        anchor = (last.start, last.line, last.col)
+    else:
+        anchor = (0, 1, 1)
+    middle = _chunks(text, items, anchor)
+    after: list[Chunk] = []
+    if j + 1 < len(chunks):
+        first_after = chunks[j + 1]
+        new_start = first_after.start + delta
+        ref = middle[-1] if middle else (before[-1] if before else None)
+        if ref is not None:
+            (line, col), at = (ref.line, ref.col), ref.start
+            nl = text.count("\n", at, new_start)
+            line, col = (line + nl, new_start - text.rfind("\n", at, new_start)) if nl else (line, col + new_start - at)
+        else:
+            line, col = line_col(text, new_start)
+        dl, dc = line - first_after.line, col - first_after.col
+        for c in chunks[j + 1:]:
+            same_line = c.line == first_after.line
+            after.append(Chunk(c.start + delta, c.end + delta, c.line + dl, c.col + (dc if same_line else 0), c.text))
+    return prev.open_at, prev.close_at + delta, before + middle + after
+
+
+def _comment_crosses(text: str, ws: int, we: int) -> bool:
+    """Whether a comment that starts before ``we`` runs past it (it would hide the next item)."""
+    for m in _PAREN.finditer(text, ws, we):
+        if text[m.start()] == ";" and m.end() == we and we < len(text) and text[we] != "\n":
+            return True
+    return False
