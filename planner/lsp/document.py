@@ -56,12 +56,13 @@ class Entry:
     comments: tuple[Comment, ...]
     warnings: tuple[PDDLError, ...]
     error: PDDLError | None
-    read: dict[str, tuple[Domain | Problem | None, list[PDDLError]]] = field(default_factory=dict)
+    # per header: the section's diagnostics and the model fields it sets, {field: value}
+    read: dict[str, tuple[list[PDDLError], dict[str, object]]] = field(default_factory=dict)
     extents: dict[tuple[int, int], tuple[int, int]] | None = None
     symbols: object = None  # planner.lsp.symbols' occurrences, built on first use
 
 
-@dataclass
+@dataclass(slots=True)
 class Chunk:
     """An item of the define list in the current text: offsets, first line and column, entry."""
 
@@ -309,12 +310,15 @@ class Reader:
             return self._whole(text, file)
         open_at, close_at, chunks = layout
         counts: dict[str, int] = {}
+        cache = self.cache
         for c in chunks:
             k = counts.get(c.text, 0)
             counts[c.text] = k + 1
-            c.entry = self.entry(c.text, k, file)
-            if c.entry.error is not None or c.entry.node is None:
+            entries = cache.get(c.text)
+            entry = entries[k] if entries is not None and k < len(entries) else self.entry(c.text, k, file)
+            if entry.error is not None or entry.node is None:
                 return self._whole(text, file)
+            c.entry = entry
         frame = previous.frame if previous is not None and previous.frame is not None else self.frame_entry()
         analysis = Analysis(file, text, None, None, None, [], chunks, open_at, close_at, frame)
         analysis.index()
@@ -371,19 +375,20 @@ class Reader:
                 head, alone = with_dummy, None
         header_key = ":".join(str(c.entry.base) for c in a.chunks[:2] if c.entry is not None)
         key = f"{kind}:{a.frame.base}:{header_key}"
-        found: list[PDDLError] = []
-        parts: list[Domain | Problem] = []
-        for c in sections:
-            assert c.entry is not None and c.entry.node is not None
-            if key not in c.entry.read:
-                extra = dummy if _section(c) != ":domain" else ()
-                top = _top(nodes[:2] + extra + (c.entry.node,), top_pos)
-                c.entry.read = {key: read_source(Source(a.file, (top,), ()))}
-            part, errs = c.entry.read[key]
-            found += errs
-            if part is not None:
-                parts.append(part)
         assert model is not None
+        found: list[PDDLError] = []
+        parts: list[dict[str, object]] = []
+        for c in sections:
+            entry = c.entry
+            assert entry is not None and entry.node is not None
+            cached = entry.read.get(key)
+            if cached is None:
+                extra = dummy if _section(c) != ":domain" else ()
+                part, errs = read_source(Source(a.file, (_top(nodes[:2] + extra + (entry.node,), top_pos),), ()))
+                cached = (errs, _fields_set(model, part))
+                entry.read = {key: cached}
+            found += cached[0]
+            parts.append(cached[1])
         a.model = _merge(model, parts)
         if isinstance(a.model, Problem) and isinstance(alone, Problem):
             a.model = dataclasses.replace(a.model, domain=alone.domain)
@@ -401,23 +406,37 @@ def _top(items: tuple[Node, ...], pos: tuple[int, int]) -> SList:
     return SList(items, pos[0], pos[1], pos[0], pos[1])
 
 
-def _merge(empty: Domain | Problem, parts: list[Domain | Problem]) -> Domain | Problem:
-    """The model of the whole define list from the models of its sections (read with one header).
+def _fields_set(empty: Domain | Problem, part: Domain | Problem | None) -> dict[str, object]:
+    """What one section adds to the model: its list items and the other fields it sets."""
+    if part is None:
+        return {}
+    out: dict[str, object] = {}
+    for f in dataclasses.fields(empty):
+        base, value = getattr(empty, f.name), getattr(part, f.name)
+        if isinstance(base, tuple):
+            if len(value) > len(base):
+                out[f.name] = value[len(base):]
+        elif value != base:
+            out[f.name] = value
+    return out
+
+
+def _merge(empty: Domain | Problem, parts: list[dict[str, object]]) -> Domain | Problem:
+    """The model of the whole define list from what each section sets (read with one header).
 
     Lists concatenate in section order; any other field takes the value of the last section
     that sets it (``:goal``, ``:constraints``, ``:metric``, ``:domain``).
     """
+    lists: dict[str, list[object]] = {}
     values: dict[str, object] = {}
-    for f in dataclasses.fields(empty):
-        base = getattr(empty, f.name)
-        if isinstance(base, tuple):
-            values[f.name] = base + tuple(x for p in parts for x in getattr(p, f.name)[len(base):])
-        else:
-            value = base
-            for p in parts:
-                if getattr(p, f.name) != base:
-                    value = getattr(p, f.name)
-            values[f.name] = value
+    for part in parts:
+        for name, value in part.items():
+            if isinstance(value, tuple):
+                lists.setdefault(name, []).extend(value)
+            else:
+                values[name] = value
+    for name, items in lists.items():
+        values[name] = getattr(empty, name) + tuple(items)
     return dataclasses.replace(empty, **values)  # type: ignore[arg-type]
 
 
@@ -451,22 +470,35 @@ def _chunks(text: str, items: list[tuple[int, int]], first: tuple[int, int, int]
     return out
 
 
+_BLOCK = 4096
+
+
 def _common_prefix(a: str, b: str) -> int:
-    lo, hi = 0, min(len(a), len(b))
+    """Length of the common prefix (block by block, then by bisection inside the block)."""
+    n = min(len(a), len(b))
+    at = 0
+    while at < n and a[at:at + _BLOCK] == b[at:at + _BLOCK]:
+        at += _BLOCK
+    lo, hi = at, min(n, at + _BLOCK)
     while lo < hi:
         mid = (lo + hi + 1) // 2
-        if a[:mid] == b[:mid]:
+        if a[at:mid] == b[at:mid]:
             lo = mid
         else:
             hi = mid - 1
-    return lo
+    return min(lo, n)
 
 
 def _common_suffix(a: str, b: str, limit: int) -> int:
-    lo, hi = 0, limit
+    """Length of the common suffix, at most ``limit``."""
+    la, lb = len(a), len(b)
+    at = 0
+    while at < limit and a[la - min(limit, at + _BLOCK):la - at] == b[lb - min(limit, at + _BLOCK):lb - at]:
+        at = min(limit, at + _BLOCK)
+    lo, hi = at, min(limit, at + _BLOCK)
     while lo < hi:
         mid = (lo + hi + 1) // 2
-        if a[len(a) - mid:] == b[len(b) - mid:]:
+        if a[la - mid:la - at] == b[lb - mid:lb - at]:
             lo = mid
         else:
             hi = mid - 1
@@ -496,7 +528,7 @@ def _splice(prev: Analysis, text: str) -> tuple[int, int, list[Chunk]] | None:
         return None  # the last new symbol runs into the next item
     if _comment_crosses(text, ws, we):
         return None
-    before = [dataclasses.replace(c) for c in chunks[:i]]
+    before = chunks[:i]
     if before:
         last = before[-1]
         assert last.entry is not None
