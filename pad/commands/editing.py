@@ -57,6 +57,15 @@ def explain_cmd(
     raise typer.Exit(_STATUS_EXIT[result.status])
 
 
+@guard
+def lsp_cmd() -> None:
+    """The PDDL language server on stdin/stdout, for editors (see docs/editors.md)."""
+    from planner.lsp.server import serve
+
+    serve()
+
+
 def register(app: typer.Typer) -> None:
     """Add this area's commands to `app`."""
     app.command("explain")(explain_cmd)
+    app.command("lsp")(lsp_cmd)

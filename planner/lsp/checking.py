@@ -57,8 +57,10 @@ class DomainChecker:
             self._base = check(bare, domain_file=file)
             self._actions = {}
         out = list(self._decl_errors)
-        stubs = tuple(Action(a.name, (), None, None, a.pos) for a in domain.actions)
-        out += _minus(check(dataclasses.replace(bare, actions=stubs), domain_file=file), self._base)
+        names = [a.name for a in domain.actions]
+        if len(set(names)) < len(names):  # stubs (a name, nothing else) can only be found declared twice
+            stubs = tuple(Action(a.name, (), None, None, a.pos) for a in domain.actions)
+            out += _minus(check(dataclasses.replace(bare, actions=stubs), domain_file=file), self._base)
         fresh: dict[int, tuple[Action, list[PDDLError]]] = {}
         for a in domain.actions:
             known = self._actions.get(id(a))
