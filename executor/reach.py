@@ -255,7 +255,7 @@ class ReachModel:
         self.iterations = iterations
         self._solvers: dict[str, PinocchioDLS] = {}
         self._T_grasp_site = self._grasp_to_site(robot)
-        self._cache: dict[tuple[str, bytes], tuple[bool, float]] = {}
+        self._cache: dict[tuple[str, bytes], tuple[bool, float, FloatArray]] = {}
 
     @staticmethod
     def _grasp_to_site(robot: Robot) -> dict[str, FloatArray]:
@@ -281,13 +281,24 @@ class ReachModel:
 
     def pose(self, arm: str, T_grasp: FloatArray) -> tuple[bool, float]:
         """(reachable, IK position error in m) for the grasp centre at ``T_grasp`` (base frame)."""
+        ok, err, _ = self._solve(arm, T_grasp)
+        return ok, err
+
+    def joints(self, arm: str, T_grasp: FloatArray) -> FloatArray | None:
+        """The arm's joints (7,) putting the grasp centre at ``T_grasp``, None when out of reach."""
+        ok, _, q = self._solve(arm, T_grasp)
+        return q if ok else None
+
+    def _solve(self, arm: str, T_grasp: FloatArray) -> tuple[bool, float, FloatArray]:
         T = np.ascontiguousarray(np.asarray(T_grasp, dtype=float) @ self._T_grasp_site[arm])
         key = (arm, np.round(T, 9).tobytes())
         if key not in self._cache:
             s = self._solver(arm)
             home = np.asarray(self.robot.arms[arm].home, dtype=float)
             r = s.solve(T, home, TOL_POS, TOL_ROT, float(self.iterations))
-            self._cache[key] = (bool(r.success), float(r.error_pos))
+            q = np.array(r.q, dtype=float)
+            q.setflags(write=False)
+            self._cache[key] = (bool(r.success), float(r.error_pos), q)
         return self._cache[key]
 
     def meets(self, arm: str, need: Need) -> Miss | None:
