@@ -1,7 +1,7 @@
 """Workcell scenes as data: the seeded scene of an execution trial, and ``pad.scene/1`` files.
 
 A scene is where each object stands in the robot's base frame before anything moves (an
-``executor.run.Setup``). ``pad execute`` builds trial k of seed s with
+``executor.sim.scene.Setup``). ``pad execute`` builds trial k of seed s with
 ``trial_setup(catalogue, objects, s, k)``; ``pad learn`` and ``pad check --scene`` compute the
 reach facts of a problem on such a scene (executor.reach).
 
@@ -29,8 +29,7 @@ from domains.catalogue import Catalogue
 from domains.errors import InputError
 from domains.files import write_atomic
 from domains.se3 import is_rigid
-from executor.run import Setup
-from executor.scene import random_setup
+from executor.sim.scene import Setup, random_setup
 
 SCENE_FORMAT = "pad.scene/1"
 #: Name of the scene file inside a folder (pad learn's output, a demonstration folder).
