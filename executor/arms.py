@@ -23,13 +23,13 @@ sequential by construction).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 
 from executor.clearance import ArmClearance, Closest, arm_contacts
-from executor.world import World
+from executor.motion import Driver, Outcome
+from executor.report import Cause
+from executor.sim.world import World
 
 FloatArray = np.ndarray
 
@@ -46,31 +46,6 @@ JOINT_SAMPLES = 12
 PARK_SECONDS = 1.2
 
 
-class Outcomeish(Protocol):
-    """What the motion driver returns (executor.motion.Outcome)."""
-
-    ok: bool
-
-
-class ArmDriver(Protocol):
-    """The part of executor.motion.Driver the coordinator uses."""
-
-    q_lo: FloatArray
-    q_hi: FloatArray
-
-    def q(self) -> FloatArray: ...
-
-    def move_joints(self, q_goal: FloatArray, duration: float) -> Outcomeish: ...
-
-
-@dataclass(frozen=True)
-class Verdict:
-    """Whether a motion may run; otherwise the cause (``collision``) and what it would hit."""
-
-    ok: bool
-    detail: str = ""
-
-
 def joint_path(q0: FloatArray, q1: FloatArray, n: int = JOINT_SAMPLES) -> FloatArray:
     """(n, 7) configurations along the straight joint-space move from q0 to q1 (q1 included)."""
     s = np.linspace(0.0, 1.0, n + 1)[1:, None]
@@ -80,7 +55,7 @@ def joint_path(q0: FloatArray, q1: FloatArray, n: int = JOINT_SAMPLES) -> FloatA
 class Coordinator:
     """Parks the idle arms of a World and checks each motion against them first."""
 
-    def __init__(self, world: World, drivers: Mapping[str, ArmDriver]) -> None:
+    def __init__(self, world: World, drivers: Mapping[str, Driver]) -> None:
         if world.robot is None:
             raise ValueError("coordinating arms needs a world with a robot")
         self.world = world
@@ -125,7 +100,7 @@ class Coordinator:
             return f"its way there passes {s.describe()}"
         return ""
 
-    def _park_one(self, other: str, working: str, qs: FloatArray, margin: float) -> Verdict:
+    def _park_one(self, other: str, working: str, qs: FloatArray, margin: float) -> Outcome:
         """Move ``other`` to the first parking that clears ``qs`` of ``working`` by ``margin``."""
         here = self.drivers[other].q()
         closest: Closest | None = None
@@ -137,7 +112,7 @@ class Coordinator:
                     closest = c
                 continue
             if q_park is here:
-                return Verdict(True)
+                return Outcome(True)
             why = self._reachable(other, q_park, working)
             if why:
                 continue
@@ -147,12 +122,12 @@ class Coordinator:
             finally:
                 self._busy = False
             if not out.ok:
-                return Verdict(False, f"parking the {other} arm failed: {getattr(out, 'detail', '')}")
-            return Verdict(True)
+                return Outcome(False, out.cause or Cause.COLLISION, f"parking the {other} arm failed: {out.detail}")
+            return Outcome(True)
         near = closest.describe() if closest is not None else why
-        return Verdict(False, f"no parking of the {other} arm clears the {working} arm's motion ({near})")
+        return Outcome(False, Cause.COLLISION, f"no parking of the {other} arm clears the {working} arm's motion ({near})")
 
-    def prepare(self, working: str, predicted: Sequence[FloatArray]) -> Verdict:
+    def prepare(self, working: str, predicted: Sequence[FloatArray]) -> Outcome:
         """Before a step of ``working``: park every other arm clear of its predicted configurations."""
         qs = np.vstack([self.drivers[working].q(), *[np.asarray(q, dtype=float) for q in predicted]])
         self._predicted[working] = qs
@@ -160,13 +135,13 @@ class Coordinator:
             v = self._park_one(other, working, qs, PARK_CLEARANCE)
             if not v.ok:
                 return v
-        return Verdict(True)
+        return Outcome(True)
 
     # ---- every motion ---------------------------------------------------------------------------
-    def check_motion(self, arm: str, qs: FloatArray) -> Verdict:
+    def check_motion(self, arm: str, qs: FloatArray) -> Outcome:
         """Before ``arm`` moves through joint waypoints ``qs`` (n, 7): clear of the others, or re-parked."""
         if self._busy:
-            return Verdict(True)  # a parking move, checked when it was chosen
+            return Outcome(True)  # a parking move, checked when it was chosen
         qs = np.atleast_2d(np.asarray(qs, dtype=float))
         for other in self.others(arm):
             c = self.clearance.along(arm, qs, other, distmax=0.05)
@@ -177,15 +152,19 @@ class Coordinator:
             v = self._park_one(other, arm, need, MOTION_CLEARANCE)
             if not v.ok:
                 self.refused += 1
-                return Verdict(False, f"the {arm} arm's motion would pass {c.describe()}; {v.detail}")
+                return Outcome(False, Cause.COLLISION, f"the {arm} arm's motion would pass {c.describe()}; {v.detail}")
             self.replanned += 1
-        return Verdict(True)
+        return Outcome(True)
 
-    def monitor(self) -> Verdict:
+    def counts(self) -> dict[str, int]:
+        """What the coordination did, for the execution report."""
+        return {"arm_contacts": self.contacts, "replanned": self.replanned, "refused": self.refused}
+
+    def monitor(self) -> Outcome:
         """During motion, every control tick: an arm-arm contact is a collision (and is counted)."""
         touching = arm_contacts(self.world)
         if not touching:
-            return Verdict(True)
+            return Outcome(True)
         self.contacts += 1
         a, b = touching[0]
-        return Verdict(False, f"arm-arm contact between {a} and {b}")
+        return Outcome(False, Cause.COLLISION, f"arm-arm contact between {a} and {b}")

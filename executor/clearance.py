@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from domains.se3 import inv_T, make_T, matrix_to_quat, quat_to_matrix
-from executor.world import World
+from executor.sim.world import World
 
 FloatArray = np.ndarray
 

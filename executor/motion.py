@@ -103,6 +103,10 @@ class Driver:
         m = world.model
         self.sim_time = 0.0
         self.on_tick: Callable[[], Any] | None = None  # e.g. an interactive viewer's sync
+        # two-arm coordination (executor.arms): a motion's joint waypoints are checked before it
+        # runs, and every control tick may stop it (an arm-arm contact)
+        self.guard: Callable[[str, FloatArray], Outcome] | None = None
+        self.watch: Callable[[], Outcome] | None = None
         self._log_adr: dict[str, list[int]] | None = None  # arm -> qpos addresses of its joints
         self._substeps = max(1, int(round(1.0 / (CONTROL_HZ * m.opt.timestep))))
         robot = world.robot
@@ -215,6 +219,10 @@ class Driver:
         qs = self.solve_path(poses)
         q_now = self.q()
         knots_q = np.vstack([q_now, qs])
+        if self.guard is not None:
+            verdict = self.guard(self.arm, knots_q)
+            if not verdict.ok:
+                return verdict
         dts = np.diff(np.concatenate([[0.0], np.asarray(times, dtype=float) - float(times[0])]))
         dts[0] = max(dts[0], 0.05)
         # slow down segments that would exceed the joint speed limits
@@ -240,6 +248,10 @@ class Driver:
         if self.world.robot is None:
             return Outcome(True)
         q0 = self.q()
+        if self.guard is not None:
+            verdict = self.guard(self.arm, q0 + np.linspace(0.0, 1.0, 13)[:, None] * (q_goal - q0))
+            if not verdict.ok:
+                return verdict
         need = float((np.abs(q_goal - q0) / (self.limits.speed_share * self.vmax)).max())
         T = max(duration, 1.5 * need, 0.05)
         n = int(np.ceil(T * CONTROL_HZ))
@@ -315,6 +327,8 @@ class Driver:
         f, what = arm_contact_force(self.world, self.arm)
         if f > self.limits.collision_force:
             return Outcome(False, Cause.COLLISION, f"arm link contact force {f:.0f} N ({what})")
+        if self.watch is not None:
+            return self.watch()
         return Outcome(True)
 
     def _step(self) -> None:

@@ -314,6 +314,17 @@ class ReachModel:
         return Miss(arm, need.what, need.subject, (x, y, z), best_err)
 
 
+_MODELS: dict[tuple[str, str], ReachModel] = {}
+
+
+def model_for(robot: Robot) -> ReachModel:
+    """The shared ReachModel of a robot (built once: its answers are cached)."""
+    key = (robot.name, str(robot.mjcf_path))
+    if key not in _MODELS:
+        _MODELS[key] = ReachModel(robot)
+    return _MODELS[key]
+
+
 # ---- facts and checks ----------------------------------------------------------------------
 
 
@@ -360,7 +371,7 @@ def reach_map(
     model: ReachModel | None = None,
 ) -> ReachMap:
     """gripper -> the parts it reaches in the scene ``placements`` (base frame), for ``build_problem``."""
-    model = model or ReachModel(robot)
+    model = model or model_for(robot)
     arms = list(arms) if arms is not None else list(robot.arms)
     for a in arms:
         if a not in robot.arms:

@@ -22,12 +22,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from domains.catalogue import Catalogue
-from domains.errors import ExecutionError
-from domains.se3 import FloatArray, inv_T, rot_x_T, trans
+from domains.se3 import FloatArray, inv_T
 from domains.state import AssemblyState
-from executor import ik
 from executor.grounding import GroundedStep
 from executor.motion import Limits, Unreachable
+from executor.reach import check_steps, model_for
 from executor.report import Cause, ExecutionReport, Failure, StepReport
 from executor.sim.markers import MarkerNoise, PerceptionLost
 from executor.sim.objects import Friction
@@ -103,6 +102,7 @@ class Executor:
         self.log = self.cell.log
         self.primitives = primitives
         self.tol = tolerances or Tolerances()
+        self._coordinate = False  # set by execute: the plan uses several arms
         self.budget = budget or Budget()
         self.keyframes: list[tuple[str, float]] = []  # (label, sim time) for renders
         self.on_keyframe: Callable[[str], object] | None = None  # set by renderers
@@ -113,6 +113,9 @@ class Executor:
         wall0, sim0 = time.perf_counter(), self.world.data.time
         reports: list[StepReport] = []
         failure = None
+        # a plan using several arms parks the idle one before each step (one-arm plans keep the
+        # parking the workcell starts with; every motion is checked against it either way)
+        self._coordinate = len({st.arm for st in steps}) > 1
         for st in steps:
             rep = self.run_step(st)
             reports.append(rep)
@@ -123,6 +126,7 @@ class Executor:
                 break
         wall = time.perf_counter() - wall0
         sim = float(self.world.data.time - sim0)
+        coord = self.cell.coordinator
         return ExecutionReport(
             success=failure is None,
             steps=tuple(reports),
@@ -130,6 +134,7 @@ class Executor:
             sim_time_s=sim,
             wall_time_s=wall,
             real_time_factor=sim / wall if wall > 0 else 0.0,
+            extra={} if coord is None else {"arms": coord.counts()},
         )
 
     def run_step(self, st: GroundedStep) -> StepReport:
@@ -151,6 +156,8 @@ class Executor:
             )
         attempts = 0
         try:
+            if self._coordinate:
+                self.cell.make_room(st)
             while True:
                 stop = self._out_of_budget(st, attempts, t0)
                 if stop:
@@ -214,39 +221,14 @@ class Executor:
         return seated
 
     def check_reachable(self, steps: Sequence[GroundedStep]) -> None:
-        """Before anything moves: ExecutionError (bad input) when a step's part or goal is out of reach.
+        """Before anything moves: ExecutionError (bad input) naming the first step its arm cannot make.
 
-        Checks an overhead gripper pose above each part where it stands and above its goal.
+        The poses each step needs where the scene puts the parts (executor.reach, the same needs
+        the reach facts of a problem come from).
         """
         if self.world.robot is None:
             return
-        for st in steps:
-            if st.part is None or st.frame is None or st.goal is None:
-                continue
-            drv = self.drivers[st.arm]
-            spec = self.cell.objects[st.part]
-            G = spec.grasps[0] if spec.grasps else rot_x_T(np.pi)
-            checks = {"goal": self.world.pose(st.frame) @ st.goal @ G}
-            if st.action in ("inserting", "aligning"):
-                checks["part"] = self.world.pose(st.part) @ G
-            for what, T in checks.items():
-                hover = trans(0, 0, 0.05) @ T
-                assert self.world.robot is not None
-                r = ik.solve(
-                    self.world.robot,
-                    drv.site,
-                    hover @ drv.T_grasp_site,
-                    q_seed=drv.q(),
-                    tol_pos=1e-4,
-                    tol_rot=1e-3,
-                    timeout=0.5,
-                )
-                if not r.success:
-                    where = np.round(hover[:3, 3], 3).tolist()
-                    raise ExecutionError(
-                        f"step {st.index} {st.text}: the {what} of {st.part} at {where} m is out of the "
-                        f"{st.arm} arm's reach (IK {r.error_pos * 1e3:.0f} mm off)"
-                    )
+        check_steps(steps, self.setup.placements, self.catalogue, self.primitives, model_for(self.world.robot))
 
     # ---- observation ------------------------------------------------------------------------
     def _state(self, st: GroundedStep, observed: bool) -> FloatArray:

@@ -16,8 +16,10 @@ import numpy as np
 from domains.catalogue import Catalogue
 from domains.errors import ExecutionError
 from domains.se3 import FloatArray, inv_T, rot_z_T, rotation_angle, trans
+from executor.arms import Coordinator
 from executor.grounding import GroundedStep
 from executor.motion import Driver, JointLog, Limits, Outcome, Unreachable
+from executor.reach import Op, model_for, op_needs
 from executor.report import Cause
 from executor.sim.contacts import AssemblyPhysics, no_contact_pairs
 from executor.sim.markers import MarkerNoise, MarkerTracker
@@ -98,6 +100,13 @@ class Cell:
             if arm != active_arm:
                 self.world.park(arm)
         self.grasp_of: dict[str, FloatArray] = {}  # part -> nominal T_grasp_part of its grasp
+        # with two arms, the idle one parks clear of the working one and every motion is checked
+        self.coordinator: Coordinator | None = None
+        if robot is not None and len(self.world.arms) > 1:
+            self.coordinator = Coordinator(self.world, self.drivers)
+            for drv in self.drivers.values():
+                drv.guard = self.coordinator.check_motion
+                drv.watch = self.coordinator.monitor
 
     # ---- motions ----------------------------------------------------------------------------
     def do(self, outcome: Outcome) -> None:
@@ -116,6 +125,24 @@ class Cell:
         self.physics.disengage()
         if arm in self.world.grasped:
             self.world.release(arm)
+
+    def make_room(self, st: GroundedStep) -> None:
+        """Before a step: park the other arms clear of the configurations the step's arm will take
+        (IK of the poses it needs where the parts are observed now, executor.reach)."""
+        if self.coordinator is None:
+            return
+        predicted: list[FloatArray] = []
+        robot = self.world.robot
+        assert robot is not None
+        if st.part is not None and st.frame is not None and st.goal is not None and st.action in self.primitives:
+            model = model_for(robot)
+            op = Op(st.index, st.text, st.action, st.part, st.tool, np.asarray(st.goal, dtype=float),
+                    self.tracker.observe(st.part), self.observe_on_table(st.frame))
+            for option in op_needs(op, self.catalogue, self.primitives).options:
+                qs = [model.joints(st.arm, T) for T in option]
+                predicted += [q for q in qs if q is not None]
+        predicted.append(np.asarray(robot.arms[st.arm].home, dtype=float))
+        self.do(self.coordinator.prepare(st.arm, predicted))
 
     def ready(self, arm: str) -> None:
         """Back to the arm's home joints (a joint-space move): every attempt starts from there."""
