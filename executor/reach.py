@@ -33,12 +33,20 @@ import numpy as np
 
 from domains.catalogue import Catalogue, ObjectSpec
 from domains.errors import ExecutionError
-from domains.se3 import inv_T, make_T, rot_x, rot_z
+from domains.se3 import inv_T, trans
 from domains.skills import SkillScript
 from domains.vocabulary import TOOL_FOR_ACTION
 from executor.grounding import GroundedStep, arm_of
 from executor.ik_backends import PinocchioDLS
-from executor.sim.objects import approach_tcp
+from executor.skill_poses import (
+    carried_tcp,
+    grasp_options,
+    hammer_anchors,
+    mounted_tcp,
+    screw_anchors,
+    symmetric_goals,
+    wrench_anchor,
+)
 from learning.primitives import Primitive
 from robots import Robot
 
@@ -46,17 +54,9 @@ FloatArray = np.ndarray
 
 #: Actions whose skill carries the part to its goal (the others work on it with a tool).
 CARRY_ACTIONS = ("inserting", "aligning")
-#: Carried parts: the primitive's TCP is the part's frame turned to point down.
-T_PART_TCP = make_T(rot_x(math.pi))
-#: Tools mounted along the wrist axis (TCP straight ahead of the gripper), others at their grasp.
-AXIAL_MOUNT = ("screwdriver",)
-#: Tools are fixed this far (m) beyond the grasp centre: at the finger tips.
-TOOL_GRIP_DEPTH = 0.03
 #: Heights (m) of the approach above a grasp and of the pose above an assembled part.
 APPROACH = 0.08
 ABOVE = 0.05
-#: Yaw options (rad) of an overhead grasp of a part symmetric about its axis (continuous).
-CONTINUOUS_YAWS = tuple(k * math.pi / 4 for k in range(8))
 #: IK acceptance (the executor's waypoint tolerances) and the deterministic budget.
 TOL_POS = 2e-4
 TOL_ROT = 2e-3
@@ -66,16 +66,6 @@ IK_ITERATIONS = 400
 def gripper_of(arm: str) -> str:
     """The PDDL gripper object of an arm: ``left`` -> ``left-gripper``."""
     return f"{arm}-gripper"
-
-
-def trans(x: float, y: float, z: float) -> FloatArray:
-    """4x4 translation (m)."""
-    return make_T(None, (x, y, z))
-
-
-def yaw_of(T: FloatArray) -> float:
-    """Rotation (rad) of a frame about the z axis of the frame it is expressed in."""
-    return math.atan2(float(T[1, 0]), float(T[0, 0]))
 
 
 # ---- what a step needs -------------------------------------------------------------------
@@ -108,62 +98,11 @@ class Need:
     options: tuple[tuple[FloatArray, ...], ...]
 
 
-def grasp_options(spec: ObjectSpec) -> list[FloatArray]:
-    """The overhead grasps of a part (its model frame): the catalogue's, turned by its symmetry, and flipped."""
-    G0 = np.asarray(spec.grasps[0], dtype=float) if spec.grasps else make_T(rot_x(math.pi))
-    if spec.symmetry.order == 0:
-        turns = [make_T(rot_z(a)) for a in CONTINUOUS_YAWS]
-    else:
-        turns = [np.asarray(R, dtype=float) for R in spec.symmetry.rotations()]
-    out = [R @ G0 for R in turns]
-    out += [R @ make_T(rot_z(math.pi)) @ G0 for R in turns]
-    return out
-
-
-def symmetric_goals(spec: ObjectSpec, goal: FloatArray) -> list[FloatArray]:
-    """The goal S' and its copies under the part's symmetry (all end in the same state)."""
-    if spec.symmetry.order == 0:
-        return [goal @ make_T(rot_z(a)) for a in CONTINUOUS_YAWS]
-    return [goal @ np.asarray(R, dtype=float) for R in spec.symmetry.rotations()]
-
-
-def mount_pose(spec: ObjectSpec) -> FloatArray:
-    """T_grasp_tool of a mounted tool: where the operator fixes it in the gripper (grasp-centre frame)."""
-    if not spec.grasps:
-        return np.eye(4)
-    G = np.asarray(spec.grasps[0], dtype=float)
-    if spec.id not in AXIAL_MOUNT or spec.tip_T is None:
-        # held at the finger tips, so the long fingers stay clear of what the tool works on
-        return trans(0, 0, TOOL_GRIP_DEPTH) @ inv_T(G)
-    tcp = approach_tcp(spec)
-    reach = float(np.linalg.norm(tcp[:3, 3] - G[:3, 3]))
-    return trans(0, 0, reach) @ inv_T(tcp)
-
-
-def tool_tcp_grasp(spec: ObjectSpec) -> FloatArray:
-    """T_tcp_grasp of a mounted tool: from its working frame to the grasp centre."""
-    return inv_T(mount_pose(spec) @ approach_tcp(spec))
-
-
-def _primitive_poses(prim: Primitive, anchor: FloatArray, T_tcp_grasp: FloatArray) -> tuple[FloatArray, ...]:
+def primitive_poses(prim: Primitive, anchor: FloatArray, T_tcp_grasp: FloatArray) -> tuple[FloatArray, ...]:
     """The primitive's start, middle and end, generalised at ``anchor``, as grasp-centre poses."""
     poses = np.asarray(prim.generalize(anchor).poses)
     n = len(poses)
     return tuple(poses[i] @ T_tcp_grasp for i in (0, n // 2, n - 1))
-
-
-def screw_anchors(op: Op, pitch: float) -> list[FloatArray]:
-    """Where the screwdriver's half turn may start (executor.skills.tools: the two copies of the slot).
-
-    The teacher's half turn starts 90 deg before the goal frame and half a pitch above it; the
-    turn left comes from the depth (whole half turns) and the slot's yaw (the fine angle).
-    """
-    S = inv_T(op.T_frame) @ op.before
-    coarse = 2 * math.pi * (S[2, 3] - op.goal[2, 3]) / pitch if pitch > 0 else math.pi
-    fine = math.remainder(yaw_of(inv_T(S) @ op.goal), math.pi)
-    left = float(np.clip(round((coarse - fine) / math.pi) * math.pi + fine, 0.0, math.pi))
-    advance = pitch / 2.0 * left / math.pi
-    return [op.before @ trans(0, 0, -advance) @ make_T(rot_z(left - math.pi / 2 + k * math.pi)) for k in (0, 1)]
 
 
 def op_needs(op: Op, catalogue: Catalogue, primitives: Mapping[str, Primitive]) -> Need:
@@ -172,27 +111,32 @@ def op_needs(op: Op, catalogue: Catalogue, primitives: Mapping[str, Primitive]) 
     prim = primitives[op.action]
     what = f"step {op.index} {op.text}"
     if op.action in CARRY_ACTIONS:
-        options = []
-        goals = symmetric_goals(spec, op.goal)
-        for G in grasp_options(spec):
-            T_tcp_grasp = inv_T(inv_T(G) @ T_PART_TCP)
-            T_grasp = op.before @ G  # picked where it stands
-            pick = (trans(0, 0, APPROACH) @ T_grasp, T_grasp)
-            for S in goals:
-                options.append(pick + _primitive_poses(prim, op.T_frame @ S, T_tcp_grasp))
-        return Need(what, op.part, tuple(options))
+        return carry_need(op, spec, prim, grasp_options(spec))
     tool = op.tool or TOOL_FOR_ACTION.get(op.action)
     if tool is None or tool not in catalogue:
         raise ExecutionError(f"{what}: no tool known for '{op.action}'")
-    T_tcp_grasp = tool_tcp_grasp(catalogue.get(tool))
+    T_tcp_grasp = mounted_tcp(catalogue.get(tool))
+    S = inv_T(op.T_frame) @ op.before  # the part's state before the step
     if op.action == "hammering":
-        anchors = [op.before @ make_T(rot_z(k * math.pi / 4)) for k in range(8)]
+        anchors = hammer_anchors(op.before)
     elif op.action == "screwing":
-        anchors = screw_anchors(op, float(spec.thread_pitch or 0.0))
+        anchors = screw_anchors(op.before, S, op.goal, float(spec.thread_pitch or 0.0))
     else:  # wrenching (and the other tool actions): turn what remains to the goal
-        remaining = yaw_of(inv_T(inv_T(op.T_frame) @ op.before) @ op.goal)
-        anchors = [op.before @ make_T(rot_z(remaining))]
-    return Need(what, op.part, tuple(_primitive_poses(prim, A, T_tcp_grasp) for A in anchors))
+        anchors = [wrench_anchor(op.before, S, op.goal)]
+    return Need(what, op.part, tuple(primitive_poses(prim, A, T_tcp_grasp) for A in anchors))
+
+
+def carry_need(op: Op, spec: ObjectSpec, prim: Primitive, grasps: Sequence[FloatArray]) -> Need:
+    """Picking the part where it stands (approach, grasp) and following the primitive to one copy
+    of its goal with the part in hand: one option per grasp and goal copy."""
+    options = []
+    for G in grasps:
+        T_tcp_grasp = carried_tcp(inv_T(G))
+        T_grasp = op.before @ G
+        pick = (trans(0, 0, APPROACH) @ T_grasp, T_grasp)
+        for S in symmetric_goals(spec, op.goal):
+            options.append(pick + primitive_poses(prim, op.T_frame @ S, T_tcp_grasp))
+    return Need(f"step {op.index} {op.text}", op.part, tuple(options))
 
 
 def above_need(subject: str, what: str, T_part: FloatArray, spec: ObjectSpec) -> Need:

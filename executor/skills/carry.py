@@ -9,15 +9,14 @@ import logging
 
 import numpy as np
 
-from domains.se3 import FloatArray, inv_T, rot_x_T, rot_z_T, rotation_angle, trans, yaw_about
+from domains.se3 import FloatArray, inv_T, rotation_angle, trans, yaw_about
 from executor.grounding import GroundedStep
 from executor.sim.contacts import part_extent
+from executor.skill_poses import T_PART_TCP, grasp_options, symmetric_goals
 from executor.skills.cell import Cell, upright
 
 LOG = logging.getLogger("pad.executor")
 
-#: Carried parts: the TCP is the part's frame turned to point down (perception.sim.teacher).
-T_PART_TCP = rot_x_T(np.pi)
 #: Before releasing a carried part the robot corrects lateral errors larger than this (m), seen
 #: by looking at the part against its reference (a visual servoing step).
 CORRECT_TOL = 0.0008
@@ -28,10 +27,10 @@ PROBE_BELOW = 0.004
 PROBE_BLOCKED = 0.0005
 
 
-def pick(cell: Cell, arm: str, part: str) -> None:
+def pick(cell: Cell, arm: str, part: str, st: GroundedStep | None = None) -> None:
     """Overhead grasp of a part where it is observed (paper's assumption)."""
     T_obs = cell.tracker.observe(part)
-    G = _best_grasp(cell, arm, part, T_obs)
+    G = _best_grasp(cell, arm, part, T_obs, st)
     T_grasp = T_obs @ G
     cell.move(arm, trans(0, 0, 0.08) @ T_grasp, 1.5)
     cell.move(arm, T_grasp, 0.8)
@@ -49,18 +48,21 @@ def pick(cell: Cell, arm: str, part: str) -> None:
     cell.lift(arm, 0.10, 0.8)
 
 
-def _best_grasp(cell: Cell, arm: str, part: str, T_obs: FloatArray) -> FloatArray:
-    """The grasp (modulo the part's symmetry) needing the least wrist turn from the current gripper."""
-    spec = cell.catalogue.get(part)
-    G0 = cell.objects[part].grasps[0] if cell.objects[part].grasps else rot_x_T(np.pi)
+def _best_grasp(
+    cell: Cell, arm: str, part: str, T_obs: FloatArray, st: GroundedStep | None = None
+) -> FloatArray:
+    """The grasp (executor.skill_poses) needing the least wrist turn from the current gripper, among
+    those with which the arm can also bring the part to the step's goal (executor.reach), if any."""
     here = cell.drivers[arm].gripper_pose()
-    best, best_turn = G0, np.inf
-    for Rg in list(spec.symmetry.rotations()) + [rot_z_T(np.pi) @ np.eye(4)]:
-        G = np.asarray(Rg) @ G0
-        turn = abs(yaw_about(inv_T(here) @ (T_obs @ G)))
-        if turn < best_turn:
-            best, best_turn = G, turn
-    return best
+    ranked = sorted(
+        grasp_options(cell.catalogue.get(part)),
+        key=lambda G: abs(yaw_about(inv_T(here) @ (T_obs @ G))),
+    )
+    if st is not None and cell.world.robot is not None:
+        for G in ranked:
+            if cell.can_carry(st, T_obs, G):
+                return G
+    return ranked[0]
 
 
 def carry(cell: Cell, st: GroundedStep) -> None:
@@ -70,7 +72,7 @@ def carry(cell: Cell, st: GroundedStep) -> None:
     if cell.world.grasped.get(arm) != part:
         if arm in cell.world.grasped:
             cell.world.release(arm)
-        pick(cell, arm, part)
+        pick(cell, arm, part, st)
     # the part in hand: where the marker says, but upright in the gripper (an overhead grasp
     # of a part standing upright: only its position and yaw in the hand are uncertain)
     T_grip_part = upright(
@@ -80,9 +82,10 @@ def carry(cell: Cell, st: GroundedStep) -> None:
     # a symmetric part may end in any of its symmetric poses: take the one nearest the wrist
     T_ref = cell.observe_on_table(st.frame)
     here = cell.drivers[arm].gripper_pose()
-    goals = [st.goal @ np.asarray(G) for G in cell.catalogue.get(part).symmetry.rotations()]
+    goals = symmetric_goals(cell.catalogue.get(part), st.goal)
+    reachable = [S for S in goals if cell.can_follow(arm, st.action, T_ref @ S, T_tcp_gripper)]
     goal = min(
-        goals,
+        reachable or goals,
         key=lambda S: rotation_angle(here[:3, :3].T @ (T_ref @ S @ inv_T(T_grip_part))[:3, :3]),
     )
     anchor = T_ref @ goal

@@ -19,25 +19,21 @@ from domains.se3 import FloatArray, inv_T, rot_z_T, rotation_angle, trans
 from executor.arms import Coordinator
 from executor.grounding import GroundedStep
 from executor.motion import Driver, JointLog, Limits, Outcome, Unreachable
-from executor.reach import Op, model_for, op_needs
+from executor.reach import Need, Op, carry_need, model_for, op_needs, primitive_poses
 from executor.report import Cause
 from executor.sim.contacts import AssemblyPhysics, no_contact_pairs
 from executor.sim.markers import MarkerNoise, MarkerTracker
 from executor.sim.objects import Friction, ObjectModel, object_model
 from executor.sim.scene import Setup
 from executor.sim.world import World
+from executor.skill_poses import mount_pose
 from learning.primitives import Primitive
 from robots import Robot
 
 LOG = logging.getLogger("pad.executor")
 
-#: Tools mounted along the wrist axis (their TCP straight ahead of the gripper): a screwdriver
-#: turns with the last wrist joint, as in the paper's Fig. 27. Others use their catalogue grasp.
-AXIAL_MOUNT = ("screwdriver",)
 #: The robot replays some primitives slower than the teacher showed them (its servos lag).
 SLOWDOWN = {"wrenching": 3.0, "screwing": 2.0, "inserting": 1.5, "aligning": 1.5}
-#: Tools are fixed this far (m) beyond the grasp centre: at the finger tips.
-TOOL_GRIP_DEPTH = 0.03
 
 
 class StepFailed(Exception):
@@ -212,6 +208,25 @@ class Cell:
                 best, best_margin = A, margin
         return best
 
+    def can_follow(self, arm: str, action: str, anchor: FloatArray, T_tcp_gripper: FloatArray) -> bool:
+        """Whether the arm reaches the primitive's start, middle and end at ``anchor`` (executor.reach)."""
+        robot = self.world.robot
+        if robot is None:
+            return True
+        need = Need("", "", (primitive_poses(self.primitives[action], anchor, T_tcp_gripper),))
+        return model_for(robot).meets(arm, need) is None
+
+    def can_carry(self, st: GroundedStep, T_part: FloatArray, G: FloatArray) -> bool:
+        """Whether the arm can pick the step's part at ``T_part`` with grasp ``G`` and bring it to
+        one copy of the goal, on the reference where the scene has it (the robot's prior)."""
+        robot = self.world.robot
+        if robot is None or st.part is None or st.frame is None or st.goal is None:
+            return True
+        T_frame = np.asarray(self.setup.placements[st.frame], dtype=float)
+        op = Op(st.index, st.text, st.action, st.part, None, np.asarray(st.goal, dtype=float), T_part, T_frame)
+        return model_for(robot).meets(st.arm, carry_need(op, self.catalogue.get(st.part),
+                                                         self.primitives[st.action], [G])) is None
+
     # ---- what the robot knows ---------------------------------------------------------------
     def observe_on_table(self, oid: str) -> FloatArray:
         """A fixed object's observed pose, levelled: it lies flat on the table the robot knows."""
@@ -221,16 +236,8 @@ class Cell:
         return T
 
     def mount_pose(self, arm: str, tool: str) -> FloatArray | None:
-        """T_gripper_tool of a mounted tool (None: the catalogue grasp)."""
-        obj = self.objects[tool]
-        if not obj.grasps:
-            return None
-        if tool not in AXIAL_MOUNT or obj.tcp is None:
-            # held at the finger tips, so the long fingers stay clear of what the tool works on
-            return trans(0, 0, TOOL_GRIP_DEPTH) @ inv_T(obj.grasps[0])
-        tcp = self.tcp(tool)
-        reach = float(np.linalg.norm(tcp[:3, 3] - obj.grasps[0][:3, 3]))
-        return trans(0, 0, reach) @ inv_T(tcp)
+        """T_gripper_tool of a mounted tool (None: the catalogue grasp); executor.skill_poses."""
+        return mount_pose(self.catalogue.get(tool))
 
     def tcp(self, tool: str) -> FloatArray:
         """The tool's working frame with z along the approach (flipped if the catalogue's points back)."""

@@ -4,10 +4,9 @@ screwing (engage the head where it is, turn what remains to the goal, let go).
 
 from __future__ import annotations
 
-import numpy as np
-
-from domains.se3 import FloatArray, inv_T, rot_z_T, trans, wrap, yaw_about
+from domains.se3 import FloatArray, inv_T
 from executor.grounding import GroundedStep
+from executor.skill_poses import hammer_anchors, screw_anchors, wrench_anchor
 from executor.skills.cell import Cell
 
 
@@ -19,8 +18,7 @@ def hammer(cell: Cell, st: GroundedStep) -> None:
     # the hammer may come from any side of the bolt (the demos' loose yaw): take the side
     # where the arm has most room
     T_tcp_gripper = cell.tool_tcp_gripper(st.arm, tool)
-    options = [T_part @ rot_z_T(k * np.pi / 4) for k in range(8)]
-    anchor = cell.roomiest(st.arm, st.action, options, T_tcp_gripper)
+    anchor = cell.roomiest(st.arm, st.action, hammer_anchors(T_part), T_tcp_gripper)
     cell.follow_primitive(st.arm, st.action, anchor, T_tcp_gripper)
     cell.lift(st.arm, 0.05)
 
@@ -33,8 +31,7 @@ def turn(cell: Cell, st: GroundedStep) -> None:
     T_part = cell.tracker.observe(st.part)
     if st.action == "wrenching":
         S_obs = inv_T(cell.tracker.observe(st.frame)) @ T_part
-        remaining = yaw_about(inv_T(S_obs) @ st.goal)
-        anchor = T_part @ rot_z_T(remaining)
+        anchor = wrench_anchor(T_part, S_obs, st.goal)
     else:
         anchor = _screw_anchor(cell, st, tool, T_part)
     cell.follow_primitive(st.arm, st.action, anchor, cell.tool_tcp_gripper(st.arm, tool))
@@ -48,22 +45,10 @@ def turn(cell: Cell, st: GroundedStep) -> None:
 
 
 def _screw_anchor(cell: Cell, st: GroundedStep, tool: str, T_part: FloatArray) -> FloatArray:
-    """Where the screwdriver's half turn starts.
-
-    The teacher's half turn starts 90 deg before the goal frame and half a pitch above it; the
-    slot repeats every 180 deg: start on whichever copy keeps the wrist in range. The turn left
-    to the goal: whole half turns from the depth, the fine angle from the slot's observed yaw;
-    the last attempt turns only what remains (the blade comes down off the slot and engages
-    part-way through the primitive's half turn).
-    """
+    """Where the screwdriver's half turn starts: the copy of the slot (executor.skill_poses) that
+    keeps the wrist in range."""
     assert st.part is not None and st.goal is not None and st.frame is not None
     pitch = float(cell.catalogue.get(st.part).thread_pitch or 0.0)
     S_obs = inv_T(cell.observe_on_table(st.frame)) @ T_part
-    coarse = 2 * np.pi * (S_obs[2, 3] - st.goal[2, 3]) / pitch if pitch > 0 else np.pi
-    fine = wrap(yaw_about(inv_T(S_obs) @ st.goal), np.pi)
-    left = float(np.clip(round((coarse - fine) / np.pi) * np.pi + fine, 0.0, np.pi))
-    advance = pitch / 2.0 * left / np.pi
-    options = [
-        T_part @ trans(0, 0, -advance) @ rot_z_T(left - np.pi / 2 + k * np.pi) for k in (0, 1)
-    ]
+    options = screw_anchors(T_part, S_obs, st.goal, pitch)
     return cell.roomiest(st.arm, st.action, options, cell.tool_tcp_gripper(st.arm, tool))
