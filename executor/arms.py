@@ -26,7 +26,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from executor.clearance import ArmClearance, Closest, arm_contacts
+from executor.clearance import BODY_CLEARANCE, ArmClearance, Closest, arm_contacts
 from executor.motion import Driver, Outcome
 from executor.report import Cause
 from executor.sim.world import World
@@ -40,8 +40,10 @@ PARK_SWINGS = ((0.9, 0.0), (1.2, 0.0), (0.9, -0.4), (1.5, -0.4), (0.6, 0.0), (0.
 PARK_CLEARANCE = 0.04
 #: Clearance (m) kept along every motion, to the other arm and (parking moves) to the workcell.
 MOTION_CLEARANCE = 0.01
-#: Joint-space samples checked along a move between two configurations.
+#: Joint-space samples checked along a move between two configurations, and the largest joint
+#: step (rad) left unchecked between waypoints.
 JOINT_SAMPLES = 12
+JOINT_STEP = 0.1
 #: Seconds given to a parking move (slower if the joint speed limits need it).
 PARK_SECONDS = 1.2
 
@@ -50,6 +52,15 @@ def joint_path(q0: FloatArray, q1: FloatArray, n: int = JOINT_SAMPLES) -> FloatA
     """(n, 7) configurations along the straight joint-space move from q0 to q1 (q1 included)."""
     s = np.linspace(0.0, 1.0, n + 1)[1:, None]
     return np.asarray(q0, dtype=float) + s * (np.asarray(q1, dtype=float) - np.asarray(q0, dtype=float))
+
+
+def densify(qs: FloatArray, step: float = JOINT_STEP) -> FloatArray:
+    """Joint waypoints with samples added where neighbours are more than ``step`` rad apart."""
+    out = [qs[0]]
+    for a, b in zip(qs[:-1], qs[1:], strict=True):
+        n = int(np.ceil(float(np.abs(b - a).max()) / step))
+        out += list(joint_path(a, b, n)) if n > 1 else [b]
+    return np.asarray(out)
 
 
 class Coordinator:
@@ -142,7 +153,11 @@ class Coordinator:
         """Before ``arm`` moves through joint waypoints ``qs`` (n, 7): clear of the others, or re-parked."""
         if self._busy:
             return Outcome(True)  # a parking move, checked when it was chosen
-        qs = np.atleast_2d(np.asarray(qs, dtype=float))
+        qs = densify(np.atleast_2d(np.asarray(qs, dtype=float)))
+        body = self.clearance.to_body(arm, qs)
+        if body.distance < BODY_CLEARANCE:
+            self.refused += 1
+            return Outcome(False, Cause.COLLISION, f"the {arm} arm's motion would come within {BODY_CLEARANCE * 1e3:.0f} mm of the robot's body: {body.describe()}")
         for other in self.others(arm):
             c = self.clearance.along(arm, qs, other, distmax=0.05)
             if c.distance >= MOTION_CLEARANCE:

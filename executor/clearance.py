@@ -25,6 +25,11 @@ FloatArray = np.ndarray
 
 #: Contact bits of the robot's arms in the robot's scene (robots/baxter/baxter.xml).
 ARM_BITS = {"left": 2, "right": 4}
+#: The robot's own bodies (besides its arms) in its MJCF.
+ROBOT_BODIES = ("torso", "head", "pedestal")
+#: Clearance (m) an arm keeps from the robot's torso and head: the servo strays a few mm from its
+#: commanded path, so a path that merely misses them is not enough.
+BODY_CLEARANCE = 0.02
 #: Beyond this (m) two bodies are clear and their exact distance does not matter.
 DISTMAX = 0.25
 
@@ -43,6 +48,25 @@ class Closest:
         return f"{self.bodies[0]} and {self.bodies[1]} {gap} at waypoint {self.index + 1}"
 
 
+def min_distance(
+    m: mujoco.MjModel, d: mujoco.MjData, ga: Sequence[int], gb: Sequence[int], distmax: float
+) -> tuple[float, int, int]:
+    """Smallest signed distance between two geom sets (capped at ``distmax``) and the closest pair;
+    bounding spheres skip the pairs that cannot be closer."""
+    A, B = np.asarray(ga), np.asarray(gb)
+    gap = np.linalg.norm(d.geom_xpos[A][:, None, :] - d.geom_xpos[B][None, :, :], axis=2)
+    gap -= m.geom_rbound[A][:, None] + m.geom_rbound[B][None, :]
+    best, pair = distmax, (int(A[0]), int(B[0]))
+    for i, j in zip(*np.nonzero(gap < distmax), strict=True):
+        if gap[i, j] >= best:
+            continue
+        g1, g2 = int(A[i]), int(B[j])
+        dist = mujoco.mj_geomDistance(m, d, g1, g2, best, None)
+        if dist < best:
+            best, pair = dist, (g1, g2)
+    return best, pair[0], pair[1]
+
+
 class ArmClearance:
     """Distances between the arms of a World (with a robot) in a scratch MjData."""
 
@@ -58,7 +82,6 @@ class ArmClearance:
         self._qadr = {
             arm: np.array([m.joint(j).qposadr[0] for j in world.robot.arms[arm].joints]) for arm in world.arms
         }
-        self._fromto = np.zeros(6)
 
     # ---- what moves with an arm ----------------------------------------------------------------
     def held(self, arm: str) -> str | None:
@@ -100,7 +123,7 @@ class ArmClearance:
     def scene_geoms(self, arm: str) -> list[int]:
         """Geoms of the workcell an arm may not touch on its way to a parking: table, turntable, loose objects."""
         m = self.world.model
-        robot_bodies = {"world", "torso", "head", "pedestal"}
+        robot_bodies = {"world", *ROBOT_BODIES}
         held = {m.body(o).id for o in (self.held(a) for a in self.world.arms) if o is not None}
         out = []
         for g in np.flatnonzero(m.geom_contype == 1).tolist():
@@ -110,20 +133,7 @@ class ArmClearance:
         return out
 
     def _closest(self, ga: Sequence[int], gb: Sequence[int], distmax: float) -> tuple[float, int, int]:
-        """Smallest distance between two geom sets (capped at distmax); bounding spheres skip far pairs."""
-        m, d, ft = self.world.model, self.scratch, self._fromto
-        A, B = np.asarray(ga), np.asarray(gb)
-        gap = np.linalg.norm(d.geom_xpos[A][:, None, :] - d.geom_xpos[B][None, :, :], axis=2)
-        gap -= m.geom_rbound[A][:, None] + m.geom_rbound[B][None, :]
-        best, pair = distmax, (int(A[0]), int(B[0]))
-        for i, j in zip(*np.nonzero(gap < distmax), strict=True):
-            if gap[i, j] >= best:
-                continue
-            g1, g2 = int(A[i]), int(B[j])
-            dist = mujoco.mj_geomDistance(m, d, g1, g2, best, ft)
-            if dist < best:
-                best, pair = dist, (g1, g2)
-        return best, pair[0], pair[1]
+        return min_distance(self.world.model, self.scratch, ga, gb, distmax)
 
     def _name(self, g: int) -> str:
         m = self.world.model
@@ -159,6 +169,23 @@ class ArmClearance:
         for i, q in enumerate(np.atleast_2d(np.asarray(qs, dtype=float))):
             self._set({arm: q})
             dist, g1, g2 = self._closest(ga, gs, best.distance)
+            if dist < best.distance:
+                best = Closest(dist, i, (self._name(g1), self._name(g2)))
+        return best
+
+    def robot_geoms(self) -> list[int]:
+        """Geoms of the robot's own body the arms must stay out of: torso, head."""
+        m = self.world.model
+        return [g for g in np.flatnonzero(m.geom_contype == 1).tolist()
+                if m.body(m.geom_bodyid[g]).name in ROBOT_BODIES]
+
+    def to_body(self, arm: str, qs: FloatArray, distmax: float = 2 * BODY_CLEARANCE) -> Closest:
+        """Closest approach of ``arm`` (with what it holds) moving through ``qs`` to the robot's torso and head."""
+        ga, gr = self.body_geoms(arm), self.robot_geoms()
+        best = Closest(distmax, 0, ("", ""))
+        for i, q in enumerate(np.atleast_2d(np.asarray(qs, dtype=float))):
+            self._set({arm: q})
+            dist, g1, g2 = self._closest(ga, gr, best.distance)
             if dist < best.distance:
                 best = Closest(dist, i, (self._name(g1), self._name(g2)))
         return best

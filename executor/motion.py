@@ -19,6 +19,7 @@ from scipy.interpolate import CubicSpline
 
 from domains.se3 import FloatArray, inv_T
 from executor import ik
+from executor.reach import model_for
 from executor.report import Cause
 from executor.sim.contacts import AssemblyPhysics, arm_contact_force
 from executor.sim.world import World
@@ -180,6 +181,7 @@ class Driver:
                     f"waypoint {i + 1}/{len(poses)}: no IK solution "
                     f"({r.error_pos * 1000:.1f} mm, {np.rad2deg(r.error_rot):.1f} deg off)"
                 )
+            r = self._clear_of_body(T, r)
             if np.abs(np.asarray(r.q) - q).max() > JUMP:
                 LOG.debug(
                     "IK jump at waypoint %d: %.2f rad", i, float(np.abs(np.asarray(r.q) - q).max())
@@ -188,6 +190,20 @@ class Driver:
             T_prev = T
             out.append(q)
         return np.array(out)
+
+    def _clear_of_body(self, T: FloatArray, r: ik.IKResult) -> ik.IKResult:
+        """``r``, or when its joints put the arm into the robot's torso or head, the solution
+        executor.reach found clear of them for the same pose (if any)."""
+        robot = self.world.robot
+        assert robot is not None
+        model = model_for(robot)
+        if not model.body_hit(self.arm, np.asarray(r.q)):
+            return r
+        q = model.joints(self.arm, T)
+        if q is None:
+            return r
+        LOG.debug("IK solution through the robot's body replaced by a clear one")
+        return ik.IKResult(np.asarray(q), True, r.iterations, r.error_pos, r.error_rot)
 
     def self_collides(self, q: FloatArray) -> bool:
         """Whether the arm at joints ``q`` (rad) touches the torso or the other arm (a scratch copy of the state)."""

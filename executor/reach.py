@@ -24,7 +24,6 @@ the same scene is the same problem on any machine and under any load.
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -36,6 +35,7 @@ from domains.errors import ExecutionError
 from domains.se3 import inv_T, trans
 from domains.skills import SkillScript
 from domains.vocabulary import TOOL_FOR_ACTION
+from executor.clearance import BODY_CLEARANCE, min_distance
 from executor.grounding import GroundedStep, arm_of
 from executor.ik_backends import PinocchioDLS
 from executor.skill_poses import (
@@ -61,6 +61,9 @@ ABOVE = 0.05
 TOL_POS = 2e-4
 TOL_ROT = 2e-3
 IK_ITERATIONS = 400
+#: Further IK seeds (fixed, uniform in the joint ranges) when a solution passes through the robot's body.
+RESEEDS = 6
+RESEED_SEED = 24
 
 
 def gripper_of(arm: str) -> str:
@@ -183,38 +186,83 @@ class Miss:
     subject: str
     where: tuple[float, float, float]
     error_m: float
+    hit: str = ""  # the arm reaches the pose only through its own body: what it would hit
 
     def message(self) -> str:
         """One line for the user."""
         where = [round(v, 3) for v in self.where]
-        return (f"{self.what}: {self.subject} at {where} m is out of the {self.arm} arm's reach "
-                f"(IK {self.error_m * 1e3:.0f} mm off)")
+        why = f"IK puts {self.hit}" if self.hit else f"IK {self.error_m * 1e3:.0f} mm off"
+        return f"{self.what}: {self.subject} at {where} m is out of the {self.arm} arm's reach ({why})"
+
+
+@dataclass(frozen=True)
+class _Answer:
+    """One IK query: reachable, the position error (m), the joints, and what a colliding solution hit."""
+
+    ok: bool
+    error: float
+    q: FloatArray
+    hit: str = ""
 
 
 class ReachModel:
-    """Deterministic pose IK of a robot's arms for grasp-centre poses, with answers cached."""
+    """Deterministic pose IK of a robot's arms for grasp-centre poses, with answers cached.
+
+    A pose is reachable when IK puts the grasp centre there within tolerance with the arm
+    ``BODY_CLEARANCE`` away from the robot's own body (torso, head): a solution closer than that
+    is rejected and IK is asked again from other fixed seeds (``RESEEDS`` of them).
+    """
 
     def __init__(self, robot: Robot, *, iterations: int = IK_ITERATIONS) -> None:
         self.robot = robot
         self.iterations = iterations
         self._solvers: dict[str, PinocchioDLS] = {}
-        self._T_grasp_site = self._grasp_to_site(robot)
-        self._cache: dict[tuple[str, bytes], tuple[bool, float, FloatArray]] = {}
+        self._m = mujoco.MjModel.from_xml_path(str(robot.mjcf_path))
+        self._d = mujoco.MjData(self._m)
+        self._T_grasp_site = self._grasp_to_site()
+        self._cache: dict[tuple[str, bytes], _Answer] = {}
+        m = self._m
+        self._body_geoms = [g for g in range(m.ngeom) if m.geom_contype[g] == 1]  # torso, head
+        self._arm_geoms = {name: [g for g in range(m.ngeom) if m.geom_contype[g] == bit]
+                           for name, bit in (("left", 2), ("right", 4)) if name in robot.arms}
+        self._qadr = {name: np.array([m.joint(j).qposadr[0] for j in arm.joints]) for name, arm in robot.arms.items()}
+        rng = np.random.default_rng(RESEED_SEED)
+        self._reseeds = {name: [rng.uniform(m.jnt_range[[m.joint(j).id for j in arm.joints], 0],
+                                            m.jnt_range[[m.joint(j).id for j in arm.joints], 1])
+                                for _ in range(RESEEDS)] for name, arm in robot.arms.items()}
 
-    @staticmethod
-    def _grasp_to_site(robot: Robot) -> dict[str, FloatArray]:
+    def _home_qpos(self) -> None:
+        m, d = self._m, self._d
+        d.qpos[:] = m.qpos0
+        for name, value in self.robot.home().items():
+            d.qpos[m.joint(name).qposadr[0]] = value
+
+    def _grasp_to_site(self) -> dict[str, FloatArray]:
         """Per arm, the gripper site in the grasp-centre frame (body ``<arm>_tool_mount``)."""
-        m = mujoco.MjModel.from_xml_path(str(robot.mjcf_path))
-        d = mujoco.MjData(m)
+        m, d = self._m, self._d
+        self._home_qpos()
         mujoco.mj_forward(m, d)
         out = {}
-        for name, arm in robot.arms.items():
+        for name, arm in self.robot.arms.items():
             b, s = m.body(f"{name}_tool_mount").id, m.site(arm.site).id
             T_b, T_s = np.eye(4), np.eye(4)
             T_b[:3, :3], T_b[:3, 3] = d.xmat[b].reshape(3, 3), d.xpos[b]
             T_s[:3, :3], T_s[:3, 3] = d.site_xmat[s].reshape(3, 3), d.site_xpos[s]
             out[name] = inv_T(T_b) @ T_s
         return out
+
+    def body_hit(self, arm: str, q: FloatArray) -> str:
+        """'' when the arm at joints ``q`` keeps BODY_CLEARANCE from the robot's torso and head, else the bodies too close."""
+        if arm not in self._arm_geoms or not self._body_geoms:
+            return ""
+        m, d = self._m, self._d
+        self._home_qpos()
+        d.qpos[self._qadr[arm]] = q
+        mujoco.mj_kinematics(m, d)
+        dist, g1, g2 = min_distance(m, d, self._arm_geoms[arm], self._body_geoms, 2 * BODY_CLEARANCE)
+        if dist >= BODY_CLEARANCE:
+            return ""
+        return f"{m.body(m.geom_bodyid[g1]).name} within {BODY_CLEARANCE * 1e3:.0f} mm of the {m.body(m.geom_bodyid[g2]).name}"
 
     def _solver(self, arm: str) -> PinocchioDLS:
         if arm not in self._solvers:
@@ -225,37 +273,50 @@ class ReachModel:
 
     def pose(self, arm: str, T_grasp: FloatArray) -> tuple[bool, float]:
         """(reachable, IK position error in m) for the grasp centre at ``T_grasp`` (base frame)."""
-        ok, err, _ = self._solve(arm, T_grasp)
-        return ok, err
+        a = self._solve(arm, T_grasp)
+        return a.ok, a.error
 
     def joints(self, arm: str, T_grasp: FloatArray) -> FloatArray | None:
-        """The arm's joints (7,) putting the grasp centre at ``T_grasp``, None when out of reach."""
-        ok, _, q = self._solve(arm, T_grasp)
-        return q if ok else None
+        """The arm's joints (7,) putting the grasp centre at ``T_grasp`` clear of the robot's body, None when none."""
+        a = self._solve(arm, T_grasp)
+        return a.q if a.ok else None
 
-    def _solve(self, arm: str, T_grasp: FloatArray) -> tuple[bool, float, FloatArray]:
+    def _solve(self, arm: str, T_grasp: FloatArray) -> _Answer:
         T = np.ascontiguousarray(np.asarray(T_grasp, dtype=float) @ self._T_grasp_site[arm])
         key = (arm, np.round(T, 9).tobytes())
         if key not in self._cache:
             s = self._solver(arm)
-            home = np.asarray(self.robot.arms[arm].home, dtype=float)
-            r = s.solve(T, home, TOL_POS, TOL_ROT, float(self.iterations))
-            q = np.array(r.q, dtype=float)
-            q.setflags(write=False)
-            self._cache[key] = (bool(r.success), float(r.error_pos), q)
+            seeds = [np.asarray(self.robot.arms[arm].home, dtype=float), *self._reseeds[arm]]
+            answer = None
+            for seed in seeds:
+                r = s.solve(T, seed, TOL_POS, TOL_ROT, float(self.iterations))
+                q = np.array(r.q, dtype=float)
+                q.setflags(write=False)
+                if not r.success:  # out of reach from home: other seeds would not change that
+                    answer = answer or _Answer(False, float(r.error_pos), q)
+                    break
+                hit = self.body_hit(arm, q)
+                if not hit:
+                    answer = _Answer(True, float(r.error_pos), q)
+                    break
+                answer = answer or _Answer(False, 0.0, q, hit)
+            assert answer is not None
+            self._cache[key] = answer
         return self._cache[key]
 
     def meets(self, arm: str, need: Need) -> Miss | None:
         """None when every pose of one option is reachable, else where the closest option fails."""
-        best_err, best_T = math.inf, need.options[0][0]
+        best: tuple[float, FloatArray, str] | None = None
         for option in need.options:
-            failed = next(((T, err) for T in option for ok, err in (self.pose(arm, T),) if not ok), None)
+            failed = next(((T, a) for T in option for a in (self._solve(arm, T),) if not a.ok), None)
             if failed is None:
                 return None
-            if failed[1] < best_err:
-                best_T, best_err = failed
-        x, y, z = (float(v) for v in best_T[:3, 3])
-        return Miss(arm, need.what, need.subject, (x, y, z), best_err)
+            T, a = failed
+            if best is None or a.error < best[0]:
+                best = (a.error, T, a.hit)
+        assert best is not None
+        x, y, z = (float(v) for v in best[1][:3, 3])
+        return Miss(arm, need.what, need.subject, (x, y, z), best[0], best[2])
 
 
 _MODELS: dict[tuple[str, str], ReachModel] = {}

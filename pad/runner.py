@@ -24,6 +24,7 @@ TABLES: dict[str, str] = {
     "table3": "learning.reproduce:TABLE3",
     "table5": "perception.reproduce:TABLE5",
     "table6": "executor.reproduce:TABLE6",
+    "two-arms": "executor.reproduce_arms:TWO_ARMS",
     "states": "perception.reproduce:STATES",
 }
 

@@ -100,7 +100,7 @@ def _run_logged(
         end_live(stderr)
 
 
-ORDER = ["table1", "table2", "table3", "table5", "states", "table6"]
+ORDER = ["table1", "table2", "table3", "table5", "states", "table6", "two-arms"]
 
 
 def register(app: typer.Typer) -> None:
