@@ -259,13 +259,32 @@ def stage_problem(run: Run) -> str:
     from executor.grounding import SKILL_ACTIONS
     from planner.load import load_task
 
-    text = build_problem(run.objects["script"], name="demo", primitives=SKILL_ACTIONS)
+    text = build_problem(run.objects["script"], name="demo", primitives=SKILL_ACTIONS, reach=_reach(run))
     write_atomic(run.out / "problem.pddl", text)
     domain, problem = load_task(DOMAIN_FILE, run.out / "problem.pddl")
     run.objects["task"] = (domain, problem)
     run.data["problem"] = {"file": "problem.pddl", "text": text, "domain": "domains/assembly/domain.pddl"}
     n_cons = text.count("sometime-before")
     return f"problem.pddl: {len(text.splitlines())} lines, {n_cons} sometime-before constraints"
+
+
+def _scene_rng(run: Run) -> np.random.Generator:
+    """The random generator of the workcell scene the demo executes in."""
+    return np.random.default_rng([run.config.seed, 6])
+
+
+def _reach(run: Run) -> dict[str, tuple[str, ...]]:
+    """The left gripper's reach facts in the scene the plan will run in (executor.reach), so the
+    problem claims nothing the robot cannot do."""
+    import robots
+    from executor.reach import reach_map, scene_objects
+    from executor.sim.scene import random_setup
+    from executor.teaching import cached
+
+    cat = run.objects.get("catalogue") or _catalogue()
+    script = run.objects["script"]
+    setup = random_setup(cat, scene_objects(script, cat), _scene_rng(run))
+    return dict(reach_map(robots.load("baxter"), cat, script, setup.placements, cached(cat), arms=["left"]).reach)
 
 
 def stage_plan(run: Run) -> str:
@@ -308,7 +327,7 @@ def stage_execute(run: Run) -> str:
     task = prepare(run.objects["plan"], run.objects["script"], cat, lambda: cached(cat))
     run.objects["primitives"] = prims = task.primitives
     seed = run.config.seed
-    executor = new_executor(task, robots.load("baxter"), np.random.default_rng([seed, 6]), seed)
+    executor = new_executor(task, robots.load("baxter"), _scene_rng(run), seed)
     try:
         executor.check_reachable(task.steps)
     except ExecutionError as err:

@@ -7,6 +7,7 @@ Every heavy import happens inside the command that needs it: `pad check`, `pad f
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -36,6 +37,11 @@ def check_cmd(
     domain: Path = typer.Argument(..., help="Domain file."),
     problem: Path | None = typer.Argument(None, help="Problem file."),
     strict: bool = typer.Option(False, "--strict", help="Warnings are errors (exit 2, at the same positions)."),
+    scene: Path | None = typer.Option(
+        None, "--scene", help="The robot's scene (pad.scene/1, or a folder with scene.json such as pad learn's "
+        "output): warn where a reach fact contradicts the geometry."),
+    scripts: Path | None = typer.Option(
+        None, "--scripts", help="Skill scripts of the problem, with --scene (default: scripts.json beside the scene)."),
     out: Path | None = typer.Option(None, "-o", "--out", help="Write the JSON report here."),
     json_out: bool = JsonOpt,
     seed: int = SeedOpt,
@@ -52,7 +58,8 @@ def check_cmd(
     from planner.load import diagnose
 
     check_output_file("--out", out)
-    _, _, found = diagnose(domain, problem, strict=strict)
+    _, prob, found = diagnose(domain, problem, strict=strict)
+    found += _geometry_warnings(problem, prob, scene, scripts, seed, found)
     errors = [e for e in found if e.severity == "error"]
     warnings = [e for e in found if e.severity == "warning"]
     report = {"ok": not errors, "errors": [_diagnostic_json(e) for e in errors],
@@ -69,6 +76,24 @@ def check_cmd(
     if not json_out:
         tail = f" ({len(warnings)} warning{'s' if len(warnings) != 1 else ''})" if warnings else ""
         info(f"ok: {domain}" + (f" {problem}" if problem else "") + tail)
+
+
+def _geometry_warnings(problem_file: Path | None, problem: object, scene: Path | None, scripts: Path | None,
+                       seed: int, found: list[Any]) -> list[Any]:
+    """With --scene, the reach facts the robot's geometry contradicts (pad.commands.reach)."""
+    if scene is None:
+        return []
+    if problem_file is None or problem is None:
+        from domains.errors import InputError
+
+        if problem_file is None:
+            raise InputError("--scene needs a problem file")
+        return []
+    if any(e.severity == "error" for e in found):
+        return []
+    from pad.commands.reach import reach_warnings
+
+    return reach_warnings(problem_file, problem, scene, scripts, seed)
 
 
 @guard

@@ -116,12 +116,14 @@ def reach_cmd(
 
 def reach_warnings(
     problem_file: Path, problem: Any, scene: Path, scripts: Path | None, seed: int = 0
-) -> list[str]:
-    """`file:line:col: warning: ...` per stated reach fact of ``problem`` the scene's geometry contradicts.
+) -> list[Any]:
+    """A located warning (``domains.errors.PDDLWarning``) per stated reach fact of ``problem``
+    that the robot's geometry in ``scene`` contradicts.
 
     ``scene`` is a pad.scene/1 file or a folder holding scene.json (pad learn's output, whose
     scripts.json is the default for ``scripts``).
     """
+    from domains.errors import PDDLWarning
     from executor.reach import contradictions, reach_map
     from planner.model import Atom
     from robots import baxter
@@ -139,8 +141,8 @@ def reach_warnings(
     out = []
     for c in contradictions(list(where), rm, robot):
         pos = where[(c.gripper, c.part)]
-        loc = f"{problem_file}:{pos.line}:{pos.col}" if pos is not None else str(problem_file)
-        out.append(f"{loc}: warning: (gripper-can-reach {c.gripper} {c.part}) contradicts the geometry: {c.why}")
+        out.append(PDDLWarning(f"(gripper-can-reach {c.gripper} {c.part}) contradicts the geometry: {c.why}",
+                               file=str(problem_file), line=pos.line if pos else 1, column=pos.col if pos else 1))
     return out
 
 

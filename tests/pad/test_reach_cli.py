@@ -52,3 +52,21 @@ def test_learn_states_the_reach_of_the_scene_it_writes(tmp_path: Path) -> None:
     assert "screw" in read_scene(tmp_path).placements  # the scene the facts hold for
     # the same scene again (as `pad check --scene` reads it): the same facts
     assert _reach(scripts, tmp_path, 0, ["right"], None).reach == rm.reach
+
+
+def test_check_warns_where_a_reach_fact_contradicts_the_scene(tmp_path: Path) -> None:
+    scene = tmp_path / "scene.json"
+    r = CliRunner().invoke(app, ["reach", str(SCRIPTS), "--scene-out", str(scene)])
+    assert r.exit_code == 0, r.output
+    right = tmp_path / "right.pddl"
+    right.write_text((ROOT / "domains/assembly/problems/paper.pddl").read_text().replace("left-gripper", "right-gripper"))
+    r = CliRunner().invoke(app, ["check", str(DOMAIN), str(right), "--scene", str(scene), "--scripts", str(SCRIPTS)])
+    assert r.exit_code == 0, r.output
+    warned = [ln for ln in r.stderr.splitlines() if ": warning: " in ln]
+    assert len(warned) == 2 and all(ln.startswith(f"{right}:") for ln in warned)
+    assert "(gripper-can-reach right-gripper screw) contradicts the geometry" in r.stderr
+    two = ROOT / "domains/assembly/problems/paper-two-arms.pddl"
+    r = CliRunner().invoke(app, ["check", str(DOMAIN), str(two), "--scene", str(scene), "--scripts", str(SCRIPTS)])
+    assert r.exit_code == 0 and ": warning: " not in r.stderr
+    r = CliRunner().invoke(app, ["check", str(DOMAIN), "--scene", str(scene)])
+    assert r.exit_code == 2 and "--scene needs a problem file" in r.output
