@@ -140,6 +140,20 @@ class ArmClearance:
         return str(m.body(m.geom_bodyid[g]).name)
 
     # ---- questions -----------------------------------------------------------------------------
+    def _sweep(self, arm: str, qs: FloatArray, targets: Sequence[int], distmax: float,
+               fixed: Mapping[str, FloatArray] | None = None) -> Closest:
+        """Closest approach of ``arm``'s body moving through ``qs`` to the geoms ``targets``."""
+        ga = self.body_geoms(arm)
+        best = Closest(distmax, 0, ("", ""))
+        if not targets:
+            return best
+        for i, q in enumerate(np.atleast_2d(np.asarray(qs, dtype=float))):
+            self._set({**(fixed or {}), arm: q})
+            dist, g1, g2 = self._closest(ga, targets, best.distance)
+            if dist < best.distance:
+                best = Closest(dist, i, (self._name(g1), self._name(g2)))
+        return best
+
     def along(
         self,
         arm: str,
@@ -151,27 +165,12 @@ class ArmClearance:
     ) -> Closest:
         """Closest approach of ``arm`` moving through joint waypoints ``qs`` (n, 7) to ``other``,
         standing where it is or at ``other_q``."""
-        ga, gb = self.body_geoms(arm), self.body_geoms(other)
-        best = Closest(distmax, 0, ("", ""))
-        for i, q in enumerate(np.atleast_2d(np.asarray(qs, dtype=float))):
-            self._set({arm: q} if other_q is None else {arm: q, other: np.asarray(other_q, dtype=float)})
-            dist, g1, g2 = self._closest(ga, gb, best.distance)
-            if dist < best.distance:
-                best = Closest(dist, i, (self._name(g1), self._name(g2)))
-        return best
+        fixed = None if other_q is None else {other: np.asarray(other_q, dtype=float)}
+        return self._sweep(arm, qs, self.body_geoms(other), distmax, fixed)
 
     def to_scene(self, arm: str, qs: FloatArray, distmax: float = DISTMAX) -> Closest:
         """Closest approach of ``arm`` (with what it holds) moving through ``qs`` to the table and loose objects."""
-        ga, gs = self.body_geoms(arm), self.scene_geoms(arm)
-        best = Closest(distmax, 0, ("", ""))
-        if not gs:
-            return best
-        for i, q in enumerate(np.atleast_2d(np.asarray(qs, dtype=float))):
-            self._set({arm: q})
-            dist, g1, g2 = self._closest(ga, gs, best.distance)
-            if dist < best.distance:
-                best = Closest(dist, i, (self._name(g1), self._name(g2)))
-        return best
+        return self._sweep(arm, qs, self.scene_geoms(arm), distmax)
 
     def robot_geoms(self) -> list[int]:
         """Geoms of the robot's own body the arms must stay out of: torso, head."""
@@ -181,14 +180,7 @@ class ArmClearance:
 
     def to_body(self, arm: str, qs: FloatArray, distmax: float = 2 * BODY_CLEARANCE) -> Closest:
         """Closest approach of ``arm`` (with what it holds) moving through ``qs`` to the robot's torso and head."""
-        ga, gr = self.body_geoms(arm), self.robot_geoms()
-        best = Closest(distmax, 0, ("", ""))
-        for i, q in enumerate(np.atleast_2d(np.asarray(qs, dtype=float))):
-            self._set({arm: q})
-            dist, g1, g2 = self._closest(ga, gr, best.distance)
-            if dist < best.distance:
-                best = Closest(dist, i, (self._name(g1), self._name(g2)))
-        return best
+        return self._sweep(arm, qs, self.robot_geoms(), distmax)
 
     def between(self, q: Mapping[str, FloatArray], a: str, b: str, distmax: float = DISTMAX) -> float:
         """Distance (m) between arms ``a`` and ``b`` with the joints ``q`` (arms not given: where they stand)."""
