@@ -19,6 +19,7 @@ from scipy.interpolate import CubicSpline
 
 from domains.se3 import FloatArray, inv_T
 from executor import ik
+from executor.reach import model_for
 from executor.report import Cause
 from executor.sim.contacts import AssemblyPhysics, arm_contact_force
 from executor.sim.world import World
@@ -103,6 +104,10 @@ class Driver:
         m = world.model
         self.sim_time = 0.0
         self.on_tick: Callable[[], Any] | None = None  # e.g. an interactive viewer's sync
+        # two-arm coordination (executor.arms): a motion's joint waypoints are checked before it
+        # runs, and every control tick may stop it (an arm-arm contact)
+        self.guard: Callable[[str, FloatArray], Outcome] | None = None
+        self.watch: Callable[[], Outcome] | None = None
         self._log_adr: dict[str, list[int]] | None = None  # arm -> qpos addresses of its joints
         self._substeps = max(1, int(round(1.0 / (CONTROL_HZ * m.opt.timestep))))
         robot = world.robot
@@ -176,6 +181,7 @@ class Driver:
                     f"waypoint {i + 1}/{len(poses)}: no IK solution "
                     f"({r.error_pos * 1000:.1f} mm, {np.rad2deg(r.error_rot):.1f} deg off)"
                 )
+            r = self._clear_of_body(T, r)
             if np.abs(np.asarray(r.q) - q).max() > JUMP:
                 LOG.debug(
                     "IK jump at waypoint %d: %.2f rad", i, float(np.abs(np.asarray(r.q) - q).max())
@@ -184,6 +190,20 @@ class Driver:
             T_prev = T
             out.append(q)
         return np.array(out)
+
+    def _clear_of_body(self, T: FloatArray, r: ik.IKResult) -> ik.IKResult:
+        """``r``, or when its joints put the arm into the robot's torso or head, the solution
+        executor.reach found clear of them for the same pose (if any)."""
+        robot = self.world.robot
+        assert robot is not None
+        model = model_for(robot)
+        if not model.body_hit(self.arm, np.asarray(r.q)):
+            return r
+        q = model.joints(self.arm, T)
+        if q is None:
+            return r
+        LOG.debug("IK solution through the robot's body replaced by a clear one")
+        return ik.IKResult(np.asarray(q), True, r.iterations, r.error_pos, r.error_rot)
 
     def self_collides(self, q: FloatArray) -> bool:
         """Whether the arm at joints ``q`` (rad) touches the torso or the other arm (a scratch copy of the state)."""
@@ -215,6 +235,10 @@ class Driver:
         qs = self.solve_path(poses)
         q_now = self.q()
         knots_q = np.vstack([q_now, qs])
+        if self.guard is not None:
+            verdict = self.guard(self.arm, knots_q)
+            if not verdict.ok:
+                return verdict
         dts = np.diff(np.concatenate([[0.0], np.asarray(times, dtype=float) - float(times[0])]))
         dts[0] = max(dts[0], 0.05)
         # slow down segments that would exceed the joint speed limits
@@ -240,6 +264,10 @@ class Driver:
         if self.world.robot is None:
             return Outcome(True)
         q0 = self.q()
+        if self.guard is not None:
+            verdict = self.guard(self.arm, q0 + np.linspace(0.0, 1.0, 13)[:, None] * (q_goal - q0))
+            if not verdict.ok:
+                return verdict
         need = float((np.abs(q_goal - q0) / (self.limits.speed_share * self.vmax)).max())
         T = max(duration, 1.5 * need, 0.05)
         n = int(np.ceil(T * CONTROL_HZ))
@@ -315,6 +343,8 @@ class Driver:
         f, what = arm_contact_force(self.world, self.arm)
         if f > self.limits.collision_force:
             return Outcome(False, Cause.COLLISION, f"arm link contact force {f:.0f} N ({what})")
+        if self.watch is not None:
+            return self.watch()
         return Outcome(True)
 
     def _step(self) -> None:

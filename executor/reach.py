@@ -24,7 +24,6 @@ the same scene is the same problem on any machine and under any load.
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -33,12 +32,21 @@ import numpy as np
 
 from domains.catalogue import Catalogue, ObjectSpec
 from domains.errors import ExecutionError
-from domains.se3 import inv_T, make_T, rot_x, rot_z
+from domains.se3 import inv_T, trans
 from domains.skills import SkillScript
 from domains.vocabulary import TOOL_FOR_ACTION
+from executor.clearance import BODY_CLEARANCE, min_distance
 from executor.grounding import GroundedStep, arm_of
 from executor.ik_backends import PinocchioDLS
-from executor.sim.objects import approach_tcp
+from executor.skill_poses import (
+    carried_tcp,
+    grasp_options,
+    hammer_anchors,
+    mounted_tcp,
+    screw_anchors,
+    symmetric_goals,
+    wrench_anchor,
+)
 from learning.primitives import Primitive
 from robots import Robot
 
@@ -46,36 +54,21 @@ FloatArray = np.ndarray
 
 #: Actions whose skill carries the part to its goal (the others work on it with a tool).
 CARRY_ACTIONS = ("inserting", "aligning")
-#: Carried parts: the primitive's TCP is the part's frame turned to point down.
-T_PART_TCP = make_T(rot_x(math.pi))
-#: Tools mounted along the wrist axis (TCP straight ahead of the gripper), others at their grasp.
-AXIAL_MOUNT = ("screwdriver",)
-#: Tools are fixed this far (m) beyond the grasp centre: at the finger tips.
-TOOL_GRIP_DEPTH = 0.03
 #: Heights (m) of the approach above a grasp and of the pose above an assembled part.
 APPROACH = 0.08
 ABOVE = 0.05
-#: Yaw options (rad) of an overhead grasp of a part symmetric about its axis (continuous).
-CONTINUOUS_YAWS = tuple(k * math.pi / 4 for k in range(8))
 #: IK acceptance (the executor's waypoint tolerances) and the deterministic budget.
 TOL_POS = 2e-4
 TOL_ROT = 2e-3
 IK_ITERATIONS = 400
+#: Further IK seeds (fixed, uniform in the joint ranges) when a solution passes through the robot's body.
+RESEEDS = 6
+RESEED_SEED = 24
 
 
 def gripper_of(arm: str) -> str:
     """The PDDL gripper object of an arm: ``left`` -> ``left-gripper``."""
     return f"{arm}-gripper"
-
-
-def trans(x: float, y: float, z: float) -> FloatArray:
-    """4x4 translation (m)."""
-    return make_T(None, (x, y, z))
-
-
-def yaw_of(T: FloatArray) -> float:
-    """Rotation (rad) of a frame about the z axis of the frame it is expressed in."""
-    return math.atan2(float(T[1, 0]), float(T[0, 0]))
 
 
 # ---- what a step needs -------------------------------------------------------------------
@@ -108,62 +101,11 @@ class Need:
     options: tuple[tuple[FloatArray, ...], ...]
 
 
-def grasp_options(spec: ObjectSpec) -> list[FloatArray]:
-    """The overhead grasps of a part (its model frame): the catalogue's, turned by its symmetry, and flipped."""
-    G0 = np.asarray(spec.grasps[0], dtype=float) if spec.grasps else make_T(rot_x(math.pi))
-    if spec.symmetry.order == 0:
-        turns = [make_T(rot_z(a)) for a in CONTINUOUS_YAWS]
-    else:
-        turns = [np.asarray(R, dtype=float) for R in spec.symmetry.rotations()]
-    out = [R @ G0 for R in turns]
-    out += [R @ make_T(rot_z(math.pi)) @ G0 for R in turns]
-    return out
-
-
-def symmetric_goals(spec: ObjectSpec, goal: FloatArray) -> list[FloatArray]:
-    """The goal S' and its copies under the part's symmetry (all end in the same state)."""
-    if spec.symmetry.order == 0:
-        return [goal @ make_T(rot_z(a)) for a in CONTINUOUS_YAWS]
-    return [goal @ np.asarray(R, dtype=float) for R in spec.symmetry.rotations()]
-
-
-def mount_pose(spec: ObjectSpec) -> FloatArray:
-    """T_grasp_tool of a mounted tool: where the operator fixes it in the gripper (grasp-centre frame)."""
-    if not spec.grasps:
-        return np.eye(4)
-    G = np.asarray(spec.grasps[0], dtype=float)
-    if spec.id not in AXIAL_MOUNT or spec.tip_T is None:
-        # held at the finger tips, so the long fingers stay clear of what the tool works on
-        return trans(0, 0, TOOL_GRIP_DEPTH) @ inv_T(G)
-    tcp = approach_tcp(spec)
-    reach = float(np.linalg.norm(tcp[:3, 3] - G[:3, 3]))
-    return trans(0, 0, reach) @ inv_T(tcp)
-
-
-def tool_tcp_grasp(spec: ObjectSpec) -> FloatArray:
-    """T_tcp_grasp of a mounted tool: from its working frame to the grasp centre."""
-    return inv_T(mount_pose(spec) @ approach_tcp(spec))
-
-
-def _primitive_poses(prim: Primitive, anchor: FloatArray, T_tcp_grasp: FloatArray) -> tuple[FloatArray, ...]:
+def primitive_poses(prim: Primitive, anchor: FloatArray, T_tcp_grasp: FloatArray) -> tuple[FloatArray, ...]:
     """The primitive's start, middle and end, generalised at ``anchor``, as grasp-centre poses."""
     poses = np.asarray(prim.generalize(anchor).poses)
     n = len(poses)
     return tuple(poses[i] @ T_tcp_grasp for i in (0, n // 2, n - 1))
-
-
-def screw_anchors(op: Op, pitch: float) -> list[FloatArray]:
-    """Where the screwdriver's half turn may start (executor.skills.tools: the two copies of the slot).
-
-    The teacher's half turn starts 90 deg before the goal frame and half a pitch above it; the
-    turn left comes from the depth (whole half turns) and the slot's yaw (the fine angle).
-    """
-    S = inv_T(op.T_frame) @ op.before
-    coarse = 2 * math.pi * (S[2, 3] - op.goal[2, 3]) / pitch if pitch > 0 else math.pi
-    fine = math.remainder(yaw_of(inv_T(S) @ op.goal), math.pi)
-    left = float(np.clip(round((coarse - fine) / math.pi) * math.pi + fine, 0.0, math.pi))
-    advance = pitch / 2.0 * left / math.pi
-    return [op.before @ trans(0, 0, -advance) @ make_T(rot_z(left - math.pi / 2 + k * math.pi)) for k in (0, 1)]
 
 
 def op_needs(op: Op, catalogue: Catalogue, primitives: Mapping[str, Primitive]) -> Need:
@@ -172,27 +114,32 @@ def op_needs(op: Op, catalogue: Catalogue, primitives: Mapping[str, Primitive]) 
     prim = primitives[op.action]
     what = f"step {op.index} {op.text}"
     if op.action in CARRY_ACTIONS:
-        options = []
-        goals = symmetric_goals(spec, op.goal)
-        for G in grasp_options(spec):
-            T_tcp_grasp = inv_T(inv_T(G) @ T_PART_TCP)
-            T_grasp = op.before @ G  # picked where it stands
-            pick = (trans(0, 0, APPROACH) @ T_grasp, T_grasp)
-            for S in goals:
-                options.append(pick + _primitive_poses(prim, op.T_frame @ S, T_tcp_grasp))
-        return Need(what, op.part, tuple(options))
+        return carry_need(op, spec, prim, grasp_options(spec))
     tool = op.tool or TOOL_FOR_ACTION.get(op.action)
     if tool is None or tool not in catalogue:
         raise ExecutionError(f"{what}: no tool known for '{op.action}'")
-    T_tcp_grasp = tool_tcp_grasp(catalogue.get(tool))
+    T_tcp_grasp = mounted_tcp(catalogue.get(tool))
+    S = inv_T(op.T_frame) @ op.before  # the part's state before the step
     if op.action == "hammering":
-        anchors = [op.before @ make_T(rot_z(k * math.pi / 4)) for k in range(8)]
+        anchors = hammer_anchors(op.before)
     elif op.action == "screwing":
-        anchors = screw_anchors(op, float(spec.thread_pitch or 0.0))
+        anchors = screw_anchors(op.before, S, op.goal, float(spec.thread_pitch or 0.0))
     else:  # wrenching (and the other tool actions): turn what remains to the goal
-        remaining = yaw_of(inv_T(inv_T(op.T_frame) @ op.before) @ op.goal)
-        anchors = [op.before @ make_T(rot_z(remaining))]
-    return Need(what, op.part, tuple(_primitive_poses(prim, A, T_tcp_grasp) for A in anchors))
+        anchors = [wrench_anchor(op.before, S, op.goal)]
+    return Need(what, op.part, tuple(primitive_poses(prim, A, T_tcp_grasp) for A in anchors))
+
+
+def carry_need(op: Op, spec: ObjectSpec, prim: Primitive, grasps: Sequence[FloatArray]) -> Need:
+    """Picking the part where it stands (approach, grasp) and following the primitive to one copy
+    of its goal with the part in hand: one option per grasp and goal copy."""
+    options = []
+    for G in grasps:
+        T_tcp_grasp = carried_tcp(inv_T(G))
+        T_grasp = op.before @ G
+        pick = (trans(0, 0, APPROACH) @ T_grasp, T_grasp)
+        for S in symmetric_goals(spec, op.goal):
+            options.append(pick + primitive_poses(prim, op.T_frame @ S, T_tcp_grasp))
+    return Need(f"step {op.index} {op.text}", op.part, tuple(options))
 
 
 def above_need(subject: str, what: str, T_part: FloatArray, spec: ObjectSpec) -> Need:
@@ -239,38 +186,83 @@ class Miss:
     subject: str
     where: tuple[float, float, float]
     error_m: float
+    hit: str = ""  # the arm reaches the pose only through its own body: what it would hit
 
     def message(self) -> str:
         """One line for the user."""
         where = [round(v, 3) for v in self.where]
-        return (f"{self.what}: {self.subject} at {where} m is out of the {self.arm} arm's reach "
-                f"(IK {self.error_m * 1e3:.0f} mm off)")
+        why = f"IK puts {self.hit}" if self.hit else f"IK {self.error_m * 1e3:.0f} mm off"
+        return f"{self.what}: {self.subject} at {where} m is out of the {self.arm} arm's reach ({why})"
+
+
+@dataclass(frozen=True)
+class _Answer:
+    """One IK query: reachable, the position error (m), the joints, and what a colliding solution hit."""
+
+    ok: bool
+    error: float
+    q: FloatArray
+    hit: str = ""
 
 
 class ReachModel:
-    """Deterministic pose IK of a robot's arms for grasp-centre poses, with answers cached."""
+    """Deterministic pose IK of a robot's arms for grasp-centre poses, with answers cached.
+
+    A pose is reachable when IK puts the grasp centre there within tolerance with the arm
+    ``BODY_CLEARANCE`` away from the robot's own body (torso, head): a solution closer than that
+    is rejected and IK is asked again from other fixed seeds (``RESEEDS`` of them).
+    """
 
     def __init__(self, robot: Robot, *, iterations: int = IK_ITERATIONS) -> None:
         self.robot = robot
         self.iterations = iterations
         self._solvers: dict[str, PinocchioDLS] = {}
-        self._T_grasp_site = self._grasp_to_site(robot)
-        self._cache: dict[tuple[str, bytes], tuple[bool, float]] = {}
+        self._m = mujoco.MjModel.from_xml_path(str(robot.mjcf_path))
+        self._d = mujoco.MjData(self._m)
+        self._T_grasp_site = self._grasp_to_site()
+        self._cache: dict[tuple[str, bytes], _Answer] = {}
+        m = self._m
+        self._body_geoms = [g for g in range(m.ngeom) if m.geom_contype[g] == 1]  # torso, head
+        self._arm_geoms = {name: [g for g in range(m.ngeom) if m.geom_contype[g] == bit]
+                           for name, bit in (("left", 2), ("right", 4)) if name in robot.arms}
+        self._qadr = {name: np.array([m.joint(j).qposadr[0] for j in arm.joints]) for name, arm in robot.arms.items()}
+        rng = np.random.default_rng(RESEED_SEED)
+        self._reseeds = {name: [rng.uniform(m.jnt_range[[m.joint(j).id for j in arm.joints], 0],
+                                            m.jnt_range[[m.joint(j).id for j in arm.joints], 1])
+                                for _ in range(RESEEDS)] for name, arm in robot.arms.items()}
 
-    @staticmethod
-    def _grasp_to_site(robot: Robot) -> dict[str, FloatArray]:
+    def _home_qpos(self) -> None:
+        m, d = self._m, self._d
+        d.qpos[:] = m.qpos0
+        for name, value in self.robot.home().items():
+            d.qpos[m.joint(name).qposadr[0]] = value
+
+    def _grasp_to_site(self) -> dict[str, FloatArray]:
         """Per arm, the gripper site in the grasp-centre frame (body ``<arm>_tool_mount``)."""
-        m = mujoco.MjModel.from_xml_path(str(robot.mjcf_path))
-        d = mujoco.MjData(m)
+        m, d = self._m, self._d
+        self._home_qpos()
         mujoco.mj_forward(m, d)
         out = {}
-        for name, arm in robot.arms.items():
+        for name, arm in self.robot.arms.items():
             b, s = m.body(f"{name}_tool_mount").id, m.site(arm.site).id
             T_b, T_s = np.eye(4), np.eye(4)
             T_b[:3, :3], T_b[:3, 3] = d.xmat[b].reshape(3, 3), d.xpos[b]
             T_s[:3, :3], T_s[:3, 3] = d.site_xmat[s].reshape(3, 3), d.site_xpos[s]
             out[name] = inv_T(T_b) @ T_s
         return out
+
+    def body_hit(self, arm: str, q: FloatArray) -> str:
+        """'' when the arm at joints ``q`` keeps BODY_CLEARANCE from the robot's torso and head, else the bodies too close."""
+        if arm not in self._arm_geoms or not self._body_geoms:
+            return ""
+        m, d = self._m, self._d
+        self._home_qpos()
+        d.qpos[self._qadr[arm]] = q
+        mujoco.mj_kinematics(m, d)
+        dist, g1, g2 = min_distance(m, d, self._arm_geoms[arm], self._body_geoms, 2 * BODY_CLEARANCE)
+        if dist >= BODY_CLEARANCE:
+            return ""
+        return f"{m.body(m.geom_bodyid[g1]).name} within {BODY_CLEARANCE * 1e3:.0f} mm of the {m.body(m.geom_bodyid[g2]).name}"
 
     def _solver(self, arm: str) -> PinocchioDLS:
         if arm not in self._solvers:
@@ -281,26 +273,61 @@ class ReachModel:
 
     def pose(self, arm: str, T_grasp: FloatArray) -> tuple[bool, float]:
         """(reachable, IK position error in m) for the grasp centre at ``T_grasp`` (base frame)."""
+        a = self._solve(arm, T_grasp)
+        return a.ok, a.error
+
+    def joints(self, arm: str, T_grasp: FloatArray) -> FloatArray | None:
+        """The arm's joints (7,) putting the grasp centre at ``T_grasp`` clear of the robot's body, None when none."""
+        a = self._solve(arm, T_grasp)
+        return a.q if a.ok else None
+
+    def _solve(self, arm: str, T_grasp: FloatArray) -> _Answer:
         T = np.ascontiguousarray(np.asarray(T_grasp, dtype=float) @ self._T_grasp_site[arm])
         key = (arm, np.round(T, 9).tobytes())
         if key not in self._cache:
             s = self._solver(arm)
-            home = np.asarray(self.robot.arms[arm].home, dtype=float)
-            r = s.solve(T, home, TOL_POS, TOL_ROT, float(self.iterations))
-            self._cache[key] = (bool(r.success), float(r.error_pos))
+            seeds = [np.asarray(self.robot.arms[arm].home, dtype=float), *self._reseeds[arm]]
+            answer = None
+            for seed in seeds:
+                r = s.solve(T, seed, TOL_POS, TOL_ROT, float(self.iterations))
+                q = np.array(r.q, dtype=float)
+                q.setflags(write=False)
+                if not r.success:  # out of reach from home: other seeds would not change that
+                    answer = answer or _Answer(False, float(r.error_pos), q)
+                    break
+                hit = self.body_hit(arm, q)
+                if not hit:
+                    answer = _Answer(True, float(r.error_pos), q)
+                    break
+                answer = answer or _Answer(False, 0.0, q, hit)
+            assert answer is not None
+            self._cache[key] = answer
         return self._cache[key]
 
     def meets(self, arm: str, need: Need) -> Miss | None:
         """None when every pose of one option is reachable, else where the closest option fails."""
-        best_err, best_T = math.inf, need.options[0][0]
+        best: tuple[float, FloatArray, str] | None = None
         for option in need.options:
-            failed = next(((T, err) for T in option for ok, err in (self.pose(arm, T),) if not ok), None)
+            failed = next(((T, a) for T in option for a in (self._solve(arm, T),) if not a.ok), None)
             if failed is None:
                 return None
-            if failed[1] < best_err:
-                best_T, best_err = failed
-        x, y, z = (float(v) for v in best_T[:3, 3])
-        return Miss(arm, need.what, need.subject, (x, y, z), best_err)
+            T, a = failed
+            if best is None or a.error < best[0]:
+                best = (a.error, T, a.hit)
+        assert best is not None
+        x, y, z = (float(v) for v in best[1][:3, 3])
+        return Miss(arm, need.what, need.subject, (x, y, z), best[0], best[2])
+
+
+_MODELS: dict[tuple[str, str], ReachModel] = {}
+
+
+def model_for(robot: Robot) -> ReachModel:
+    """The shared ReachModel of a robot (built once: its answers are cached)."""
+    key = (robot.name, str(robot.mjcf_path))
+    if key not in _MODELS:
+        _MODELS[key] = ReachModel(robot)
+    return _MODELS[key]
 
 
 # ---- facts and checks ----------------------------------------------------------------------
@@ -349,7 +376,7 @@ def reach_map(
     model: ReachModel | None = None,
 ) -> ReachMap:
     """gripper -> the parts it reaches in the scene ``placements`` (base frame), for ``build_problem``."""
-    model = model or ReachModel(robot)
+    model = model or model_for(robot)
     arms = list(arms) if arms is not None else list(robot.arms)
     for a in arms:
         if a not in robot.arms:
