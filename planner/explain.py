@@ -139,8 +139,10 @@ def explain(domain: Domain, problem: Problem, *, planner: str = "fast-downward",
 def _dead_actions(relaxed: Relaxed) -> list[DeadAction]:
     why = Why(relaxed, max_depth=1)
     out = []
+    from planner.reach import RULE
+
     for a in relaxed.domain.actions:
-        if relaxed.fired.get(a.name):
+        if relaxed.fired.get(a.name) or a.name.startswith(RULE):
             continue
         reason = why.action(a, {}, depth=1)
         if reason is not None:

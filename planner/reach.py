@@ -11,6 +11,7 @@ unreachable in the real task too.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
@@ -45,6 +46,9 @@ from planner.world import World, substitute
 
 GroundAtom = tuple[str, ...]  # (pred, arg1, ...)
 Binding = Mapping[str, str]
+
+#: Name prefix of the stand-in actions of derived-predicate rules.
+RULE = ":derived "
 
 #: Ground action instances explored before giving up (a grounding this large needs a real planner).
 MAX_INSTANCES = 2_000_000
@@ -411,6 +415,10 @@ def _unify(a: Atom, fact: GroundAtom, b: dict[str, str], allowed: Mapping[str, f
 def explore(domain: Domain, problem: Problem) -> Relaxed:
     """The delete relaxation of the hard part of (domain, problem), explored to its fixpoint."""
     d, p = strip_preferences(domain, problem)
+    # a derived-predicate rule acts as an action that adds its head when its body holds
+    rules = tuple(Action(f"{RULE}{r.pred}", r.params, r.body, Atom(r.pred, tuple(x.name for x in r.params)), r.pos)
+                  for r in getattr(d, "derived", ()))
+    d = dataclasses.replace(d, actions=d.actions + rules)
     deleted: set[str] = set()
     for a in d.actions:
         deleted_predicates(a.effect, deleted)

@@ -91,7 +91,12 @@ def text(f: Formula, b: Binding | None = None) -> str:
 
 
 def action_text(action: Action, b: Binding) -> str:
-    """``(name arg ...)`` with the bound parameters replaced by objects."""
+    """``(name arg ...)`` with the bound parameters replaced by objects (derived rules as written)."""
+    from planner.reach import RULE
+
+    if action.name.startswith(RULE):
+        head = " ".join((action.name[len(RULE):], *(b.get(p.name, p.name) for p in action.params)))
+        return f"(:derived ({head}) ...)"
     return "(" + " ".join((action.name, *(b.get(p.name, p.name) for p in action.params))) + ")"
 
 
