@@ -9,6 +9,9 @@ finds it, or as the IPC-2006 layouts keep it), one row:
 - Fast Downward's driver ``fast-downward.py --alias lama-first``, killed at T seconds wall,
   then ``pad validate`` and VAL's ``Validate`` on its plan.
 
+PAD runs with its bytecode cached, as an installed package does (the first start-up, which
+compiles it, is not timed).
+
 Totals: tasks accepted by pad / VAL / FD, solved by pad / FD, pad plans VAL rejects,
 pad/VAL disagreements (verdict or metric on FD's plans and pad's), tracebacks, and the ratio
 of summed wall times pad/FD on the tasks both solve.
@@ -111,6 +114,8 @@ def _run(cmd: list[str], timeout: float, cwd: Path | None = None) -> tuple[int |
     """(exit code or None when killed at the time-out, stdout, stderr, wall seconds)."""
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    # PAD runs as installed, with its bytecode cached (as Fast Downward's translator in site-packages)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd,
                             start_new_session=True, env=env)
@@ -277,6 +282,7 @@ def main(argv: list[str] | None = None) -> int:
     if not math.isfinite(args.timeout) or args.timeout <= 0:
         ap.error("--timeout must be a positive number")
     tasks = problems(args.folders, [o for o in args.only.split(",") if o], args.first)
+    _run(_pad("--help"), 60)  # the first start-up compiles PAD's bytecode: not one task's time
     rows: list[Row] = []
     fd_driver = driver()
     with tempfile.TemporaryDirectory(prefix="pad-ipc-") as tmp, Progress(transient=True) as progress:
