@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -93,26 +94,54 @@ class FastDownward(Engine):
             d = Path(tmp)
             (d / "domain.pddl").write_text(domain_text, encoding="utf-8")
             (d / "problem.pddl").write_text(problem_text, encoding="utf-8")
-            ended, log = fd.translate(d, timeout)
-            if ended is not None:
-                return RawResult(ended, (), time.perf_counter() - t0, log)
-
-            def left() -> float:
-                return timeout - (time.perf_counter() - t0)
-
-            if mode is Search.ANYTIME:
-                result = fd.search(d, fd.alias("lama", unit_cost=not costs), left(), anytime=True)
-            else:
-                first = fd.PAD_SEARCH if constrained else fd.alias("lama-first", unit_cost=not costs)
-                result = fd.search(d, first, left())
-                if mode is Search.OPTIMAL and result.status is Status.SOLVED and left() > 0.5:
-                    try:
-                        best = fd.search(d, fd.OPTIMAL_SEARCH, left())
-                    except EngineError:  # e.g. LM-cut does not take conditional effects: keep the first plan
-                        best = result
-                    if best.status is Status.SOLVED:
-                        result = best
+            result = self.first(d, timeout, costs=costs, mode=mode, constrained=constrained)
+            left = timeout - (time.perf_counter() - t0)
+            if mode is Search.OPTIMAL and result.status is Status.SOLVED and left > 0.5:
+                try:
+                    best = fd.search(d, fd.OPTIMAL_SEARCH, left)
+                except EngineError:  # e.g. LM-cut does not take conditional effects: keep the first plan
+                    best = result
+                if best.status is Status.SOLVED:
+                    result = best
             return dataclasses.replace(result, time_s=time.perf_counter() - t0)
+
+    @staticmethod
+    def options(*, costs: bool = False, mode: Search = Search.FIRST, constrained: bool = False) -> list[str]:
+        """The search options of the first (or, anytime, the only) search."""
+        if mode is Search.ANYTIME:
+            return fd.alias("lama", unit_cost=not costs)
+        return list(fd.PAD_SEARCH) if constrained else fd.alias("lama-first", unit_cost=not costs)
+
+    def first(self, folder: Path, timeout: float, *, costs: bool, mode: Search, constrained: bool) -> RawResult:
+        """Translate ``folder``'s task and run the first search (one forked child when safe)."""
+        options = self.options(costs=costs, mode=mode, constrained=constrained)
+        anytime = mode is Search.ANYTIME
+        if fd.forking_is_safe():
+            return fd.Run(folder, options, timeout, anytime=anytime).finish()
+        t0 = time.perf_counter()
+        ended, log = fd.translate(folder, timeout)
+        if ended is not None:
+            return RawResult(ended, (), time.perf_counter() - t0, log)
+        return fd.search(folder, options, timeout - (time.perf_counter() - t0), anytime=anytime)
+
+    def speculate(self, domain_path: Path, problem_path: Path, timeout: float) -> fd.Run | None:
+        """Start ``lama-first`` on the files as written, before PAD has read them (None when unsafe).
+
+        ``plan`` uses the run when the task needs no compilation (then the plan is the one FD
+        itself finds on these files), and cancels it otherwise; meanwhile PAD reads and checks
+        the task on the other core.
+        """
+        if not fd.forking_is_safe() or fd.downward_dir() is None:
+            return None
+        folder = Path(tempfile.mkdtemp(prefix="pad-fd-"))
+        try:
+            run = fd.Run(folder, fd.alias("lama-first", unit_cost=True), timeout,
+                         domain=str(Path(domain_path).resolve()), problem=str(Path(problem_path).resolve()))
+        except BaseException:
+            shutil.rmtree(folder, ignore_errors=True)
+            raise
+        run.owns_folder = True
+        return run
 
 
 class Pyperplan(Engine):

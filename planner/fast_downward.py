@@ -127,19 +127,18 @@ def translate(folder: Path, timeout: float) -> tuple[Status | None, str]:
     if code in OUT_OF_MEMORY:
         raise EngineError("fast-downward's translator ran out of memory")
     last = [x for x in log.splitlines() if x.strip()][-2:]
-    raise EngineError(f"fast-downward's translator failed (exit {code}): {' | '.join(last)}")
+    raise TranslatorRejected(f"fast-downward's translator failed (exit {code}): {' | '.join(last)}")
 
 
 _TRANSLATE_ARGS = ["domain.pddl", "problem.pddl", "--sas-file", "output.sas"]
 
 
 def _translate_forked(folder: Path, timeout: float, build: str) -> tuple[int | None, str]:
-    """The translator in a forked copy of this process: no interpreter start-up (a tenth of a
-    second, a third of a small task's translation), the same code FD's driver runs."""
+    """The translator alone in a forked copy of this process (no interpreter start-up)."""
     log_path = folder / "translate.log"
     pid = os.fork()
     if pid == 0:  # the child: run FD's translator module as its __main__, exit with its code
-        exit_code = 1
+        exit_code = 30
         try:
             os.setsid()
             os.chdir(folder)
@@ -147,34 +146,15 @@ def _translate_forked(folder: Path, timeout: float, build: str) -> tuple[int | N
             os.dup2(fd, 1)
             os.dup2(fd, 2)
             sys.stdout = sys.stderr = open(fd, "w", buffering=1, closefd=False)  # noqa: SIM115
-            sys.path.insert(0, build)
-            sys.argv = ["translate", *_TRANSLATE_ARGS]
-            import runpy
-
-            runpy.run_module("fast_downward.translate", run_name="__main__", alter_sys=True)
-            exit_code = 0
-        except SystemExit as stop:
-            exit_code = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
+            exit_code = _translate_here(build, _TRANSLATE_ARGS)
         except BaseException:  # noqa: BLE001 - reported in the log, the exit code says it failed
             import traceback
 
             traceback.print_exc()
-            exit_code = 30
         finally:
             sys.stdout.flush()
             os._exit(exit_code)
-    deadline = time.monotonic() + timeout
-    code: int | None = None
-    while True:
-        done, status = os.waitpid(pid, os.WNOHANG)
-        if done:
-            code = os.waitstatus_to_exitcode(status)
-            break
-        if time.monotonic() > deadline:
-            os.killpg(pid, signal.SIGKILL)
-            os.waitpid(pid, 0)
-            break
-        time.sleep(0.005)
+    code = _wait(pid, time.monotonic() + timeout)
     log = log_path.read_text(encoding="utf-8", errors="replace") if log_path.exists() else ""
     return code, log
 
@@ -187,7 +167,11 @@ def search(folder: Path, options: list[str], timeout: float, *, anytime: bool = 
     t0 = time.perf_counter()
     code, log = _run([str(binary), *options, "--internal-plan-file", "sas_plan"], folder, timeout,
                      stdin=folder / "output.sas")
-    elapsed = time.perf_counter() - t0
+    return search_result(folder, code, log, time.perf_counter() - t0, anytime=anytime)
+
+
+def search_result(folder: Path, code: int | None, log: str, elapsed: float, *, anytime: bool = False) -> RawResult:
+    """What a search that ended with ``code`` (None: killed at the time-out) left in ``folder``."""
     plans = sorted(folder.glob("sas_plan.*"), key=lambda p: int(p.suffix[1:]) if p.suffix[1:].isdigit() else -1)
     plan = folder / "sas_plan" if (folder / "sas_plan").exists() else (plans[-1] if plans else None)
     if anytime and plans:
@@ -206,3 +190,140 @@ def search(folder: Path, options: list[str], timeout: float, *, anytime: bool = 
         raise EngineError("fast-downward ran out of memory")
     last = [x for x in log.splitlines() if x.strip()][-2:]
     raise EngineError(f"fast-downward's search failed (exit {code}): {' | '.join(last)}")
+
+
+class TranslatorRejected(EngineError):
+    """Fast Downward's translator refused the input (exit 30/31): the caller may write it otherwise."""
+
+
+def forking_is_safe() -> bool:
+    """Whether this process may fork (a threaded process may not: locks held by other threads)."""
+    return threading.active_count() == 1
+
+
+class Run:
+    """Fast Downward's translator, then its search, in one forked child started now.
+
+    The child runs the translator module as its ``__main__`` (as ``python -m`` would, without a
+    second interpreter start-up) and then becomes the search binary (``execv``), reading
+    ``output.sas``; ``finish`` waits for it until the time-out and reads what it left. Only in
+    a process without threads (``forking_is_safe``).
+    """
+
+    def __init__(self, folder: Path, options: list[str], timeout: float, *, domain: str = "domain.pddl",
+                 problem: str = "problem.pddl", anytime: bool = False) -> None:
+        root = _require()
+        build = root / "builds" / "release" / "bin"
+        self.folder, self.anytime = folder, anytime
+        self.owns_folder = False  # remove the folder when done (a speculative run's own)
+        self.started = time.perf_counter()
+        self.deadline = time.monotonic() + timeout
+        for old in folder.glob("sas_plan*"):
+            old.unlink()
+        self.pid = os.fork()
+        if self.pid == 0:
+            _child(folder, str(build), str(build / "downward"), [domain, problem, "--sas-file", "output.sas"], options)
+
+    def cancel(self) -> None:
+        """Stop the child (and what it started)."""
+        if self.pid:
+            try:
+                os.killpg(self.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            try:
+                os.waitpid(self.pid, 0)
+            except ChildProcessError:
+                pass
+            self.pid = 0
+        self._close()
+
+    def _close(self) -> None:
+        if self.owns_folder:
+            import shutil
+
+            shutil.rmtree(self.folder, ignore_errors=True)
+
+    def finish(self) -> RawResult:
+        """The run's result once the child ends, or a time-out at the deadline."""
+        try:
+            return self._finish()
+        finally:
+            self._close()
+
+    def _finish(self) -> RawResult:
+        code = _wait(self.pid, self.deadline)
+        self.pid = 0
+        log_path = self.folder / "run.log"
+        log = log_path.read_text(encoding="utf-8", errors="replace") if log_path.exists() else ""
+        elapsed = time.perf_counter() - self.started
+        stopped = self.folder / "translate.code"
+        if stopped.exists():  # the translator ended the run
+            tcode = int(stopped.read_text() or "30")
+            if tcode in OUT_OF_TIME:
+                return RawResult(Status.TIMEOUT, (), elapsed, log)
+            if tcode in UNSOLVABLE:
+                return RawResult(Status.UNSOLVABLE, (), elapsed, log)
+            if tcode in OUT_OF_MEMORY:
+                raise EngineError("fast-downward's translator ran out of memory")
+            last = [x for x in log.splitlines() if x.strip()][-2:]
+            raise TranslatorRejected(f"fast-downward's translator failed (exit {tcode}): {' | '.join(last)}")
+        if code is None and not (self.folder / "output.sas").exists():
+            return RawResult(Status.TIMEOUT, (), elapsed, log)
+        return search_result(self.folder, code, log, elapsed, anytime=self.anytime)
+
+
+def _wait(pid: int, deadline: float) -> int | None:
+    """The child's exit code, or None after killing it at the deadline."""
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            return os.waitstatus_to_exitcode(status)
+        if time.monotonic() > deadline:
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            os.waitpid(pid, 0)
+            return None
+        time.sleep(0.005)
+
+
+def _child(folder: Path, build: str, binary: str, translate_args: list[str], options: list[str]) -> None:
+    """The forked child of a Run: translate, then exec the search (never returns)."""
+    code = 30
+    try:
+        os.setsid()
+        os.chdir(folder)
+        fd = os.open("run.log", os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        sys.stdout = sys.stderr = open(fd, "w", buffering=1, closefd=False)  # noqa: SIM115
+        code = _translate_here(build, translate_args)
+        sys.stdout.flush()
+        if code == 0:
+            os.dup2(os.open("output.sas", os.O_RDONLY), 0)
+            os.execv(binary, [binary, *options, "--internal-plan-file", "sas_plan"])
+    except BaseException:  # noqa: BLE001 - reported in the log; the code file says the run failed
+        import traceback
+
+        traceback.print_exc()
+    try:
+        with open("translate.code", "w") as fh:  # noqa: PTH123
+            fh.write(str(code))
+        sys.stdout.flush()
+    finally:
+        os._exit(1)
+
+
+def _translate_here(build: str, args: list[str]) -> int:
+    """Run FD's translator module in this process as ``python -m`` would; its exit code."""
+    import runpy
+
+    sys.path.insert(0, build)
+    sys.argv = ["translate", *args]
+    try:
+        runpy.run_module("fast_downward.translate", run_name="__main__", alter_sys=True)
+    except SystemExit as stop:
+        return stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
+    return 0

@@ -10,6 +10,7 @@ from typing import Any
 from domains.errors import EngineError, UnsupportedFeature
 from planner.check import check
 from planner.compile import (
+    Compiled,
     compile_constraints,
     compile_cost_fluents,
     constant_costs,
@@ -20,6 +21,7 @@ from planner.compile import (
     uses_total_cost,
 )
 from planner.engines import Engine, get_engine
+from planner.fast_downward import Run, TranslatorRejected
 from planner.joins import compile_static_joins
 from planner.model import Domain, Problem, Typed
 from planner.pddl_bridge import write_strips
@@ -65,22 +67,28 @@ class PlanResult:
 
 def plan(domain: Domain, problem: Problem, *, planner: str = "fast-downward", timeout: float = 60.0,
          optimise: bool = True, domain_file: str = "<domain>", problem_file: str = "<problem>",
-         mode: Search = Search.FIRST) -> PlanResult:
+         mode: Search = Search.FIRST, speculation: Run | None = None) -> PlanResult:
     """Solve ``problem`` within ``timeout`` s: hard constraints enforced, violated preferences reported.
 
     ``mode`` asks the engine for the first plan (default), an optimal one, or improving plans
     until the time-out. With ``optimise`` the violated preferences are then made hard one by
     one, heaviest metric weight first, keeping each one whose plan improves the metric
-    (greedy, within the time-out).
+    (greedy, within the time-out). ``speculation`` is Fast Downward already started on the
+    files as written (``FastDownward.speculate``): used when the task needs no compilation,
+    cancelled otherwise.
     """
     t0 = time.perf_counter()
-    raise_errors(check(domain, problem, domain_file=domain_file, problem_file=problem_file))
-    engine = get_engine(planner)
-    if not engine.installed():
-        from domains.errors import BackendMissing
+    try:
+        raise_errors(check(domain, problem, domain_file=domain_file, problem_file=problem_file))
+        engine = get_engine(planner)
+        if not engine.installed():
+            from domains.errors import BackendMissing
 
-        raise BackendMissing(f"planner '{planner}' is not installed; install it with: {engine.install_hint}")
-    result = _solve(domain, problem, domain, problem, engine, planner, timeout, t0, mode)
+            raise BackendMissing(f"planner '{planner}' is not installed; install it with: {engine.install_hint}")
+        result = _solve(domain, problem, domain, problem, engine, planner, timeout, t0, mode, speculation)
+    finally:
+        if speculation is not None:
+            speculation.cancel()
     if optimise and result.status is Status.SOLVED and result.validation and result.validation.violated:
         from planner.preferences import improve
 
@@ -95,8 +103,43 @@ def _declares_constraints(domain: Domain, problem: Problem) -> bool:
     return ":constraints" in domain.requirements or ":constraints" in problem.requirements
 
 
+def _run_engine(d: Domain, p: Problem, engine: Engine, planner: str, timeout: float, mode: Search,
+                constrained: bool) -> RawResult:
+    """The compiled classical task through the engine: the last compilations it needs, its text, its plan."""
+    if ":disjunctive-preconditions" not in engine.features:
+        d = compile_disjunctions(d)
+    if ":negative-preconditions" not in engine.features:
+        d, p = compile_negative_preconditions(d, p)
+    used = features(d, p) - set(engine.features)
+    if used:
+        raise UnsupportedFeature(
+            f"planner '{planner}' does not support {', '.join(sorted(used))}; use --planner fast-downward"
+        )
+    if constrained:  # PAD's tasks: their static relations joined before FD's grounder sees them
+        d, p = compile_static_joins(d, p)
+    d, p = engine_requirements(d, p)
+    back: dict[str, str] = {}
+    if planner.startswith("up:"):
+        d, p = constant_costs(d, p)
+        d, p, back = avoid_name_clashes(d, p)
+    if ":disjunctive-preconditions" in engine.features:
+        texts = write_domain(d), write_problem(p)
+    else:  # STRIPS engines get the task as the `pddl` package models and writes it
+        texts = write_strips(d, p)
+    raw = engine.solve(*texts, timeout, costs=uses_total_cost(p.metric), mode=mode, constrained=constrained)
+    return dataclasses.replace(raw, steps=tuple((n, tuple(back.get(a, a) for a in args)) for n, args in raw.steps))
+
+
+def _as_written(domain: Domain, problem: Problem, compiled: Compiled, d: Domain, p: Problem) -> bool:
+    """Whether the task goes to the engine as the user wrote it (no PDDL 3.0, no cost rewriting)."""
+    used = features(domain, problem)
+    return (not used & {":preferences", ":constraints"} and not compiled.general and not compiled.monitored
+            and d is compiled.domain and p is compiled.problem
+            and (problem.metric is None or uses_total_cost(problem.metric)))
+
+
 def _solve(domain: Domain, problem: Problem, task_d: Domain, task_p: Problem, engine: Engine, planner: str,
-           timeout: float, t0: float, mode: Search) -> PlanResult:
+           timeout: float, t0: float, mode: Search, speculation: Run | None = None) -> PlanResult:
     """Plan for the hard part of (task_d, task_p); validate against the original (domain, problem)."""
     hard_d, hard_p = strip_preferences(task_d, task_p)
     constrained = _declares_constraints(hard_d, hard_p) or hard_d.constraints is not None \
@@ -110,34 +153,22 @@ def _solve(domain: Domain, problem: Problem, task_d: Domain, task_p: Problem, en
         arity: dict[str, int] = {}
     else:
         d, p = compile_cost_fluents(compiled.domain, compiled.problem)
+        if uses_total_cost(p.metric):
+            d, p = integer_costs(d, p)
+        early: RawResult | None = None
+        if speculation is not None and not constrained and mode is Search.FIRST and task_d is domain \
+                and task_p is problem and _as_written(domain, problem, compiled, d, p):
+            try:
+                early = speculation.finish()  # Fast Downward on the files as written: its own plan
+            except TranslatorRejected:  # sloppiness PAD reads and FD does not: hand it PAD's text
+                early = None
+        if speculation is not None:
+            speculation.cancel()
         if not uses_total_cost(p.metric):  # classical engines optimise total-cost, nothing else
             p = dataclasses.replace(p, metric=None)
-        else:
-            d, p = integer_costs(d, p)
-        if ":disjunctive-preconditions" not in engine.features:
-            d = compile_disjunctions(d)
-        if ":negative-preconditions" not in engine.features:
-            d, p = compile_negative_preconditions(d, p)
-        used = features(d, p) - set(engine.features)
-        if used:
-            raise UnsupportedFeature(
-                f"planner '{planner}' does not support {', '.join(sorted(used))}; use --planner fast-downward"
-            )
-        if constrained:  # PAD's tasks: their static relations joined before FD's grounder sees them
-            d, p = compile_static_joins(d, p)
-        d, p = engine_requirements(d, p)
-        back: dict[str, str] = {}
-        if planner.startswith("up:"):
-            d, p = constant_costs(d, p)
-            d, p, back = avoid_name_clashes(d, p)
-        if ":disjunctive-preconditions" in engine.features:
-            texts = write_domain(d), write_problem(p)
-        else:  # STRIPS engines get the task as the `pddl` package models and writes it
-            texts = write_strips(d, p)
-        left = timeout - (time.perf_counter() - t0)
-        raw = engine.solve(*texts, left, costs=uses_total_cost(p.metric), mode=mode, constrained=constrained)
-        raw = dataclasses.replace(raw, steps=tuple((n, tuple(back.get(a, a) for a in args)) for n, args in raw.steps))
         arity, how = compiled.arity, ("monitor" if compiled.monitored else "direct")
+        raw = early if early is not None else _run_engine(d, p, engine, planner, timeout - (time.perf_counter() - t0),
+                                                          mode, constrained)
     elapsed = time.perf_counter() - t0
     if raw.status is not Status.SOLVED:
         return PlanResult(raw.status, planner, None, elapsed, None, how)

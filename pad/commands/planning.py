@@ -138,22 +138,30 @@ def plan_cmd(
     heaviest first, keeping every improvement (--no-optimise skips that).
     """
     from domains.errors import InputError
-    from domains.files import write_atomic
-    from planner.engines import get_engine
-    from planner.load import load_task
-    from planner.plans import format_plan
-    from planner.solve import plan
+    from planner.engines import FastDownward, get_engine
     from planner.status import Search
 
     check_number("--timeout", timeout, positive=True)
     if optimal and anytime:
         raise InputError("--optimal and --anytime exclude each other")
     check_output_file("--out", out)
-    get_engine(planner)  # an unknown planner is bad usage, said before any work
+    engine = get_engine(planner)  # an unknown planner is bad usage, said before any work
     mode = Search.OPTIMAL if optimal else Search.ANYTIME if anytime else Search.FIRST
-    d, p = load_task(domain, problem)
-    result = plan(d, p, planner=planner, timeout=timeout, optimise=optimise, domain_file=str(domain),
-                  problem_file=str(problem), mode=mode)
+    # Fast Downward starts on the files as written while PAD reads them (used if nothing needs compiling)
+    speculation = engine.speculate(domain, problem, timeout) if isinstance(engine, FastDownward) and \
+        mode is Search.FIRST and engine.installed() else None
+    try:
+        from domains.files import write_atomic
+        from planner.load import load_task
+        from planner.plans import format_plan
+        from planner.solve import plan
+
+        d, p = load_task(domain, problem)
+        result = plan(d, p, planner=planner, timeout=timeout, optimise=optimise, domain_file=str(domain),
+                      problem_file=str(problem), mode=mode, speculation=speculation)
+    finally:
+        if speculation is not None:
+            speculation.cancel()
     text = format_plan(result.plan) if result.plan is not None else ""
     if out is not None and result.plan is not None:
         write_atomic(out, text)
