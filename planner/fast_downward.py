@@ -140,7 +140,7 @@ def _translate_forked(folder: Path, timeout: float, build: str) -> tuple[int | N
     if pid == 0:  # the child: run FD's translator module as its __main__, exit with its code
         exit_code = 30
         try:
-            os.setsid()
+            os.setpgid(0, 0)
             os.chdir(folder)
             fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
             os.dup2(fd, 1)
@@ -154,6 +154,7 @@ def _translate_forked(folder: Path, timeout: float, build: str) -> tuple[int | N
         finally:
             sys.stdout.flush()
             os._exit(exit_code)
+    _own_group(pid)
     code = _wait(pid, time.monotonic() + timeout)
     log = log_path.read_text(encoding="utf-8", errors="replace") if log_path.exists() else ""
     return code, log
@@ -223,14 +224,12 @@ class Run:
         self.pid = os.fork()
         if self.pid == 0:
             _child(folder, str(build), str(build / "downward"), [domain, problem, "--sas-file", "output.sas"], options)
+        _own_group(self.pid)
 
     def cancel(self) -> None:
         """Stop the child (and what it started)."""
         if self.pid:
-            try:
-                os.killpg(self.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+            _kill(self.pid)
             try:
                 os.waitpid(self.pid, 0)
             except ChildProcessError:
@@ -273,17 +272,40 @@ class Run:
         return search_result(self.folder, code, log, elapsed, anytime=self.anytime)
 
 
+def _own_group(pid: int) -> None:
+    """Put a forked child in a process group of its own, from the parent's side as well: a kill
+    at the deadline may come before the child has run a line (both sides call setpgid)."""
+    try:
+        os.setpgid(pid, pid)
+    except (PermissionError, ProcessLookupError):  # the child did it first, or has already ended
+        pass
+
+
+def _kill(pid: int) -> None:
+    for kill, target in ((os.killpg, pid), (os.kill, pid)):
+        try:
+            kill(target, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
 def _wait(pid: int, deadline: float) -> int | None:
-    """The child's exit code, or None after killing it at the deadline."""
+    """The child's exit code, or None after killing it at the deadline (or on an interrupt)."""
+    try:
+        return _poll(pid, deadline)
+    except BaseException:  # Ctrl-C reaches only PAD's process group: the child goes with it
+        _kill(pid)
+        os.waitpid(pid, 0)
+        raise
+
+
+def _poll(pid: int, deadline: float) -> int | None:
     while True:
         done, status = os.waitpid(pid, os.WNOHANG)
         if done:
             return os.waitstatus_to_exitcode(status)
         if time.monotonic() > deadline:
-            try:
-                os.killpg(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+            _kill(pid)
             os.waitpid(pid, 0)
             return None
         time.sleep(0.005)
@@ -293,7 +315,7 @@ def _child(folder: Path, build: str, binary: str, translate_args: list[str], opt
     """The forked child of a Run: translate, then exec the search (never returns)."""
     code = 30
     try:
-        os.setsid()
+        os.setpgid(0, 0)
         os.chdir(folder)
         fd = os.open("run.log", os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         os.dup2(fd, 1)
