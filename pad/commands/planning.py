@@ -198,7 +198,8 @@ def plan_cmd(
         if result.validation and result.validation.violated:
             info("violated preferences: " + ", ".join(result.validation.violated))
     else:
-        stderr.print(f"{result.status}: no plan found by {planner} ({result.time_s:.1f} s)", markup=False)
+        stderr.print(f"{result.status}: no plan found by {planner} ({result.time_s:.1f} s); "
+                     f"why: pad explain {domain} {problem}", markup=False)
     raise typer.Exit(result.status.exit_code)
 
 
