@@ -53,12 +53,16 @@ class Workspace:
         self.disk: dict[str, tuple[float, Analysis]] = {}
         self.checkers: dict[str, DomainChecker] = {}
         self.good: dict[str, Analysis] = {}  # the last version of each document that parsed
+        self.updates = 0
 
     # ---------------------------------------------------------------- documents
     def update(self, path: str, text: str) -> Analysis:
         """Read a new version of an open document."""
         analysis = self.reader.analyse(text, path, self.docs.get(path))
         self.docs[path] = analysis
+        self.updates += 1
+        if self.updates % 200 == 0:  # sections typed over and gone: drop their cached parses
+            self.reader.forget_unused([*self.docs.values(), *self.good.values(), *(a for _, a in self.disk.values())])
         if analysis.chunks or analysis.whole is not None:
             self.good[path] = analysis
         return analysis
@@ -68,7 +72,7 @@ class Workspace:
         self.docs.pop(path, None)
         self.checkers.pop(path, None)
         self.good.pop(path, None)
-        self.reader.forget_unused(list(self.docs.values()) + [a for _, a in self.disk.values()])
+        self.reader.forget_unused([*self.docs.values(), *self.good.values(), *(a for _, a in self.disk.values())])
 
     def analysis(self, path: str) -> Analysis | None:
         """The open document, else the file on disk (read once per modification time)."""

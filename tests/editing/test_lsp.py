@@ -262,7 +262,9 @@ def test_session_on_the_assembly_domain(tmp_path: Path) -> None:
     assert "precondition:" in str(seen["hover"]) or "predicate" in str(seen["hover"])
 
 
-IPC = ["ipc/gripper", "classical/blocks", "ipc/elevators-sat08-strips", "ipc/trucks", "ipc/pipesworld-tankage"]
+IPC = ["ipc/gripper", "ipc/elevators-sat08-strips",
+       pytest.param("classical/blocks", marks=pytest.mark.slow), pytest.param("ipc/trucks", marks=pytest.mark.slow),
+       pytest.param("ipc/pipesworld-tankage", marks=pytest.mark.slow)]
 
 
 @pytest.mark.parametrize("variant", IPC)
