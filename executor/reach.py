@@ -153,7 +153,7 @@ def _primitive_poses(prim: Primitive, anchor: FloatArray, T_tcp_grasp: FloatArra
 
 
 def screw_anchors(op: Op, pitch: float) -> list[FloatArray]:
-    """Where the screwdriver's half turn may start (executor.skills.tools: the two copies of the slot).
+    """Where the screwdriver's half turn may start (executor.skills.tooling: the two copies of the slot).
 
     The teacher's half turn starts 90 deg before the goal frame and half a pitch above it; the
     turn left comes from the depth (whole half turns) and the slot's yaw (the fine angle).

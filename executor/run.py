@@ -9,7 +9,7 @@ waypoint, an arm collision, or a lost marker; later steps then do not run.
 
 The skills (executor.skills) make one attempt each; this module holds the step loop, the
 postcondition check and the reports. Anchor frames per action are the skills' business (see
-executor.skills.carry and executor.skills.tools).
+executor.skills.carrying and executor.skills.tooling).
 """
 
 from __future__ import annotations

@@ -7,9 +7,9 @@ Add an action by writing its skill and registering it in ``SKILLS``.
 
 from __future__ import annotations
 
-from executor.skills.carry import carry
+from executor.skills.carrying import carry
 from executor.skills.cell import Cell, Skill, StepFailed
-from executor.skills.tools import hammer, turn
+from executor.skills.tooling import hammer, turn
 
 #: Robot skill per action.
 SKILLS: dict[str, Skill] = {

@@ -16,7 +16,7 @@ from executor.motion import Limits
 from executor.report import Cause
 from executor.run import Executor
 from executor.sim.scene import random_setup
-from executor.skills.carry import probe_depth
+from executor.skills.carrying import probe_depth
 from planner.plans import parse_plan
 from robots import baxter
 
