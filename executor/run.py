@@ -33,20 +33,11 @@ from executor.sim.markers import MarkerNoise, PerceptionLost
 from executor.sim.objects import Friction
 from executor.sim.scene import Setup
 from executor.skills import SKILLS, Cell, StepFailed
+from executor.tolerances import TOLERANCES, Tolerances
 from learning.primitives import Primitive
 from robots import Robot
 
 LOG = logging.getLogger("pad.executor")
-
-
-@dataclass(frozen=True)
-class Tolerances:
-    """Postcondition check on the observed state, and success judged on the simulator's truth (mm, deg)."""
-
-    observed_mm: float = 5.0
-    observed_deg: float = 5.0
-    true_mm: float = 8.0
-    true_deg: float = 8.0
 
 
 @dataclass(frozen=True)
@@ -102,7 +93,7 @@ class Executor:
         self.drivers = self.cell.drivers
         self.log = self.cell.log
         self.primitives = primitives
-        self.tol = tolerances or Tolerances()
+        self.tol = tolerances or TOLERANCES
         self.budget = budget or Budget()
         self.keyframes: list[tuple[str, float]] = []  # (label, sim time) for renders
         self.on_keyframe: Callable[[str], object] | None = None  # set by renderers
@@ -130,6 +121,7 @@ class Executor:
             sim_time_s=sim,
             wall_time_s=wall,
             real_time_factor=sim / wall if wall > 0 else 0.0,
+            extra={"tolerances": self.tol.to_json()},
         )
 
     def run_step(self, st: GroundedStep) -> StepReport:
@@ -251,8 +243,10 @@ class Executor:
     # ---- observation ------------------------------------------------------------------------
     def _state(self, st: GroundedStep, observed: bool) -> FloatArray:
         assert st.part is not None and st.frame is not None
-        if observed:
-            return inv_T(self.tracker.observe(st.frame)) @ self.tracker.observe(st.part)
+        if observed:  # a long look: the check averages several observations' worth of looks
+            looks = self.tracker.noise.looks * self.tol.check_observations
+            T_frame = self.tracker.observe(st.frame, looks=looks)
+            return inv_T(T_frame) @ self.tracker.observe(st.part, looks=looks)
         return inv_T(self.world.pose(st.frame)) @ self.world.pose(st.part)
 
     def _error(self, st: GroundedStep, S: FloatArray) -> tuple[float, float]:

@@ -150,7 +150,10 @@ class SpecBuilder:
             owner = spec.body(s.owner)
             for c in range(CARRIERS_PER_SOCKET):
                 M = s.T_owner_mouth
-                car = owner.add_body(name=f"{s.name}/carrier{c}", pos=M[:3, 3], quat=mj_quat(M))
+                # weightless: the carrier only holds a seated part on the socket's joints
+                car = owner.add_body(
+                    name=f"{s.name}/carrier{c}", pos=M[:3, 3], quat=mj_quat(M), gravcomp=1.0
+                )
                 car.add_joint(
                     name=f"{s.name}/slide{c}",
                     type=mujoco.mjtJoint.mjJNT_SLIDE,

@@ -79,13 +79,14 @@ class MarkerTracker:
         T[:3, 3] = T_true[:3, 3] + dp
         return T, best_k
 
-    def observe(self, oid: str) -> FloatArray:
+    def observe(self, oid: str, looks: int | None = None) -> FloatArray:
         """Observed model-frame pose (4x4, base frame) of ``oid``: marker pose @ inv_T(T_model_marker) (Eq. 26).
 
-        The mean of ``noise.looks`` looks (positions averaged, rotations by the chordal mean).
+        The mean of ``looks`` looks (default ``noise.looks``; positions averaged, rotations by
+        the chordal mean).
         """
         poses = []
-        for _ in range(max(1, self.noise.looks)):
+        for _ in range(max(1, self.noise.looks if looks is None else looks)):
             T_marker, k = self.observe_marker(oid)
             poses.append(T_marker @ inv_T(self.world.objects[oid].markers[k]))
         T = np.eye(4)

@@ -277,6 +277,9 @@ class World:
         d.qvel[js.dofadr[0]] = d.qvel[jh.dofadr[0]] = 0.0
         mujoco.mj_forward(m, d)
         self.weld(f"seat:{s.name}:{c}:{part}", f"{s.name}/carrier{c}", part)
+        # friction holds a seated part's weight: MuJoCo's soft friction loss would let the
+        # weight drive the slide at a few mm/s, so the weight is compensated while seated
+        self.model.body_gravcomp[self.model.body(part).id] = 1.0
         pitch = self.objects[part].thread_pitch
         if pitch > 0:
             # slide = c0 - pitch/(2 pi) * hinge: turning about +z drives the part down (executor docs)
@@ -299,6 +302,7 @@ class World:
         si, c = self.seated.pop(part)
         s = self.sockets[si]
         self.unweld(f"seat:{s.name}:{c}:{part}")
+        self.model.body_gravcomp[self.model.body(part).id] = 0.0
         self.unweld(f"thread:{s.name}:{c}")
 
     def turn_seated(self, part: str, delta: float) -> None:
