@@ -277,9 +277,11 @@ class World:
         d.qvel[js.dofadr[0]] = d.qvel[jh.dofadr[0]] = 0.0
         mujoco.mj_forward(m, d)
         self.weld(f"seat:{s.name}:{c}:{part}", f"{s.name}/carrier{c}", part)
-        # friction holds a seated part's weight: MuJoCo's soft friction loss would let the
-        # weight drive the slide at a few mm/s, so the weight is compensated while seated
-        self.model.body_gravcomp[self.model.body(part).id] = 1.0
+        # friction holds a seated shank's weight: MuJoCo's soft friction loss would let the
+        # weight drive the slide at a few mm/s, so the weight is compensated while seated; a
+        # bored part (a nut) is not held by its bore and slides down until it rests
+        if not any(s.subtract and s.kind == "cylinder" for s in self.objects[part].solids):
+            self.model.body_gravcomp[self.model.body(part).id] = 1.0
         pitch = self.objects[part].thread_pitch
         if pitch > 0:
             # slide = c0 - pitch/(2 pi) * hinge: turning about +z drives the part down (executor docs)

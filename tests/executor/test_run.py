@@ -17,6 +17,7 @@ from executor.report import Cause
 from executor.run import Executor
 from executor.sim.scene import random_setup
 from executor.skills.carrying import probe_depth
+from executor.tolerances import TOLERANCES
 from planner.plans import parse_plan
 from robots import baxter
 
@@ -59,7 +60,9 @@ def test_hammering_repeats_until_the_bolt_is_down(cat, prims, tmp_path):
     report = ex.execute(steps)
     assert report.success, report.to_json()
     hammer = report.steps[1]
-    assert hammer.action == "hammering" and hammer.attempts >= 1 and hammer.error_mm < 8.0
+    assert hammer.action == "hammering" and hammer.attempts >= 1
+    assert hammer.error_mm <= TOLERANCES.true_mm and hammer.error_deg <= TOLERANCES.true_deg
+    assert report.to_json()["tolerances"] == TOLERANCES.to_json()
     z1 = (np.linalg.inv(ex.world.pose("baseboard")) @ ex.world.pose("bolt"))[2, 3]
     assert z0 - z1 > 0.025  # driven down by the strikes (34 mm when fully home)
     path = export_npz(ex.log, ex.world.robot, tmp_path / "joints.npz")
