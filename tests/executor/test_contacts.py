@@ -62,10 +62,12 @@ def test_aligned_bolt_goes_into_the_hole_and_sits_there(cat):
     w, ph, bottom = _insert(cat, 0.0)
     assert bottom < -0.003  # in the hole (the stand-in hand lags its target a little)
     assert ph.try_seat("bolt") == 0
+    z0 = (inv_T(w.socket_pose(0)) @ w.pose("bolt"))[2, 3]
     for _ in range(500):
         mujoco.mj_step(w.model, w.data)
     z = (inv_T(w.socket_pose(0)) @ w.pose("bolt"))[2, 3]
-    assert abs(z - 0.0) < 0.002  # friction holds it; it does not drop 34 mm through the hole
+    assert abs(z0) < 0.003  # released near S1 (the stand-in hand lags its target a little)
+    assert abs(z - z0) < 1e-4  # friction holds it where it was let go: no drop, no creep
 
 
 def test_misaligned_bolt_is_stopped_by_the_board(cat):
