@@ -19,6 +19,7 @@ from pad.commands import (
     actions,
     bags,
     demo,
+    editing,
     execution,
     learning,
     perception,
@@ -69,6 +70,7 @@ app = typer.Typer(
     help="PAD: learn robot assembly from human demonstration (PDDL 3.0, perception, learning, Baxter).",
     no_args_is_help=True,
     add_completion=False,
+    rich_markup_mode=None,  # plain help: rich's help renderer costs more start-up than all of pad
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
@@ -94,7 +96,7 @@ def _root(
     _common.root.seed = seed
 
 
-for _module in (planning, scanning, perception, actions, learning, reach, execution, pipeline, demo, bags):
+for _module in (planning, editing, scanning, perception, actions, learning, reach, execution, pipeline, demo, bags):
     _module.register(app)
 
 

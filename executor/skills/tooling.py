@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from domains.se3 import FloatArray, inv_T, rot_z_T, trans, wrap, yaw_about
+from domains.se3 import FloatArray, inv_T, rot_z_T, trans, yaw_about
 from executor.grounding import GroundedStep
 from executor.motion import Unreachable
+from executor.skill_poses import hammer_anchors, screw_anchors, screw_turn_left, wrench_anchor
 from executor.skills.cell import Cell
 
 #: A strike aims this far (m) below where the head must end, and at most this far below its top.
@@ -36,7 +37,7 @@ def hammer(cell: Cell, st: GroundedStep) -> None:
     # the hammer may come from any side of the bolt (the demos' loose yaw): take the side
     # where the arm has most room
     T_tcp_gripper = cell.tool_tcp_gripper(st.arm, tool)
-    options = [T_part @ trans(0, 0, -aim) @ rot_z_T(k * np.pi / 4) for k in range(8)]
+    options = hammer_anchors(T_part @ trans(0, 0, -aim))
     anchor = cell.roomiest(st.arm, st.action, options, T_tcp_gripper)
     cell.follow_primitive(st.arm, st.action, anchor, T_tcp_gripper)
     cell.lift(st.arm, 0.05)
@@ -54,46 +55,30 @@ def turn(cell: Cell, st: GroundedStep) -> None:
         _fine_turn(cell, st, tool, T_part, remaining)
     else:
         if st.action == "wrenching":
-            anchor = T_part @ rot_z_T(remaining)
+            anchor = wrench_anchor(T_part, S_obs, st.goal)
         else:
-            anchor = _screw_anchor(cell, st, tool, T_part, remaining)
+            anchor = _screw_anchor(cell, st, tool, T_part, S_obs)
         cell.follow_primitive(st.arm, st.action, anchor, cell.tool_tcp_gripper(st.arm, tool))
     _let_go(cell, st.arm, tool)
 
 
 def _remaining_turn(cell: Cell, st: GroundedStep, S_obs: FloatArray) -> float:
-    """The turn (rad, about the part axis) left to the goal, from the observed state.
-
-    A threaded part: whole half turns from the depth (pitch from the catalogue), the fine angle
-    from the slot's observed yaw modulo its half-turn symmetry. Otherwise the yaw left.
-    """
+    """The turn (rad, about the part axis, either way) left to the goal, from the observed state."""
     assert st.part is not None and st.goal is not None
-    fine = yaw_about(inv_T(S_obs) @ st.goal)
-    pitch = float(cell.catalogue.get(st.part).thread_pitch or 0.0)
-    if st.action != "screwing":
-        return fine
-    fine = wrap(fine, np.pi)
-    coarse = 2 * np.pi * (S_obs[2, 3] - st.goal[2, 3]) / pitch if pitch > 0 else np.pi
-    return float(round((coarse - fine) / np.pi) * np.pi + fine)
+    if st.action == "screwing":
+        pitch = float(cell.catalogue.get(st.part).thread_pitch or 0.0)
+        return screw_turn_left(S_obs, st.goal, pitch)
+    return yaw_about(inv_T(S_obs) @ st.goal)
 
 
 def _screw_anchor(
-    cell: Cell, st: GroundedStep, tool: str, T_part: FloatArray, remaining: float
+    cell: Cell, st: GroundedStep, tool: str, T_part: FloatArray, S_obs: FloatArray
 ) -> FloatArray:
-    """Where the screwdriver's half turn starts.
-
-    The teacher's half turn starts 90 deg before the goal frame and half a pitch above it; the
-    slot repeats every 180 deg: start on whichever copy keeps the wrist in range. An attempt
-    turns at most a half turn; one with less left turns only that (the blade comes down off the
-    slot and engages part-way through the primitive's half turn).
-    """
-    assert st.part is not None
+    """Where the screwdriver's half turn starts: the copy of the slot (executor.skill_poses) that
+    keeps the wrist in range; an attempt turns at most a half turn, the last only what is left."""
+    assert st.part is not None and st.goal is not None
     pitch = float(cell.catalogue.get(st.part).thread_pitch or 0.0)
-    left = float(np.clip(remaining, 0.0, np.pi))
-    advance = pitch / 2.0 * left / np.pi
-    options = [
-        T_part @ trans(0, 0, -advance) @ rot_z_T(left - np.pi / 2 + k * np.pi) for k in (0, 1)
-    ]
+    options = screw_anchors(T_part, S_obs, st.goal, pitch)
     return cell.roomiest(st.arm, st.action, options, cell.tool_tcp_gripper(st.arm, tool))
 
 
