@@ -9,7 +9,7 @@ waypoint, an arm collision, or a lost marker; later steps then do not run.
 
 The skills (executor.skills) make one attempt each; this module holds the step loop, the
 postcondition check and the reports. Anchor frames per action are the skills' business (see
-executor.skills.carry and executor.skills.tools).
+executor.skills.carrying and executor.skills.tooling).
 """
 
 from __future__ import annotations
@@ -32,20 +32,11 @@ from executor.sim.markers import MarkerNoise, PerceptionLost
 from executor.sim.objects import Friction
 from executor.sim.scene import Setup
 from executor.skills import SKILLS, Cell, StepFailed
+from executor.tolerances import TOLERANCES, Tolerances
 from learning.primitives import Primitive
 from robots import Robot
 
 LOG = logging.getLogger("pad.executor")
-
-
-@dataclass(frozen=True)
-class Tolerances:
-    """Postcondition check on the observed state, and success judged on the simulator's truth (mm, deg)."""
-
-    observed_mm: float = 5.0
-    observed_deg: float = 5.0
-    true_mm: float = 8.0
-    true_deg: float = 8.0
 
 
 @dataclass(frozen=True)
@@ -101,7 +92,7 @@ class Executor:
         self.drivers = self.cell.drivers
         self.log = self.cell.log
         self.primitives = primitives
-        self.tol = tolerances or Tolerances()
+        self.tol = tolerances or TOLERANCES
         self._coordinate = False  # set by execute: the plan uses several arms
         self.budget = budget or Budget()
         self.keyframes: list[tuple[str, float]] = []  # (label, sim time) for renders
@@ -134,7 +125,7 @@ class Executor:
             sim_time_s=sim,
             wall_time_s=wall,
             real_time_factor=sim / wall if wall > 0 else 0.0,
-            extra={} if coord is None else {"arms": coord.counts()},
+            extra={"tolerances": self.tol.to_json(), **({} if coord is None else {"arms": coord.counts()})},
         )
 
     def run_step(self, st: GroundedStep) -> StepReport:
@@ -233,8 +224,10 @@ class Executor:
     # ---- observation ------------------------------------------------------------------------
     def _state(self, st: GroundedStep, observed: bool) -> FloatArray:
         assert st.part is not None and st.frame is not None
-        if observed:
-            return inv_T(self.tracker.observe(st.frame)) @ self.tracker.observe(st.part)
+        if observed:  # a long look: the check averages several observations' worth of looks
+            looks = self.tracker.noise.looks * self.tol.check_observations
+            T_frame = self.tracker.observe(st.frame, looks=looks)
+            return inv_T(T_frame) @ self.tracker.observe(st.part, looks=looks)
         return inv_T(self.world.pose(st.frame)) @ self.world.pose(st.part)
 
     def _error(self, st: GroundedStep, S: FloatArray) -> tuple[float, float]:
