@@ -234,3 +234,11 @@ def test_numeric_facts_survive_the_variant_maker() -> None:
     out = drop_objects(text, {"a"})
     p = _problem(out)
     assert [f.fluent.args for f in p.init if isinstance(f, NumericFact)] == [("b",)]
+
+
+def test_pad_plan_points_to_pad_explain(tmp_path: Path) -> None:
+    path = tmp_path / "no-hammer.pddl"
+    path.write_text(drop_objects(assembly_problem(), {"hammer"}), encoding="utf-8")
+    result = CliRunner().invoke(app, ["plan", str(ASSEMBLY), str(path), "--timeout", "60"])
+    assert result.exit_code == 1
+    assert f"why: pad explain {ASSEMBLY} {path}" in result.output
