@@ -30,9 +30,14 @@ class PddlServer(LanguageServer):
     """The pygls server holding one Workspace."""
 
     def __init__(self) -> None:
-        from pad import __version__
+        # the installed distribution's version: planner may not import pad (docs/architecture.md)
+        from importlib.metadata import PackageNotFoundError, version
 
-        super().__init__("pad-lsp", __version__, text_document_sync_kind=lsp.TextDocumentSyncKind.Incremental)
+        try:
+            pad_version = version("pad-assembly")
+        except PackageNotFoundError:  # run from a source tree that was never installed
+            pad_version = "0"
+        super().__init__("pad-lsp", pad_version, text_document_sync_kind=lsp.TextDocumentSyncKind.Incremental)
         self.pddl = Workspace()
 
     def path(self, uri: str) -> str:
