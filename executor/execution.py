@@ -140,7 +140,7 @@ def execution_document(
     reports: Sequence[ExecutionReport], *, seed: int, **about: Any
 ) -> dict[str, Any]:
     """The ``pad.execution/1`` object: what was run (``about``), success over the trials, the
-    first trial's steps and failure, and every trial's ``pad.execution-report/1``."""
+    first trial's steps and failure, the tolerances, and every trial's ``pad.execution-report/1``."""
     docs = [r.to_json() for r in reports]
     ok = [r.success for r in reports]
     return {
@@ -152,5 +152,6 @@ def execution_document(
         "steps": docs[0]["steps"],
         "failure": docs[0]["failure"],
         "real_time_factor": docs[0]["real_time_factor"],
+        "tolerances": docs[0].get("tolerances"),
         "trials": docs,
     }

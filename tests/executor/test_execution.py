@@ -12,6 +12,7 @@ from domains.errors import InputError
 from domains.skills import read_skill_script
 from executor.execution import check_plan, execution_document, prepare
 from executor.report import Cause, ExecutionReport, Failure, StepReport, write_report
+from executor.tolerances import TOLERANCES
 from planner.load import load_task
 from planner.plans import parse_plan
 
@@ -55,8 +56,10 @@ def test_prepare_grounds_then_asks_for_primitives_and_selects_the_scene():
 
 def test_documents_name_causes_as_strings_and_say_when_nothing_ran(tmp_path):
     step = StepReport(2, "(hammering ...)", "hammering", 3, False, Cause.TORQUE, "joint s1", 4.0, 1.0)
-    rep = ExecutionReport(False, (step,), Failure(2, "hammering", Cause.TORQUE, "joint s1"), 10.0, 2.0, 5.0)
+    failure = Failure(2, "hammering", Cause.TORQUE, "joint s1")
+    rep = ExecutionReport(False, (step,), failure, 10.0, 2.0, 5.0, extra={"tolerances": TOLERANCES.to_json()})
     doc = execution_document([rep], seed=3, plan="p")
+    assert doc["tolerances"] == TOLERANCES.to_json()
     assert doc["format"] == "pad.execution/1" and doc["seed"] == 3 and doc["success_rate"] == 0.0
     text = write_report(tmp_path / "r.json", doc).read_text()
     back = json.loads(text)
