@@ -11,6 +11,7 @@ action stripped to its name (which finds the names declared twice).
 from __future__ import annotations
 
 import dataclasses
+import re
 from collections import Counter
 
 from domains.errors import PDDLError
@@ -35,8 +36,30 @@ def _minus(errors: list[PDDLError], known: list[PDDLError]) -> list[PDDLError]:
     return out
 
 
+#: The checker's warning for a missing requirement flag: one per flag and file, at its first use.
+_FLAG = re.compile(r"needs requirement '(:[a-z-]+)'")
+
+
+def _first_flag_warnings(found: list[PDDLError]) -> list[PDDLError]:
+    """Keep only the first missing-flag warning per flag and file, as one whole check gives."""
+    told: set[tuple[str, str]] = set()
+    out = []
+    for e in found:
+        m = _FLAG.search(e.detail) if getattr(e, "severity", "error") == "warning" else None
+        if m is not None:
+            if (e.file, m.group(1)) in told:
+                continue
+            told.add((e.file, m.group(1)))
+        out.append(e)
+    return out
+
+
 class DomainChecker:
-    """``check(domain)`` with each action's findings kept while it and the declarations stay the same."""
+    """``check(domain)`` with each action's findings kept while it and the declarations stay the same.
+
+    Findings come in the checker's own order (declarations, actions, constraints), so that its
+    one-warning-per-missing-flag rule keeps the same first use.
+    """
 
     def __init__(self) -> None:
         self._decls: tuple[object, ...] | None = None
@@ -56,7 +79,7 @@ class DomainChecker:
             self._decl_errors = check(dataclasses.replace(domain, actions=()), domain_file=file)
             self._base = check(bare, domain_file=file)
             self._actions = {}
-        out = list(self._decl_errors)
+        out = list(self._base)
         names = [a.name for a in domain.actions]
         if len(set(names)) < len(names):  # stubs (a name, nothing else) can only be found declared twice
             stubs = tuple(Action(a.name, (), None, None, a.pos) for a in domain.actions)
@@ -69,7 +92,8 @@ class DomainChecker:
             fresh[id(a)] = known
             out += known[1]
         self._actions = fresh
-        return out
+        out += _minus(self._decl_errors, self._base)  # the constraints, checked last
+        return _first_flag_warnings(out)
 
 
 def check_problem(domain: Domain, problem: Problem, domain_file: str, problem_file: str) -> list[PDDLError]:

@@ -87,3 +87,28 @@ def test_problem_diagnostics_need_the_domain(tmp_path: Path) -> None:
     ws2 = Workspace()
     ws2.update(p, problem)
     assert [d.severity for d in ws2.diagnostics(p)] == ["warning"]
+
+
+def _same_as_pad_check(path: Path) -> None:
+    from planner.load import diagnose
+
+    ws = Workspace()
+    ws.update(str(path), path.read_text(encoding="utf-8"))
+    mine = Counter((d.line, d.col, d.severity, d.message) for d in ws.diagnostics(str(path)))
+    _, _, theirs = diagnose(path)
+    assert mine == Counter((e.line, e.column, getattr(e, "severity", "error"), e.detail) for e in theirs), path
+
+
+def test_one_warning_per_missing_flag_as_pad_check(tmp_path: Path) -> None:
+    actions = "".join(f"(:action a{k} :parameters (?x) :precondition (p ?x) :effect (and (not (p ?x)) "
+                      f"(increase (total-cost) 1)))\n" for k in range(3))
+    path = tmp_path / "domain.pddl"
+    path.write_text(f"(define (domain d) (:predicates (p ?x)) (:functions (total-cost))\n{actions})\n")
+    _same_as_pad_check(path)
+
+
+@pytest.mark.slow
+def test_corpus_domains_as_pad_check(reference_dir: Path) -> None:
+    for f in sorted((reference_dir / "pddl").glob("**/*domain*.pddl")):
+        if f.stat().st_size < 100_000:
+            _same_as_pad_check(f)
