@@ -183,13 +183,13 @@ def blocks(run: Run) -> list[Block]:
         out.append(Block("h2", "8. Execution on the simulated Baxter"))
         timing = (f"simulated {ex['sim_time_s']:.1f} s in {ex['wall_time_s']:.1f} s wall (real-time factor "
                   f"{ex['real_time_factor']:.2f})" if "sim_time_s" in ex else "nothing was simulated")
-        tol = executor_tolerances()
+        tol = executor_tolerances(ex)
         out.append(Block("p", f"success: **{_fmt(bool(ex['success']))}**; {timing}. Errors are the simulator's true "
-                              "final state against S'i. The executor counts a step as reached when the observed "
-                              f"state is within {tol['observed_mm']:g} mm / {tol['observed_deg']:g} deg of S'i and "
-                              f"the true one within {tol['true_mm']:g} mm / {tol['true_deg']:g} deg; the target of "
-                              f"an assembly state is {STATE_TARGET_MM:g} mm / {STATE_TARGET_DEG:g} deg (last "
-                              "column). File: `execution.json`."))
+                              "final state against S'i. The robot repeats a step until its own observation (the AR "
+                              f"markers) is within {tol['observed_mm']:g} mm / {tol['observed_deg']:g} deg of S'i; "
+                              f"the step succeeds when the true state is within {tol['true_mm']:g} mm / "
+                              f"{tol['true_deg']:g} deg. The target of an assembly state is {STATE_TARGET_MM:g} mm / "
+                              f"{STATE_TARGET_DEG:g} deg (last column). File: `execution.json`."))
         rows = [("#", "plan step", "attempts", "reached postcondition", "error mm", "error deg", "cause", "sim s",
                  f"within {STATE_TARGET_MM:g} mm / {STATE_TARGET_DEG:g} deg")]
         for s in ex["steps"]:

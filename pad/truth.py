@@ -17,13 +17,15 @@ STATE_TARGET_MM = 3.0
 STATE_TARGET_DEG = 3.0
 
 
-def executor_tolerances() -> dict[str, float]:
-    """When the executor counts a plan step as reached (mm, deg): the observed and the true state."""
-    from executor.run import Tolerances
+def executor_tolerances(report: dict[str, Any] | None = None) -> dict[str, float]:
+    """When the executor counts a plan step as reached (mm, deg): on the truth and on its observation.
 
-    t = Tolerances()
-    return {"observed_mm": t.observed_mm, "observed_deg": t.observed_deg, "true_mm": t.true_mm,
-            "true_deg": t.true_deg}
+    The ones an execution report states (what that run used), else the executor's defaults.
+    """
+    from executor.tolerances import TOLERANCES
+
+    stated = (report or {}).get("tolerances") or {}
+    return {k: float(stated.get(k, v)) for k, v in TOLERANCES.to_json().items()}
 
 
 def compare_steps(script: Any, truth: dict[str, Any] | None) -> list[dict[str, Any]]:
@@ -98,7 +100,7 @@ def warnings(run: Run, stage: str) -> list[str]:
                 out.append(f"step {s['step']}: state {s['error_mm']:.2f} mm / {s['error_deg']:.2f} deg off "
                            f"(target {STATE_TARGET_MM:g} mm / {STATE_TARGET_DEG:g} deg)")
     elif stage == "execute" and "execution" in d:
-        tol = executor_tolerances()
+        tol = executor_tolerances(d["execution"])
         for s in d["execution"].get("steps", []):
             mm, deg = s.get("error_mm"), s.get("error_deg")
             if s.get("success") and mm is not None and deg is not None and (
