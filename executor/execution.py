@@ -151,7 +151,7 @@ def execution_document(
         "success_rate": sum(ok) / len(ok),
         "steps": docs[0]["steps"],
         "failure": docs[0]["failure"],
-        "real_time_factor": docs[0]["real_time_factor"],
+        "real_time_factor": docs[0].get("real_time_factor", 0.0),
         "tolerances": docs[0].get("tolerances"),
         "trials": docs,
     }

@@ -23,6 +23,8 @@ class Cause(StrEnum):
     NO_PRIMITIVE = "no-primitive"  # the action has no learned primitive
     COLLISION = "collision"  # an arm link pushed on something
     PERCEPTION = "perception"  # a marker out of view, or the observation misled the robot
+    DROPPED = "dropped"  # the carried part is not in the gripper (it slipped out)
+    NO_PLAN = "no-plan"  # replanning: no plan reaches the goal from what is observed
 
 
 #: The failure causes' names, as reports write them.

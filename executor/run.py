@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Mapping, Sequence
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -93,22 +94,26 @@ class Executor:
         self.log = self.cell.log
         self.primitives = primitives
         self.tol = tolerances or TOLERANCES
-        self._coordinate = False  # set by execute: the plan uses several arms
+        self.coordinate = False  # set by execute (the plan uses several arms) or by a caller running steps
         self.budget = budget or Budget()
         self.keyframes: list[tuple[str, float]] = []  # (label, sim time) for renders
         self.on_keyframe: Callable[[str], object] | None = None  # set by renderers
 
     # ---- the loop ---------------------------------------------------------------------------
-    def execute(self, steps: Sequence[GroundedStep]) -> ExecutionReport:
-        """Run the steps in order; stop at the first failure."""
+    def execute(
+        self, steps: Sequence[GroundedStep], *, around: Callable[[GroundedStep], AbstractContextManager[object]] | None = None
+    ) -> ExecutionReport:
+        """Run the steps in order; stop at the first failure. ``around(step)`` wraps each step
+        (the simulator's fault injection, executor.sim.faults)."""
         wall0, sim0 = time.perf_counter(), self.world.data.time
         reports: list[StepReport] = []
         failure = None
         # a plan using several arms parks the idle one before each step (one-arm plans keep the
         # parking the workcell starts with; every motion is checked against it either way)
-        self._coordinate = len({st.arm for st in steps}) > 1
+        self.coordinate = len({st.arm for st in steps}) > 1
         for st in steps:
-            rep = self.run_step(st)
+            with around(st) if around is not None else nullcontext():
+                rep = self.run_step(st)
             reports.append(rep)
             if not rep.success:
                 failure = Failure(
@@ -147,7 +152,7 @@ class Executor:
             )
         attempts = 0
         try:
-            if self._coordinate:
+            if self.coordinate:
                 self.cell.make_room(st)
             while True:
                 stop = self._out_of_budget(st, attempts, t0)

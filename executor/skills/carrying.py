@@ -11,15 +11,19 @@ import numpy as np
 
 from domains.se3 import FloatArray, inv_T, rotation_angle, trans, yaw_about
 from executor.grounding import GroundedStep
+from executor.report import Cause
 from executor.sim.contacts import part_extent
 from executor.skill_poses import T_PART_TCP, grasp_options, symmetric_goals
-from executor.skills.cell import Cell, upright
+from executor.skills.cell import Cell, StepFailed, upright
 
 LOG = logging.getLogger("pad.executor")
 
 #: Before releasing a carried part the robot corrects lateral errors larger than this (m), seen
 #: by looking at the part against its reference (a visual servoing step).
 CORRECT_TOL = 0.0008
+#: A carried part seen farther than this (m) from where it was seen in the hand as it was
+#: grasped did not come along (it slipped out).
+IN_HAND = 0.02
 #: A carried part whose goal leaves its tip above the hole is pressed this far (m) into it to
 #: feel whether it is over the hole (the gripper goes down) or on the board (it stalls).
 PROBE_BELOW = 0.004
@@ -37,6 +41,8 @@ def pick(cell: Cell, arm: str, part: str, st: GroundedStep | None = None) -> Non
     cell.hold(arm, 0.1)
     cell.world.grasp(arm, part)
     cell.grasp_of[part] = inv_T(G)
+    # where the part sits in the hand: as observed before the approach, from where the gripper stopped
+    cell.held_at[part] = inv_T(cell.drivers[arm].gripper_pose()) @ T_obs
     LOG.debug(
         "grasped %s at t=%.2f: grasp centre off by %s mm",
         part,
@@ -75,9 +81,13 @@ def carry(cell: Cell, st: GroundedStep) -> None:
         pick(cell, arm, part, st)
     # the part in hand: where the marker says, but upright in the gripper (an overhead grasp
     # of a part standing upright: only its position and yaw in the hand are uncertain)
-    T_grip_part = upright(
-        inv_T(cell.drivers[arm].gripper_pose()) @ cell.tracker.observe(part), cell.grasp_of[part]
-    )
+    T_seen = inv_T(cell.drivers[arm].gripper_pose()) @ cell.tracker.observe(part)
+    held = cell.held_at.get(part, cell.grasp_of[part])
+    off = float(np.linalg.norm(T_seen[:3, 3] - held[:3, 3]))
+    if off > IN_HAND:  # it did not come along: it slipped out
+        cell.world.release(arm)  # the fingers close on nothing: open them
+        raise StepFailed(Cause.DROPPED, f"{part} is not in the {arm} gripper (seen {off * 1e3:.0f} mm from where it was grasped)")
+    T_grip_part = upright(T_seen, cell.grasp_of[part])
     T_tcp_gripper = inv_T(T_grip_part @ T_PART_TCP)
     # a symmetric part may end in any of its symmetric poses: take the one nearest the wrist
     T_ref = cell.observe_on_table(st.frame)

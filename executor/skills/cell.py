@@ -96,6 +96,7 @@ class Cell:
             if arm != active_arm:
                 self.world.park(arm)
         self.grasp_of: dict[str, FloatArray] = {}  # part -> nominal T_grasp_part of its grasp
+        self.held_at: dict[str, FloatArray] = {}  # part -> T_grasp_part observed as it was grasped
         # with two arms, the idle one parks clear of the working one and every motion is checked
         self.coordinator: Coordinator | None = None
         if robot is not None and len(self.world.arms) > 1:

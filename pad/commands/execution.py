@@ -79,12 +79,24 @@ def execute_cmd(
     viewer: bool = typer.Option(
         False, "--viewer", help="Watch in MuJoCo's interactive viewer (needs a display)."
     ),
+    replan: bool = typer.Option(
+        False, "--replan", help="Observe after every step and replan from what is seen (closed loop)."
+    ),
+    fault: str | None = typer.Option(
+        None, "--fault", metavar="NAME@STEP",
+        help="Inject a fault in the simulator: slip, push, tool-drop, out-of-reach, missing or undone, at a plan step.",
+    ),
+    problems: Path | None = typer.Option(
+        None, "--problems", help="Write each replan's problem file (replan-<n>.pddl) into this folder."
+    ),
     out: Path | None = typer.Option(None, "-o", "--out", help="Write the JSON report here."),
     json_out: bool = JsonOpt,
     seed: int = SeedOpt,
 ) -> None:
-    """Execute PLAN on the simulated robot; exit 1 when a step fails, 2 on bad input."""
+    """Execute PLAN on the simulated robot; exit 1 when a step fails (with --replan: when the goal
+    is not reached), 2 on bad input."""
     check_output_dir("--render", render)
+    check_output_dir("--problems", problems)
     check_output_file("--export", export, suffixes=(".npz",))
     check_output_file("--out", out)
     if render is not None:
@@ -107,6 +119,12 @@ def execute_cmd(
         info(f"note: {plan} does not reach the goal of {problem}; executing its steps anyway")
     script = read_skill_script(scripts)
     cat = load_catalogue(catalogue)
+    spec = None
+    if fault is not None:
+        from executor.grounding import ground
+        from executor.sim.faults import parse_fault
+
+        spec = parse_fault(fault, ground(the_plan, script))
 
     def prims() -> Any:
         if primitives is not None:
@@ -117,17 +135,32 @@ def execute_cmd(
     task = prepare(the_plan, script, cat, prims)
     robot = baxter.load()
     watching = _Watch(render, export, viewer, robot, trials, len(task.steps))
-    reports = execute_plan(
-        task, robot, trials=trials, seed=seed, watch=watching.start, done=watching.done
-    )
-    result = execution_document(
-        reports, seed=seed, domain=str(domain), problem=str(problem), plan=str(plan)
-    )
+    if replan or spec is not None:
+        from executor.recovery import execute_replanning
+
+        reports = execute_replanning(
+            task, dom, prob, script, the_plan, robot, trials=trials, seed=seed, fault=spec, replan=replan,
+            problems_dir=problems, on_replan=_said_replan, watch=watching.start, done=watching.done,
+        )
+    else:
+        reports = execute_plan(
+            task, robot, trials=trials, seed=seed, watch=watching.start, done=watching.done
+        )
+    about: dict[str, Any] = {"domain": str(domain), "problem": str(problem), "plan": str(plan)}
+    if replan or spec is not None:
+        about |= {"replan": replan, "fault": None if spec is None else str(spec)}
+    result = execution_document(reports, seed=seed, **about)
     if render is not None:
         result["render"] = str(render)
     if export is not None:
         result["export"] = str(export)
     _emit(result, out, json_out)
+
+
+def _said_replan(k: int, r: Any) -> None:
+    """A progress line per replan: where, why, and the new plan (or why none)."""
+    new = f"a new plan of {len(r.plan)} steps" if r.plan else f"no plan ({r.status})"
+    info(f"  replan {r.index} after step {r.after_step} ({r.time_s['total']:.2f} s): {new}; {r.reason}")
 
 
 def _emit(result: dict[str, Any], out: Path | None, json_out: bool) -> None:
@@ -143,9 +176,12 @@ def _emit(result: dict[str, Any], out: Path | None, json_out: bool) -> None:
         ok = [t["success"] for t in result["trials"]]
         stdout.print(
             f"execution {'succeeded' if result['success'] else 'failed'}: "
-            f"{sum(ok)}/{len(ok)} trial(s), real-time factor {result['real_time_factor']:.2f}",
+            f"{sum(ok)}/{len(ok)} trial(s), real-time factor {result.get('real_time_factor') or 0.0:.2f}",
             markup=False,
         )
+        first = result["trials"][0]
+        if not first["success"] and first.get("failure"):
+            stdout.print(f"  {first['failure']['cause']}: {first['failure']['detail']}", markup=False)
     if not result["success"]:
         raise typer.Exit(EXIT_NEGATIVE)
 
