@@ -20,6 +20,7 @@ simulator's truth (the faults table's referee: never an input of a decision).
 from __future__ import annotations
 
 import dataclasses
+import resource
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -62,6 +63,12 @@ class LoopConfig:
     timeout: float = 30.0
     max_replans: int = 8
     max_failures: int = 3
+
+
+def cpu_s() -> float:
+    """CPU seconds of this process and its finished children (the planner runs in a child)."""
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + kids.ru_utime + kids.ru_stime
 
 
 def atom_text(a: GroundAtom) -> str:
@@ -179,19 +186,19 @@ class ClosedLoop:
         self.replans: list[Replanning] = []
         self.stop: Stop | None = None
         self._states: dict[str, tuple[str, ...]] = {}
-        self._look_s = 0.0
+        self._look_s = self._look_cpu = 0.0
         self._obs: Observation | None = None
 
     # ---- looking ----------------------------------------------------------------------------
     def look(self) -> frozenset[GroundAtom]:
         """Observe the cell; the believed state (static facts and the observed ones)."""
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), cpu_s()
         obs = self.observer.observe(self.cell, believed=self._states)
         self._states = dict(obs.states)
         self._obs = obs
         reach = self.reach.reach(obs) if self.reach is not None else {g: tuple(obs.poses) for g in
                                                                         map(gripper_of, self.arms)}
-        self._look_s = time.perf_counter() - t0
+        self._look_s, self._look_cpu = time.perf_counter() - t0, cpu_s() - c0
         return self.static | observed_atoms(obs, self.problem, reach)
 
     def works(self, steps: Sequence[tuple[PlanStep, GroundedStep]], history: list[frozenset[GroundAtom]]) -> str:
@@ -281,12 +288,12 @@ class ClosedLoop:
         if n > self.cfg.max_replans:
             self.stop = Stop(Cause.TIMEOUT, f"{self.cfg.max_replans} replans did not reach the goal", k)
             return None
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), cpu_s()
         problem, verdicts = problem_for(self.domain, self.problem, history, name=f"{self.problem.name}-replan-{n}")
         text = write_problem(problem)
         t1 = time.perf_counter()
         result = solve(self.domain, problem, planner=self.cfg.planner, timeout=self.cfg.timeout)
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), cpu_s()
         now = dynamic(history[-1])
         file = None
         if self.problems_dir is not None:
@@ -310,7 +317,7 @@ class ClosedLoop:
             text, tuple(str(s) for s, _ in steps), result.status.value,
             tuple(v.text for v in verdicts if v.verdict == "violated"),
             {"observe": round(self._look_s, 4), "problem": round(t1 - t0, 4), "plan": round(t2 - t1, 4),
-             "total": round(self._look_s + t2 - t0, 4)},
+             "total": round(self._look_s + t2 - t0, 4), "cpu": round(self._look_cpu + c2 - c0, 4)},
             file,
         )
         self.replans.append(entry)

@@ -127,7 +127,7 @@ class Observer:
             # the fixed board lies flat on the table the robot knows (as the skills take it)
             poses[oid] = upright(T, np.eye(4)) if oid in cell.world.fixed else T
         mounted = self._mounted(cell, poses)
-        states, errors = self._states(poses, believed or {}, truth=False)
+        states, errors = self.states(poses, believed or {}, truth=False)
         return Observation(poses, tuple(unseen), mounted, states, time.perf_counter() - t0, False, errors)
 
     def truth(self, cell: Cell) -> Observation:
@@ -141,7 +141,7 @@ class Observer:
             else:
                 poses[oid] = cell.world.pose(oid)
         mounted = {arm: tool for arm, tool in cell.world.mounted.items() if tool in poses}
-        states, errors = self._states(poses, {}, truth=True)
+        states, errors = self.states(poses, {}, truth=True)
         return Observation(poses, tuple(unseen), mounted, states, time.perf_counter() - t0, True, errors)
 
     def _mounted(self, cell: Cell, poses: Mapping[str, FloatArray]) -> dict[str, str]:
@@ -160,9 +160,12 @@ class Observer:
         return out
 
     # ---- states ---------------------------------------------------------------------------
-    def _states(
+    def states(
         self, poses: Mapping[str, FloatArray], believed: Mapping[str, tuple[str, ...]], *, truth: bool
     ) -> tuple[dict[str, tuple[str, ...]], dict[str, tuple[float, float]]]:
+        """Per part the states reached at ``poses`` (base frame), and the error (mm, deg) to the
+        last one; ``believed``: the states believed so far (hysteresis), ``truth``: judged at the
+        success tolerance (see the module doc)."""
         states: dict[str, tuple[str, ...]] = {}
         errors: dict[str, tuple[float, float]] = {}
         for part, steps in self.steps.items():
