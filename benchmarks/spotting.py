@@ -51,7 +51,9 @@ def main() -> None:
     print(f"{'setting':<44} {'states':>6} {'wall s':>8} {'x real time':>12} {'segments':>9}")
     for name, clf in (
         ("paper: discrete ergodic raw", HMMClassifier.paper()),
-        ("gaussian left-right raw", HMMClassifier(n_states=6, emission="gaussian", topology="left-right")),
+        ("gaussian left-right raw", HMMClassifier(
+            n_states=6, n_symbols=8, emission="gaussian", topology="left-right", features="raw",
+            covariance="diag", standardise="global", resample=0)),
     ):
         clf.n_restarts = 1
         clf.fit(seqs, labels, calibrate=False)

@@ -6,16 +6,12 @@ Results come back in trial order, so a seed gives the same table whatever the nu
 from __future__ import annotations
 
 import importlib
-import multiprocessing
-import os
-import threading
-import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from domains.errors import BackendMissing, InputError
 from domains.reproduce import Table
+from domains.workers import worker_pool  # re-exported: the pool lives below every package
 
 #: Table name -> "module:attribute" of its protocol (imported only when asked for).
 TABLES: dict[str, str] = {
@@ -91,36 +87,6 @@ def interleaved(n: int) -> list[int]:
             j -= 1
         out.append(free.pop(j))
     return out
-
-
-def worker_pool(workers: int, *, blas_threads: int | None = None) -> ProcessPoolExecutor:
-    """Local worker processes that exit when this process dies.
-
-    spawn: open3d and MuJoCo keep threads that do not survive fork. A pool's workers outlive a
-    parent killed by a signal and go on burning the cores; each watches its parent and exits.
-    blas_threads: cap each worker's BLAS thread pool (one per core is enough when the workers
-    fill the cores; more only wait on each other).
-    """
-    return ProcessPoolExecutor(
-        max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-        initializer=_exit_with_parent, initargs=(os.getpid(), blas_threads),
-    )
-
-
-def _exit_with_parent(parent: int, blas_threads: int | None = None) -> None:
-    """Worker initializer: a daemon thread ends the worker once `parent` is gone; BLAS threads capped."""
-    if blas_threads is not None:
-        import scipy.linalg  # noqa: F401 - load scipy's BLAS too, so the cap reaches it
-        from threadpoolctl import threadpool_limits
-
-        threadpool_limits(limits=blas_threads, user_api="blas")
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os._exit(3)
-
-    threading.Thread(target=watch, name="pad-exit-with-parent", daemon=True).start()
 
 
 def _run_ray(run: Callable[[Any], Any], specs: Sequence[Any], address: str) -> Iterator[tuple[int, Any]]:

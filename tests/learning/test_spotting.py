@@ -19,7 +19,8 @@ def _hmm() -> HMMClassifier:
             seqs.append(np.stack([np.sin(2 * np.pi * f * t + rng.uniform(0, 6)), np.cos(2 * np.pi * f * t)], 1)
                         + rng.normal(0, 0.1, (60, 2)))
             labels.append(label)
-    return HMMClassifier(n_states=3, emission="discrete", n_restarts=1, n_iter=15).fit(seqs, labels)
+    return HMMClassifier(n_states=3, n_symbols=8, emission="discrete", topology="left-right", features="raw",
+                         covariance="diag", standardise="global", resample=0, n_restarts=1, n_iter=15).fit(seqs, labels)
 
 
 def test_spots_actions_and_no_action_in_a_stream() -> None:
