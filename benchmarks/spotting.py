@@ -53,7 +53,7 @@ def main() -> None:
         ("paper: discrete ergodic raw", HMMClassifier.paper()),
         ("gaussian left-right raw", HMMClassifier(
             n_states=6, n_symbols=8, emission="gaussian", topology="left-right", features="raw",
-            covariance="diag", standardise="global", resample=0)),
+            covariance="diag", standardise="global", resample=0, paths=1)),
     ):
         clf.n_restarts = 1
         clf.fit(seqs, labels, calibrate=False)

@@ -495,7 +495,8 @@ def induce(
 #: Bumped when how trained_hmm trains changes in a way the source digest would not show.
 MODEL_VERSION = 2
 #: Modules whose code decides the trained HMMs: their source is part of the cache key.
-_MODEL_SOURCES = ("learning.actions.hmm", "learning.actions.forward", "learning.actions.quantize",
+_MODEL_SOURCES = ("learning.actions.hmm", "learning.actions.em", "learning.actions.forward",
+                  "learning.actions.features", "learning.actions.quantize", "learning.trainer",
                   "perception.sim.human", "domains.vocabulary")
 
 
@@ -514,30 +515,28 @@ def model_version() -> str:
     return f"v{MODEL_VERSION}-{h.hexdigest()[:12]}"
 
 
-def trained_hmm(seed: int = 0, cache_dir: str | os.PathLike[str] | None = None, per_action: int = 20) -> Any:
-    """The paper-configured HMMs trained on simulated subject 0 (``per_action`` each), cached.
+def trained_hmm(seed: int = 0, cache_dir: str | os.PathLike[str] | None = None, per_action: int = 20,
+                data: Any = None) -> Any:
+    """The paper-configured HMMs trained on `data` (LabelledSequences, a `.ts` file or a
+    DATA/<label>/ folder; default: the simulated trainer, subject 0, ``per_action`` each).
 
-    A cache hit loads ``cache_dir/actions-paper-s<seed>-n<per_action>-<model_version()>`` (JSON
-    + npz): the version changes with the training and simulator code, so a model trained by
-    older code is never reused. A miss trains and writes it. Nothing is downloaded.
+    Trained on the simulated trainer, the model is cached: a hit loads
+    ``cache_dir/actions-paper-s<seed>-n<per_action>-<model_version()>`` (JSON + npz), the
+    version changing with the training and simulator code so a model trained by older code is
+    never reused; a miss trains and writes it. Other data are trained on every call. Nothing
+    is downloaded.
     """
-    from domains.vocabulary import ACTIONS
     from learning.actions.hmm import HMMClassifier
-    from perception.sim.human import simulate_action
+    from learning.trainer import train_actions, training_data
 
     key = f"actions-paper-s{seed}-n{per_action}-{model_version()}"
-    folder = None if cache_dir is None else Path(cache_dir) / key
+    folder = None if cache_dir is None or data is not None else Path(cache_dir) / key
     if folder is not None and (folder / "model.json").is_file():
         try:
             return HMMClassifier.load(folder)
         except InputError:
             pass  # a stale or broken cache entry: retrain over it
-    seqs, labels = [], []
-    for ai, action in enumerate(ACTIONS):
-        for j in range(per_action):
-            seqs.append(simulate_action(action, subject=0, seed=seed * 10_000 + ai * 100 + j))
-            labels.append(action)
-    hmm = HMMClassifier.paper(seed=seed).fit(seqs, labels)
+    hmm = train_actions(training_data(data, seed=seed, per_action=per_action), HMMClassifier.paper(seed=seed))
     if folder is not None:
         hmm.save(folder)
     return hmm
@@ -550,11 +549,15 @@ def action_recognizer(hmm: Any, seed: int = 0) -> Any:
     from learning.actions.bayes import ActionPriors, ActionRecognizer, select_alpha
     from learning.trainer import trainer_rest_posture
     from perception.sim.human import simulate_task_sequences
+    from perception.skeleton import PAPER_CHANNELS
 
     tasks = simulate_task_sequences(40, seed=seed)
     alpha = select_alpha(tasks, actions=ACTIONS, parts=PART_IDS, tools=TOOL_IDS)
     priors = ActionPriors.from_sequences(tasks, actions=ACTIONS, parts=PART_IDS, tools=TOOL_IDS, alpha=alpha)
-    return ActionRecognizer(hmm, priors, rest_posture=trainer_rest_posture(0, seed))
+    rest = getattr(hmm, "rest_posture", None)
+    if rest is None and hmm.n_channels == len(PAPER_CHANNELS):  # a model of the simulated trainer's angles
+        rest = trainer_rest_posture(0, seed)
+    return ActionRecognizer(hmm, priors, rest_posture=rest)
 
 
 def object_evidence(objects: Sequence[RecognisedObject]) -> tuple[dict[str, float], dict[str | None, float]]:

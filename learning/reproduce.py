@@ -28,12 +28,11 @@ from learning.actions.bayes import NO_TOOL, ActionPriors, ActionRecognizer, Conf
 from learning.actions.hmm import SPOT_WINDOW, HMMClassifier
 from learning.actions.spotting import segment_vote
 from learning.evidence import ConfusionEvidence, EvidenceProvider, confusion_from_accuracy
-from learning.trainer import trainer_rest_posture
+from learning.trainer import simulated_actions, train_actions, trainer_rest_posture
 from perception.sim.human import (
     ACTION_PARTS,
     ACTION_TOOL,
     ACTIONS,
-    simulate_action,
     simulate_session,
     simulate_task_sequences,
 )
@@ -119,12 +118,7 @@ def train(
     evidence: str = "recognizer",
 ) -> Trained:
     """HMMs (paper configuration) and object/action priors learned from one subject."""
-    seqs, labels = [], []
-    for ai, action in enumerate(ACTIONS):
-        for j in range(per_action):
-            seqs.append(simulate_action(action, subject=train_subject, seed=seed * 10_000 + ai * 100 + j))
-            labels.append(action)
-    hmm = HMMClassifier.paper(seed=seed).fit(seqs, labels)
+    hmm = train_actions(simulated_actions(train_subject, seed, per_action), HMMClassifier.paper(seed=seed))
     provider = evidence_provider(evidence)
     rest = trainer_rest_posture(train_subject, seed)
     tasks = simulate_task_sequences(40, seed=seed)

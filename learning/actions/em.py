@@ -57,6 +57,7 @@ class EMSettings:
     n_symbols: int
     n_restarts: int
     n_iter: int
+    paths: int = 1  # parallel left-right chains (left-right only)
 
 
 def log_emission(z: np.ndarray, m: StateModel, symbols: np.ndarray | None = None,
@@ -73,22 +74,26 @@ def log_emission(z: np.ndarray, m: StateModel, symbols: np.ndarray | None = None
     if m.covars.ndim == 2:
         var = m.covars
         return -0.5 * ((d**2 / var[None]).sum(axis=2) + np.log(2 * np.pi * var).sum(axis=1)[None])
-    chol = np.linalg.cholesky(m.covars)  # (S,d,d)
-    out = np.empty((z.shape[0], m.n_states))
-    dim = z.shape[1]
-    for s in range(m.n_states):
-        sol = np.linalg.solve(chol[s], d[:, s, :].T)  # (d,T): L^-1 (x - mu)
-        logdet = 2.0 * np.log(np.diagonal(chol[s])).sum()
-        out[:, s] = -0.5 * ((sol**2).sum(axis=0) + logdet + dim * np.log(2 * np.pi))
-    return out
+    chol = np.linalg.cholesky(m.covars)  # (S,d,d), all states at once
+    inv = np.linalg.inv(chol)  # L^-1: ||L^-1 (x - mu)||^2 is the Mahalanobis distance
+    sol = np.einsum("sij,tsj->tsi", inv, d)
+    logdet = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+    return -0.5 * ((sol**2).sum(axis=2) + logdet[None, :] + z.shape[1] * np.log(2 * np.pi))
 
 
 def total_loglik(z: list[np.ndarray], m: StateModel, symbols: list[np.ndarray] | None,
                  centers: np.ndarray | None, radius: np.ndarray | None) -> float:
     """Sum over sequences of log P(sequence | m)."""
-    log_bs = [log_emission(x, m, None if symbols is None else symbols[i], centers, radius)
-              for i, x in enumerate(z)]
-    return float(sequence_logliks(log_bs, m.startprob, m.transmat).sum())
+    return float(sequence_logliks(split_emission(z, m, symbols, centers, radius), m.startprob, m.transmat).sum())
+
+
+def split_emission(z: list[np.ndarray], m: StateModel, symbols: list[np.ndarray] | None,
+                   centers: np.ndarray | None, radius: np.ndarray | None) -> list[np.ndarray]:
+    """Per sequence (T_i,S) emission log-likelihoods, computed on all frames at once."""
+    cuts = np.cumsum([x.shape[0] for x in z])[:-1]
+    frames = np.concatenate(z)
+    sym = None if symbols is None else np.concatenate(symbols)
+    return np.split(log_emission(frames, m, sym, centers, radius), cuts)
 
 
 def fit_model(z: list[np.ndarray], cfg: EMSettings, seed: int,
@@ -109,12 +114,15 @@ def fit_model(z: list[np.ndarray], cfg: EMSettings, seed: int,
     best: tuple[float, StateModel] | None = None
     for r in range(cfg.n_restarts):
         rng = np.random.default_rng([seed, r])
-        start, trans, assign = initial_state(z, n_states, cfg.topology, rng, perturb=r > 0)
-        model = _hmmlearn_model(z, sym, cfg, n_states, start, trans, assign, rng)
+        if cfg.topology == "left-right" and cfg.paths > 1:
+            start, trans, assign = parallel_paths(z, n_states, cfg.paths, rng, perturb=r > 0)
+        else:
+            start, trans, assign = initial_state(z, n_states, cfg.topology, rng, perturb=r > 0)
+        model = _hmmlearn_model(z, sym, cfg, start.shape[0], start, trans, assign, rng)
         data = np.concatenate(sym)[:, None] if sym is not None else np.concatenate(z)
         try:
             model.fit(data, lengths)
-        except ValueError:  # a degenerate restart (e.g. a state lost all mass): skip it
+        except (ValueError, np.linalg.LinAlgError):  # a degenerate restart (a state lost all mass): skip it
             continue
         cand = _from_hmmlearn(model, cfg)
         score = total_loglik(z, cand, sym, centers, None)
@@ -158,6 +166,15 @@ def _hmmlearn_model(z: list[np.ndarray], sym: list[np.ndarray] | None, cfg: EMSe
 
 def _initial_covars(x: np.ndarray, assign: np.ndarray, n_states: int, kind: str) -> np.ndarray:
     """Per-state covariance of its frames; the pooled one where a state owns too few frames."""
+    c = _raw_covars(x, assign, n_states, kind)
+    if c.ndim == 1 or kind == "diag":
+        return c
+    flat = c.reshape(-1, c.shape[-2], c.shape[-1])
+    w, v = np.linalg.eigh(0.5 * (flat + flat.transpose(0, 2, 1)))
+    return np.einsum("sij,sj,skj->sik", v, np.maximum(w, MIN_COVAR), v).reshape(c.shape)
+
+
+def _raw_covars(x: np.ndarray, assign: np.ndarray, n_states: int, kind: str) -> np.ndarray:
     dim = x.shape[1]
     if kind == "tied":
         return np.cov(x, rowvar=False).reshape(dim, dim) + MIN_COVAR * np.eye(dim)
@@ -213,6 +230,38 @@ def initial_state(z: list[np.ndarray], n_states: int, topology: str, rng: np.ran
     return start, trans, assign
 
 
+def _resampled(x: np.ndarray, n: int) -> np.ndarray:
+    """(T,d) -> (n,d) by linear interpolation over normalised time."""
+    src = np.linspace(0.0, 1.0, x.shape[0])
+    dst = np.linspace(0.0, 1.0, n)
+    return np.stack([np.interp(dst, src, x[:, j]) for j in range(x.shape[1])], axis=1)
+
+
+def parallel_paths(z: list[np.ndarray], n_states: int, paths: int, rng: np.random.Generator,
+                   *, perturb: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`paths` left-right chains of `n_states` side by side: a mixture of templates.
+
+    A label performed in distinct ways (two kinds of day, two ways of drawing a gesture) is
+    one chain per way: the sequences are clustered (K-means on each resampled to a common
+    length) and each cluster is time-sliced into its own chain. EM never links two chains.
+    """
+    paths = max(1, min(paths, len(z)))
+    shapes = np.stack([_resampled(x, 16).ravel() for x in z])
+    group = KMeans(n_clusters=paths, n_init=4, random_state=int(rng.integers(2**31))).fit(shapes).labels_
+    blocks = [initial_state([x for x, g in zip(z, group, strict=True) if g == p], n_states, "left-right", rng,
+                            perturb=perturb) for p in range(paths)]
+    total = paths * n_states
+    trans = np.zeros((total, total))
+    start = np.zeros(total)
+    for p, (_, tr, _) in enumerate(blocks):
+        trans[p * n_states:(p + 1) * n_states, p * n_states:(p + 1) * n_states] = tr
+        start[p * n_states] = np.mean(group == p)
+    parts = {p: iter(np.split(blocks[p][2], np.cumsum([x.shape[0] for x, g in zip(z, group, strict=True)
+                                                       if g == p])[:-1])) for p in range(paths)}
+    assign = np.concatenate([next(parts[g]) + g * n_states for g in group])
+    return start, trans, assign
+
+
 def _from_hmmlearn(model: Any, cfg: EMSettings) -> StateModel:
     start = np.asarray(model.startprob_, dtype=float)
     trans = np.asarray(model.transmat_, dtype=float)
@@ -228,6 +277,11 @@ def _from_hmmlearn(model: Any, cfg: EMSettings) -> StateModel:
     covars = np.asarray(model.covars_, dtype=float)  # hmmlearn returns (S,d,d) for every type
     if cfg.covariance == "tied" and covars.ndim == 2:
         covars = np.repeat(covars[None], start.shape[0], axis=0)
+    if covars.ndim == 3 and cfg.covariance != "diag":
+        # EM's covariances can lose definiteness to rounding (collinear frames in a state):
+        # eigenvalues are clamped at the variance floor, so every state scores finitely.
+        w, v = np.linalg.eigh(0.5 * (covars + covars.transpose(0, 2, 1)))
+        covars = np.einsum("sij,sj,skj->sik", v, np.maximum(w, MIN_COVAR), v)
     if cfg.covariance == "diag":
         covars = np.diagonal(covars, axis1=1, axis2=2).copy() if covars.ndim == 3 else covars
     return StateModel(start, trans, means=np.asarray(model.means_, dtype=float), covars=covars)

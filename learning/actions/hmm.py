@@ -21,7 +21,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from domains.errors import InputError
-from learning.actions.em import EMSettings, StateModel, fit_model, log_emission
+from learning.actions.em import EMSettings, StateModel, fit_model, log_emission, split_emission
 from learning.actions.features import FEATURES, STANDARDISE, downsample_factor, prepare
 from learning.actions.forward import sequence_logliks, window_logliks
 from learning.actions.quantize import codebook_radius, fit_codebook, quantize
@@ -33,7 +33,7 @@ EMISSIONS = ("discrete", "gaussian")
 COVARIANCES = ("diag", "full", "tied")
 TOPOLOGIES = ("ergodic", "left-right")
 #: The settings `fit` chooses when they are left at None, in the constructor's terms.
-SETTINGS = ("topology", "n_states", "emission", "covariance", "n_symbols", "features", "standardise",
+SETTINGS = ("topology", "paths", "n_states", "emission", "covariance", "n_symbols", "features", "standardise",
             "resample")
 #: Spotting window of the paper (frames) used to learn the "no action" thresholds.
 SPOT_WINDOW = 15
@@ -72,6 +72,23 @@ def check_sequences(sequences: Sequence[Any], *, min_len: int = 2) -> list[np.nd
     return seqs
 
 
+#: What a setting that does not apply is set to (it changes nothing): the codebook size of a
+#: Gaussian model, the covariance of a discrete one, the paths of an ergodic one.
+NEUTRAL = {"n_symbols": 8, "covariance": "diag", "paths": 1}
+
+
+def canonical(cfg: dict[str, Any]) -> dict[str, Any]:
+    """`cfg` with the settings that do not apply to it at their NEUTRAL values."""
+    out = dict(cfg)
+    if out.get("emission") == "gaussian":
+        out["n_symbols"] = NEUTRAL["n_symbols"]
+    if out.get("emission") == "discrete":
+        out["covariance"] = NEUTRAL["covariance"]
+    if out.get("topology") == "ergodic":
+        out["paths"] = NEUTRAL["paths"]
+    return out
+
+
 def _check_choice(name: str, value: Any, known: tuple[str, ...]) -> None:
     if value is not None and value not in known:
         raise InputError(f"unknown {name} '{value}'; known: {', '.join(known)}")
@@ -101,6 +118,7 @@ class HMMClassifier:
         covariance: str | None = None,
         standardise: str | None = None,
         resample: int | None = None,
+        paths: int | None = None,
         n_restarts: int = 3,
         n_iter: int = 30,
         workers: int | None = None,
@@ -110,10 +128,12 @@ class HMMClassifier:
         _check_choice("features", features, FEATURES)
         _check_choice("covariance", covariance, COVARIANCES)
         _check_choice("standardise", standardise, STANDARDISE)
-        for name, value, low in (("n_states", n_states, 1), ("n_symbols", n_symbols, 2), ("resample", resample, 0),
+        for name, value, low in (("n_states", n_states, 1), ("n_symbols", n_symbols, 2), ("resample", resample, 0), ("paths", paths, 1),
                                  ("n_restarts", n_restarts, 1), ("n_iter", n_iter, 1), ("workers", workers, 1)):
             if value is not None and (isinstance(value, bool) or int(value) != value or int(value) < low):
                 raise InputError(f"{name} must be an integer >= {low}; got {value!r}")
+        if paths is not None and paths > 1 and topology == "ergodic":
+            raise InputError(f"paths={paths} needs topology='left-right' (parallel left-right chains)")
         self.n_states = None if n_states is None else int(n_states)
         self.n_symbols = None if n_symbols is None else int(n_symbols)
         self.emission = emission
@@ -122,10 +142,14 @@ class HMMClassifier:
         self.covariance = covariance
         self.standardise = standardise
         self.resample = None if resample is None else int(resample)
+        self.paths = None if paths is None else int(paths)
         self.seed = int(seed)
         self.n_restarts = int(n_restarts)
         self.n_iter = int(n_iter)
         self.workers = None if workers is None else int(workers)
+        for k, v in canonical({k: getattr(self, k) for k in SETTINGS}).items():
+            if getattr(self, k) is None:
+                setattr(self, k, v)  # a setting that does not apply: nothing to choose
         #: the settings given to the constructor (the rest are chosen by `fit`)
         self.fixed: dict[str, Any] = {k: getattr(self, k) for k in SETTINGS if getattr(self, k) is not None}
         self.selection: Selection | None = None
@@ -141,12 +165,14 @@ class HMMClassifier:
         self.thresholds: dict[str, float] = {}
         #: multiplies log-likelihoods before they meet object evidence (calibrated in fit).
         self.temperature = 1.0 / SPOT_WINDOW
+        #: (k,) the trainer's rest posture, when the training recordings showed one (spotting).
+        self.rest_posture: np.ndarray | None = None
 
     @classmethod
     def paper(cls, seed: int = 0) -> HMMClassifier:
         """The paper's configuration: 10 states, 8 symbols, discrete, ergodic, raw angles."""
         return cls(n_states=10, n_symbols=8, emission="discrete", topology="ergodic", features="raw", seed=seed,
-                   covariance="diag", standardise="global", resample=0)
+                   covariance="diag", standardise="global", resample=0, paths=1)
 
     @property
     def auto(self) -> bool:
@@ -163,7 +189,8 @@ class HMMClassifier:
         assert self.n_states is not None and self.emission is not None and self.topology is not None
         return EMSettings(n_states=self.n_states, emission=self.emission, covariance=self.covariance or "diag",
                           topology=self.topology, n_symbols=self.n_symbols or 8,
-                          n_restarts=n_restarts or self.n_restarts, n_iter=self.n_iter)
+                          n_restarts=n_restarts or self.n_restarts, n_iter=self.n_iter,
+                          paths=self.paths or 1)
 
     # ---------------------------------------------------------------------------------------
     # Training
@@ -215,8 +242,10 @@ class HMMClassifier:
         for li, label in enumerate(self.labels):
             mine = [x for x, y in zip(z, labels, strict=True) if y == label]
             self.models[label] = fit_model(mine, em, seed=self.seed * 1000 + li, centers=self.centers)
-        self.thresholds = {label: self._threshold([x for x, y in zip(z, labels, strict=True) if y == label], label)
-                           for label in self.labels}
+        self.thresholds = {}
+        if self.windows_supported:  # thresholds serve spotting, which scores windows
+            self.thresholds = {label: self._threshold([x for x, y in zip(z, labels, strict=True) if y == label],
+                                                      label) for label in self.labels}
         self.temperature = 1.0 / SPOT_WINDOW
         if calibrate and len(self.labels) > 1 and self.windows_supported:
             self.temperature = self._calibrate(seqs, labels)
@@ -228,6 +257,9 @@ class HMMClassifier:
             w = min(SPOT_WINDOW, x.shape[0])
             per_frame.append(self._windows_z(x, label, w) / w)
         pf = np.concatenate(per_frame)
+        pf = pf[np.isfinite(pf)]  # a window no state path can emit (underflow) says nothing of the tail
+        if pf.size == 0:
+            return -1e300
         low, mid = np.percentile(pf, [THRESHOLD_PERCENTILE, 50.0])
         # The low tail extended by its own spread: new people move a little differently.
         return float(low - (mid - low))
@@ -306,7 +338,7 @@ class HMMClassifier:
         cols = []
         for lb in self.labels:
             m = self.models[lb]
-            log_bs = [self._log_b(x, m, None if symbols is None else symbols[i]) for i, x in enumerate(z)]
+            log_bs = split_emission(z, m, symbols, self.centers, self.radius)
             cols.append(sequence_logliks(log_bs, m.startprob, m.transmat))
         return np.stack(cols, axis=1) if cols else np.zeros((len(z), 0))
 

@@ -3,7 +3,7 @@
 JSON and npz only (a model file must never be able to run code). `model.json` holds the
 format, the full configuration, how it was chosen (`selection`: CV accuracy, folds, the
 settings tried; null when every setting was given), labels, channel count, the resampling
-factor, thresholds and temperature. `arrays.npz` holds mean, scale, the codebook (centres,
+factor, thresholds, temperature and the trainer's rest posture (or null). `arrays.npz` holds mean, scale, the codebook (centres,
 radius) and per model `m<i>_startprob`, `m<i>_transmat` and `m<i>_emission` or
 `m<i>_means`/`m<i>_covars` ((S,d) diagonal, (S,d,d) full). Format /1 (diagonal Gaussians
 saved as `m<i>_variances`, no covariance/standardise/resample settings) is still read.
@@ -25,7 +25,7 @@ from learning.actions.hmm import HMMClassifier, ModelFileError
 FORMAT = "pad.hmm-classifier/2"
 READS = ("pad.hmm-classifier/1", FORMAT)
 #: What format /1 models were, in the settings /2 names.
-_V1_SETTINGS = {"covariance": "diag", "standardise": "global", "resample": 0}
+_V1_SETTINGS = {"covariance": "diag", "standardise": "global", "resample": 0, "paths": 1}
 
 
 def save_model(clf: HMMClassifier, d: Path) -> Path:
@@ -56,6 +56,7 @@ def save_model(clf: HMMClassifier, d: Path) -> Path:
         "factor": clf.factor,
         "thresholds": clf.thresholds,
         "temperature": clf.temperature,
+        "rest_posture": None if clf.rest_posture is None else [float(x) for x in clf.rest_posture],
     }
     write_atomic(d / "model.json", json.dumps(meta, indent=2) + "\n")
     return d
@@ -140,23 +141,27 @@ def load_model(d: Path) -> HMMClassifier:
         thresholds = {str(k): float(v) for k, v in meta["thresholds"].items()}
         temperature = float(meta["temperature"])
         selection = Selection.from_json(meta["selection"]) if meta.get("selection") else None
+        rest = meta.get("rest_posture")
+        rest_posture = None if rest is None else np.asarray([float(x) for x in rest])
     except (KeyError, TypeError, ValueError, AttributeError) as err:
         raise ModelFileError(f"{where}: malformed ({err})") from None
     except ModelFileError:
         raise
     except Exception as err:  # an InputError of the constructor: a setting out of range
         raise ModelFileError(f"{where}: malformed ({err})") from None
-    if not labels or set(thresholds) != set(labels):
+    if not labels or thresholds and set(thresholds) != set(labels):
         raise ModelFileError(f"{where}: labels and thresholds disagree")
     if not np.isfinite(temperature) or temperature <= 0:
         raise ModelFileError(f"{where}: temperature must be positive, got {temperature}")
+    if rest_posture is not None and (rest_posture.shape != (n_channels,) or not np.all(np.isfinite(rest_posture))):
+        raise ModelFileError(f"{where}: rest_posture must be {n_channels} finite values")
     if factor < 1 or n_channels < 1:
         raise ModelFileError(f"{where}: factor and n_channels must be >= 1")
     arr = _Arrays(d / "arrays.npz", _read_arrays(d))
     assert clf.features is not None
     dim = n_channels * (2 if clf.features == "both" else 1)
     clf.labels, clf.n_channels, clf.thresholds, clf.factor = labels, n_channels, thresholds, factor
-    clf.temperature, clf.selection = temperature, selection
+    clf.temperature, clf.selection, clf.rest_posture = temperature, selection, rest_posture
     clf.mean = arr.get("mean", (dim,))
     clf.scale = arr.get("scale", (dim,))
     if np.any(clf.scale <= 0):

@@ -1,58 +1,57 @@
 """Choosing an HMMClassifier's settings by stratified cross-validation on the training data.
 
-The search is staged, each stage starting from the best settings of the one before, and every
-stage's candidates are cross-validated on the same stratified folds (in parallel over
-candidates and folds, in the project's worker pool):
+A greedy, staged search: each stage varies one group of settings around the best candidates
+so far, and every candidate is cross-validated on the same stratified folds (`cv.evaluate`,
+parallel over candidates and folds in the project's worker pool):
 
-1. structure: features (raw, velocity, both) x standardisation (global, per sequence) x
-   topology (left-right, ergodic), plus resampling when sequences are long, with diagonal
-   Gaussians and a middling number of states;
-2. size: the number of states of the best two structures, on a ladder scaled to the length
-   of the sequences;
-3. emission: full covariances and discrete codebooks of 8/16/32 symbols on the best size.
+1. structure: topology (left-right, ergodic) x features (raw, both, velocity) x
+   standardisation (global, per sequence: skipped when the data are standardised per
+   sequence already) x resampling (off, and RESAMPLE_TARGET frames when sequences are LONG),
+   with diagonal Gaussians and a middling number of states;
+2. size: the state ladder of the best left-right and the best ergodic structure;
+3. paths: 2 and 3 parallel left-right chains (a label performed in distinct ways);
+4. emission: full and tied covariances, discrete codebooks of 8, 16, 32 symbols;
+5. refine: the ladder's neighbours of the best number of states.
 
 A candidate's score is its mean held-out accuracy; ties go to the higher mean held-out margin
 (per-frame log-likelihood of the true label's model over the best other's), then to the
-candidate tried first (the simpler). A setting given by the caller is never varied. The
-amount of work depends on the data only (never on a clock), so a seed gives the same choice
-on every machine.
+candidate tried first. A setting given by the caller is never varied. The work depends on the
+data only, never on a clock, so a seed gives the same choice on every machine; its cost is
+bounded by the candidate count (about 25-35) times the folds.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from domains.errors import InputError
+from learning.actions.cv import Trial, evaluate, stratified_folds
 from learning.actions.features import downsample_factor
+from learning.actions.hmm import SETTINGS, canonical
 
-#: Folds of the cross-validation (fewer when a label has fewer training sequences).
+#: Folds of the cross-validation: 5, or 3 from LARGE training sequences on (fewer when a label
+#: has fewer sequences than that).
 FOLDS = 5
-#: Sequences whose median length exceeds this are also tried resampled to RESAMPLE_TARGET.
+LARGE_FOLDS = 3
+LARGE = 150
+#: Sequences whose median length exceeds LONG frames are also tried resampled to RESAMPLE_TARGET.
 LONG = 120
 RESAMPLE_TARGET = 60
-#: EM restarts and iterations of a candidate's fold fits (the final fit uses the classifier's).
-CV_RESTARTS = 1
-CV_ITER = 20
-#: Settings used where cross-validation cannot run (a label with a single sequence).
-FALLBACK: dict[str, Any] = {"topology": "left-right", "n_states": 6, "emission": "gaussian",
+#: Numbers of states tried (left-right: those up to the median length; ergodic: all).
+LR_LADDER = (3, 5, 8, 12, 16, 24, 32, 48)
+ERGODIC_LADDER = (3, 5, 8, 12)
+#: The settings the search varies: every one of the classifier's.
+SETTINGS_TRIED = SETTINGS
+#: Settings used where cross-validation cannot run (a label with a single sequence), and the
+#: base every candidate varies.
+FALLBACK: dict[str, Any] = {"topology": "left-right", "paths": 1, "n_states": 6, "emission": "gaussian",
                             "covariance": "diag", "n_symbols": 8, "features": "raw",
                             "standardise": "global", "resample": 0}
-
-
-@dataclass(frozen=True)
-class Trial:
-    """One candidate's cross-validated result."""
-
-    config: dict[str, Any]
-    accuracy: float
-    margin: float
-    folds: tuple[float, ...]
-    stage: str
 
 
 @dataclass(frozen=True)
@@ -85,186 +84,155 @@ class Selection:
                    int(d["n_folds"]), tuple(str(x) for x in d["fixed"]), trials, float(d["seconds"]))
 
 
-def stratified_folds(labels: Sequence[str], k: int, seed: int) -> list[np.ndarray]:
-    """k disjoint index sets, each label spread evenly over them (shuffled by `seed`)."""
-    rng = np.random.default_rng(seed)
-    folds: list[list[int]] = [[] for _ in range(k)]
-    offset = 0
-    for label in sorted(set(labels)):
-        idx = np.flatnonzero(np.asarray(labels) == label)
-        rng.shuffle(idx)
-        for j, i in enumerate(idx):
-            folds[(j + offset) % k].append(int(i))
-        offset += len(idx)  # the next label's remainder starts where this one's ended
-    return [np.asarray(sorted(f)) for f in folds]
+@dataclass(frozen=True)
+class DataShape:
+    """What the candidates depend on: lengths, channels, whether sequences are standardised."""
+
+    lengths: tuple[int, ...]
+    channels: int
+    standardised: bool  # every sequence already has one per-channel mean and spread
+
+    def frames(self, resample: int) -> float:
+        """Median length in frames after resampling."""
+        factor = downsample_factor(list(self.lengths), resample) if resample else 1
+        return float(np.median(self.lengths)) / factor
+
+
+def describe(seqs: list[np.ndarray]) -> DataShape:
+    """The DataShape of training sequences."""
+    means = np.stack([s.mean(axis=0) for s in seqs])
+    stds = np.stack([s.std(axis=0) for s in seqs])
+    spread = max(float(stds.max()), 1e-12)
+    # Per-sequence standardisation is then one affine map for all, which the global one absorbs.
+    standardised = bool(np.all(np.abs(means - means[0]) <= 1e-3 * spread)
+                        and np.all(np.abs(stds - stds[0]) <= 1e-2 * spread))
+    return DataShape(tuple(s.shape[0] for s in seqs), seqs[0].shape[1], standardised)
 
 
 # ------------------------------------------------------------------------------- candidates
 
 
-def _merge(base: dict[str, Any], fixed: dict[str, Any], **change: Any) -> dict[str, Any]:
-    """`base` with `change` applied, the caller's fixed settings always winning."""
-    return {**base, **change, **fixed}
+def _cand(base: dict[str, Any], fixed: dict[str, Any], **change: Any) -> dict[str, Any]:
+    """`base` with `change` applied, the caller's fixed settings always winning, settings that
+    do not apply at their neutral values (so equal models are one candidate)."""
+    return canonical({**base, **change, **fixed})
 
 
-def _unique(cands: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    seen, out = set(), []
-    for c in cands:
-        key = tuple(sorted(c.items()))
-        if key not in seen:
-            seen.add(key)
-            out.append(c)
-    return out
+def _ladder(shape: DataShape, cfg: dict[str, Any]) -> list[int]:
+    if cfg["topology"] == "ergodic":
+        return list(ERGODIC_LADDER)
+    top = max(3.0, shape.frames(cfg["resample"]))
+    return [s for s in LR_LADDER if s <= top] or [3]
 
 
-def _state_ladder(frames: float, topology: str) -> list[int]:
-    """Numbers of states worth trying for sequences of about `frames` frames."""
-    if topology == "ergodic":
-        return [3, 5, 8, 12]
-    top = max(3, int(frames // 2))
-    return [s for s in (3, 5, 8, 12, 16, 24, 32) if s <= top] or [3]
-
-
-def _frames(lengths: list[int], resample: int) -> float:
-    """Median length in frames after resampling."""
-    return float(np.median(lengths)) / (downsample_factor(lengths, resample) if resample else 1)
-
-
-def _middle_states(frames: float, topology: str) -> int:
-    if topology == "ergodic":
-        return 5
-    return int(np.clip(round(frames / 4), 3, 16))
-
-
-def structure_candidates(lengths: list[int], fixed: dict[str, Any]) -> list[dict[str, Any]]:
-    """Stage 1: every features x standardisation x topology (x resampling) combination."""
-    median = float(np.median(lengths))
-    resamples = [0, RESAMPLE_TARGET] if median > LONG else [0]
+def structure_candidates(shape: DataShape, fixed: dict[str, Any]) -> list[dict[str, Any]]:
+    """Stage 1: topology x features x standardisation (x resampling)."""
+    median = float(np.median(shape.lengths))
+    resamples = (0, RESAMPLE_TARGET) if median > LONG else (0,)
+    standards = ("global",) if shape.standardised else ("global", "sequence")
     out = []
     for resample in resamples:
         for topology in ("left-right", "ergodic"):
             for feats in ("raw", "both", "velocity"):
-                for std in ("global", "sequence"):
-                    base = {**FALLBACK, "topology": topology, "features": feats, "standardise": std,
-                            "resample": resample}
-                    cand = _merge(base, fixed)
+                for std in standards:
+                    c = _cand(FALLBACK, fixed, topology=topology, features=feats, standardise=std,
+                              resample=resample)
                     if "n_states" not in fixed:
-                        cand["n_states"] = _middle_states(_frames(lengths, cand["resample"]), cand["topology"])
-                    out.append(cand)
-    return _unique(out)
+                        frames = shape.frames(c["resample"])
+                        c["n_states"] = 5 if c["topology"] == "ergodic" else int(np.clip(round(frames / 3), 3, 24))
+                    out.append(c)
+    return out
 
 
-def size_candidates(best: list[dict[str, Any]], lengths: list[int], fixed: dict[str, Any]) -> list[dict[str, Any]]:
-    """Stage 2: the state ladder for each of the best structures."""
+def size_candidates(best: list[dict[str, Any]], shape: DataShape, fixed: dict[str, Any]) -> list[dict[str, Any]]:
+    """Stage 2: the state ladder of each of `best`."""
     if "n_states" in fixed:
         return []
-    out = []
-    for b in best:
-        for s in _state_ladder(_frames(lengths, b["resample"]), b["topology"]):
-            out.append(_merge(b, fixed, n_states=s))
-    return _unique(out)
+    return [_cand(b, fixed, n_states=s) for b in best for s in _ladder(shape, b)]
 
 
-def emission_candidates(best: dict[str, Any], fixed: dict[str, Any]) -> list[dict[str, Any]]:
-    """Stage 3: full covariances and discrete codebooks around the best candidate so far."""
-    out = [_merge(best, fixed, emission="gaussian", covariance="full")]
-    out += [_merge(best, fixed, emission="discrete", n_symbols=k) for k in (8, 16, 32)]
-    return _unique(out)
+def paths_candidates(best: dict[str, Any], fixed: dict[str, Any]) -> list[dict[str, Any]]:
+    """Stage 3: parallel left-right chains."""
+    if best["topology"] != "left-right" or "paths" in fixed:
+        return []
+    return [_cand(best, fixed, paths=p) for p in (2, 3)]
 
 
-# ------------------------------------------------------------------------------- evaluation
+def emission_candidates(best: dict[str, Any], shape: DataShape, fixed: dict[str, Any]) -> list[dict[str, Any]]:
+    """Stage 4: full and tied covariances (more than one dimension), discrete codebooks."""
+    dims = shape.channels * (2 if best["features"] == "both" else 1)
+    out = [_cand(best, fixed, emission="gaussian", covariance=c) for c in ("full", "tied") if dims > 1]
+    return out + [_cand(best, fixed, emission="discrete", n_symbols=k) for k in (8, 16, 32)]
 
 
-def _fold_scores(seqs: list[np.ndarray], labels: list[str], config: dict[str, Any], test: np.ndarray,
-                 seed: int) -> tuple[int, float]:
-    """Correct held-out predictions and their summed margin for one candidate and fold."""
-    from learning.actions.hmm import HMMClassifier
-
-    held = set(test.tolist())
-    train = [i for i in range(len(seqs)) if i not in held]
-    clf = HMMClassifier(**config, seed=seed, n_restarts=CV_RESTARTS, n_iter=CV_ITER)
-    clf.fit([seqs[i] for i in train], [labels[i] for i in train], calibrate=False)
-    ll = clf.log_likelihood_matrix([seqs[i] for i in test])
-    frames = np.array([seqs[i].shape[0] for i in test], dtype=float)
-    truth = np.array([clf.labels.index(labels[i]) if labels[i] in clf.labels else -1 for i in test])
-    correct = int(np.sum(np.argmax(ll, axis=1) == truth))
-    per_frame = ll / frames[:, None]
-    own = per_frame[np.arange(len(test)), truth]
-    other = np.where(np.arange(ll.shape[1])[None, :] == truth[:, None], -np.inf, per_frame).max(axis=1)
-    return correct, float(np.sum(own - other))
-
-
-def _run_chunk(payload: tuple[list[np.ndarray], list[str], list[tuple[dict[str, Any], np.ndarray]], int]
-               ) -> list[tuple[int, float]]:
-    """Worker: every (candidate, fold) of one chunk, on data sent once per chunk."""
-    seqs, labels, jobs, seed = payload
-    return [_fold_scores(seqs, labels, cfg, test, seed) for cfg, test in jobs]
-
-
-def evaluate(seqs: list[np.ndarray], labels: list[str], candidates: list[dict[str, Any]],
-             folds: list[np.ndarray], *, seed: int, workers: int, stage: str) -> list[Trial]:
-    """Cross-validate every candidate on `folds`; Trials in candidate order."""
-    from domains.workers import in_worker, worker_pool
-
-    jobs = [(c, f) for c in candidates for f in folds]
-    n_chunks = min(len(jobs), 4 * workers) if workers > 1 and not in_worker() else 1
-    # Round-robin chunks: the costly candidates (many states, full covariances) spread out.
-    chunks = [jobs[i::n_chunks] for i in range(n_chunks)]
-    results: dict[int, tuple[int, float]] = {}
-    if n_chunks == 1:
-        for i, r in enumerate(_run_chunk((seqs, labels, jobs, seed))):
-            results[i] = r
-    else:
-        with worker_pool(workers, blas_threads=1, import_main=False) as pool:
-            futures = [pool.submit(_run_chunk, (seqs, labels, chunk, seed)) for chunk in chunks]
-            for c, fut in enumerate(futures):
-                for j, r in enumerate(fut.result()):
-                    results[c + j * n_chunks] = r
-    trials = []
-    for ci, cand in enumerate(candidates):
-        per = [results[ci * len(folds) + fi] for fi in range(len(folds))]
-        accs = tuple(r[0] / len(f) for r, f in zip(per, folds, strict=True))
-        n = sum(len(f) for f in folds)
-        trials.append(Trial(dict(cand), sum(r[0] for r in per) / n, sum(r[1] for r in per) / n, accs, stage))
-    return trials
-
-
-def _ranked(trials: list[Trial]) -> list[Trial]:
-    """Best first: accuracy, then margin, then the order tried (stable sort)."""
-    return sorted(trials, key=lambda t: (-round(t.accuracy, 9), -t.margin))
+def refine_candidates(best: dict[str, Any], shape: DataShape, fixed: dict[str, Any]) -> list[dict[str, Any]]:
+    """Stage 5: the ladder's neighbours of the best number of states."""
+    if "n_states" in fixed:
+        return []
+    ladder = _ladder(shape, best)
+    i = int(np.argmin([abs(s - best["n_states"]) for s in ladder]))
+    return [_cand(best, fixed, n_states=ladder[j]) for j in (i - 1, i + 1) if 0 <= j < len(ladder)]
 
 
 # ------------------------------------------------------------------------------- search
 
 
+def _ranked(trials: list[Trial]) -> list[Trial]:
+    """Best first: accuracy, then margin, then the order tried (a stable sort)."""
+    return sorted(trials, key=lambda t: (-round(t.accuracy, 9), -t.margin))
+
+
+def _best_of(ranked: list[Trial], topology: str) -> list[dict[str, Any]]:
+    return [t.config for t in ranked if t.config["topology"] == topology][:1]
+
+
+def n_folds(labels: list[str]) -> int:
+    """Folds for these labels (0: some label has a single sequence, no CV possible)."""
+    fewest = min(labels.count(lb) for lb in set(labels))
+    k = min(FOLDS if len(labels) < LARGE else LARGE_FOLDS, fewest)
+    return k if k >= 2 else 0
+
+
 def select(seqs: list[np.ndarray], labels: list[str], *, fixed: dict[str, Any], seed: int = 0,
-           workers: int | None = None, progress: Any = None) -> Selection:
+           workers: int | None = None, progress: Callable[[str, int], None] | None = None) -> Selection:
     """The settings (those not in `fixed`) with the best stratified CV accuracy on these data."""
-    from domains.workers import default_workers
+    from domains.workers import default_workers, in_worker, worker_pool
 
     t0 = time.perf_counter()
-    counts = {lb: labels.count(lb) for lb in set(labels)}
-    if len(counts) < 2:
-        raise InputError(f"need sequences of at least two labels, got {sorted(counts)}")
-    k = min(FOLDS, min(counts.values()))
-    if k < 2:
-        config = _merge(FALLBACK, fixed)
-        return Selection(config, float("nan"), (), 0, tuple(sorted(fixed)), (), time.perf_counter() - t0)
+    if len(set(labels)) < 2:
+        raise InputError(f"need sequences of at least two labels, got {sorted(set(labels))}")
+    k = n_folds(labels)
+    if k == 0:
+        return Selection(_cand(FALLBACK, fixed), float("nan"), (), 0, tuple(sorted(fixed)), (),
+                         round(time.perf_counter() - t0, 2))
     workers = default_workers() if workers is None else workers
     folds = stratified_folds(labels, k, seed)
-    lengths = [s.shape[0] for s in seqs]
+    shape = describe(seqs)
     tried: list[Trial] = []
+    pool = worker_pool(workers, blas_threads=1, import_main=False) if workers > 1 and not in_worker() else None
 
     def run(cands: list[dict[str, Any]], stage: str) -> list[Trial]:
-        new = [c for c in cands if all(c != t.config for t in tried)]
+        new: list[dict[str, Any]] = []
+        for c in cands:
+            if all(c != t.config for t in tried) and c not in new:
+                new.append(c)
         if progress is not None:
             progress(stage, len(new))
-        tried.extend(evaluate(seqs, labels, new, folds, seed=seed, workers=workers, stage=stage) if new else [])
+        if new:
+            tried.extend(evaluate(seqs, labels, new, folds, seed=seed, stage=stage, pool=pool, workers=workers))
         return _ranked(tried)
 
-    ranked = run(structure_candidates(lengths, fixed), "structure")
-    ranked = run(size_candidates([t.config for t in ranked[:2]], lengths, fixed), "size")
-    ranked = run(emission_candidates(ranked[0].config, fixed), "emission")
+    try:
+        ranked = run(structure_candidates(shape, fixed), "structure")
+        ranked = run(size_candidates(_best_of(ranked, "left-right") + _best_of(ranked, "ergodic"), shape, fixed),
+                     "size")
+        lr = _best_of(ranked, "left-right")
+        ranked = run(paths_candidates(lr[0], fixed) if lr else [], "paths")
+        ranked = run(emission_candidates(ranked[0].config, shape, fixed), "emission")
+        ranked = run(refine_candidates(ranked[0].config, shape, fixed), "refine")
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
     best = ranked[0]
     return Selection(best.config, best.accuracy, best.folds, k, tuple(sorted(fixed)), tuple(ranked),
-                     time.perf_counter() - t0)
+                     round(time.perf_counter() - t0, 2))

@@ -25,7 +25,8 @@ def _describe(cfg: dict[str, Any]) -> str:
     em = (f"discrete ({cfg['n_symbols']} symbols)" if cfg["emission"] == "discrete"
           else f"gaussian ({cfg['covariance']})")
     rs = f", resampled to <= {cfg['resample']} frames" if cfg["resample"] else ""
-    return (f"{cfg['topology']}, {cfg['n_states']} states, {em}, {cfg['features']} features, "
+    top = f"left-right x {cfg['paths']} paths" if cfg["topology"] == "left-right" and cfg["paths"] > 1 else cfg["topology"]
+    return (f"{top}, {cfg['n_states']} states, {em}, {cfg['features']} features, "
             f"{cfg['standardise']} standardisation{rs}")
 
 
@@ -63,6 +64,7 @@ def train_actions(
     topology: str | None = typer.Option(None, "--topology", help="ergodic | left-right (default: chosen)."),
     features: str | None = typer.Option(None, "--features", help="raw | velocity | both (default: chosen)."),
     standardise: str | None = typer.Option(None, "--standardise", help="global | sequence (default: chosen)."),
+    paths: int | None = typer.Option(None, "--paths", min=1, help="Parallel left-right chains per label (default: chosen)."),
     resample: int | None = typer.Option(None, "--resample", min=0, help="Block-average long sequences to about this many frames; 0 = never (default: chosen)."),
     test: Path | None = typer.Option(None, "--test", help="Labelled test data (same formats as DATA): accuracy, confusion matrix, recall."),
     workers: int | None = typer.Option(None, "--workers", min=1, help="Processes for choosing the settings (default: up to 2)."),
@@ -72,18 +74,21 @@ def train_actions(
 ) -> None:
     """Train one HMM per label (paper 3.3.1); settings not given are chosen by cross-validation.
 
-    Every setting left out (states, emission, covariance, symbols, topology, features,
+    Every setting left out (states, emission, covariance, symbols, topology, paths, features,
     standardisation, resampling) is chosen by stratified 5-fold cross-validation on DATA only;
     the choice and its CV accuracy are printed and saved with the model.
     """
     from learning.actions.data import read_labelled
     from learning.actions.hmm import HMMClassifier
+    from learning.trainer import rest_posture_of
+    from learning.trainer import train_actions as train_actions_on
 
     _check_out(out, data)
     if test is not None and not test.exists():
         raise InputError(f"{test}: no such file or folder (--test)")
     given: dict[str, Any] = {"n_states": states, "n_symbols": symbols, "emission": emission, "covariance": covariance,
-             "topology": topology, "features": features, "standardise": standardise, "resample": resample}
+             "topology": topology, "features": features, "standardise": standardise, "resample": resample,
+                             "paths": paths}
     if paper and any(v is not None for v in given.values()):
         raise InputError("--paper fixes every setting; give it alone or give the settings")
     clf = HMMClassifier.paper(seed=seed) if paper else HMMClassifier(**given, seed=seed, workers=workers)
@@ -94,7 +99,8 @@ def train_actions(
     info(f"{len(train.sequences)} recordings of {len(train.label_set)} labels, {len(train.channels)} channels")
     if clf.auto:
         info(f"choosing {', '.join(k for k, v in clf.config().items() if v is None)} by cross-validation ...")
-    clf.fit(list(train.sequences), list(train.labels))
+    train_actions_on(train, clf)
+    clf.rest_posture = rest_posture_of(train.sequences)  # recordings with idle periods show the trainer's
     clf.save(out)
     train_acc = sum(p == y for p, y in zip(clf.predict(list(train.sequences)), train.labels, strict=True)) / len(train.labels)
     sel = clf.selection

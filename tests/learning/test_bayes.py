@@ -79,7 +79,7 @@ def _toy_hmm() -> HMMClassifier:
             seqs.append(np.stack([np.sin(2 * np.pi * f * t + rng.uniform(0, 6))] * 2, 1) + rng.normal(0, 0.3, (40, 2)))
             labels.append(label)
     return HMMClassifier(n_states=3, n_symbols=8, emission="gaussian", topology="left-right", features="raw",
-                         covariance="diag", standardise="global", resample=0, n_restarts=1, n_iter=10).fit(seqs, labels)
+                         covariance="diag", standardise="global", resample=0, paths=1, n_restarts=1, n_iter=10).fit(seqs, labels)
 
 
 def test_tool_evidence_decides_between_actions_that_move_alike() -> None:

@@ -36,7 +36,7 @@ def _signals(n: int, seed: int, k: int = 2, phase: bool = True) -> tuple[list[np
 FAST = {"n_restarts": 1, "n_iter": 10}
 #: Every setting given, so nothing is chosen by cross-validation (the auto mode has its own tests).
 FULL = {"n_states": 3, "n_symbols": 8, "emission": "gaussian", "topology": "ergodic", "features": "raw",
-        "covariance": "diag", "standardise": "global", "resample": 0}
+        "covariance": "diag", "standardise": "global", "resample": 0, "paths": 1}
 
 
 def fixed(**kw: object) -> HMMClassifier:

@@ -20,7 +20,7 @@ def _hmm() -> HMMClassifier:
                         + rng.normal(0, 0.1, (60, 2)))
             labels.append(label)
     return HMMClassifier(n_states=3, n_symbols=8, emission="discrete", topology="left-right", features="raw",
-                         covariance="diag", standardise="global", resample=0, n_restarts=1, n_iter=15).fit(seqs, labels)
+                         covariance="diag", standardise="global", resample=0, paths=1, n_restarts=1, n_iter=15).fit(seqs, labels)
 
 
 def test_spots_actions_and_no_action_in_a_stream() -> None:
