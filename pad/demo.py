@@ -22,9 +22,10 @@ import numpy as np
 
 from domains.errors import ExecutionError, InputError, PadError
 from domains.files import write_atomic
+from pad import truth
 
 REPORT_FORMAT = "pad.demo-report/1"
-#: The artefacts every complete run writes (issue 6 §1).
+#: The artefacts every complete run writes.
 ARTEFACTS = ("scripts.json", "problem.pddl", "plan.pddl", "execution.json", "index.md", "index.html")
 DOMAIN_FILE = Path(__file__).resolve().parents[1] / "domains" / "assembly" / "domain.pddl"
 
@@ -43,7 +44,11 @@ class DemoConfig:
 
 @dataclass(frozen=True)
 class StageRecord:
-    """One stage as it ran: status 'ok' | 'failed', wall and CPU seconds, one-line summary or error."""
+    """One stage as it ran: status, wall and CPU seconds, one-line summary or error.
+
+    status is 'ok', 'warning' (it ran, but its result differs from the simulation's truth or
+    misses its target: ``warnings`` says where) or 'failed'.
+    """
 
     name: str
     title: str
@@ -53,6 +58,7 @@ class StageRecord:
     summary: str = ""
     error: str = ""
     exit_code: int = 0
+    warnings: tuple[str, ...] = ()
 
 
 @dataclass
@@ -81,7 +87,8 @@ class Run:
 
 
 def stage_demonstration(run: Run) -> str:
-    """Simulate the human demonstration on the rig and write its folder (CONTRACTS.md §7)."""
+    """Simulate the human demonstration on the rig and write its folder (the format `pad learn` reads)."""
+    from perception.demofolder import read_meta, read_truth
     from perception.sim.demonstration import DemoOptions, write_demonstration
 
     quick = run.config.quick
@@ -89,17 +96,16 @@ def stage_demonstration(run: Run) -> str:
     folder = run.out / "demonstration"
     res = write_demonstration(folder, scenario=run.config.scenario, seed=run.config.seed, options=opts,
                               pool=run.objects.get("pool"))
-    meta = json.loads((folder / "meta.json").read_text(encoding="utf-8"))
-    truth = json.loads((folder / "truth.json").read_text(encoding="utf-8"))
+    meta = read_meta(folder)
     run.objects["demo_dir"] = folder
-    run.objects["truth"] = truth  # only for the report's ground-truth column, never for learning
+    run.objects["truth"] = read_truth(folder).to_json()  # only for the report's ground-truth column, never for learning
     run.data["demonstration"] = {
         "folder": "demonstration/",
         "objects": list(res.objects),
-        "views": {k: len(v) for k, v in meta["views"].items()},
+        "views": {k: len(v) for k, v in meta.views.items()},
         "steps": res.steps,
         "skeleton_samples": res.samples,
-        "rate_hz": meta.get("rate_hz"),
+        "rate_hz": meta.rate_hz,
         "state_views": opts.state_views,
     }
     return f"{len(res.objects)} objects scanned, {res.samples} skeleton samples, {res.steps} assembled-part models"
@@ -129,10 +135,14 @@ def stage_recognition(run: Run) -> str:
             tpl = views_of[min(int(getattr(hit[1], "template", 0)), len(views_of) - 1)]  # the view that matched
             overlays.append((obj.folder, hit[0], tpl, hit[1].transform, rec.name, hit[1].score))
     run.objects["recognition_overlays"] = overlays
-    rows: list[dict[str, Any]] = [{"shown": o.folder, "kind": o.kind, "recognised": o.name, "confidence": round(float(o.confidence), 3),
-             "views": len(d.views), "correct": o.name == o.folder,
-             "runner_up": next((str(n) for n in o.scores if n != o.name), None)}
-            for o, d in zip(objects, demo.objects, strict=True)]
+    # fit: the recogniser's score (share of template points explained), mean over the views;
+    # confidence: the decision's share of every candidate's summed fits (what the scripts carry)
+    rows: list[dict[str, Any]] = [{"shown": o.folder, "kind": o.kind, "recognised": o.name,
+                                   "fit": round(float(o.scores.get(o.name, 0.0)) / max(len(d.views), 1), 3),
+                                   "confidence": round(float(o.confidence), 3),
+                                   "views": len(d.views), "correct": o.name == o.folder,
+                                   "runner_up": next((str(n) for n in o.scores if n != o.name), None)}
+                                  for o, d in zip(objects, demo.objects, strict=True)]
     run.data["recognition"] = {"library": list(cat.ids()), "objects": rows,
                                "accuracy": round(float(np.mean([r["correct"] for r in rows])), 3)}
     ok = sum(r["correct"] for r in rows)
@@ -233,8 +243,10 @@ def stage_scripts(run: Run) -> str:
     write_skill_script(run.out / "scripts.json", script)
     run.objects["script"] = script
     run.objects["registrations"] = regs
-    run.data["scripts"] = {"steps": _compare_with_truth(script, run.objects.get("truth"))}
-    rows = run.data["scripts"]["steps"]
+    rows = truth.compare_steps(script, run.objects.get("truth"))
+    for row, act in zip(rows, run.objects["spotted"], strict=False):  # the label motion gave, before the part
+        row["spotted"] = {"action": act.action, "posterior": round(float(act.confidence), 3)}
+    run.data["scripts"] = {"steps": rows}
     within = [s["within_3mm_3deg"] for s in rows if s.get("within_3mm_3deg") is not None]
     same = [s["matches_truth"] for s in rows if s.get("matches_truth") is not None]
     return (f"{len(script.steps)} skill steps; {sum(same)}/{len(same)} match the demonstrated steps; "
@@ -247,13 +259,32 @@ def stage_problem(run: Run) -> str:
     from executor.grounding import SKILL_ACTIONS
     from planner.load import load_task
 
-    text = build_problem(run.objects["script"], name="demo", primitives=SKILL_ACTIONS)
+    text = build_problem(run.objects["script"], name="demo", primitives=SKILL_ACTIONS, reach=_reach(run))
     write_atomic(run.out / "problem.pddl", text)
     domain, problem = load_task(DOMAIN_FILE, run.out / "problem.pddl")
     run.objects["task"] = (domain, problem)
     run.data["problem"] = {"file": "problem.pddl", "text": text, "domain": "domains/assembly/domain.pddl"}
     n_cons = text.count("sometime-before")
     return f"problem.pddl: {len(text.splitlines())} lines, {n_cons} sometime-before constraints"
+
+
+def _scene_rng(run: Run) -> np.random.Generator:
+    """The random generator of the workcell scene the demo executes in."""
+    return np.random.default_rng([run.config.seed, 6])
+
+
+def _reach(run: Run) -> dict[str, tuple[str, ...]]:
+    """The left gripper's reach facts in the scene the plan will run in (executor.reach), so the
+    problem claims nothing the robot cannot do."""
+    import robots
+    from executor.reach import reach_map, scene_objects
+    from executor.sim.scene import random_setup
+    from executor.teaching import cached
+
+    cat = run.objects.get("catalogue") or _catalogue()
+    script = run.objects["script"]
+    setup = random_setup(cat, scene_objects(script, cat), _scene_rng(run))
+    return dict(reach_map(robots.load("baxter"), cat, script, setup.placements, cached(cat), arms=["left"]).reach)
 
 
 def stage_plan(run: Run) -> str:
@@ -288,57 +319,51 @@ def stage_validate(run: Run) -> str:
 def stage_execute(run: Run) -> str:
     """Execute the plan on the simulated Baxter (teacher primitives, cached); execution.json + key frames."""
     import robots
-    from executor.grounding import check_primitives, ground
-    from executor.run import Executor
-    from executor.scene import random_setup
+    from executor.execution import new_executor, prepare
+    from executor.report import Cause, ExecutionReport, Failure, write_report
     from executor.teaching import cached, primitives_summary
 
-    script = run.objects["script"]
     cat = run.objects.get("catalogue") or _catalogue()
-    steps = ground(run.objects["plan"], script)
-    prims = cached(cat)
-    check_primitives(steps, prims)
-    run.objects["primitives"] = prims
-    objects = [o for o in dict.fromkeys([*script.objects, *(s.tool for s in steps if s.tool)]) if o in cat]
-    setup = random_setup(cat, objects, np.random.default_rng([run.config.seed, 6]))
-    executor = Executor(cat, setup, prims, robot=robots.load("baxter"), seed=run.config.seed)
+    task = prepare(run.objects["plan"], run.objects["script"], cat, lambda: cached(cat))
+    run.objects["primitives"] = prims = task.primitives
+    seed = run.config.seed
+    executor = new_executor(task, robots.load("baxter"), _scene_rng(run), seed)
     try:
-        executor.check_reachable(steps)
+        executor.check_reachable(task.steps)
     except ExecutionError as err:
         # the goals are the learned scripts', not the user's input: in the demo this is a failed execution
-        doc = {"format": "pad.execution-report/1", "success": False, "steps": [], "seed": run.config.seed,
-               "failure": {"step": None, "cause": "unreachable", "detail": _one_line(str(err)),
-                           "when": "reachability check before execution"}}
-        write_atomic(run.out / "execution.json", json.dumps(doc, indent=2) + "\n")
+        why = Failure(None, None, Cause.UNREACHABLE, _one_line(str(err)), when="reachability check before execution")
+        doc = {**ExecutionReport.not_started(why).to_json(), "seed": seed}
+        write_report(run.out / "execution.json", doc)
         run.data["execution"] = doc
         raise ExecutionFailed(f"execution not started: {_one_line(str(err))}") from None
     # the simulation keeps this process busy: a second one draws the GMR figures and the key frames
     aside = _aside_worker()
     gmr = None if aside is None else aside.submit(_draw_gmr, prims, str(run.out / "figures"))
     frames = _KeyFrames(executor, run.out / "figures" / "keyframes", small=run.config.quick, pool=aside)
-    executor.on_keyframe = frames  # type: ignore[assignment]  # the executor types it None, calls it with a label
+    executor.on_keyframe = frames
     frames("start")
     try:
-        report = executor.execute(steps)
+        report = executor.execute(task.steps)
         frames("end")
     finally:
         frames.close()
         if aside is not None:
             run.objects["gmr_figures"] = _drawn(gmr)
             aside.shutdown(wait=True, cancel_futures=True)
-    doc = {**report.to_json(), "seed": run.config.seed, "primitives": primitives_summary(prims),
+    doc = {**report.to_json(), "seed": seed, "primitives": primitives_summary(prims),
            "key_frames": [p.relative_to(run.out).as_posix() for p in frames.paths],
            "render_error": frames.error or None}
-    write_atomic(run.out / "execution.json", json.dumps(doc, indent=2) + "\n")
+    write_report(run.out / "execution.json", doc)
     run.data["execution"] = doc
     for p in frames.shown():
         run.figure("execute", p)
     done = sum(s.success for s in report.steps)
     if not report.success:
-        f = report.failure or {}
-        raise ExecutionFailed(f"execution failed at plan step {f.get('step')} ({f.get('action')}): "
-                              f"{f.get('cause')}: {f.get('detail')}")
-    return f"{done}/{len(steps)} plan steps reached their postcondition; real-time factor {report.real_time_factor:.2f}"
+        f = report.failure
+        assert f is not None
+        raise ExecutionFailed(f"execution failed at plan step {f.step} ({f.action}): {f.cause}: {f.detail}")
+    return f"{done}/{len(task.steps)} plan steps reached their postcondition; real-time factor {report.real_time_factor:.2f}"
 
 
 def _aside_worker() -> Any:
@@ -396,7 +421,7 @@ class _Negative(PadError):
 
 
 class ExecutionFailed(ExecutionError):
-    """The robot did not reach a step's postcondition: a negative answer, exit 1 (CONTRACTS.md §9)."""
+    """The robot did not reach a step's postcondition: a negative answer, exit 1."""
 
     exit_code = 1
 
@@ -404,8 +429,8 @@ class ExecutionFailed(ExecutionError):
 # ----------------------------------------------------------------------------------- driver
 
 
-def prepare_out(out: Path) -> None:
-    """Create the report folder; a previous demo report there is replaced, anything else refused."""
+def check_out(out: Path) -> None:
+    """Refuse a report folder that is a file, or a non-empty folder other than a previous report."""
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder; choose another --out")
     if out.is_dir() and any(out.iterdir()):
@@ -416,6 +441,12 @@ def prepare_out(out: Path) -> None:
             ours = False
         if not ours:
             raise InputError(f"{out}: not empty and not a previous `pad demo` report; choose another --out")
+
+
+def prepare_out(out: Path) -> None:
+    """Create the report folder; a previous demo report there is replaced, anything else refused."""
+    check_out(out)
+    if out.is_dir() and any(out.iterdir()):
         for name in ("demonstration", "figures"):
             shutil.rmtree(out / name, ignore_errors=True)
         for name in (*ARTEFACTS, "demo.json"):
@@ -506,7 +537,9 @@ def _run_stages(
         t0, c0 = time.perf_counter(), time.process_time()
         try:
             summary = fn(run)
-            rec = StageRecord(name, title, "ok", time.perf_counter() - t0, time.process_time() - c0, summary)
+            warned = tuple(truth.warnings(run, name))
+            rec = StageRecord(name, title, "warning" if warned else "ok", time.perf_counter() - t0,
+                              time.process_time() - c0, summary, warnings=warned)
         except PadError as err:
             rec = StageRecord(name, title, "failed", time.perf_counter() - t0, time.process_time() - c0,
                               error=_one_line(str(err)), exit_code=int(err.exit_code))
@@ -546,14 +579,16 @@ def summary_json(run: Run) -> dict[str, Any]:
     out = run.out
     return {
         "format": REPORT_FORMAT,
-        "status": "ok" if run.stopped is None else "stopped",
+        "status": "stopped" if run.stopped is not None else (
+            "warning" if any(r.warnings for r in run.records) else "ok"),
         "out": str(out),
         "quick": run.config.quick,
         "seed": run.config.seed,
         "stopped": None if run.stopped is None else {"stage": run.stopped.name, "reason": run.stopped.error,
                                                      "exit_code": run.stopped.exit_code},
         "stages": [{"name": r.name, "status": r.status, "seconds": round(r.seconds, 3),
-                    "cpu_seconds": round(r.cpu_seconds, 3), "summary": r.summary, "error": r.error}
+                    "cpu_seconds": round(r.cpu_seconds, 3), "summary": r.summary, "error": r.error,
+                    "warnings": list(r.warnings)}
                    for r in run.records],
         "total_seconds": round(sum(r.seconds for r in run.records), 3),
         "artefacts": [a for a in ARTEFACTS if (out / a).is_file()],
@@ -575,41 +610,6 @@ def _one_line(text: str) -> str:
 # ----------------------------------------------------------------------------------- helpers
 
 
-def _compare_with_truth(script: Any, truth: dict[str, Any] | None) -> list[dict[str, Any]]:
-    """Per learned step: action/tool/part/reference/state next to the demonstration's truth (mm, deg)."""
-    from domains.catalogue import load_catalogue
-    from domains.state import AssemblyState
-
-    cat = load_catalogue()
-    t_steps = (truth or {}).get("steps", [])
-    rows = []
-    for i, s in enumerate(script.steps):
-        row: dict[str, Any] = {
-            "step": i + 1, "action": s.action, "tool": s.tool, "part": s.part, "reference": s.reference,
-            "result": s.result,
-            "translation_mm": [round(v, 2) for v in s.state.translation_mm],
-            "euler_deg": [round(v, 2) for v in s.state.euler_deg],
-            "confidence": dict(getattr(s, "confidence", None) or {}),
-        }
-        if i < len(t_steps):
-            t = t_steps[i]
-            T = AssemblyState.from_matrix(np.asarray(t["state"], dtype=float))
-            sym = cat.get(s.part).symmetry if s.part in cat else None
-            e_mm, e_deg = s.state.error_to(T, sym)
-            differs = {k: t[k] for k in ("action", "tool", "part", "reference") if row[k] != t[k]}
-            same = not differs
-            row["differs_from_truth"] = differs
-            row["truth"] = {"action": t["action"], "tool": t["tool"], "part": t["part"], "reference": t["reference"],
-                            "translation_mm": [round(v, 2) for v in T.translation_mm],
-                            "euler_deg": [round(v, 2) for v in T.euler_deg]}
-            row["matches_truth"] = same
-            row["error_mm"] = round(float(e_mm), 3)
-            row["error_deg"] = round(float(e_deg), 3)
-            row["within_3mm_3deg"] = bool(e_mm <= 3.0 and e_deg <= 3.0)
-        rows.append(row)
-    return rows
-
-
 def _catalogue() -> Any:
     from domains.catalogue import load_catalogue
 
@@ -617,7 +617,7 @@ def _catalogue() -> Any:
 
 
 class _KeyFrames:
-    """Executor key-frame callback around executor.render; a missing GL is noted, not fatal.
+    """Executor key-frame callback around executor.sim.render; a missing GL is noted, not fatal.
 
     With a worker pool the frames are drawn there (the state is pickled when the executor calls,
     so the simulation goes on meanwhile); ``close`` waits for them. Without one, in this process.
@@ -641,7 +641,7 @@ class _KeyFrames:
             return
         try:
             if self._renderer is None:
-                from executor.render import KeyframeRenderer
+                from executor.sim.render import KeyframeRenderer
 
                 self._renderer = KeyframeRenderer(self.executor.world, self.folder, *self.size)
             self.paths.append(self._renderer(label))
@@ -692,7 +692,7 @@ class _KeyFrames:
             self._renderer = None
 
 
-#: Worker state: (width, height) -> executor.render.StateRenderer of the model being executed.
+#: Worker state: (width, height) -> executor.sim.render.StateRenderer of the model being executed.
 _STATE_RENDERERS: dict[tuple[int, int], Any] = {}
 
 
@@ -700,7 +700,7 @@ def _render_state(state: bytes, path: str, width: int, height: int) -> None:
     """Worker: a pickled MjData (it carries its model) as a PNG key frame at ``path``."""
     import pickle
 
-    from executor.render import StateRenderer
+    from executor.sim.render import StateRenderer
 
     data = pickle.loads(state)
     key = (width, height)

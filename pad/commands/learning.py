@@ -6,14 +6,23 @@ import json
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import typer
-from rich.progress import Progress
 
 from domains.errors import InputError
 from domains.files import write_atomic
 from domains.vocabulary import ACTIONS
-from pad.commands._common import JsonOpt, SeedOpt, emit_json, guard, info, stderr, verbosity
+from pad.commands._common import (
+    JsonOpt,
+    SeedOpt,
+    check_input_dir,
+    check_input_file,
+    check_output_dir,
+    emit_json,
+    guard,
+    info,
+    stderr,
+    verbosity,
+)
 
 PAPER_PRIMITIVES = ("inserting", "hammering", "wrenching", "aligning", "screwing")
 
@@ -30,6 +39,8 @@ def _parse_actions(text: str | None, default: tuple[str, ...]) -> list[str]:
 
 def _summary(prim: Any) -> dict[str, Any]:
     """End-point accuracy and spread of a primitive in its own part frame (mm, deg)."""
+    import numpy as np
+
     from domains.se3 import pose_error, quat_to_matrix
 
     traj = prim.generalize(np.eye(4))
@@ -64,9 +75,9 @@ def learn_primitives(
     actions: str | None = typer.Option(
         None, "--actions", help="Comma list of actions (default: all in DEMOS; with --simulated the paper's five)."
     ),
-    n_demos: int = typer.Option(8, "--n-demos", help="Demonstrations per action with --simulated."),
-    components: int = typer.Option(3, "--components", help="Gaussians of each GMM (paper: 3)."),
-    steps: int = typer.Option(40, "--steps", help="Samples each demonstration is normalised to (paper: 40)."),
+    n_demos: int = typer.Option(8, "--n-demos", min=1, help="Demonstrations per action with --simulated."),
+    components: int = typer.Option(3, "--components", min=1, help="Gaussians of each GMM (paper: 3)."),
+    steps: int = typer.Option(40, "--steps", min=2, help="Samples each demonstration is normalised to (paper: 40)."),
     plots: bool = typer.Option(True, "--plots/--no-plots", help="Write Fig. 22/23-like PNGs."),
     json_out: bool = JsonOpt,
     seed: int = SeedOpt,
@@ -78,8 +89,8 @@ def learn_primitives(
 
     if simulated == (demos is not None):
         raise InputError("give either a DEMOS folder or --simulated (not both, not neither)")
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: exists and is not a folder")
+    check_output_dir("--out", out)
+    check_input_dir("DEMOS", demos)
     if demos is not None and out.resolve() == demos.resolve():
         raise InputError(f"{out}: output folder must differ from the demonstrations folder")
     if simulated:
@@ -98,6 +109,8 @@ def learn_primitives(
                 raise InputError(f"{demos}: no demonstrations of '{missing[0]}'; found: {', '.join(sorted(data))}")
             data = {a: data[a] for a in names}
     results: dict[str, Any] = {}
+    from rich.progress import Progress
+
     with Progress(console=stderr, transient=True, disable=verbosity.level < 0 or json_out) as bar:
         task = bar.add_task("learning primitives", total=len(data))
         for action, items in data.items():
@@ -146,7 +159,7 @@ def _templates(folder: Path | None, ids: list[str]) -> dict[str, Any]:
 
 
 def learn(
-    demos: list[Path] = typer.Argument(..., help="Demonstration folder(s) of one task (CONTRACTS.md §7)."),
+    demos: list[Path] = typer.Argument(..., help="Demonstration folder(s) of one task."),
     out: Path = typer.Option(..., "-o", "--out", help="Output folder: scripts.json, problem.pddl (+ per-demo scripts)."),
     templates: Path | None = typer.Option(
         None, "--templates", help="Recognition templates DIR/<id>.ply|<id>/*.ply (default: the simulated rig's)."
@@ -156,6 +169,10 @@ def learn(
     ),
     catalogue: Path | None = typer.Option(None, "--catalogue", help="Extra catalogue TOML with your own objects."),
     name: str = typer.Option("demo", "--name", help="PDDL problem name."),
+    scene: Path | None = typer.Option(
+        None, "--scene", help="The robot's scene for the reach facts (pad.scene/1 or a folder with scene.json); "
+        "default: the first demonstration's scene.json, else `pad execute`'s first trial with the same --seed."),
+    arms: str | None = typer.Option("left", "--arms", help="Comma list of the robot's arms the problem may use."),
     json_out: bool = JsonOpt,
     seed: int = SeedOpt,
 ) -> None:
@@ -169,9 +186,20 @@ def learn(
     for d in demos:
         if out.resolve() == d.resolve():
             raise InputError(f"{out}: output folder must differ from the demonstration folder")
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: exists and is not a folder")
+    check_output_dir("--out", out)
+    check_input_file("--catalogue", catalogue)
+    check_input_dir("--templates", templates)
+    check_input_dir("--actions-model", actions_model)
+    from pad.commands.reach import parse_arms
+
+    arm_list = parse_arms(arms)
+    if scene is None and (demos[0] / "scene.json").is_file():
+        scene = demos[0]
     cat = load_catalogue(catalogue) if catalogue is not None else load_catalogue()
+    if scene is not None:
+        from executor.scene_file import read_scene
+
+        read_scene(scene, cat)  # a bad scene fails before the work starts
     folders = [ind.read_demo_folder(d) for d in demos]  # read everything first: bad input fails fast
     if actions_model is not None:
         from learning.actions.hmm import HMMClassifier
@@ -186,6 +214,8 @@ def learn(
     finder = Recognizer(_templates(templates, cat.ids()), seed=seed)
     scripts: list[Any] = []
     report: list[dict[str, Any]] = []
+    from rich.progress import Progress
+
     with Progress(console=stderr, transient=True, disable=verbosity.level < 0 or json_out) as bar:
         task = bar.add_task("learning", total=len(folders) * 3)
         for k, demo in enumerate(folders):
@@ -213,7 +243,9 @@ def learn(
                            "confidence": dict(s.confidence)} for s in script.steps],
             })
     write_skill_script(out / "scripts.json", scripts[0])
-    problem = build_problem(scripts if len(scripts) > 1 else scripts[0], name=name)
+    reach = _reach(out / "scripts.json", scene, seed, arm_list, catalogue)
+    problem = build_problem(scripts if len(scripts) > 1 else scripts[0], name=name, grippers=tuple(reach.reach),
+                            reach=reach.reach)
     write_atomic(out / "problem.pddl", problem)
     result = {"out": str(out), "scripts": str(out / "scripts.json"), "problem": str(out / "problem.pddl"),
               "demonstrations": report}
@@ -226,6 +258,19 @@ def learn(
             info(f"  S{i} = <{st['action']}, {st['tool'] or 'N/A'}, {st['part']}, {st['reference']}, "
                  f"{st['translation_mm']} mm, {st['euler_deg']} deg>")
     info(f"wrote {out / 'scripts.json'} and {out / 'problem.pddl'}")
+
+
+def _reach(scripts: Path, scene: Path | None, seed: int, arms: list[str] | None, catalogue: Path | None) -> Any:
+    """The reach facts of the executed script (the first demonstration's) in the robot's scene,
+    which is written beside it (scene.json) for `pad check --scene` and `pad execute`."""
+    from executor.reach import reach_map
+    from executor.scene_file import SCENE_FILE, write_scene
+    from pad.commands.reach import scene_inputs
+    from robots import baxter
+
+    cat, script, setup, prims = scene_inputs(scripts, scene, seed, None, catalogue)
+    write_scene(scripts.parent / SCENE_FILE, setup)
+    return reach_map(baxter.load(), cat, script, setup.placements, prims, arms=arms)
 
 
 def register(app: typer.Typer) -> None:
