@@ -190,8 +190,14 @@ class UPEngine(Engine):
         self.features = _up_features(up_name)
 
     def installed(self) -> bool:
-        """Whether unified-planning knows the engine."""
-        return self.up_name in up_oneshot_engines()
+        """Whether unified-planning knows the engine as a one-shot planner (only it is imported)."""
+        try:
+            from unified_planning.shortcuts import get_environment
+
+            factory = get_environment().factory
+            return self.up_name in factory.engines and bool(factory.engine(self.up_name).is_oneshot_planner())
+        except Exception:  # noqa: BLE001 - an engine whose import fails is not installed
+            return False
 
     def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False,
               mode: Search = Search.FIRST, constrained: bool = False) -> RawResult:
@@ -207,7 +213,7 @@ class UPEngine(Engine):
                    str(timeout)]
             # the child imports planner from this checkout/installation
             env_root = str(Path(__file__).resolve().parents[1])
-            code, log = _run(cmd, d, timeout + 10, pythonpath=env_root)
+            code, log = _run(cmd, d, timeout + 3, pythonpath=env_root)  # the child keeps its own time
             elapsed = time.perf_counter() - t0
         if code is None:
             return RawResult(Status.TIMEOUT, (), elapsed, log)

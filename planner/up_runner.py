@@ -8,10 +8,17 @@ from __future__ import annotations
 
 import json
 import sys
+import time
+
+STARTED = time.perf_counter()
 
 
 def main(argv: list[str]) -> int:
-    """Entry point; returns the process exit code (0 whatever the planning outcome)."""
+    """Entry point; returns the process exit code (0 whatever the planning outcome).
+
+    TIMEOUT counts from this process's start: importing unified-planning and reading the task
+    come out of the engine's time.
+    """
     engine, domain, problem, timeout = argv[0], argv[1], argv[2], float(argv[3])
     from unified_planning.engines import PlanGenerationResultStatus as S
     from unified_planning.io import PDDLReader
@@ -21,8 +28,12 @@ def main(argv: list[str]) -> int:
     out: dict[str, object]
     try:
         up_problem = PDDLReader().parse_problem(domain, problem)
+        left = timeout - (time.perf_counter() - STARTED)
+        if left <= 0:
+            sys.stdout.write(json.dumps({"status": "timeout", "steps": []}) + "\n")
+            return 0
         with OneshotPlanner(name=engine) as planner:
-            res = planner.solve(up_problem, timeout=timeout)
+            res = planner.solve(up_problem, timeout=left)
     except Exception as err:  # report, the caller maps it to EngineError
         out = {"status": "error", "steps": [], "message": f"{type(err).__name__}: {str(err).splitlines()[0]}"}
     else:
