@@ -22,15 +22,12 @@ from planner.compile import (
 )
 from planner.engines import Engine, get_engine
 from planner.fast_downward import Run, TranslatorRejected
-from planner.joins import compile_static_joins
 from planner.model import Domain, Problem, Typed
-from planner.pddl_bridge import write_strips
 from planner.plans import Plan, PlanStep
 from planner.reader import raise_errors
 from planner.status import RawResult, Search, Status
 from planner.strips import compile_disjunctions, compile_negative_preconditions, original_action
 from planner.validate import Validation, validate
-from planner.writer import write_domain, write_problem
 
 
 @dataclass(frozen=True)
@@ -106,6 +103,11 @@ def _declares_constraints(domain: Domain, problem: Problem) -> bool:
 def _run_engine(d: Domain, p: Problem, engine: Engine, planner: str, timeout: float, mode: Search,
                 constrained: bool) -> RawResult:
     """The compiled classical task through the engine: the last compilations it needs, its text, its plan."""
+    # imported here: a task Fast Downward takes as written (the speculative run) needs none of them
+    from planner.joins import compile_static_joins
+    from planner.pddl_bridge import write_strips
+    from planner.writer import write_domain, write_problem
+
     if ":disjunctive-preconditions" not in engine.features:
         d = compile_disjunctions(d)
     if ":negative-preconditions" not in engine.features:
@@ -238,6 +240,9 @@ def _solve_with_up_tcr(domain: Domain, problem: Problem, planner: str, timeout: 
     )
     from unified_planning.io import PDDLReader
     from unified_planning.shortcuts import OneshotPlanner, get_environment
+
+    from planner.joins import compile_static_joins
+    from planner.writer import write_domain, write_problem
 
     # UP prints engine credits to the sys.stdout it saw first, which may be closed by now.
     get_environment().credits_stream = None
