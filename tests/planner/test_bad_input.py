@@ -279,7 +279,7 @@ def _first_lines(tmp_path: Path, cases: list[tuple[str, str, str | bytes, str]],
 def test_every_message_has_a_case(tmp_path: Path) -> None:
     """Each message the reader and checker can give is produced by one of the cases above."""
     planner = Path(__file__).resolve().parents[2] / "planner"
-    templates = _messages((planner / "reader.py").read_text()) + _messages((planner / "check.py").read_text())
+    templates = [m for f in ("reader.py", "read_terms.py", "check.py") for m in _messages((planner / f).read_text())]
     assert len(templates) > 80  # the extraction found the calls
     produced = "\n".join(_first_lines(tmp_path, CASES) + _first_lines(tmp_path, WARNINGS))  # type: ignore[arg-type]
     missing = [t for t in templates if t.replace("\\'", "'") not in produced]
