@@ -92,8 +92,15 @@ def screw_anchors(T_part: FloatArray, S: FloatArray, goal: FloatArray, pitch: fl
     fine angle from the slot's yaw; the last attempt turns only what remains (the blade comes
     down off the slot and engages part-way through the primitive's half turn).
     """
-    coarse = 2 * np.pi * (S[2, 3] - goal[2, 3]) / pitch if pitch > 0 else np.pi
-    fine = wrap(yaw_about(inv_T(S) @ goal), np.pi)
-    left = float(np.clip(round((coarse - fine) / np.pi) * np.pi + fine, 0.0, np.pi))
+    left = float(np.clip(screw_turn_left(S, goal, pitch), 0.0, np.pi))
     advance = pitch / 2.0 * left / np.pi
     return [T_part @ trans(0, 0, -advance) @ rot_z_T(left - np.pi / 2 + k * np.pi) for k in (0, 1)]
+
+
+def screw_turn_left(S: FloatArray, goal: FloatArray, pitch: float) -> float:
+    """The turn (rad, about the screw's axis, either way) left from state S to the goal: whole half
+    turns from the depth (``pitch`` m per turn), the fine angle from the slot's yaw modulo its
+    half-turn symmetry."""
+    coarse = 2 * np.pi * (S[2, 3] - goal[2, 3]) / pitch if pitch > 0 else np.pi
+    fine = wrap(yaw_about(inv_T(S) @ goal), np.pi)
+    return float(round((coarse - fine) / np.pi) * np.pi + fine)
