@@ -202,29 +202,39 @@ class UPEngine(Engine):
     def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False,
               mode: Search = Search.FIRST, constrained: bool = False) -> RawResult:
         """Parse with UP's PDDLReader and solve with ``OneshotPlanner(name=...)`` in a child process."""
-        import json
-
-        with tempfile.TemporaryDirectory(prefix="pad-up-") as tmp:
-            d = Path(tmp)
-            (d / "domain.pddl").write_text(domain_text, encoding="utf-8")
-            (d / "problem.pddl").write_text(problem_text, encoding="utf-8")
-            t0 = time.perf_counter()
-            cmd = [sys.executable, "-m", "planner.up_runner", self.up_name, "domain.pddl", "problem.pddl",
-                   str(timeout)]
-            # the child imports planner from this checkout/installation
-            env_root = str(Path(__file__).resolve().parents[1])
-            code, log = _run(cmd, d, timeout + 3, pythonpath=env_root)  # the child keeps its own time
-            elapsed = time.perf_counter() - t0
-        if code is None:
-            return RawResult(Status.TIMEOUT, (), elapsed, log)
-        try:
-            obj = json.loads(log.strip().splitlines()[-1])
-        except (json.JSONDecodeError, IndexError):
-            raise EngineError(f"{self.name} failed (exit {code}): {log.strip()[-200:]}") from None
-        if obj["status"] == "error":
+        obj, raw = run_up_child(self.up_name, domain_text, problem_text, timeout)
+        if obj.get("status") == "error":
             raise EngineError(f"{self.name} failed: {obj.get('message', '')}")
-        steps = tuple((n, tuple(a)) for n, a in obj["steps"])
-        return RawResult(Status(obj["status"]), steps, elapsed, log)
+        return raw
+
+
+def run_up_child(up_name: str, domain_text: str, problem_text: str, timeout: float, *,
+                 constraints: bool = False) -> tuple[dict[str, object], RawResult]:
+    """``planner.up_runner`` in a child process, killed 1.5 s after ``timeout`` (it keeps its own
+    time); its JSON answer and the RawResult it means (an error answer: status TIMEOUT, no steps)."""
+    import json
+
+    with tempfile.TemporaryDirectory(prefix="pad-up-") as tmp:
+        d = Path(tmp)
+        (d / "domain.pddl").write_text(domain_text, encoding="utf-8")
+        (d / "problem.pddl").write_text(problem_text, encoding="utf-8")
+        t0 = time.perf_counter()
+        cmd = [sys.executable, "-m", "planner.up_runner", *(["--constraints"] if constraints else []), up_name,
+               "domain.pddl", "problem.pddl", str(timeout)]
+        # the child imports planner from this checkout/installation
+        env_root = str(Path(__file__).resolve().parents[1])
+        code, log = _run(cmd, d, timeout + 1.5, pythonpath=env_root)
+        elapsed = time.perf_counter() - t0
+    if code is None:
+        return {"status": "timeout"}, RawResult(Status.TIMEOUT, (), elapsed, log)
+    try:
+        obj = json.loads(log.strip().splitlines()[-1])
+    except (json.JSONDecodeError, IndexError):
+        raise EngineError(f"up:{up_name} failed (exit {code}): {log.strip()[-200:]}") from None
+    if obj["status"] == "error":
+        return obj, RawResult(Status.TIMEOUT, (), elapsed, log)
+    steps = tuple((n, tuple(a)) for n, a in obj["steps"])
+    return obj, RawResult(Status(obj["status"]), steps, elapsed, log)
 
 
 _UP_KINDS = {

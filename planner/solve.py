@@ -232,57 +232,25 @@ _UP_NAMES = {"fast-downward": "fast-downward", "pyperplan": "pyperplan"}
 
 
 def _solve_with_up_tcr(domain: Domain, problem: Problem, planner: str, timeout: float) -> RawResult:
-    """Constraints our monitors do not cover: unified-planning's TrajectoryConstraintsRemover + engine."""
-    from unified_planning.engines import CompilationKind
-    from unified_planning.engines import PlanGenerationResultStatus as S
-    from unified_planning.engines.compilers.trajectory_constraints_remover import (
-        TrajectoryConstraintsRemover,
-    )
-    from unified_planning.io import PDDLReader
-    from unified_planning.shortcuts import OneshotPlanner, get_environment
-
+    """Constraints our monitors do not cover: unified-planning's TrajectoryConstraintsRemover + engine,
+    both in a child process (the compilation has no time limit of its own)."""
+    from planner.engines import run_up_child
     from planner.joins import compile_static_joins
     from planner.writer import write_domain, write_problem
 
-    # UP prints engine credits to the sys.stdout it saw first, which may be closed by now.
-    get_environment().credits_stream = None
     up_name = planner[3:] if planner.startswith("up:") else _UP_NAMES.get(planner, planner)
     d, p = compile_negative_preconditions(domain, problem)  # TCR takes positive conditions only
     # One static table per action: UP's grounder removes an object once per static precondition
     # that excludes it and fails (list.remove) when two exclude the same one (partial reach facts)
     d, p = compile_static_joins(d, p)
     d, p, back = avoid_name_clashes(d, p)
-    try:
-        up_problem = PDDLReader().parse_problem_string(write_domain(d), write_problem(p))
-    except Exception as err:  # UP's reader raises many types
-        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise UnsupportedFeature(f"these constraints need unified-planning, which cannot read the task: {first}") from None
-    t0 = time.perf_counter()
-    try:
-        # not in UP's default factory table: instantiate the compiler directly
-        compiled = TrajectoryConstraintsRemover().compile(up_problem, CompilationKind.TRAJECTORY_CONSTRAINTS_REMOVING)
-    except Exception as err:
-        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise UnsupportedFeature(
-            f"cannot compile these trajectory constraints with unified-planning: {first}; PAD compiles "
-            "'sometime-before' between atoms and 'at end' itself"
-        ) from None
-    remaining = max(1.0, timeout - (time.perf_counter() - t0))
-    try:
-        with OneshotPlanner(name=up_name, problem_kind=compiled.problem.kind) as engine:
-            res = engine.solve(compiled.problem, timeout=remaining)
-    except Exception as err:
-        raise UnsupportedFeature(
-            f"planner '{planner}' cannot solve the compiled task ({err}); try --planner fast-downward"
-        ) from None
-    elapsed = time.perf_counter() - t0
-    if res.status in (S.SOLVED_SATISFICING, S.SOLVED_OPTIMALLY) and res.plan is not None:
-        plan_back = res.plan.replace_action_instances(compiled.map_back_action_instance)
-        steps = tuple((ai.action.name.lower(), tuple(back.get(str(a).lower(), str(a).lower())
-                                                     for a in ai.actual_parameters)) for ai in plan_back.actions)
-        return RawResult(Status.SOLVED, steps, elapsed)
-    if res.status == S.TIMEOUT:
-        return RawResult(Status.TIMEOUT, (), elapsed)
-    if res.status in (S.UNSOLVABLE_PROVEN, S.UNSOLVABLE_INCOMPLETELY):
-        return RawResult(Status.UNSOLVABLE, (), elapsed)
-    raise EngineError(f"{planner} failed on the compiled task: {res.status.name}")
+    obj, raw = run_up_child(up_name, write_domain(d), write_problem(p), timeout, constraints=True)
+    if obj.get("status") == "error":
+        stage, message = obj.get("stage"), obj.get("message", "")
+        if stage == "read":
+            raise UnsupportedFeature(f"these constraints need unified-planning, which cannot read the task: {message}")
+        if stage == "compile":
+            raise UnsupportedFeature(f"cannot compile these trajectory constraints with unified-planning: {message}; "
+                                     "PAD compiles 'sometime-before' between atoms and 'at end' itself")
+        raise EngineError(f"{planner} failed on the compiled task: {message}")
+    return dataclasses.replace(raw, steps=tuple((n, tuple(back.get(a, a) for a in args)) for n, args in raw.steps))
