@@ -121,15 +121,18 @@ def _run_engine(d: Domain, p: Problem, engine: Engine, planner: str, timeout: fl
         d, p = compile_static_joins(d, p)
     d, p = engine_requirements(d, p)
     back: dict[str, str] = {}
+    acts: dict[str, str] = {}
     if planner.startswith("up:"):
         d, p = constant_costs(d, p)
         d, p, back = avoid_name_clashes(d, p)
+        d, acts = rename_clashing_actions(d)
     if ":disjunctive-preconditions" in engine.features:
         texts = write_domain(d), write_problem(p)
     else:  # STRIPS engines get the task as the `pddl` package models and writes it
         texts = write_strips(d, p)
     raw = engine.solve(*texts, timeout, costs=uses_total_cost(p.metric), mode=mode, constrained=constrained)
-    return dataclasses.replace(raw, steps=tuple((n, tuple(back.get(a, a) for a in args)) for n, args in raw.steps))
+    return dataclasses.replace(raw, steps=tuple((acts.get(n, n), tuple(back.get(a, a) for a in args))
+                                                for n, args in raw.steps))
 
 
 def _as_written(domain: Domain, problem: Problem, compiled: Compiled, d: Domain, p: Problem) -> bool:
@@ -208,6 +211,25 @@ def avoid_name_clashes(domain: Domain, problem: Problem) -> tuple[Domain, Proble
     return _rename(domain, forward), _rename(problem, forward), {v: k for k, v in forward.items()}
 
 
+def rename_clashing_actions(domain: Domain) -> tuple[Domain, dict[str, str]]:
+    """Rename actions named like a predicate, type or function (unified-planning refuses a name
+    used twice: IPC floortile's action and predicate 'up'); the map new name -> original."""
+    taken = {t.name for t in domain.types} | {p.name for p in domain.predicates} | {f.name for f in domain.functions}
+    taken |= {c.name for c in domain.constants}
+    back: dict[str, str] = {}
+    actions = []
+    for a in domain.actions:
+        if a.name in taken:
+            new, k = f"{a.name}-act", 1
+            while new in taken or new in back or any(x.name == new for x in domain.actions):
+                k += 1
+                new = f"{a.name}-act{k}"
+            back[new] = a.name
+            a = dataclasses.replace(a, name=new)
+        actions.append(a)
+    return (dataclasses.replace(domain, actions=tuple(actions)), back) if back else (domain, {})
+
+
 def _rename(obj: Any, m: dict[str, str]) -> Any:
     """Rename object names everywhere in a model tree (terms, typed object/constant names)."""
     from planner import model as M
@@ -244,6 +266,7 @@ def _solve_with_up_tcr(domain: Domain, problem: Problem, planner: str, timeout: 
     # that excludes it and fails (list.remove) when two exclude the same one (partial reach facts)
     d, p = compile_static_joins(d, p)
     d, p, back = avoid_name_clashes(d, p)
+    d, acts = rename_clashing_actions(d)
     obj, raw = run_up_child(up_name, write_domain(d), write_problem(p), timeout, constraints=True)
     if obj.get("status") == "error":
         stage, message = obj.get("stage"), obj.get("message", "")
@@ -253,4 +276,5 @@ def _solve_with_up_tcr(domain: Domain, problem: Problem, planner: str, timeout: 
             raise UnsupportedFeature(f"cannot compile these trajectory constraints with unified-planning: {message}; "
                                      "PAD compiles 'sometime-before' between atoms and 'at end' itself")
         raise EngineError(f"{planner} failed on the compiled task: {message}")
-    return dataclasses.replace(raw, steps=tuple((n, tuple(back.get(a, a) for a in args)) for n, args in raw.steps))
+    return dataclasses.replace(raw, steps=tuple((acts.get(n, n), tuple(back.get(a, a) for a in args))
+                                                for n, args in raw.steps))

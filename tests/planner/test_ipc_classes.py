@@ -95,3 +95,14 @@ def test_up_fast_downward_reads_what_pad_writes() -> None:
     res = runner.invoke(app, ["plan", str(d), str(p), "--planner", "up:fast-downward", "--json"])
     assert res.exit_code == 0, res.output
     assert json.loads(res.stdout)["status"] == "solved"
+
+
+def test_up_engine_takes_an_action_named_like_a_predicate(tmp_path: Path) -> None:
+    """IPC floortile names an action and a predicate 'up': unified-planning refuses a name used twice."""
+    d, p = tmp_path / "d.pddl", tmp_path / "p.pddl"
+    d.write_text("(define (domain lift) (:requirements :strips) (:predicates (up ?x) (down ?x))\n"
+                 "  (:action up :parameters (?x) :precondition (down ?x) :effect (and (up ?x) (not (down ?x)))))\n")
+    p.write_text("(define (problem l) (:domain lift) (:objects box) (:init (down box)) (:goal (up box)))\n")
+    res = runner.invoke(app, ["plan", str(d), str(p), "--planner", "up:fast-downward", "--json"])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["plan"] == ["(up box)"]
