@@ -21,6 +21,26 @@ from pad.commands._common import (
 )
 
 
+def _print_topics(bag: list[Path], json_out: bool) -> None:
+    """`pad import-bag --list`: each topic's type, message count, first and last time."""
+    from perception.bags import summarize
+
+    s = summarize(bag)
+    doc = {"bag": str(s.path), "ros": s.ros, "start_ns": s.start_ns, "duration_s": round(s.duration_s, 6),
+           "topics": [{"name": t.name, "type": t.msgtype, "count": t.count, "start_s": round(t.start_s, 6),
+                       "end_s": round(t.end_s, 6)} for t in s.topics]}
+    if json_out:
+        emit_json(doc)
+        return
+    stdout.print(f"{s.path}: ROS {s.ros}, {s.duration_s:.3f} s, {len(s.topics)} topics", markup=False)
+    width = max([len(t.name) for t in s.topics] + [5])
+    twidth = max([len(t.msgtype) for t in s.topics] + [4])
+    stdout.print(f"{'topic':<{width}}  {'type':<{twidth}}  {'count':>7}  {'first s':>9}  {'last s':>9}", markup=False)
+    for t in s.topics:
+        stdout.print(f"{t.name:<{width}}  {t.msgtype:<{twidth}}  {t.count:>7}  {t.start_s:>9.3f}  {t.end_s:>9.3f}",
+                     markup=False)
+
+
 def import_bag_cmd(
     bag: list[Path] = typer.Argument(..., metavar="BAG", help="A ROS 1 .bag file (or the files of a split recording) or a ROS 2 bag (folder, .db3 or .mcap)."),
     out: Path | None = typer.Option(None, "-o", "--out", help="Demonstration folder to write (absent, empty or a previous import)."),
@@ -51,25 +71,11 @@ def import_bag_cmd(
         parse_object,
         parse_selection,
         read_rig,
-        summarize,
     )
 
     del seed  # nothing random here; the option is every command's
     if list_topics:
-        s = summarize(bag)
-        doc = {"bag": str(s.path), "ros": s.ros, "start_ns": s.start_ns, "duration_s": round(s.duration_s, 6),
-               "topics": [{"name": t.name, "type": t.msgtype, "count": t.count, "start_s": round(t.start_s, 6),
-                           "end_s": round(t.end_s, 6)} for t in s.topics]}
-        if json_out:
-            emit_json(doc)
-            return
-        stdout.print(f"{s.path}: ROS {s.ros}, {s.duration_s:.3f} s, {len(s.topics)} topics", markup=False)
-        width = max([len(t.name) for t in s.topics] + [5])
-        twidth = max([len(t.msgtype) for t in s.topics] + [4])
-        stdout.print(f"{'topic':<{width}}  {'type':<{twidth}}  {'count':>7}  {'first s':>9}  {'last s':>9}", markup=False)
-        for t in s.topics:
-            stdout.print(f"{t.name:<{width}}  {t.msgtype:<{twidth}}  {t.count:>7}  {t.start_s:>9.3f}  {t.end_s:>9.3f}",
-                         markup=False)
+        _print_topics(bag, json_out)
         return
     if out is None:
         raise InputError("--out DIR is needed (or --list to show the topics)")
