@@ -9,78 +9,36 @@ that stops half way still leaves a readable (partial) report.
 
 from __future__ import annotations
 
-import json
 import os
-import shutil
-import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from domains.errors import ExecutionError, InputError, PadError
+from domains.errors import ExecutionError, PadError
 from domains.files import write_atomic
 from pad import truth
+from pad.demo_run import (
+    ARTEFACTS,
+    REPORT_FORMAT,
+    DemoConfig,
+    Run,
+    Stage,
+    StageRecord,
+    check_out,
+    exit_code,
+    load_average,
+    one_line,
+    prepare_out,
+    run_stages,
+    summary_json,
+)
 
-REPORT_FORMAT = "pad.demo-report/1"
-#: The artefacts every complete run writes.
-ARTEFACTS = ("scripts.json", "problem.pddl", "plan.pddl", "execution.json", "index.md", "index.html")
+__all__ = ["ARTEFACTS", "REPORT_FORMAT", "STAGES", "DemoConfig", "ExecutionFailed", "Run", "StageRecord",
+           "check_out", "exit_code", "prepare_out", "run_demo", "summary_json"]
+
 DOMAIN_FILE = Path(__file__).resolve().parents[1] / "domains" / "assembly" / "domain.pddl"
-
-
-@dataclass(frozen=True)
-class DemoConfig:
-    """What to run: report folder, reduced run, seed, planner and its time-out (s)."""
-
-    out: Path
-    quick: bool = False
-    seed: int = 0
-    planner: str = "fast-downward"
-    timeout: float = 60.0
-    scenario: str = "paper"
-
-
-@dataclass(frozen=True)
-class StageRecord:
-    """One stage as it ran: status, wall and CPU seconds, one-line summary or error.
-
-    status is 'ok', 'warning' (it ran, but its result differs from the simulation's truth or
-    misses its target: ``warnings`` says where) or 'failed'.
-    """
-
-    name: str
-    title: str
-    status: str
-    seconds: float
-    cpu_seconds: float
-    summary: str = ""
-    error: str = ""
-    exit_code: int = 0
-    warnings: tuple[str, ...] = ()
-
-
-@dataclass
-class Run:
-    """The run in progress: config, stage records, and each stage's outputs (JSON-able dicts + objects)."""
-
-    config: DemoConfig
-    records: list[StageRecord] = field(default_factory=list)
-    data: dict[str, Any] = field(default_factory=dict)  # JSON-able, shown in the report
-    objects: dict[str, Any] = field(default_factory=dict)  # live objects passed between stages
-    figures: dict[str, list[str]] = field(default_factory=dict)  # stage -> PNG paths relative to out
-    stopped: StageRecord | None = None
-    started: float = field(default_factory=time.perf_counter)
-
-    @property
-    def out(self) -> Path:
-        """The report folder."""
-        return self.config.out
-
-    def figure(self, stage: str, path: Path) -> None:
-        """Record a PNG written by a stage (kept relative to the report folder)."""
-        self.figures.setdefault(stage, []).append(path.relative_to(self.out).as_posix())
 
 
 # ----------------------------------------------------------------------------------- stages
@@ -332,11 +290,11 @@ def stage_execute(run: Run) -> str:
         executor.check_reachable(task.steps)
     except ExecutionError as err:
         # the goals are the learned scripts', not the user's input: in the demo this is a failed execution
-        why = Failure(None, None, Cause.UNREACHABLE, _one_line(str(err)), when="reachability check before execution")
+        why = Failure(None, None, Cause.UNREACHABLE, one_line(str(err)), when="reachability check before execution")
         doc = {**ExecutionReport.not_started(why).to_json(), "seed": seed}
         write_report(run.out / "execution.json", doc)
         run.data["execution"] = doc
-        raise ExecutionFailed(f"execution not started: {_one_line(str(err))}") from None
+        raise ExecutionFailed(f"execution not started: {one_line(str(err))}") from None
     # the simulation keeps this process busy: a second one draws the GMR figures and the key frames
     aside = _aside_worker()
     gmr = None if aside is None else aside.submit(_draw_gmr, prims, str(run.out / "figures"))
@@ -399,7 +357,6 @@ def stage_figures(run: Run) -> str:
     return f"{written} figures"
 
 
-Stage = Callable[[Run], str]
 #: (name, title, function) in pipeline order.
 STAGES: list[tuple[str, str, Stage]] = [
     ("demonstration", "Simulated demonstration on the rig", stage_demonstration),
@@ -429,31 +386,6 @@ class ExecutionFailed(ExecutionError):
 # ----------------------------------------------------------------------------------- driver
 
 
-def check_out(out: Path) -> None:
-    """Refuse a report folder that is a file, or a non-empty folder other than a previous report."""
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: exists and is not a folder; choose another --out")
-    if out.is_dir() and any(out.iterdir()):
-        marker = out / "demo.json"
-        try:
-            ours = json.loads(marker.read_text(encoding="utf-8")).get("format") == REPORT_FORMAT
-        except (OSError, ValueError, AttributeError):
-            ours = False
-        if not ours:
-            raise InputError(f"{out}: not empty and not a previous `pad demo` report; choose another --out")
-
-
-def prepare_out(out: Path) -> None:
-    """Create the report folder; a previous demo report there is replaced, anything else refused."""
-    check_out(out)
-    if out.is_dir() and any(out.iterdir()):
-        for name in ("demonstration", "figures"):
-            shutil.rmtree(out / name, ignore_errors=True)
-        for name in (*ARTEFACTS, "demo.json"):
-            (out / name).unlink(missing_ok=True)
-    out.mkdir(parents=True, exist_ok=True)
-
-
 def run_demo(
     config: DemoConfig,
     *,
@@ -464,11 +396,11 @@ def run_demo(
     """Run every stage in order, writing the report after each; stops at the first failure (no raise)."""
     prepare_out(config.out)
     run = Run(config)
-    run.data["host"] = {"cpus": os.cpu_count(), "load_start": _load()}
+    run.data["host"] = {"cpus": os.cpu_count(), "load_start": load_average()}
     todo = stages if stages is not None else STAGES
     pool = _start_workers(run, todo)
     try:
-        _run_stages(run, todo, on_start, on_end)
+        run_stages(run, todo, on_start, on_end)
     finally:
         if pool is not None:
             if run.stopped is not None:  # stopped early: do not wait for the work queued aside
@@ -523,40 +455,6 @@ def _warm_hmm_cache(cache_dir: str) -> None:
     ind.trained_hmm(seed=0, cache_dir=cache_dir)
 
 
-def _run_stages(
-    run: Run,
-    stages: list[tuple[str, str, Stage]],
-    on_start: Callable[[str, str], None] | None,
-    on_end: Callable[[StageRecord], None] | None,
-) -> None:
-    from pad import report
-
-    for name, title, fn in stages:
-        if on_start is not None:
-            on_start(name, title)
-        t0, c0 = time.perf_counter(), time.process_time()
-        try:
-            summary = fn(run)
-            warned = tuple(truth.warnings(run, name))
-            rec = StageRecord(name, title, "warning" if warned else "ok", time.perf_counter() - t0,
-                              time.process_time() - c0, summary, warnings=warned)
-        except PadError as err:
-            rec = StageRecord(name, title, "failed", time.perf_counter() - t0, time.process_time() - c0,
-                              error=_one_line(str(err)), exit_code=int(err.exit_code))
-        except MemoryError:
-            rec = StageRecord(name, title, "failed", time.perf_counter() - t0, time.process_time() - c0,
-                              error="out of memory", exit_code=3)
-        run.records.append(rec)
-        run.data["host"]["load_now"] = _load()
-        if rec.status == "failed":  # a warning is reported, the run goes on
-            run.stopped = rec
-        report.write_report(run)
-        if on_end is not None:
-            on_end(rec)
-        if run.stopped is not None:
-            break
-
-
 def _salvage_figures(run: Run) -> None:
     """After a stop, still draw the figures of what did run (the stop record stays the verdict)."""
     from pad import report
@@ -565,46 +463,8 @@ def _salvage_figures(run: Run) -> None:
         n = report.write_figures(run)
         run.data.setdefault("notes", []).append(f"{n} figures drawn from the stages that ran before the stop.")
     except (PadError, OSError, ValueError) as err:
-        run.data.setdefault("notes", []).append(f"figures not drawn: {_one_line(str(err))}")
+        run.data.setdefault("notes", []).append(f"figures not drawn: {one_line(str(err))}")
     report.write_report(run)
-
-
-def exit_code(run: Run) -> int:
-    """0 when every stage succeeded, else the failed stage's code (a failed execution: 1)."""
-    return 0 if run.stopped is None else run.stopped.exit_code
-
-
-def summary_json(run: Run) -> dict[str, Any]:
-    """The `pad demo --json` object: status, stages with timings, where it stopped, artefacts."""
-    out = run.out
-    return {
-        "format": REPORT_FORMAT,
-        "status": "stopped" if run.stopped is not None else (
-            "warning" if any(r.warnings for r in run.records) else "ok"),
-        "out": str(out),
-        "quick": run.config.quick,
-        "seed": run.config.seed,
-        "stopped": None if run.stopped is None else {"stage": run.stopped.name, "reason": run.stopped.error,
-                                                     "exit_code": run.stopped.exit_code},
-        "stages": [{"name": r.name, "status": r.status, "seconds": round(r.seconds, 3),
-                    "cpu_seconds": round(r.cpu_seconds, 3), "summary": r.summary, "error": r.error,
-                    "warnings": list(r.warnings)}
-                   for r in run.records],
-        "total_seconds": round(sum(r.seconds for r in run.records), 3),
-        "artefacts": [a for a in ARTEFACTS if (out / a).is_file()],
-    }
-
-
-def _load() -> list[float] | None:
-    try:
-        return [round(x, 2) for x in os.getloadavg()]
-    except OSError:  # not on this platform
-        return None
-
-
-def _one_line(text: str) -> str:
-    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
-    return "; ".join(lines) if lines else "error"
 
 
 # ----------------------------------------------------------------------------------- helpers
