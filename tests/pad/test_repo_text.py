@@ -42,3 +42,26 @@ def test_no_text_refers_to_files_outside_the_repository() -> None:
             for m in OUTSIDE.finditer(text):
                 bad.append(f"{path.relative_to(ROOT)}:{text.count(chr(10), 0, m.start()) + 1}: {m.group(0)}")
     assert not bad, bad
+
+
+def _slug(heading: str) -> str:
+    """GitHub's anchor of a markdown heading."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def test_links_of_the_readme_and_docs_resolve() -> None:
+    bad = []
+    for md in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for m in re.finditer(r"\]\(([^)\s]+)\)", md.read_text(encoding="utf-8")):
+            target = m.group(1)
+            if target.startswith(("http:", "https:", "mailto:")):
+                continue
+            path, _, fragment = target.partition("#")
+            linked = (md.parent / path) if path else md
+            if not linked.exists():
+                bad.append(f"{md.relative_to(ROOT)}: {target}: no such file")
+            elif fragment and linked.suffix == ".md":
+                headings = re.findall(r"^#+ (.*)$", linked.read_text(encoding="utf-8"), flags=re.M)
+                if fragment not in {_slug(h) for h in headings}:
+                    bad.append(f"{md.relative_to(ROOT)}: {target}: no such heading")
+    assert not bad, bad
