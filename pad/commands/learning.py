@@ -172,7 +172,8 @@ def learn(
     scene: Path | None = typer.Option(
         None, "--scene", help="The robot's scene for the reach facts (pad.scene/1 or a folder with scene.json); "
         "default: the first demonstration's scene.json, else `pad execute`'s first trial with the same --seed."),
-    arms: str | None = typer.Option("left", "--arms", help="Comma list of the robot's arms the problem may use."),
+    arms: str | None = typer.Option(
+        None, "--arms", help="Comma list of the robot's arms the problem may use (left,right); default: every arm."),
     json_out: bool = JsonOpt,
     seed: int = SeedOpt,
 ) -> None:
