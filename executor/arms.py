@@ -149,6 +149,14 @@ class Coordinator:
         return Outcome(True)
 
     # ---- every motion ---------------------------------------------------------------------------
+    def clear(self, arm: str, qs: FloatArray) -> bool:
+        """Whether ``arm`` can move through ``qs`` with the other arms where they stand (nothing moves)."""
+        qs = densify(np.atleast_2d(np.asarray(qs, dtype=float)))
+        if self.clearance.to_body(arm, qs).distance < BODY_CLEARANCE:
+            return False
+        return all(self.clearance.along(arm, qs, o, distmax=0.05).distance >= MOTION_CLEARANCE
+                   for o in self.others(arm))
+
     def check_motion(self, arm: str, qs: FloatArray) -> Outcome:
         """Before ``arm`` moves through joint waypoints ``qs`` (n, 7): clear of the others, or re-parked."""
         if self._busy:

@@ -202,6 +202,9 @@ class Cell:
                 continue
             if any(drv.self_collides(q) for q in qs):
                 continue
+            # another side rather than moving the other arm: the way there and back kept clear
+            if self.coordinator is not None and not self.coordinator.clear(arm, np.vstack([drv.q(), qs])):
+                continue
             qs = qs[-3:]
             margin = float(np.min(np.minimum(qs - drv.q_lo, drv.q_hi - qs)))
             if margin > best_margin:
