@@ -27,9 +27,9 @@ FloatArray = np.ndarray
 ARM_BITS = {"left": 2, "right": 4}
 #: The robot's own bodies (besides its arms) in its MJCF.
 ROBOT_BODIES = ("torso", "head", "pedestal")
-#: Clearance (m) an arm keeps from the robot's torso and head: the servo strays a few mm from its
+#: Clearance (m) an arm keeps from the robot's torso and head: the servo strays about 2 mm from its
 #: commanded path, so a path that merely misses them is not enough.
-BODY_CLEARANCE = 0.02
+BODY_CLEARANCE = 0.01
 #: Beyond this (m) two bodies are clear and their exact distance does not matter.
 DISTMAX = 0.25
 
