@@ -13,7 +13,13 @@ from domains.se3 import rot_z_T, trans
 from domains.skills import read_skill_script
 from executor.audit import audit
 from executor.observe import Observation, Observer, in_view
-from executor.replan import dynamic, observed_atoms, problem_for, remaining_constraints, static_atoms
+from executor.replan import (
+    dynamic,
+    observed_atoms,
+    problem_for,
+    remaining_constraints,
+    static_atoms,
+)
 from planner.load import load_task
 from planner.plans import parse_plan
 from planner.reader import load_text
