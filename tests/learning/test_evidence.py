@@ -78,7 +78,10 @@ def test_real_recogniser_names_a_bolt_on_the_rig() -> None:
     from learning.evidence import rig_provider
 
     ev = rig_provider(["bolt", "nut", "screw", "baseboard"], ["hammer"], calibration_seeds=[0])
-    assert ev.decide("baseboard", "part", 0) in ("baseboard", "bolt", "nut", "screw", "unknown", None)
+    # The plain rig's scans of these two are recognised (every cached seed of Table 3's runs);
+    # a recogniser that confuses them, or finds nothing, fails here.
+    assert ev.decide("bolt", "part", 0) == "bolt"
+    assert ev.decide("baseboard", "part", 0) == "baseboard"
 
 
 def test_an_object_scanned_but_not_recognised_is_unknown_not_none(tmp_path: Path) -> None:
