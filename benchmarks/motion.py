@@ -8,7 +8,8 @@ reference data, `$PAD_REFERENCE/motion`) is read with PAD's `.ts` reader and cla
 - 1-NN DTW from dtaidistance (C implementation), full window and a Sakoe-Chiba band of 10 %
   of the longer series (dtaidistance's `window` counts the diagonal: radius r is window r+1).
 
-It prints accuracy and fit / predict wall time per set and method, the auto mode's chosen
+It prints accuracy, fit / predict wall time and CPU time (this process and the pool's
+workers) per set and method, the auto mode's chosen
 settings and CV accuracy, and whether auto >= the better DTW window. `--out DIR` also
 writes results.json, results.md and results.png.
 Usage: .venv/bin/python benchmarks/motion.py [--data DIR] [--sets A,B] [--workers N] [--out DIR]
@@ -20,6 +21,7 @@ import argparse
 import io
 import json
 import os
+import resource
 import sys
 import time
 from pathlib import Path
@@ -62,6 +64,12 @@ def dtw_1nn(train: LabelledSequences, test: LabelledSequences, band: float | Non
     return pred
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (the pool's workers)."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def _accuracy(pred: list[str], truth: tuple[str, ...]) -> float:
     return float(np.mean([p == t for p, t in zip(pred, truth, strict=True)]))
 
@@ -74,18 +82,19 @@ def run_set(name: str, folder: Path, workers: int | None) -> dict[str, Any]:
     for method, make in (("HMM auto", lambda: HMMClassifier(seed=0, workers=workers)),
                          ("HMM paper", lambda: HMMClassifier.paper(seed=0))):
         clf = make()
-        t0 = time.perf_counter()
+        c0, t0 = _cpu(), time.perf_counter()
         clf.fit(list(train.sequences), list(train.labels))
         t1 = time.perf_counter()
         pred = clf.predict(list(test.sequences))
         t2 = time.perf_counter()
-        rows.append({"method": method, "accuracy": _accuracy(pred, test.labels), "fit_s": t1 - t0, "predict_s": t2 - t1})
+        rows.append({"method": method, "accuracy": _accuracy(pred, test.labels), "fit_s": t1 - t0,
+                     "predict_s": t2 - t1, "cpu_s": _cpu() - c0})
         if clf.selection is not None:
             chosen = {"config": {k: v for k, v in clf.config().items() if k not in ("seed", "n_restarts", "n_iter")},
                       "cv_accuracy": clf.selection.cv_accuracy, "n_folds": clf.selection.n_folds,
                       "tried": len(clf.selection.trials), "selection_s": clf.selection.seconds}
-        print(f"  {name:<24} {method:<12} {rows[-1]['accuracy']:.4f}  fit {t1 - t0:7.1f} s  predict {t2 - t1:6.1f} s",
-              flush=True)
+        print(f"  {name:<24} {method:<12} {rows[-1]['accuracy']:.4f}  fit {t1 - t0:7.1f} s  predict {t2 - t1:6.1f} s"
+              f"  cpu {rows[-1]['cpu_s']:7.1f} s", flush=True)
     for method, band in (("1-NN DTW full", None), ("1-NN DTW 10%", BAND)):
         t0 = time.perf_counter()
         pred = dtw_1nn(train, test, band)
@@ -99,15 +108,16 @@ def run_set(name: str, folder: Path, workers: int | None) -> dict[str, Any]:
 
 
 def markdown(results: list[dict[str, Any]], load: tuple[float, float]) -> str:
-    lines = ["| set | HMM auto | HMM paper | 1-NN DTW full | 1-NN DTW 10 % | auto >= DTW | auto fit+predict s |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| set | HMM auto | HMM paper | 1-NN DTW full | 1-NN DTW 10 % | auto >= DTW | auto fit+predict wall s "
+             "| auto CPU s |", "|---|---|---|---|---|---|---|---|"]
     for r in results:
         acc = {row["method"]: row for row in r["rows"]}
         auto = acc["HMM auto"]
         best_dtw = max(acc["1-NN DTW full"]["accuracy"], acc["1-NN DTW 10%"]["accuracy"])
         lines.append(f"| {r['set']} | {auto['accuracy']:.4f} | {acc['HMM paper']['accuracy']:.4f} | "
                      f"{acc['1-NN DTW full']['accuracy']:.4f} | {acc['1-NN DTW 10%']['accuracy']:.4f} | "
-                     f"{'yes' if auto['accuracy'] >= best_dtw else 'NO'} | {auto['fit_s'] + auto['predict_s']:.1f} |")
+                     f"{'yes' if auto['accuracy'] >= best_dtw else 'NO'} | {auto['fit_s'] + auto['predict_s']:.1f} | "
+                     f"{auto['cpu_s']:.1f} |")
     lines += ["", "| set | auto: chosen settings | CV accuracy (folds) | settings tried |", "|---|---|---|---|"]
     for r in results:
         a = r["auto"]

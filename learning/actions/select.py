@@ -39,9 +39,14 @@ from learning.actions.hmm import SETTINGS, canonical
 FOLDS = 5
 LARGE_FOLDS = 3
 LARGE = 150
-#: Sequences whose median length exceeds LONG frames are also tried resampled to RESAMPLE_TARGET.
+#: Sequences whose median length exceeds LONG frames are also tried resampled to RESAMPLE_TARGET;
+#: beyond VERY_LONG frames only resampled (48 states cannot use more frames than that anyway).
 LONG = 120
+VERY_LONG = 960
 RESAMPLE_TARGET = 60
+#: The search runs on at most this many training sequences (a stratified, seeded subsample):
+#: its cost grows with the data, its choice hardly does. The final fit uses every sequence.
+SEARCH_SEQUENCES = 300
 #: Numbers of states tried (left-right: those up to the median length; ergodic: all).
 LR_LADDER = (3, 5, 8, 12, 16, 24, 32, 48)
 ERGODIC_LADDER = (3, 5, 8, 12)
@@ -128,7 +133,7 @@ def _ladder(shape: DataShape, cfg: dict[str, Any]) -> list[int]:
 def structure_candidates(shape: DataShape, fixed: dict[str, Any]) -> list[dict[str, Any]]:
     """Stage 1: topology x features x standardisation (x resampling)."""
     median = float(np.median(shape.lengths))
-    resamples = (0, RESAMPLE_TARGET) if median > LONG else (0,)
+    resamples = (RESAMPLE_TARGET,) if median > VERY_LONG else (0, RESAMPLE_TARGET) if median > LONG else (0,)
     standards = ("global",) if shape.standardised else ("global", "sequence")
     out = []
     for resample in resamples:
@@ -193,6 +198,17 @@ def n_folds(labels: list[str]) -> int:
     return k if k >= 2 else 0
 
 
+def subsample(labels: list[str], n: int, seed: int) -> list[int]:
+    """About `n` indices, every label keeping its share (and at least FOLDS sequences), seeded."""
+    rng = np.random.default_rng([seed, 1])
+    out: list[int] = []
+    for label in sorted(set(labels)):
+        idx = np.flatnonzero(np.asarray(labels) == label)
+        take = min(idx.size, max(FOLDS, int(round(n * idx.size / len(labels)))))
+        out.extend(int(i) for i in rng.choice(idx, size=take, replace=False))
+    return sorted(out)
+
+
 def select(seqs: list[np.ndarray], labels: list[str], *, fixed: dict[str, Any], seed: int = 0,
            workers: int | None = None, progress: Callable[[str, int], None] | None = None) -> Selection:
     """The settings (those not in `fixed`) with the best stratified CV accuracy on these data."""
@@ -206,6 +222,10 @@ def select(seqs: list[np.ndarray], labels: list[str], *, fixed: dict[str, Any], 
         return Selection(_cand(FALLBACK, fixed), float("nan"), (), 0, tuple(sorted(fixed)), (),
                          round(time.perf_counter() - t0, 2))
     workers = default_workers() if workers is None else workers
+    if len(seqs) > SEARCH_SEQUENCES:
+        keep = subsample(labels, SEARCH_SEQUENCES, seed)
+        seqs, labels = [seqs[i] for i in keep], [labels[i] for i in keep]
+        k = n_folds(labels)
     folds = stratified_folds(labels, k, seed)
     shape = describe(seqs)
     tried: list[Trial] = []

@@ -108,3 +108,13 @@ def test_stratified_folds_spread_every_label() -> None:
 def test_parallel_paths_need_a_left_right_topology() -> None:
     with pytest.raises(InputError, match="paths=2 needs topology='left-right'"):
         HMMClassifier(topology="ergodic", paths=2)
+
+
+def test_large_training_sets_are_searched_on_a_stratified_subsample() -> None:
+    from learning.actions.select import subsample
+
+    labels = ["a"] * 600 + ["b"] * 300 + ["c"] * 3
+    keep = subsample(labels, 300, seed=0)
+    got = [labels[i] for i in keep]
+    assert got.count("a") == 199 and got.count("b") == 100 and got.count("c") == 3  # shares of 903, >= 3 kept
+    assert keep == subsample(labels, 300, seed=0) and keep != subsample(labels, 300, seed=1)
