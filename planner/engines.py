@@ -53,7 +53,11 @@ class Engine:
 
 
 def _run(cmd: list[str], cwd: Path, timeout: float, *, pythonpath: str | None = None) -> tuple[int | None, str]:
-    """Run a command in its own process group; (exit code or None on time-out, output)."""
+    """Run a command in its own process group; (exit code or None on time-out, output).
+
+    At the time-out the group gets SIGTERM (a child may end what it started in other sessions,
+    as planner.up_runner does), then SIGKILL 3 s later.
+    """
     env = None
     if pythonpath is not None:
         env = dict(os.environ)
@@ -64,9 +68,23 @@ def _run(cmd: list[str], cwd: Path, timeout: float, *, pythonpath: str | None = 
         out, _ = proc.communicate(timeout=timeout)
         return proc.returncode, out
     except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        out, _ = proc.communicate()
-        return None, out or ""
+        pass
+    for sig, grace in ((signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            pass
+        try:
+            out, _ = proc.communicate(timeout=grace)
+            return None, out or ""
+        except subprocess.TimeoutExpired:
+            continue
+    # something outside the group still holds the pipe: stop reading it
+    for stream in (proc.stdout, proc.stderr):
+        if stream is not None:
+            stream.close()
+    proc.wait()
+    return None, ""
 
 
 class FastDownward(Engine):

@@ -11,11 +11,27 @@ and compiling it come out of the engine's time, and the parent kills the process
 from __future__ import annotations
 
 import json
+import os
+import signal
 import sys
 import time
 from typing import Any
 
 STARTED = time.perf_counter()
+_ENGINES: list[Any] = []  # the running OneshotPlanner: its planner process is ended with this one
+
+
+def _stop(signum: int, frame: object) -> None:
+    """On SIGTERM, end the planner process unified-planning started (in a session of its own,
+    out of reach of the parent's kill) before exiting."""
+    for engine in _ENGINES:
+        proc = getattr(engine, "_process", None)
+        if proc is not None:
+            try:
+                os.killpg(os.getpgid(proc.pid), signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+    os._exit(0)
 
 
 def _first_line(err: Exception) -> str:
@@ -53,6 +69,7 @@ def _solve(engine: str, domain: str, problem: str, timeout: float, constraints: 
     try:
         kind = {"problem_kind": up_problem.kind} if constraints else {}
         with OneshotPlanner(name=engine, **kind) as planner:
+            _ENGINES.append(planner)
             res = planner.solve(up_problem, timeout=left)
     except Exception as err:  # noqa: BLE001
         return {"status": "error", "stage": "solve", "steps": [], "message": _first_line(err)}
@@ -69,6 +86,7 @@ def _solve(engine: str, domain: str, problem: str, timeout: float, constraints: 
 
 def main(argv: list[str]) -> int:
     """Entry point; returns the process exit code (0 whatever the planning outcome)."""
+    signal.signal(signal.SIGTERM, _stop)
     constraints = bool(argv) and argv[0] == "--constraints"
     engine, domain, problem, timeout = argv[int(constraints):int(constraints) + 4]
     out = _solve(engine, domain, problem, float(timeout), constraints)
