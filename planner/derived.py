@@ -12,7 +12,7 @@ is then one pass over the ground rules with a counter of unmet conditions per ru
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -224,58 +224,93 @@ def _grounder(pred: str, args: tuple[str, ...]) -> Callable[[Mapping[str, str]],
     return eval(f"lambda b: ({parts},)")  # noqa: S307 - built from names the reader checked
 
 
-def _bindings(rule: _Rule, world: World, facts: Mapping[str, list[GroundAtom]], static: set[str]
-              ) -> Iterator[dict[str, str]]:
-    """Bindings of the rule's variables meeting its static literals and (in)equalities."""
-    domains = {v.name: set(world.objects_of(v.types)) for v in rule.vars}
-    order = [v.name for v in rule.vars]
+class _Facts:
+    """The static facts, indexed on demand by the argument positions a join knows."""
+
+    def __init__(self, true: frozenset[GroundAtom]) -> None:
+        self.by_pred: dict[str, list[GroundAtom]] = {}
+        for g in true:
+            self.by_pred.setdefault(g[0], []).append(g)
+        self.index: dict[tuple[str, tuple[int, ...]], dict[tuple[str, ...], list[GroundAtom]]] = {}
+
+    def matching(self, pred: str, known: tuple[int, ...], values: tuple[str, ...]) -> list[GroundAtom]:
+        """Facts of ``pred`` whose arguments at positions ``known`` (1-based) are ``values``."""
+        if not known:
+            return self.by_pred.get(pred, [])
+        key = (pred, known)
+        table = self.index.get(key)
+        if table is None:
+            table = self.index[key] = {}
+            for g in self.by_pred.get(pred, ()):
+                table.setdefault(tuple(g[i] for i in known), []).append(g)
+        return table.get(values, [])
+
+
+def _bindings(rule: _Rule, world: World, facts: _Facts, static: set[str]) -> list[dict[str, str]]:
+    """Bindings of the rule's variables meeting its static literals and (in)equalities.
+
+    The static atoms are joined first (the one with most known arguments next, through an
+    index), then the remaining variables range over their types, each (in)equality and negated
+    static atom tested as soon as its variables are bound.
+    """
+    domains = {v.name: world.objects_of(v.types) for v in rule.vars}
+    allowed = {k: set(v) for k, v in domains.items()}
     atoms = [a for a in rule.pos if a.pred in static and a.pred != "="]
     checks = [(_spec(a), {x for x in a.args if x.startswith("?")}, True) for a in rule.pos if a.pred == "="]
     checks += [(_spec(a), {x for x in a.args if x.startswith("?")}, False) for a in rule.neg
                if a.pred in static or a.pred == "="]
     true = world.static_true
 
-    def ok(b: dict[str, str], new: str | set[str]) -> bool:
-        # only the checks that the newly bound variables complete
-        for spec, needs, positive in checks:
-            if needs <= b.keys() and (needs & new if isinstance(new, set) else new in needs or not needs):
-                g = _ground(spec, b)
-                truth = g[1] == g[2] if spec[0] == "=" else g in true
-                if truth != positive:
-                    return False
-        return True
+    def holds(check: tuple[tuple[str, tuple[tuple[str, bool], ...]], set[str], bool], b: Mapping[str, str]) -> bool:
+        spec, _, positive = check
+        g = _ground(spec, b)
+        return (g[1] == g[2] if spec[0] == "=" else g in true) == positive
 
-    if not ok({}, set()):
-        return
-
-    def extend(b: dict[str, str], todo: list[Atom]) -> Iterator[dict[str, str]]:
-        if todo:
-            # the static atom with the most bound arguments next
-            k = max(range(len(todo)), key=lambda i: sum(1 for x in todo[i].args if not x.startswith("?") or x in b))
-            atom, rest = todo[k], todo[:k] + todo[k + 1:]
-            for fact in facts.get(atom.pred, ()):
+    if not all(holds(c, {}) for c in checks if not c[1]):
+        return []
+    partial: list[dict[str, str]] = [{}]
+    todo = list(atoms)
+    while todo and partial:
+        before = set(partial[0])
+        k = max(range(len(todo)), key=lambda i: sum(1 for x in todo[i].args if not x.startswith("?") or x in before))
+        atom = todo.pop(k)
+        known = tuple(i for i, x in enumerate(atom.args, 1) if not x.startswith("?") or x in before)
+        fresh = [(i, x) for i, x in enumerate(atom.args, 1) if x.startswith("?") and x not in before]
+        after = before | {x for _, x in fresh}
+        due = [c for c in checks if c[1] and c[1] <= after and not c[1] <= before]
+        grown: list[dict[str, str]] = []
+        for b in partial:
+            values = tuple(b[x] if x.startswith("?") else x for i, x in enumerate(atom.args, 1) if i in known)
+            for fact in facts.matching(atom.pred, known, values):
                 nb = dict(b)
-                for term, value in zip(atom.args, fact[1:], strict=True):
-                    if term.startswith("?"):
-                        if nb.setdefault(term, value) != value or value not in domains[term]:
-                            break
-                    elif term != value:
+                good = True
+                for i, x in fresh:
+                    value = fact[i]
+                    if nb.setdefault(x, value) != value or value not in allowed[x]:
+                        good = False
                         break
-                else:
-                    if ok(nb, set(nb) - set(b)):
-                        yield from extend(nb, rest)
-            return
-        free = next((v for v in order if v not in b), None)
-        if free is None:
-            yield b
-            return
-        for value in sorted(domains[free]):
-            nb = dict(b)
-            nb[free] = value
-            if ok(nb, free):
-                yield from extend(nb, [])
-
-    yield from extend({}, atoms)
+                if good and all(holds(c, nb) for c in due):
+                    grown.append(nb)
+        partial = grown
+    if not partial:
+        return []
+    bound = set(partial[0])
+    for v in (v.name for v in rule.vars):
+        if v in bound:
+            continue
+        due = [c for c in checks if c[1] and v in c[1] and c[1] <= bound | {v}]
+        bound.add(v)
+        grown = []
+        for b in partial:
+            for value in domains[v]:
+                nb = dict(b)
+                nb[v] = value
+                if all(holds(c, nb) for c in due):
+                    grown.append(nb)
+        partial = grown
+        if len(partial) > MAX_GROUND_RULES:
+            raise UnsupportedFeature(f"the derived predicates have more than {MAX_GROUND_RULES} ground rules")
+    return partial
 
 
 class Deriver:
@@ -300,9 +335,7 @@ class Deriver:
         if cyclic is not None:
             raise UnsupportedFeature(f"derived predicate '{cyclic.pred}' depends on its own negation")
         static = ({p.name for p in domain.predicates} - changed_predicates(domain) - heads) | {"="}
-        facts: dict[str, list[GroundAtom]] = {}
-        for g in world.static_true:
-            facts.setdefault(g[0], []).append(g)
+        facts = _Facts(world.static_true)
         self.ids: dict[GroundAtom, int] = {}
         self.atoms: list[GroundAtom] = [("pad-true",), ("pad-false",)]
         layers: list[list[tuple[int, list[int], list[int]]]] = [[] for _ in range(max(level.values(), default=0) + 1)]
