@@ -101,3 +101,11 @@ def test_reach_moves_with_the_scene(world) -> None:  # type: ignore[no-untyped-d
     rm = reach_map(robot, cat, script, placements, prims, model=model)
     assert "screw" in rm.reach["right-gripper"]
     assert "screw" not in rm.reach["left-gripper"]
+
+
+def test_the_one_arm_paper_problem_claims_only_what_the_left_arm_can_do(world, paper_reach) -> None:  # type: ignore[no-untyped-def]
+    _, script, *_ = world
+    paper = ROOT / "problems" / "paper.pddl"
+    body = "".join(line + "\n" for line in paper.read_text().splitlines() if not line.startswith(";"))
+    left = {"left-gripper": paper_reach.reach["left-gripper"]}
+    assert body == build_problem(script, name="paper", reach=left)
