@@ -22,7 +22,7 @@ from __future__ import annotations
 import dataclasses
 import resource
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -190,10 +190,13 @@ class ClosedLoop:
         self._obs: Observation | None = None
 
     # ---- looking ----------------------------------------------------------------------------
-    def look(self) -> frozenset[GroundAtom]:
-        """Observe the cell; the believed state (static facts and the observed ones)."""
+    def look(self, held: Mapping[str, str] | None = None) -> frozenset[GroundAtom]:
+        """Observe the cell; the believed state (static facts and the observed ones). ``held``:
+        the tools the robot believes it holds (arm -> tool; default: as last observed)."""
         t0, c0 = time.perf_counter(), cpu_s()
-        obs = self.observer.observe(self.cell, believed=self._states)
+        if held is None and self._obs is not None:
+            held = self._obs.mounted
+        obs = self.observer.observe(self.cell, believed=self._states, held=held)
         self._states = dict(obs.states)
         self._obs = obs
         reach = self.reach.reach(obs) if self.reach is not None else {g: tuple(obs.poses) for g in
@@ -238,10 +241,13 @@ class ClosedLoop:
             k = len(reports) + 1
             expected = self._expected(step, belief)
             rep = self._execute(st, k)
-            belief = self.look()
+            # the tools in the hands as the robot's own steps left them (a mount that succeeded
+            # holds its tool even when the tool's markers face away from the camera)
+            held = _held(expected) if rep.success else None
+            belief = self.look(held)
             if rep.cause == Cause.UNREACHABLE and st.part is not None and self.reach is not None:
                 self.reach.refused.add((gripper_of(st.arm), st.part))
-                belief = self.look()
+                belief = self.look(held)
             history.append(belief)
             executed.append(step)
             reports.append(rep)
@@ -376,6 +382,11 @@ class ClosedLoop:
             real_time_factor=sim / wall if wall > 0 else 0.0, extra=extra,
         )
         return dataclasses.replace(loop, report=report)
+
+
+def _held(atoms: frozenset[GroundAtom]) -> dict[str, str]:
+    """arm -> tool of the ``tool-mounted`` facts among ``atoms``."""
+    return {arm_of(a[2]): a[1] for a in atoms if a[0] == "tool-mounted"}
 
 
 def _reach_facts(atoms: frozenset[GroundAtom]) -> frozenset[GroundAtom]:

@@ -6,7 +6,10 @@ look: the observations the postcondition check averages) and derives:
 - **where things are**: the observed pose of each object in the camera's view; an object whose
   marker is not seen, or seen outside the workcell (``VIEW``), is *unseen* (missing);
 - **what each gripper holds**: a tool whose observed pose is within ``MOUNT_DISTANCE`` of a
-  gripper's grasp centre (known from the arm's joint sensors) is mounted on it;
+  gripper's grasp centre (known from the arm's joint sensors) is mounted on it; a tool believed
+  mounted whose markers all face away from the camera (a hammer held on its side) stays mounted
+  and is not missing: the robot holds it and has not let go, and a tool that falls lies on the
+  table, markers up, where it is seen;
 - **assembly states reached**: per part, the script's steps on it in order. Step j's state is
   reached when the part, in its reference's frame, is within tolerance of S'j (modulo the
   part's symmetry), or on the way from S'j to the next step's S'j+1 (a bolt part-way down under
@@ -106,12 +109,17 @@ class Observer:
             )
 
     # ---- looking --------------------------------------------------------------------------
-    def observe(self, cell: Cell, believed: Mapping[str, tuple[str, ...]] | None = None) -> Observation:
-        """A long look through the markers; ``believed``: the states the robot believed so far."""
+    def observe(
+        self, cell: Cell, believed: Mapping[str, tuple[str, ...]] | None = None,
+        held: Mapping[str, str] | None = None,
+    ) -> Observation:
+        """A long look through the markers; ``believed``: the states the robot believed so far,
+        ``held``: the tools it believed mounted (arm -> tool)."""
         t0 = time.perf_counter()
         looks = cell.tracker.noise.looks * self.tol.check_observations
         poses: dict[str, FloatArray] = {}
         unseen: list[str] = []
+        hidden: set[str] = set()  # no marker faces the camera (not: seen elsewhere)
         for oid in self.objects:
             if oid not in cell.world.objects:
                 unseen.append(oid)
@@ -120,6 +128,7 @@ class Observer:
                 T = cell.tracker.observe(oid, looks=looks)
             except PerceptionLost:
                 unseen.append(oid)
+                hidden.add(oid)
                 continue
             if not in_view(T):
                 unseen.append(oid)
@@ -127,6 +136,10 @@ class Observer:
             # the fixed board lies flat on the table the robot knows (as the skills take it)
             poses[oid] = upright(T, np.eye(4)) if oid in cell.world.fixed else T
         mounted = self._mounted(cell, poses)
+        for arm, tool in (held or {}).items():  # held on its side, markers away: still in the hand
+            if tool in hidden and arm not in mounted:
+                mounted[arm] = tool
+                unseen.remove(tool)
         states, errors = self.states(poses, believed or {}, truth=False)
         return Observation(poses, tuple(unseen), mounted, states, time.perf_counter() - t0, False, errors)
 

@@ -287,7 +287,8 @@ def stage_execute(run: Run) -> str:
     seed = run.config.seed
     executor = new_executor(task, robots.load("baxter"), _scene_rng(run), seed)
     try:
-        executor.check_reachable(task.steps)
+        if not run.config.replan:  # closed loop: the first look checks the plan against the scene, and replans
+            executor.check_reachable(task.steps)
     except ExecutionError as err:
         # the goals are the learned scripts', not the user's input: in the demo this is a failed execution
         why = Failure(None, None, Cause.UNREACHABLE, one_line(str(err)), when="reachability check before execution")
@@ -302,7 +303,7 @@ def stage_execute(run: Run) -> str:
     executor.on_keyframe = frames
     frames("start")
     try:
-        report = executor.execute(task.steps)
+        report = _run_plan(run, executor, task.steps)
         frames("end")
     finally:
         frames.close()
@@ -321,7 +322,22 @@ def stage_execute(run: Run) -> str:
         f = report.failure
         assert f is not None
         raise ExecutionFailed(f"execution failed at plan step {f.step} ({f.action}): {f.cause}: {f.detail}")
-    return f"{done}/{len(task.steps)} plan steps reached their postcondition; real-time factor {report.real_time_factor:.2f}"
+    loop = report.extra.get("replanning")
+    replans = "" if loop is None else f"; {len(loop['replans'])} replan(s), audit {'valid' if loop['audit']['valid'] else 'INVALID'}"
+    return (f"{done}/{len(report.steps)} executed steps reached their postcondition; real-time factor "
+            f"{report.real_time_factor:.2f}{replans}")
+
+
+def _run_plan(run: Run, executor: Any, steps: Any) -> Any:
+    """The plan's execution report: closed loop (executor.closed_loop) unless --no-replan."""
+    if not run.config.replan:
+        return executor.execute(steps)
+    from executor.closed_loop import ClosedLoop, LoopConfig
+
+    domain, problem = run.objects["task"]
+    config = LoopConfig(planner=run.config.planner, timeout=run.config.timeout)
+    loop = ClosedLoop(executor, domain, problem, run.objects["script"], config=config)
+    return loop.run(run.objects["plan"], steps).report
 
 
 def _aside_worker() -> Any:

@@ -23,7 +23,7 @@ ARTEFACTS = ("scripts.json", "problem.pddl", "plan.pddl", "execution.json", "ind
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """What to run: report folder, reduced run, seed, planner and its time-out (s)."""
+    """What to run: report folder, reduced run, seed, planner and its time-out (s), closed loop."""
 
     out: Path
     quick: bool = False
@@ -31,6 +31,7 @@ class DemoConfig:
     planner: str = "fast-downward"
     timeout: float = 60.0
     scenario: str = "paper"
+    replan: bool = True  # observe after every step and replan from what is seen (executor.closed_loop)
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,8 @@ TABLES: dict[str, str] = {
     "table5": "perception.reproduce:TABLE5",
     "table6": "executor.reproduce:TABLE6",
     "two-arms": "executor.reproduce_arms:TWO_ARMS",
+    "faults": "executor.reproduce_faults:FAULTS",
+    "table6-replan": "executor.reproduce_faults:TABLE6_REPLAN",
     "states": "perception.reproduce:STATES",
 }
 

@@ -45,6 +45,7 @@ def demo_cmd(
     quick: bool = typer.Option(False, "--quick", help="Reduced run: fewer views and samples, smaller renders."),
     planner: str = typer.Option("fast-downward", "--planner", help="Planner engine (see `pad planners`)."),
     timeout: float = typer.Option(60.0, "--timeout", help="Planner time-out (s), positive."),
+    replan: bool = typer.Option(True, "--replan/--no-replan", help="Observe after every step and replan from what is seen."),
     seed: int = SeedOpt,
     json_out: bool = JsonOpt,
 ) -> None:
@@ -62,7 +63,7 @@ def demo_cmd(
     choose_gl = getattr(execution, "_choose_gl", None)
     if choose_gl is not None:
         choose_gl()
-    config = demo.DemoConfig(out=out, quick=quick, seed=seed, planner=planner, timeout=timeout)
+    config = demo.DemoConfig(out=out, quick=quick, seed=seed, planner=planner, timeout=timeout, replan=replan)
     rows: list[tuple[str, str, str, str]] = []
     show = not json_out and verbosity.level >= 0
     from rich.live import Live

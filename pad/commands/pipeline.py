@@ -108,6 +108,8 @@ def _run_logged(
 
 
 ORDER = ["table1", "table2", "table3", "table5", "states", "table6", "two-arms"]
+#: Tables run only when named (not part of ``all``): the faults protocol and Table 6 closed loop.
+EXTRA = ["faults", "table6-replan"]
 
 
 def register(app: typer.Typer) -> None:
@@ -116,7 +118,7 @@ def register(app: typer.Typer) -> None:
     @app.command("reproduce")
     @guard
     def reproduce(
-        table: str = typer.Argument("all", help=f"One of {', '.join(ORDER)} or all."),
+        table: str = typer.Argument("all", help=f"One of {', '.join([*ORDER, *EXTRA])} or all (all: {', '.join(ORDER)})."),
         quick: bool = typer.Option(False, "--quick", help="A reduced number of trials."),
         workers: int = typer.Option(1, "--workers", min=1, help="Local worker processes."),
         ray: str = typer.Option(None, "--ray", help="Ray cluster address ('local' starts one)."),
@@ -134,7 +136,7 @@ def register(app: typer.Typer) -> None:
         names = ORDER if table == "all" else [table]
         for n in names:
             if n not in runner.TABLES:
-                raise InputError(f"unknown table {n!r}; known: {', '.join([*ORDER, 'all'])}")
+                raise InputError(f"unknown table {n!r}; known: {', '.join([*ORDER, *EXTRA, 'all'])}")
         check_output_dir("--out", out)
         summaries = reproduce_tables(
             names,
