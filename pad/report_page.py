@@ -268,8 +268,23 @@ def _execution(run: Run) -> list[Block]:
         f = ex["failure"]
         where = f"plan step {f.get('step')} ({f.get('action')})" if f.get("step") else str(f.get("when", "start"))
         out.append(Block("p", f"Failure at {where}: {f.get('cause')}: {f.get('detail')}; later steps did not run."))
+    if ex.get("replanning"):
+        out.append(Block("p", _closed_loop(ex["replanning"])))
     out.extend(_images(run, "execute"))
     return out
+
+
+def _closed_loop(loop: dict[str, Any]) -> str:
+    """The closed loop in one paragraph: the replans and the audit of what was executed."""
+    rs = loop.get("replans", [])
+    said = "; ".join(f"after step {r['after_step']}: {r['reason']} -> {len(r['plan'])} new steps" for r in rs)
+    audit = loop.get("audit", {})
+    broken = [c["constraint"] for c in audit.get("constraints", []) if not c.get("holds")]
+    verdict = ("the executed sequence satisfies every precondition, hard constraint and the goal of the problem"
+               if audit.get("valid") else "the executed sequence does not check: " + "; ".join(
+                   [*audit.get("preconditions", []), *broken] or ["the goal does not hold"]))
+    return (f"Closed loop: the robot looked after every step and replanned {len(rs)} time(s)"
+            f"{': ' + said if said else ''}. Audit over the observed states: {verdict}.")
 
 
 #: (data key, section) in page order: a section shows once its stage has run.
