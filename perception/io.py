@@ -29,7 +29,7 @@ from perception.clouds import (
 
 __all__ = [
     "MAX_POINTS", "Cloud", "Intrinsics", "as_points", "to_o3d", "read_cloud", "write_cloud",
-    "read_pcd", "write_pcd", "read_ply", "write_ply", "read_depth_folder", "write_depth_folder",
+    "read_pcd", "read_pcd_fields", "write_pcd", "read_ply", "write_ply", "read_depth_folder", "write_depth_folder",
     "depth_to_cloud", "FORMATS",
 ]
 
@@ -138,8 +138,9 @@ def _parse_pcd_header(raw: bytes, name: str) -> tuple[dict[str, list[str]], int]
     raise CloudError(f"{name}: not a PCD file (no DATA line in the header)")
 
 
-def read_pcd(path: str | os.PathLike[str]) -> np.ndarray:
-    """Read a PCD file (v0.5-0.7; ascii, binary or binary_compressed; rgb/rgba packed)."""
+def read_pcd_fields(path: str | os.PathLike[str]) -> tuple[dict[str, np.ndarray], int, int]:
+    """Every field of a PCD file (first element of each), in file order: (name -> (N,) column,
+    width, height). Extra fields (a ground-truth `label`) are kept here and dropped by `read_pcd`."""
     p = Path(path)
     raw = p.read_bytes()
     h, pos = _parse_pcd_header(raw, str(p))
@@ -204,6 +205,14 @@ def read_pcd(path: str | os.PathLike[str]) -> np.ndarray:
             off += n
     else:
         raise CloudError(f"{p}: unknown PCD DATA kind '{kind}'; known: ascii, binary, binary_compressed")
+    return cols, width, height
+
+
+def read_pcd(path: str | os.PathLike[str]) -> np.ndarray:
+    """Read a PCD file (v0.5-0.7; ascii, binary or binary_compressed; rgb/rgba packed)."""
+    p = Path(path)
+    cols, width, height = read_pcd_fields(p)
+    npts = len(cols["x"])
     xyz = np.stack([cols["x"], cols["y"], cols["z"]], axis=1).astype(np.float64)
     out = xyz
     packed = cols.get("rgb", cols.get("rgba"))

@@ -23,18 +23,15 @@ from scipy import ndimage
 from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 
 from domains.errors import RecognitionError
+from perception.consensus import match_features, sample_consensus
+from perception.icp import evaluate, icp_point_to_plane, subsample
 from perception.kdtree import KDTree
 from perception.registration import (
     Prepared,
     clean_pcd,
-    evaluate,
-    icp_point_to_plane,
-    match_features,
     occupied_voxels,
     point_spacing,
     prepare,
-    sample_consensus,
-    subsample,
     to_pcd,
 )
 

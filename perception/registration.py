@@ -12,7 +12,6 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TypedDict
 
 import numpy as np
 import open3d as o3d
@@ -20,19 +19,10 @@ import open3d as o3d
 from domains.errors import CloudError, RegistrationError
 from perception import features
 from perception.clouds import voxel_down
-from perception.descriptor_match import nearest_descriptors
+from perception.consensus import match_features, same_pose, sample_consensus
+from perception.icp import evaluate, icp_point_to_plane, reach, strided, subsample, tolerance
 from perception.io import as_points
-from perception.kdtree import (
-    KDTree,
-    LazyNormals,
-    bounds,
-    count_inliers,
-    edge_filter,
-    estimate_normals,
-    icp_kernel,
-    pose_gap,
-    voxel_cells,
-)
+from perception.kdtree import KDTree, LazyNormals, bounds, estimate_normals, pose_gap, voxel_cells
 
 #: Fewest finite points a cloud must have to be registered.
 MIN_POINTS = 10
@@ -136,7 +126,7 @@ def clean_pcd(cloud: object, what: str = "cloud") -> o3d.geometry.PointCloud:
 
 def point_spacing(pts: np.ndarray, sample: int = 2000) -> float:
     """Median nearest-neighbour distance (m) of (a deterministic subsample of) the points."""
-    return float(np.median(KDTree(pts).nearest_other(_strided(len(pts), sample))))
+    return float(np.median(KDTree(pts).nearest_other(strided(len(pts), sample))))
 
 
 def choose_voxel(source: np.ndarray, target: np.ndarray) -> float:
@@ -226,104 +216,6 @@ def _outward(pts: np.ndarray, normals: np.ndarray) -> np.ndarray:
     return normals
 
 
-# ----------------------------------------------------------------------------- consensus
-
-
-def match_features(src_f: np.ndarray, tgt_f: np.ndarray, k_small: int = 3) -> np.ndarray:
-    """(M, 2) index pairs: nearest descriptors source->target and target->source, de-duplicated.
-
-    The smaller cloud's points get their `k_small` nearest descriptors in the larger one: a
-    small visible patch of a part has few points, each must have a chance to match.
-    """
-    k_s = k_small if len(src_f) * 2 < len(tgt_f) else 1
-    k_t = k_small if len(tgt_f) * 2 < len(src_f) else 1
-    s2t, t2s = nearest_descriptors(src_f, tgt_f, k_s, k_t)
-    # Pairs as one integer key each: a 1-D unique, ~5x cheaper than unique rows (same order).
-    m = len(tgt_f)
-    keys = np.unique(np.concatenate([
-        (np.arange(len(src_f))[:, None] * m + s2t).ravel(), (t2s * m + np.arange(m)[:, None]).ravel(),
-    ]))
-    return np.stack([keys // m, keys % m], axis=1)
-
-
-def kabsch_batch(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Best rigid transforms (B, 4, 4) mapping point sets p (B, K, 3) onto q (B, K, 3)."""
-    pc, qc = p.mean(axis=1, keepdims=True), q.mean(axis=1, keepdims=True)
-    h = np.einsum("bki,bkj->bij", p - pc, q - qc)
-    u, _, vt = np.linalg.svd(h)
-    d = np.sign(np.linalg.det(np.einsum("bji,bkj->bik", vt, u)))
-    d[d == 0] = 1.0
-    dm = np.tile(np.eye(3), (len(p), 1, 1))
-    dm[:, 2, 2] = d
-    r = np.einsum("bji,bjk,blk->bil", vt, dm, u)
-    t = qc[:, 0] - np.einsum("bij,bj->bi", r, pc[:, 0])
-    out = np.tile(np.eye(4), (len(p), 1, 1))
-    out[:, :3, :3] = r
-    out[:, :3, 3] = t
-    return out
-
-
-def sample_consensus(
-    src: np.ndarray,
-    tgt: np.ndarray,
-    corr: np.ndarray,
-    dist: float,
-    rng: np.random.Generator,
-    *,
-    max_iter: int = 100_000,
-    confidence: float = 0.999,
-    batch: int = 4000,
-    keep: int = 8,
-) -> list[tuple[np.ndarray, int]]:
-    """RANSAC over correspondences: up to `keep` distinct (transform, inlier count), best first.
-
-    src, tgt: (N,3), (M,3) points (m); corr: (K,2) index pairs; dist: inlier distance (m).
-    """
-    if len(corr) < 3:
-        return []
-    ps, pt = np.ascontiguousarray(src[corr[:, 0]]), np.ascontiguousarray(tgt[corr[:, 1]])
-    pp = np.hstack([ps, pt])  # both ends of a correspondence in one row: one gather per edge
-    hyps: list[tuple[np.ndarray, int]] = []
-    best, done, needed = 0, 0, max_iter
-    d2 = dist * dist
-    while done < min(needed, max_iter):
-        idx = rng.integers(0, len(corr), size=(batch, 3))
-        done += batch
-        sel = edge_filter(pp, idx, d2)
-        if len(sel) == 0:
-            continue
-        s = idx[sel]
-        ts = kabsch_batch(ps[s], pt[s])
-        counts = count_inliers(ts, ps, pt, dist)
-        order = np.argsort(-counts, kind="stable")[:keep]
-        hyps.extend((ts[i], int(counts[i])) for i in order)
-        best = max(best, int(counts[order[0]]))
-        w = best / len(corr)
-        if w > 0:
-            denom = math.log(max(1e-12, 1.0 - w**3))
-            needed = int(math.ceil(math.log(1.0 - confidence) / denom)) if denom < 0 else max_iter
-    hyps.sort(key=lambda h: -h[1])
-    return _distinct(hyps, dist, keep)
-
-
-def _distinct(
-    hyps: list[tuple[np.ndarray, int]], dist: float, keep: int
-) -> list[tuple[np.ndarray, int]]:
-    out: list[tuple[np.ndarray, int]] = []
-    for t, c in hyps:
-        if all(not _same_pose(t, u, dist) for u, _ in out):
-            out.append((t, c))
-        if len(out) >= keep:
-            break
-    return out
-
-
-def _same_pose(a: np.ndarray, b: np.ndarray, dist: float, angle: float = 0.2) -> bool:
-    r = a[:3, :3].T @ b[:3, :3]
-    ang = math.acos(max(-1.0, min(1.0, (np.trace(r) - 1.0) / 2.0)))
-    return ang < angle and float(np.linalg.norm(a[:3, 3] - b[:3, 3])) < 2 * dist
-
-
 # ----------------------------------------------------------------------------- refinement
 
 
@@ -332,72 +224,12 @@ def _fine_icp(src: Prepared, tgt: Prepared, init: np.ndarray, voxel: float) -> n
     fine target: first converged with FINE_PRE_POINTS strided points (cheap steps), then
     finished with all: the same fixed point, most of the steps at a fraction of the cost."""
     pts = subsample(np.asarray(src.fine.points), FINE_POINTS)
-    kw = _tolerance(np.asarray(src.down.points), voxel, FINE_TOL)
+    kw = tolerance(np.asarray(src.down.points), voxel, FINE_TOL)
     tgt_pts, tree, t = np.asarray(tgt.fine.points), tgt.fine_tree, init
     if 2 * FINE_PRE_POINTS < len(pts):
         sub = subsample(pts, FINE_PRE_POINTS)
         t = icp_point_to_plane(sub, tgt_pts, tgt.fine_lazy_normals, tree, t, 1.0 * voxel, 30, **kw)
     return icp_point_to_plane(pts, tgt_pts, tgt.fine_lazy_normals, tree, t, 1.0 * voxel, 30, **kw)
-
-
-def subsample(pts: np.ndarray, n: int) -> np.ndarray:
-    """At most n points, evenly strided (deterministic)."""
-    return pts if len(pts) <= n else pts[_strided(len(pts), n)]
-
-
-def _strided(total: int, n: int) -> np.ndarray:
-    """The rows `subsample` keeps of `total`."""
-    return np.arange(total) if total <= n else np.linspace(0, total - 1, n).astype(int)
-
-
-def icp_point_to_plane(
-    src: np.ndarray,
-    tgt: np.ndarray,
-    normals: np.ndarray | LazyNormals,
-    tree: KDTree,
-    init: np.ndarray,
-    max_dist: float,
-    iters: int,
-    *,
-    tol_t: float = 5e-6,
-    tol_r: float = 5e-5,
-) -> np.ndarray:
-    """Point-to-plane ICP (linearised, Low 2004), compiled: bit-for-bit deterministic.
-
-    src (N,3), tgt (M,3) with unit normals (M,3) (or a `LazyNormals` of tgt: each normal
-    estimated when first matched), a k-d tree of tgt; returns the 4x4 pose.
-    Stops after `iters` steps or once a step turns less than `tol_r` (rad) and shifts less
-    than `tol_t` (m), or on a two-cycle. Linearised about the matched points' centroid: in
-    camera-frame clouds (far from the origin) the rotation and translation columns are
-    nearly collinear otherwise, and ICP diverged.
-    """
-    f64 = np.float64
-    tgt = np.ascontiguousarray(tgt, f64)
-    if isinstance(normals, LazyNormals):
-        if len(normals.known) != len(tgt):
-            raise ValueError(f"LazyNormals of {len(normals.known)} points for a target of {len(tgt)}")
-        nrm, known, radius, nn = normals.normals, normals.known, normals.radius, normals.max_nn
-    else:
-        nrm, known, radius, nn = np.ascontiguousarray(normals, f64), np.ones(len(tgt), np.bool_), 0.0, 3
-    return icp_kernel(
-        np.ascontiguousarray(src, f64), tgt, nrm, known, radius, nn,
-        *tree.arrays, np.array(init, dtype=f64), float(max_dist), int(iters), float(tol_t), float(tol_r),
-    )
-
-
-def evaluate(
-    src: o3d.geometry.PointCloud, tgt_tree: KDTree, transform: np.ndarray, dist: float
-) -> tuple[float, float]:
-    """(fitness, inlier rmse in m) of `src` moved by `transform` against a target k-d tree."""
-    pts = np.asarray(src.points) @ transform[:3, :3].T + transform[:3, 3]
-    d, _ = tgt_tree.query(pts, k=1, distance_upper_bound=dist)
-    inl = np.isfinite(d)
-    if not inl.any():
-        return 0.0, float("inf")
-    return float(inl.mean()), float(np.sqrt(np.mean(d[inl] ** 2)))
-
-
-# ----------------------------------------------------------------------------- public entry
 
 
 def register(
@@ -491,8 +323,8 @@ def _coarse_refiner(
     pts = np.asarray(src.down.points)
     sub = subsample(pts, COARSE_POINTS)
     centre = np.append(pts.mean(axis=0), 1.0)
-    reach = _reach(pts, voxel)
-    tol = _tolerance(pts, voxel, COARSE_TOL)
+    arm = reach(pts, voxel)
+    tol = tolerance(pts, voxel, COARSE_TOL)
     t_pts, t_nrm, tree = np.asarray(tgt.down.points), np.asarray(tgt.down.normals), tgt.down_tree
     seen: list[np.ndarray] = []
 
@@ -500,7 +332,7 @@ def _coarse_refiner(
         t = icp_point_to_plane(sub, t_pts, t_nrm, tree, init, 2.0 * voxel, COARSE_ITERS, **tol)
         for u in seen:
             angle, shift = pose_gap(t, u, centre)
-            if shift + angle * reach < 0.5 * voxel:
+            if shift + angle * arm < 0.5 * voxel:
                 return None
         seen.append(t)
         return icp_point_to_plane(sub, t_pts, t_nrm, tree, t, 1.0 * voxel, COARSE_ITERS, **tol)
@@ -545,28 +377,12 @@ def _finish(src: Prepared, tgt: Prepared, t: np.ndarray, voxel: float) -> np.nda
         # Normals only where the source reaches (a dense scene's crop: 1/10 of its points).
         out = icp_point_to_plane(
             pts, t_pts, LazyNormals(len(t_pts), 3.0 * scale, 30), t_tree, out, 2.0 * scale, 30,
-            **_tolerance(pts, scale, FINE_TOL),
+            **tolerance(pts, scale, FINE_TOL),
         )
     if out is t:
         return t
     angle, shift = pose_gap(out, t, np.append(fine.mean(axis=0), 1.0))
-    return out if shift + angle * _reach(fine, voxel) <= 2.0 * voxel else t
-
-
-def _reach(pts: np.ndarray, voxel: float) -> float:
-    """Largest distance (m) of a point from the centroid (at least a voxel)."""
-    return max(float(np.linalg.norm(pts - pts.mean(axis=0), axis=1).max()), voxel)
-
-
-class _Tolerance(TypedDict):
-    tol_t: float
-    tol_r: float
-
-
-def _tolerance(pts: np.ndarray, voxel: float, share: float) -> _Tolerance:
-    """ICP stopping tolerances under which a step moves no point of `pts` by more than
-    about `share` of a voxel."""
-    return {"tol_t": share * voxel, "tol_r": share * voxel / _reach(pts, voxel)}
+    return out if shift + angle * reach(fine, voxel) <= 2.0 * voxel else t
 
 
 def register_prepared(
@@ -605,7 +421,7 @@ def register_prepared(
             if (t := coarse_icp(coarse[0][1] @ flip)) is not None:
                 coarse.append((coarse_quality(t), t))
         coarse.sort(key=lambda c: -c[0])
-        coarse = [c for i, c in enumerate(coarse) if all(not _same_pose(c[1], d[1], voxel) for d in coarse[:i])]
+        coarse = [c for i, c in enumerate(coarse) if all(not same_pose(c[1], d[1], voxel) for d in coarse[:i])]
     fine_tree, fine_src = tgt.fine_tree, src.fine
     scored: list[tuple[np.ndarray, float, float, float, float]] = []
     fine_tgt = np.asarray(tgt.fine.points)
@@ -635,6 +451,6 @@ def register_prepared(
     cov = best[3] if best[3] >= 0 else _coverage(fine_tgt, fine_src_pts, best[0], voxel)
     alts: list[tuple[np.ndarray, float]] = []
     for t, fit, *_ in scored[1:]:
-        if all(not _same_pose(t, u, voxel) for u in [best[0], *[a for a, _ in alts]]):
+        if all(not same_pose(t, u, voxel) for u in [best[0], *[a for a, _ in alts]]):
             alts.append((t, fit))
     return Registration(best[0], best[1], best[2], voxel, tuple(alts), cov)

@@ -18,17 +18,16 @@ from scipy.spatial import cKDTree
 from domains.catalogue import Symmetry
 from domains.errors import CloudError, InputError
 from domains.state import AssemblyState
+from perception.icp import icp_point_to_plane, subsample
 from perception.kdtree import KDTree
 from perception.registration import (
     Prepared,
     Registration,
     choose_voxel,
     clean_pcd,
-    icp_point_to_plane,
     points_colours,
     prepare,
     register,
-    subsample,
 )
 
 

@@ -9,6 +9,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from perception.descriptor_match import nearest_descriptors
+from perception.icp import icp_point_to_plane
 from perception.kdtree import (
     KDTree,
     LazyNormals,
@@ -17,7 +18,6 @@ from perception.kdtree import (
     edge_filter,
     estimate_normals,
 )
-from perception.registration import icp_point_to_plane
 
 
 @pytest.mark.parametrize("bound", [np.inf, 0.02, 0.004])

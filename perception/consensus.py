@@ -1,0 +1,114 @@
+"""Sample consensus on descriptor correspondences (SAC-IA/RANSAC), vectorised and seeded.
+
+Correspondences are nearest descriptors in both directions; 3-point samples drawn from a
+`numpy.random.Generator` pass an edge-length prefilter (0.9, as PCL/open3d), get a Kabsch
+pose each, and are scored by the correspondences they bring within a distance. No global
+random state is touched: the same generator gives the same hypotheses bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from perception.descriptor_match import nearest_descriptors
+from perception.kdtree import count_inliers, edge_filter
+
+
+def match_features(src_f: np.ndarray, tgt_f: np.ndarray, k_small: int = 3) -> np.ndarray:
+    """(M, 2) index pairs: nearest descriptors source->target and target->source, de-duplicated.
+
+    The smaller cloud's points get their `k_small` nearest descriptors in the larger one: a
+    small visible patch of a part has few points, each must have a chance to match.
+    """
+    k_s = k_small if len(src_f) * 2 < len(tgt_f) else 1
+    k_t = k_small if len(tgt_f) * 2 < len(src_f) else 1
+    s2t, t2s = nearest_descriptors(src_f, tgt_f, k_s, k_t)
+    # Pairs as one integer key each: a 1-D unique, ~5x cheaper than unique rows (same order).
+    m = len(tgt_f)
+    keys = np.unique(np.concatenate([
+        (np.arange(len(src_f))[:, None] * m + s2t).ravel(), (t2s * m + np.arange(m)[:, None]).ravel(),
+    ]))
+    return np.stack([keys // m, keys % m], axis=1)
+
+
+def kabsch_batch(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Best rigid transforms (B, 4, 4) mapping point sets p (B, K, 3) onto q (B, K, 3)."""
+    pc, qc = p.mean(axis=1, keepdims=True), q.mean(axis=1, keepdims=True)
+    h = np.einsum("bki,bkj->bij", p - pc, q - qc)
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(np.einsum("bji,bkj->bik", vt, u)))
+    d[d == 0] = 1.0
+    dm = np.tile(np.eye(3), (len(p), 1, 1))
+    dm[:, 2, 2] = d
+    r = np.einsum("bji,bjk,blk->bil", vt, dm, u)
+    t = qc[:, 0] - np.einsum("bij,bj->bi", r, pc[:, 0])
+    out = np.tile(np.eye(4), (len(p), 1, 1))
+    out[:, :3, :3] = r
+    out[:, :3, 3] = t
+    return out
+
+
+def sample_consensus(
+    src: np.ndarray,
+    tgt: np.ndarray,
+    corr: np.ndarray,
+    dist: float,
+    rng: np.random.Generator,
+    *,
+    max_iter: int = 100_000,
+    confidence: float = 0.999,
+    batch: int = 4000,
+    keep: int = 8,
+) -> list[tuple[np.ndarray, int]]:
+    """RANSAC over correspondences: up to `keep` distinct (transform, inlier count), best first.
+
+    src, tgt: (N,3), (M,3) points (m); corr: (K,2) index pairs; dist: inlier distance (m).
+    """
+    if len(corr) < 3:
+        return []
+    ps, pt = np.ascontiguousarray(src[corr[:, 0]]), np.ascontiguousarray(tgt[corr[:, 1]])
+    pp = np.hstack([ps, pt])  # both ends of a correspondence in one row: one gather per edge
+    hyps: list[tuple[np.ndarray, int]] = []
+    best, done, needed = 0, 0, max_iter
+    d2 = dist * dist
+    while done < min(needed, max_iter):
+        idx = rng.integers(0, len(corr), size=(batch, 3))
+        done += batch
+        sel = edge_filter(pp, idx, d2)
+        if len(sel) == 0:
+            continue
+        s = idx[sel]
+        ts = kabsch_batch(ps[s], pt[s])
+        counts = count_inliers(ts, ps, pt, dist)
+        order = np.argsort(-counts, kind="stable")[:keep]
+        hyps.extend((ts[i], int(counts[i])) for i in order)
+        best = max(best, int(counts[order[0]]))
+        w = best / len(corr)
+        if w > 0:
+            denom = math.log(max(1e-12, 1.0 - w**3))
+            needed = int(math.ceil(math.log(1.0 - confidence) / denom)) if denom < 0 else max_iter
+    hyps.sort(key=lambda h: -h[1])
+    return _distinct(hyps, dist, keep)
+
+
+def _distinct(
+    hyps: list[tuple[np.ndarray, int]], dist: float, keep: int
+) -> list[tuple[np.ndarray, int]]:
+    out: list[tuple[np.ndarray, int]] = []
+    for t, c in hyps:
+        if all(not same_pose(t, u, dist) for u, _ in out):
+            out.append((t, c))
+        if len(out) >= keep:
+            break
+    return out
+
+
+def same_pose(a: np.ndarray, b: np.ndarray, dist: float, angle: float = 0.2) -> bool:
+    r = a[:3, :3].T @ b[:3, :3]
+    ang = math.acos(max(-1.0, min(1.0, (np.trace(r) - 1.0) / 2.0)))
+    return ang < angle and float(np.linalg.norm(a[:3, 3] - b[:3, 3])) < 2 * dist
+
+
+# ----------------------------------------------------------------------------- refinement

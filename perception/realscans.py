@@ -1,0 +1,142 @@
+"""Evaluation cases built from real scans: labelled objects of organized Kinect scenes and the
+partial-view registration protocol.
+
+A labelled scene is a PCD file with a per-point ground-truth `label` field in the mOSD
+convention (0: no depth, 1-9: the supporting table, 10*k..10*k+9: the parts of object k).
+The registration protocol makes a target from a real scan as the model: the scan cut by a
+random plane to a share of its points, Gaussian noise of a share of the model's size, extra
+points uniform in the target's bounding box, under a random rotation and a translation of up
+to one model size. Nothing here is needed by the product's commands: benchmarks and tests use
+it on the reference data.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from domains.errors import CloudError
+from domains.se3 import rotation_angle
+from perception.io import read_pcd_fields
+
+#: Share of the model's points the cut keeps.
+KEEP = 0.55
+#: Gaussian noise (sigma) as a share of the model's size (bounding-box diagonal).
+NOISE = 0.004
+#: Extra points uniform in the target's bounding box, as a share of its points.
+OUTLIERS = 0.10
+#: Success: rotation error below this (deg) and translation error below this share of the size.
+MAX_ROTATION_DEG = 2.0
+MAX_TRANSLATION = 0.02
+
+
+@dataclass(frozen=True)
+class LabelledObject:
+    """The points of one ground-truth object of a labelled scene."""
+
+    scene: str
+    #: Object number (the mOSD label divided by 10: its parts merged).
+    label: int
+    #: (N, 6) xyz (m) and rgb in [0, 1].
+    points: np.ndarray
+
+
+@dataclass(frozen=True)
+class LabelledScene:
+    """A labelled scene's finite points and, per point, its object number (0: the table)."""
+
+    name: str
+    #: (N, 6) xyz (m) and rgb in [0, 1].
+    points: np.ndarray
+    #: (N,) object number per point (label // 10; 0 for the table).
+    objects: np.ndarray
+
+    def object(self, label: int) -> LabelledObject:
+        """The points of object `label`."""
+        return LabelledObject(self.name, label, self.points[self.objects == label])
+
+    @property
+    def labels(self) -> list[int]:
+        """The object numbers present (the table excluded)."""
+        return [int(k) for k in np.unique(self.objects) if k > 0]
+
+
+def read_labelled(path: str | os.PathLike[str]) -> LabelledScene:
+    """A labelled scene from a PCD file with `label`, x y z and rgb/rgba fields."""
+    p = Path(path)
+    cols, _, _ = read_pcd_fields(p)
+    if "label" not in cols:
+        raise CloudError(f"{p}: PCD has no 'label' field")
+    xyz = np.stack([cols["x"], cols["y"], cols["z"]], axis=1).astype(np.float64)
+    packed = cols.get("rgb", cols.get("rgba"))
+    if packed is None:
+        rgb = np.full_like(xyz, 0.5)
+    else:
+        u = packed.view(np.uint32) if packed.dtype.kind == "f" else packed.astype(np.uint32)
+        rgb = np.stack([(u >> 16) & 255, (u >> 8) & 255, u & 255], axis=1) / 255.0
+    ok = np.isfinite(xyz).all(axis=1)
+    label = cols["label"].astype(np.int64)
+    objects = np.where(label >= 10, label // 10, 0)
+    return LabelledScene(p.stem, np.hstack([xyz, rgb])[ok], objects[ok])
+
+
+def size(points: np.ndarray) -> float:
+    """A cloud's size (m): its bounding-box diagonal."""
+    xyz = points[:, :3]
+    return float(np.linalg.norm(xyz.max(axis=0) - xyz.min(axis=0)))
+
+
+@dataclass(frozen=True)
+class PartialCase:
+    """A registration case: `model` onto `target`; `truth` maps model points into the target."""
+
+    name: str
+    seed: int
+    model: np.ndarray
+    target: np.ndarray
+    truth: np.ndarray
+
+
+def partial_view(model: np.ndarray, seed: int, name: str = "") -> PartialCase:
+    """The protocol's target for a real scan `model` ((N,3) or (N,6)), for one seed."""
+    rng = np.random.default_rng(seed)
+    xyz = model[:, :3]
+    s = size(model)
+    normal = rng.normal(size=3)
+    normal /= np.linalg.norm(normal)
+    h = xyz @ normal
+    kept = model[h <= np.quantile(h, KEEP)].copy()
+    kept[:, :3] += rng.normal(scale=NOISE * s, size=(len(kept), 3))
+    lo, hi = kept[:, :3].min(axis=0), kept[:, :3].max(axis=0)
+    extra = np.empty((int(round(OUTLIERS * len(kept))), model.shape[1]))
+    extra[:, :3] = rng.uniform(lo, hi, size=(len(extra), 3))
+    if model.shape[1] > 3:
+        extra[:, 3:] = rng.uniform(0.0, 1.0, size=(len(extra), model.shape[1] - 3))
+    target = np.vstack([kept, extra])
+    truth = np.eye(4)
+    truth[:3, :3] = Rotation.random(random_state=int(rng.integers(2**31))).as_matrix()
+    direction = rng.normal(size=3)
+    truth[:3, 3] = direction / np.linalg.norm(direction) * rng.uniform(0.0, s)
+    target[:, :3] = target[:, :3] @ truth[:3, :3].T + truth[:3, 3]
+    return PartialCase(name, seed, model, target[rng.permutation(len(target))], truth)
+
+
+def pose_errors(transform: np.ndarray, case: PartialCase) -> tuple[float, float]:
+    """(rotation error in deg, translation error as a share of the model's size) of a result:
+    the translation error is where the model's centroid lands."""
+    c = case.model[:, :3].mean(axis=0)
+    got = transform[:3, :3] @ c + transform[:3, 3]
+    want = case.truth[:3, :3] @ c + case.truth[:3, 3]
+    err_r = math.degrees(rotation_angle(transform[:3, :3].T @ case.truth[:3, :3]))
+    return err_r, float(np.linalg.norm(got - want)) / size(case.model)
+
+
+def success(transform: np.ndarray, case: PartialCase) -> bool:
+    """Whether a result meets the protocol's tolerances."""
+    err_r, err_t = pose_errors(transform, case)
+    return err_r < MAX_ROTATION_DEG and err_t < MAX_TRANSLATION and math.isfinite(err_r)
