@@ -9,17 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from perception.consensus import count_inliers, edge_filter
 from perception.descriptor_match import nearest_descriptors
-from perception.kdtree import (
-    KDTree,
-    bounds,
-    count_inliers,
-    edge_filter,
-    estimate_normals,
-    icp_kernel,
-    pose_gap,
-    voxel_cells,
-)
+from perception.icp import icp_kernel, pose_gap
+from perception.kdtree import KDTree, bounds, estimate_normals, voxel_cells
 
 
 def warm_up() -> None:
@@ -30,6 +23,8 @@ def warm_up() -> None:
     tree.query(pts[:4])
     tree.query(pts[:4], distance_upper_bound=0.5)
     tree.nearest_other(np.arange(4))
+    tree.count_within(pts[:4], 0.5, 4)
+    tree.spread_within(pts[:4], 0.5)
     normals = estimate_normals(tree, 1.0, 10)
     icp_kernel(pts, pts, normals, np.ones(64, np.bool_), 0.0, 30, *tree.arrays, np.eye(4), 0.5, 2, 1e-6, 1e-6)
     count_inliers(np.eye(4)[None].repeat(2, axis=0), pts, pts, 0.1)

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from perception.descriptor_match import nearest_descriptors
-from perception.kdtree import count_inliers, edge_filter
 
 
 def match_features(src_f: np.ndarray, tgt_f: np.ndarray, k_small: int = 3) -> np.ndarray:
@@ -112,3 +112,50 @@ def same_pose(a: np.ndarray, b: np.ndarray, dist: float, angle: float = 0.2) -> 
 
 
 # ----------------------------------------------------------------------------- refinement
+
+
+@numba.njit(cache=True, nogil=True)
+def count_inliers(ts: np.ndarray, ps: np.ndarray, pt: np.ndarray, dist: float) -> np.ndarray:
+    """Correspondences (ps[k] -> pt[k]) each (B,4,4) hypothesis maps within `dist`."""
+    d2 = dist * dist
+    out = np.zeros(ts.shape[0], np.int64)
+    for b in range(ts.shape[0]):
+        r00, r01, r02, t0 = ts[b, 0, 0], ts[b, 0, 1], ts[b, 0, 2], ts[b, 0, 3]
+        r10, r11, r12, t1 = ts[b, 1, 0], ts[b, 1, 1], ts[b, 1, 2], ts[b, 1, 3]
+        r20, r21, r22, t2 = ts[b, 2, 0], ts[b, 2, 1], ts[b, 2, 2], ts[b, 2, 3]
+        c = 0
+        for k in range(ps.shape[0]):
+            x, y, z = ps[k, 0], ps[k, 1], ps[k, 2]
+            dx = r00 * x + r01 * y + r02 * z + t0 - pt[k, 0]
+            dy = r10 * x + r11 * y + r12 * z + t1 - pt[k, 1]
+            dz = r20 * x + r21 * y + r22 * z + t2 - pt[k, 2]
+            if dx * dx + dy * dy + dz * dz < d2:
+                c += 1
+        out[b] = c
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def edge_filter(pp: np.ndarray, idx: np.ndarray, d2: float) -> np.ndarray:
+    """Rows of the (B,3) samples `idx` into the (K,6) correspondences `pp` (source xyz, target
+    xyz) whose three edges have similar lengths at both ends (squared ratio >= 0.81, PCL's /
+    open3d's edge-length checker at 0.9) and are longer than sqrt(d2) at the source."""
+    keep = np.empty(idx.shape[0], np.int64)
+    n = 0
+    for s in range(idx.shape[0]):
+        ok = True
+        for e in range(3):
+            u, v = idx[s, e], idx[s, (e + 1) % 3]
+            ea = eb = 0.0
+            for c in range(3):
+                da = pp[u, c] - pp[v, c]
+                db = pp[u, 3 + c] - pp[v, 3 + c]
+                ea += da * da
+                eb += db * db
+            if not (min(ea, eb) >= 0.81 * max(ea, eb) and ea > d2):
+                ok = False
+                break
+        if ok:
+            keep[n] = s
+            n += 1
+    return keep[:n]

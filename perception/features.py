@@ -55,9 +55,46 @@ def fpfh_colour(cloud: o3d.geometry.PointCloud, radius: float) -> np.ndarray:
     return np.hstack([fpfh(cloud, radius), COLOUR_WEIGHT * colour_signature(cloud, radius)])
 
 
+#: Disc radii (shares of the support radius) and weight of the texture block: mean colours of
+#: nested discs around a point tell where on a printed face it lies, which the flat face's
+#: FPFH cannot (a real Kinect box view: 1-2 % of FPFH matches right, 57 % with the discs).
+TEXTURE_DISCS = (0.2, 0.4, 0.6, 0.8)
+TEXTURE_WEIGHT = 20.0
+
+
+def texture_signature(cloud: o3d.geometry.PointCloud, radius: float) -> np.ndarray:
+    """Per point, the chromaticity and brightness (as `colour_signature`) of the mean colour
+    of its neighbours within each TEXTURE_DISCS share of `radius`, (N, 3 x discs)."""
+    n = len(cloud.points)
+    if not cloud.has_colors():
+        return np.zeros((n, 3 * len(TEXTURE_DISCS)))
+    rgb = np.clip(np.asarray(cloud.colors, dtype=np.float64), 0.0, 1.0)
+    pts = np.asarray(cloud.points)
+    outer = TEXTURE_DISCS[-1] * radius
+    k = min(n, 64)
+    dist, idx = cKDTree(pts).query(pts, k=k, distance_upper_bound=outer)
+    # Neighbours come sorted by distance: a disc's sum is a prefix of the running sums.
+    sums = np.cumsum(rgb[np.where(np.isfinite(dist), idx, 0)], axis=1)
+    rows = np.arange(n)
+    blocks = []
+    for share in TEXTURE_DISCS:
+        count = (dist <= share * radius).sum(axis=1)  # >= 1: the point itself
+        mean = sums[rows, count - 1] / count[:, None]
+        s = mean.sum(axis=1, keepdims=True) + 1e-6
+        blocks.append(np.hstack([mean[:, :2] / s * 3.0, mean.mean(axis=1, keepdims=True) * 0.5]))
+    return np.hstack(blocks)
+
+
+def fpfh_texture(cloud: o3d.geometry.PointCloud, radius: float) -> np.ndarray:
+    """FPFH with the texture block appended, (N, 33 + 3 x discs); plain FPFH plus zeros when
+    the cloud has no colour."""
+    return np.hstack([fpfh(cloud, radius), TEXTURE_WEIGHT * texture_signature(cloud, radius)])
+
+
 DESCRIPTORS: dict[str, Descriptor] = {
     "fpfh": fpfh,
     "fpfh-colour": fpfh_colour,
+    "fpfh-texture": fpfh_texture,
 }
 
 

@@ -73,7 +73,7 @@ def _build(pts: np.ndarray, leaf_size: int) -> tuple[np.ndarray, ...]:
 
 
 @numba.njit(cache=True, nogil=True)
-def _nearest(
+def nearest_row(
     data: np.ndarray, lo: np.ndarray, hi: np.ndarray, dim: np.ndarray, split: np.ndarray,
     left: np.ndarray, x: float, y: float, z: float, bound2: float, start: int,
     stack_node: np.ndarray, stack_gap: np.ndarray, skip: int = -1,
@@ -129,7 +129,7 @@ def _query(
     stack_node = np.empty(stack, np.int64)
     stack_gap = np.empty(stack, np.float64)
     for r in range(n):
-        d2, i = _nearest(
+        d2, i = nearest_row(
             data, lo, hi, dim, split, left, q[r, 0], q[r, 1], q[r, 2], b2, -1, stack_node, stack_gap
         )
         if i >= 0:
@@ -159,6 +159,17 @@ class KDTree:
         q = np.ascontiguousarray(x, dtype=np.float64).reshape(-1, 3)
         return _query(*self.arrays, q, float(distance_upper_bound))
 
+    def count_within(self, x: np.ndarray, radius: float, cap: int) -> np.ndarray:
+        """Per row of x, how many tree points lie within `radius` (m), counted up to `cap`."""
+        q = np.ascontiguousarray(x, dtype=np.float64).reshape(-1, 3)
+        return _count_within(*self.arrays, q, float(radius) ** 2, int(cap))
+
+    def spread_within(self, x: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """Per row of x: how many tree points lie within `radius` (m), and the (3,3)
+        covariance of those points (zeros when fewer than 2)."""
+        q = np.ascontiguousarray(x, dtype=np.float64).reshape(-1, 3)
+        return _spread_within(*self.arrays, q, float(radius) ** 2)
+
     def nearest_other(self, rows: np.ndarray) -> np.ndarray:
         """Distance from each given point of the tree to its nearest *other* point (what
         cKDTree's second neighbour of a point queried against its own tree is); inf if none."""
@@ -166,224 +177,78 @@ class KDTree:
 
 
 @numba.njit(cache=True, nogil=True)
-def _rotvec(wx: float, wy: float, wz: float) -> np.ndarray:
-    """Rotation matrix of the rotation vector w (Rodrigues: c I + s [k]x + (1 - c) k k^T)."""
-    r = np.zeros((3, 3))
-    theta = math.sqrt(wx * wx + wy * wy + wz * wz)
-    if theta < 1e-12:
-        r[0, 0] = r[1, 1] = r[2, 2] = 1.0
-        return r
-    k0, k1, k2 = wx / theta, wy / theta, wz / theta
-    c, s = math.cos(theta), math.sin(theta)
-    v = 1.0 - c
-    r[0, 0], r[0, 1], r[0, 2] = c + v * k0 * k0, v * k0 * k1 - s * k2, v * k0 * k2 + s * k1
-    r[1, 0], r[1, 1], r[1, 2] = v * k1 * k0 + s * k2, c + v * k1 * k1, v * k1 * k2 - s * k0
-    r[2, 0], r[2, 1], r[2, 2] = v * k2 * k0 - s * k1, v * k2 * k1 + s * k0, c + v * k2 * k2
-    return r
-
-
-@numba.njit(cache=True, nogil=True)
-def _solve_spd(h: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, bool]:
-    """x with h x = g for a symmetric positive definite h (Cholesky, in place); ok=False if
-    h is not positive definite."""
-    n = h.shape[0]
-    for j in range(n):
-        d = h[j, j]
-        for k in range(j):
-            d -= h[j, k] * h[j, k]
-        if not d > 0.0:
-            return g, False
-        d = math.sqrt(d)
-        h[j, j] = d
-        for i in range(j + 1, n):
-            v = h[i, j]
-            for k in range(j):
-                v -= h[i, k] * h[j, k]
-            h[i, j] = v / d
-    x = g.copy()
-    for i in range(n):  # L y = g
-        for k in range(i):
-            x[i] -= h[i, k] * x[k]
-        x[i] /= h[i, i]
-    for i in range(n - 1, -1, -1):  # L^T x = y
-        for k in range(i + 1, n):
-            x[i] -= h[k, i] * x[k]
-        x[i] /= h[i, i]
-    return x, True
-
-
-@numba.njit(cache=True, nogil=True)
-def pose_gap(a: np.ndarray, b: np.ndarray, centre: np.ndarray) -> tuple[float, float]:
-    """(rotation angle in rad, shift of `centre` (homogeneous, source frame) in m) from b to a."""
-    s = 0.0
-    for i in range(3):
-        for j in range(3):
-            s += a[i, j] * b[i, j]
-    cos = max(-1.0, min(1.0, (s - 1.0) / 2.0))
-    sh = 0.0
-    for i in range(3):
-        v = 0.0
-        for j in range(4):
-            v += (a[i, j] - b[i, j]) * centre[j]
-        sh += v * v
-    return math.acos(cos), math.sqrt(sh)
-
-
-@numba.njit(cache=True, nogil=True)
-def icp_kernel(
-    src: np.ndarray, tgt: np.ndarray, normals: np.ndarray, known: np.ndarray,
-    normal_radius: float, normal_nn: int,
+def _count_within(
     data: np.ndarray, perm: np.ndarray, lo: np.ndarray, hi: np.ndarray, dim: np.ndarray,
-    split: np.ndarray, left: np.ndarray, stack: int,
-    init: np.ndarray, max_dist: float, iters: int, tol_t: float, tol_r: float,
+    split: np.ndarray, left: np.ndarray, stack: int, q: np.ndarray, r2: float, cap: int,
 ) -> np.ndarray:
-    """Point-to-plane ICP, linearised about the matched points' centroid (see registration).
-
-    normals[j] is read only where known[j]; a target point matched without a known normal
-    gets it here (as `estimate_normals` with normal_radius, normal_nn would give it), so a
-    large target pays only for the points the source reaches.
-    """
-    buf_d = np.empty(4 * max(normal_nn, 1))
-    buf_i = np.empty(4 * max(normal_nn, 1), np.int64)
-    nr2 = normal_radius * normal_radius
-    t = init.copy()
-    n = src.shape[0]
-    centre = np.ones(4)
-    for c in range(3):
-        s = 0.0
-        for i in range(n):
-            s += src[i, c]
-        centre[c] = s / n
-    older = t.copy()
-    prev = t.copy()
-    moved = np.empty((n, 3))
-    match = np.empty(n, np.int64)
-    guess = np.full(n, -1, np.int64)  # each source point's last match (a row of `data`)
+    out = np.zeros(q.shape[0], np.int64)
     stack_node = np.empty(stack, np.int64)
-    stack_gap = np.empty(stack, np.float64)
-    b2 = max_dist * max_dist
-    for _ in range(iters):
-        cnt = 0
-        cx = cy = cz = 0.0
-        for i in range(n):
-            px = t[0, 0] * src[i, 0] + t[0, 1] * src[i, 1] + t[0, 2] * src[i, 2] + t[0, 3]
-            py = t[1, 0] * src[i, 0] + t[1, 1] * src[i, 1] + t[1, 2] * src[i, 2] + t[1, 3]
-            pz = t[2, 0] * src[i, 0] + t[2, 1] * src[i, 1] + t[2, 2] * src[i, 2] + t[2, 3]
-            _, j = _nearest(
-                data, lo, hi, dim, split, left, px, py, pz, b2, guess[i], stack_node, stack_gap
-            )
-            if j >= 0:
-                guess[i] = j
-                moved[cnt, 0], moved[cnt, 1], moved[cnt, 2] = px, py, pz
-                match[cnt] = perm[j]
-                if not known[perm[j]]:
-                    normals[perm[j]] = _normal_at(
-                        data, lo, hi, dim, split, left, j, nr2, normal_nn, stack_node, stack_gap, buf_d, buf_i
-                    )
-                    known[perm[j]] = True
-                cnt += 1
-                cx += px
-                cy += py
-                cz += pz
-        if cnt < 6:
-            break
-        cx, cy, cz = cx / cnt, cy / cnt, cz / cnt
-        h = np.zeros((6, 6))
-        g = np.zeros(6)
-        row = np.empty(6)
-        for m in range(cnt):
-            j = match[m]
-            nx, ny, nz = normals[j, 0], normals[j, 1], normals[j, 2]
-            ax, ay, az = moved[m, 0] - cx, moved[m, 1] - cy, moved[m, 2] - cz
-            row[0] = ay * nz - az * ny
-            row[1] = az * nx - ax * nz
-            row[2] = ax * ny - ay * nx
-            row[3], row[4], row[5] = nx, ny, nz
-            b = (tgt[j, 0] - moved[m, 0]) * nx + (tgt[j, 1] - moved[m, 1]) * ny + (tgt[j, 2] - moved[m, 2]) * nz
-            for u in range(6):  # the lower triangle: all the Cholesky solve reads
-                g[u] += row[u] * b
-                for v in range(u + 1):
-                    h[u, v] += row[u] * row[v]
-        # A little damping keeps steps bounded along directions the geometry does not fix.
-        damp = 1e-6 * ((h[0, 0] + h[1, 1] + h[2, 2] + h[3, 3] + h[4, 4] + h[5, 5]) / 6.0 + 1e-12)
-        for u in range(6):
-            h[u, u] += damp
-        x, ok = _solve_spd(h, g)
-        if not ok:
-            break
-        r = _rotvec(x[0], x[1], x[2])
-        step = np.zeros((4, 4))
-        step[:3, :3] = r
-        step[3, 3] = 1.0
-        step[0, 3] = cx - (r[0, 0] * cx + r[0, 1] * cy + r[0, 2] * cz) + x[3]
-        step[1, 3] = cy - (r[1, 0] * cx + r[1, 1] * cy + r[1, 2] * cz) + x[4]
-        step[2, 3] = cz - (r[2, 0] * cx + r[2, 1] * cy + r[2, 2] * cz) + x[5]
-        older = prev
-        prev = t
-        t = np.zeros((4, 4))
-        for i in range(4):
-            for j in range(4):
-                acc = 0.0
-                for k in range(4):
-                    acc += step[i, k] * prev[k, j]
-                t[i, j] = acc
-        rot = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
-        sh = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5])
-        if rot < tol_r and sh < tol_t:
-            break
-        # A two-cycle (correspondences flipping between two sets) never meets the step test:
-        # stop when the rotation is back within tolerance of two steps earlier. (Asking the
-        # shift to be back too gave the same poses on 48 benchmark views, 10 % slower.)
-        if pose_gap(t, older, centre)[0] < tol_r:
-            break
-    return t
-
-
-@numba.njit(cache=True, nogil=True)
-def count_inliers(ts: np.ndarray, ps: np.ndarray, pt: np.ndarray, dist: float) -> np.ndarray:
-    """Correspondences (ps[k] -> pt[k]) each (B,4,4) hypothesis maps within `dist`."""
-    d2 = dist * dist
-    out = np.zeros(ts.shape[0], np.int64)
-    for b in range(ts.shape[0]):
-        r00, r01, r02, t0 = ts[b, 0, 0], ts[b, 0, 1], ts[b, 0, 2], ts[b, 0, 3]
-        r10, r11, r12, t1 = ts[b, 1, 0], ts[b, 1, 1], ts[b, 1, 2], ts[b, 1, 3]
-        r20, r21, r22, t2 = ts[b, 2, 0], ts[b, 2, 1], ts[b, 2, 2], ts[b, 2, 3]
-        c = 0
-        for k in range(ps.shape[0]):
-            x, y, z = ps[k, 0], ps[k, 1], ps[k, 2]
-            dx = r00 * x + r01 * y + r02 * z + t0 - pt[k, 0]
-            dy = r10 * x + r11 * y + r12 * z + t1 - pt[k, 1]
-            dz = r20 * x + r21 * y + r22 * z + t2 - pt[k, 2]
-            if dx * dx + dy * dy + dz * dz < d2:
-                c += 1
-        out[b] = c
+    for r in range(q.shape[0]):
+        x, y, z = q[r, 0], q[r, 1], q[r, 2]
+        count = 0
+        stack_node[0] = 0
+        sp = 1
+        while sp > 0 and count < cap:
+            sp -= 1
+            k = stack_node[sp]
+            while dim[k] >= 0:
+                c = dim[k]
+                diff = (x if c == 0 else (y if c == 1 else z)) - split[k]
+                near, far = (left[k], left[k] + 1) if diff < 0.0 else (left[k] + 1, left[k])
+                if diff * diff <= r2:
+                    stack_node[sp] = far
+                    sp += 1
+                k = near
+            for i in range(lo[k], hi[k]):
+                dx, dy, dz = data[i, 0] - x, data[i, 1] - y, data[i, 2] - z
+                if dx * dx + dy * dy + dz * dz <= r2:
+                    count += 1
+        out[r] = min(count, cap)
     return out
 
 
 @numba.njit(cache=True, nogil=True)
-def edge_filter(pp: np.ndarray, idx: np.ndarray, d2: float) -> np.ndarray:
-    """Rows of the (B,3) samples `idx` into the (K,6) correspondences `pp` (source xyz, target
-    xyz) whose three edges have similar lengths at both ends (squared ratio >= 0.81, PCL's /
-    open3d's edge-length checker at 0.9) and are longer than sqrt(d2) at the source."""
-    keep = np.empty(idx.shape[0], np.int64)
-    n = 0
-    for s in range(idx.shape[0]):
-        ok = True
-        for e in range(3):
-            u, v = idx[s, e], idx[s, (e + 1) % 3]
-            ea = eb = 0.0
-            for c in range(3):
-                da = pp[u, c] - pp[v, c]
-                db = pp[u, 3 + c] - pp[v, 3 + c]
-                ea += da * da
-                eb += db * db
-            if not (min(ea, eb) >= 0.81 * max(ea, eb) and ea > d2):
-                ok = False
-                break
-        if ok:
-            keep[n] = s
-            n += 1
-    return keep[:n]
+def _spread_within(
+    data: np.ndarray, perm: np.ndarray, lo: np.ndarray, hi: np.ndarray, dim: np.ndarray,
+    split: np.ndarray, left: np.ndarray, stack: int, q: np.ndarray, r2: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    counts = np.zeros(q.shape[0], np.int64)
+    cov = np.zeros((q.shape[0], 3, 3))
+    stack_node = np.empty(stack, np.int64)
+    for r in range(q.shape[0]):
+        x, y, z = q[r, 0], q[r, 1], q[r, 2]
+        n = 0
+        m = np.zeros(3)
+        mm = np.zeros((3, 3))
+        stack_node[0] = 0
+        sp = 1
+        while sp > 0:
+            sp -= 1
+            k = stack_node[sp]
+            while dim[k] >= 0:
+                c = dim[k]
+                diff = (x if c == 0 else (y if c == 1 else z)) - split[k]
+                near, far = (left[k], left[k] + 1) if diff < 0.0 else (left[k] + 1, left[k])
+                if diff * diff <= r2:
+                    stack_node[sp] = far
+                    sp += 1
+                k = near
+            for i in range(lo[k], hi[k]):
+                d0, d1, d2 = data[i, 0] - x, data[i, 1] - y, data[i, 2] - z
+                if d0 * d0 + d1 * d1 + d2 * d2 <= r2:
+                    n += 1
+                    # Moments about the query point (near the points: no cancellation).
+                    v = (d0, d1, d2)
+                    for a in range(3):
+                        m[a] += v[a]
+                        for b in range(3):
+                            mm[a, b] += v[a] * v[b]
+        counts[r] = n
+        if n >= 2:
+            for a in range(3):
+                for b in range(3):
+                    cov[r, a, b] = mm[a, b] / n - (m[a] / n) * (m[b] / n)
+    return counts, cov
 
 
 @numba.njit(cache=True, nogil=True)
@@ -400,7 +265,7 @@ def _query_other(
     out = np.full(rows.shape[0], np.inf)
     for r in range(rows.shape[0]):
         own = where[rows[r]]
-        d2, _ = _nearest(
+        d2, _ = nearest_row(
             data, lo, hi, dim, split, left, data[own, 0], data[own, 1], data[own, 2], np.inf, -1,
             stack_node, stack_gap, own,
         )
@@ -482,7 +347,7 @@ def _keep_nearest(d: np.ndarray, idx: np.ndarray, size: int, k: int) -> int:
 
 
 @numba.njit(cache=True, nogil=True)
-def _normal_at(
+def normal_at(
     data: np.ndarray, lo: np.ndarray, hi: np.ndarray, dim: np.ndarray, split: np.ndarray,
     left: np.ndarray, r: int, r2: float, max_nn: int, stack_node: np.ndarray,
     stack_gap: np.ndarray, buf_d: np.ndarray, buf_i: np.ndarray,
@@ -556,7 +421,7 @@ def _normals(
     buf_d = np.empty(4 * max_nn)
     buf_i = np.empty(4 * max_nn, np.int64)
     for r in range(data.shape[0]):
-        out[perm[r]] = _normal_at(
+        out[perm[r]] = normal_at(
             data, lo, hi, dim, split, left, r, radius * radius, max_nn, stack_node, stack_gap, buf_d, buf_i
         )
     return out

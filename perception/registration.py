@@ -20,14 +20,35 @@ from domains.errors import CloudError, RegistrationError
 from perception import features
 from perception.clouds import voxel_down
 from perception.consensus import match_features, same_pose, sample_consensus
-from perception.icp import evaluate, icp_point_to_plane, reach, strided, subsample, tolerance
+from perception.icp import (
+    evaluate,
+    icp_point_to_plane,
+    pose_gap,
+    reach,
+    strided,
+    subsample,
+    tolerance,
+)
 from perception.io import as_points
-from perception.kdtree import KDTree, LazyNormals, bounds, estimate_normals, pose_gap, voxel_cells
+from perception.kdtree import KDTree, LazyNormals, bounds, estimate_normals, voxel_cells
+from perception.overlap import chamfer, isolated, overlap
 
 #: Fewest finite points a cloud must have to be registered.
 MIN_POINTS = 10
 #: A registration counts as a confident alignment from this fitness on (and rmse < voxel).
 CONFIDENT_FITNESS = 0.3
+
+
+#: An alternative this close to the winner's score (of 1) makes a registration ambiguous.
+AMBIGUITY = 0.02
+
+
+@dataclass(frozen=True)
+class Alternative:
+    """Another pose a registration considered, with its overlap score (see `Registration.score`)."""
+
+    transform: np.ndarray
+    score: float
 
 
 @dataclass(frozen=True)
@@ -47,6 +68,18 @@ class Registration:
     candidates: tuple[tuple[np.ndarray, float], ...] = field(default=())
     #: Share of target points with a source point within `voxel` after alignment, in [0, 1].
     coverage: float = 0.0
+    #: Overlap of the result at the data's resolution (`perception.overlap.Overlap.score`):
+    #: geometric mean of the shares of source and target explained within two point
+    #: spacings, weighted by colour agreement where both clouds have colour; in [0, 1].
+    score: float = 0.0
+    #: Other poses with their `score`, best first: where one is nearly as good (`ambiguous`),
+    #: the data do not decide between them (a symmetric box, a slide along a plain face).
+    alternatives: tuple[Alternative, ...] = field(default=())
+
+    @property
+    def ambiguous(self) -> bool:
+        """Whether an alternative explains the data within AMBIGUITY of this result's score."""
+        return bool(self.alternatives) and self.alternatives[0].score >= self.score - AMBIGUITY
 
     @property
     def confident(self) -> bool:
@@ -77,6 +110,31 @@ class Prepared:
     def fine_tree(self) -> KDTree:
         """k-d tree of `fine`'s points."""
         return KDTree(np.asarray(self.fine.points))
+
+    @functools.cached_property
+    def spacing(self) -> float:
+        """Median point spacing (m) of `full`: the data's own resolution."""
+        return point_spacing(np.asarray(self.full.points))
+
+    @functools.cached_property
+    def full_tree(self) -> KDTree:
+        """k-d tree of `full`'s points."""
+        return KDTree(np.asarray(self.full.points))
+
+    @functools.cached_property
+    def full_lazy_normals(self) -> LazyNormals:
+        """Normals of `full` where a polishing source reaches (unoriented)."""
+        radius = max(POLISH_NORMAL_RADIUS * self.spacing, POLISH_NORMAL_NOISE * self.noise)
+        return LazyNormals(len(self.full.points), radius, 30)
+
+    @functools.cached_property
+    def noise(self) -> float:
+        """The surface's roughness (m): RMS distance of `full`'s points from their local plane
+        within half a voxel (the median over NOISE_SAMPLES strided points); sensor noise."""
+        pts = np.asarray(self.full.points)
+        count, cov = self.full_tree.spread_within(pts[strided(len(pts), NOISE_SAMPLES)], 0.5 * self.voxel)
+        ok = count >= 10
+        return float(np.sqrt(max(np.median(np.linalg.eigvalsh(cov[ok])[:, 0]), 0.0))) if ok.any() else 0.0
 
     @functools.cached_property
     def fine_lazy_normals(self) -> LazyNormals:
@@ -122,6 +180,17 @@ def clean_pcd(cloud: object, what: str = "cloud") -> o3d.geometry.PointCloud:
             f"{what} has {len(pts)} finite points; at least {MIN_POINTS} are needed to register"
         )
     return to_pcd(pts, rgb)
+
+
+def without_isolated(pcd: o3d.geometry.PointCloud) -> o3d.geometry.PointCloud:
+    """`pcd` without its isolated points (`overlap.isolated`: sensor outliers, clutter in the
+    air), which would otherwise be keypoints with meaningless normals and descriptors: in a
+    view with a tenth of its points as uniform clutter, about half the keypoints."""
+    pts = np.asarray(pcd.points)
+    drop = isolated(pts)
+    if not drop.any() or int((~drop).sum()) < MIN_POINTS:
+        return pcd
+    return pcd.select_by_index(np.flatnonzero(~drop).tolist())
 
 
 def point_spacing(pts: np.ndarray, sample: int = 2000) -> float:
@@ -222,14 +291,34 @@ def _outward(pts: np.ndarray, normals: np.ndarray) -> np.ndarray:
 def _fine_icp(src: Prepared, tgt: Prepared, init: np.ndarray, voxel: float) -> np.ndarray:
     """Point-to-plane ICP at one voxel of (at most FINE_POINTS of) the fine source onto the
     fine target: first converged with FINE_PRE_POINTS strided points (cheap steps), then
-    finished with all: the same fixed point, most of the steps at a fraction of the cost."""
+    finished with all: the same fixed point, most of the steps at a fraction of the cost.
+    When the polish follows (data finer than the voxel), the first part only: it does the rest."""
     pts = subsample(np.asarray(src.fine.points), FINE_POINTS)
     kw = tolerance(np.asarray(src.down.points), voxel, FINE_TOL)
     tgt_pts, tree, t = np.asarray(tgt.fine.points), tgt.fine_tree, init
     if 2 * FINE_PRE_POINTS < len(pts):
         sub = subsample(pts, FINE_PRE_POINTS)
         t = icp_point_to_plane(sub, tgt_pts, tgt.fine_lazy_normals, tree, t, 1.0 * voxel, 30, **kw)
+        if _polishes(src, tgt, voxel):
+            return t
     return icp_point_to_plane(pts, tgt_pts, tgt.fine_lazy_normals, tree, t, 1.0 * voxel, 30, **kw)
+
+
+def _polishes(src: Prepared, tgt: Prepared, voxel: float) -> bool:
+    """Whether `_polish` refines at all: the data are finer than the fine stage's scale, and
+    their noise does not set the first scale. Raw points matched within their own noise bias
+    the fit (crops of a real stereo scan, 0.9 mm apart, one with 2 mm noise: 1-2 mm off, 0.5-1
+    mm without); the finish's voxel averages (at voxel/4, voxel/8) serve such data better."""
+    first = POLISH_SPACINGS[0] * max(src.spacing, tgt.spacing)
+    finest = _data_scale(src, tgt, POLISH_SPACINGS[-1], POLISH_NOISE)
+    return finest < 0.5 * voxel and POLISH_NOISE * math.hypot(src.noise, tgt.noise) <= first
+
+
+def _data_scale(src: Prepared, tgt: Prepared, spacings: float, sigmas: float) -> float:
+    """A distance (m) at the data's resolution: `spacings` point spacings of the sparser cloud,
+    but no less than `sigmas` times both clouds' noise together (matching within less than
+    the noise truncates the residuals and biases the fit: 2 mm noise on a 0.9 mm-spaced scan)."""
+    return max(spacings * max(src.spacing, tgt.spacing), sigmas * math.hypot(src.noise, tgt.noise), 1e-6)
 
 
 def register(
@@ -238,7 +327,7 @@ def register(
     *,
     voxel: float | None = None,
     seed: int = 0,
-    descriptor: str = "fpfh",
+    descriptor: str = "auto",
     max_iter: int = 100_000,
     rank: str = "source",
 ) -> Registration:
@@ -251,12 +340,14 @@ def register(
     """
     if rank not in RANKS:
         raise RegistrationError(f"unknown rank {rank!r}; known: {', '.join(RANKS)}")
-    src_c = clean_pcd(source, "source")
-    tgt_c = clean_pcd(target, "target")
+    src_c = without_isolated(clean_pcd(source, "source"))
+    tgt_c = without_isolated(clean_pcd(target, "target"))
     if voxel is None:
         voxel = choose_voxel(np.asarray(src_c.points), np.asarray(tgt_c.points))
     if not (voxel > 0 and math.isfinite(voxel)):
         raise RegistrationError(f"voxel must be a positive length in metres; got {voxel}")
+    if descriptor == "auto":  # the print on a face where both clouds have colour
+        descriptor = "fpfh-texture" if src_c.has_colors() and tgt_c.has_colors() else "fpfh"
     src, tgt = prepare(src_c, voxel, descriptor), prepare(tgt_c, voxel, descriptor)
     return register_prepared(src, tgt, seed=seed, max_iter=max_iter, rank=rank)
 
@@ -264,10 +355,10 @@ def register(
 RANKS = ("source", "both")
 
 
-def _coverage(tgt_pts: np.ndarray, src_pts: np.ndarray, t: np.ndarray, dist: float) -> float:
-    """Share of target points with a moved source point within `dist`."""
-    moved = src_pts @ t[:3, :3].T + t[:3, 3]
-    d, _ = KDTree(moved).query(tgt_pts, distance_upper_bound=dist)
+def _coverage(tgt_pts: np.ndarray, src_tree: KDTree, t: np.ndarray, dist: float) -> float:
+    """Share of target points with a moved source point within `dist` (the target taken back
+    into the source frame: the same distances, and the source's tree serves every pose)."""
+    d, _ = src_tree.query((tgt_pts - t[:3, 3]) @ t[:3, :3], distance_upper_bound=dist)
     return float(np.isfinite(d).mean())
 
 
@@ -283,18 +374,6 @@ def _principal_flips(pts: np.ndarray) -> list[np.ndarray]:
         f[:3, 3] = c - r @ c
         out.append(f)
     return out
-
-
-def _chamfer(
-    src: np.ndarray, tgt: np.ndarray, tgt_tree: KDTree, t: np.ndarray, tau: float
-) -> float:
-    """Mean truncated squared distance source->target plus target->source (m^2)."""
-    moved = src @ t[:3, :3].T + t[:3, 3]
-    # Bounded queries (inf beyond tau, truncated to tau below) give the same sums, and prune
-    # most of the search.
-    d1, _ = tgt_tree.query(moved, distance_upper_bound=tau)
-    d2, _ = KDTree(moved).query(tgt, distance_upper_bound=tau)
-    return float(np.mean(np.minimum(d1, tau) ** 2) + np.mean(np.minimum(d2, tau) ** 2))
 
 
 #: Coarse ICP (run on every candidate) uses at most this many evenly strided source points.
@@ -385,6 +464,114 @@ def _finish(src: Prepared, tgt: Prepared, t: np.ndarray, voxel: float) -> np.nda
     return out if shift + angle * reach(fine, voxel) <= 2.0 * voxel else t
 
 
+#: The winner is polished at the data's own resolution: point-to-plane ICP within these many
+#: point spacings (of the sparser full cloud), each scale only when finer than the stages before.
+POLISH_SPACINGS = (4.0, 2.0)
+#: ...but never within less than this many times the noise (see `_data_scale`)...
+POLISH_NOISE = 3.0
+#: ...with target normals from this many spacings (or times its noise) around each point.
+POLISH_NORMAL_RADIUS = 4.0
+POLISH_NORMAL_NOISE = 4.0
+#: Points the noise estimate looks at.
+NOISE_SAMPLES = 200
+
+
+def _polish(
+    src: Prepared, tgt: Prepared, t: np.ndarray, voxel: float,
+    points: int = FINISH_POINTS, scales: tuple[float, ...] = POLISH_SPACINGS,
+) -> np.ndarray:
+    """`t` refined on (at most `points` of) the full source within a few point spacings
+    (`scales`) of the full target: the earlier stages match within a voxel (1/30 of the
+    size), which bounds the accuracy of a dense scan by it. Returns `t` itself when the data
+    are no finer than that."""
+    pts = subsample(np.asarray(src.full.points), points)
+    tgt_pts, out, done = np.asarray(tgt.full.points), t, math.inf
+    if not _polishes(src, tgt, voxel):
+        return t
+    for k in scales:
+        dist = _data_scale(src, tgt, k, POLISH_NOISE)
+        if dist >= min(done, 0.5 * voxel):
+            continue
+        done = dist
+        out = icp_point_to_plane(
+            pts, tgt_pts, tgt.full_lazy_normals, tgt.full_tree, out, dist, 30, **tolerance(pts, dist, FINE_TOL)
+        )
+    return out
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    """A refined hypothesis: pose, fitness and rmse at the voxel, coverage (-1: not computed),
+    the quality it was ranked by, and whether it had the fine stage."""
+
+    transform: np.ndarray
+    fitness: float
+    rmse: float
+    coverage: float
+    quality: float
+    fined: bool
+
+
+#: The best candidates by quality (within FINAL_MARGIN of the first, at most FINAL_CANDIDATES)
+#: are polished at the data's resolution and ranked by their overlap there: at a voxel (1/30
+#: of the size) a box turned end for end or slid along a face explains as much as the truth.
+FINAL_CANDIDATES = 3
+FINAL_MARGIN = 0.1
+#: ...polished on at most this many source points (the winner then on FINISH_POINTS).
+RANK_POINTS = 1500
+#: Distance (point spacings of the sparser cloud, or times the noise) of that overlap.
+SCORE_SPACINGS = 2.0
+SCORE_NOISE = 2.5
+
+
+def _decide(src: Prepared, tgt: Prepared, ranked: list[_Candidate], voxel: float) -> Registration:
+    """The registration from candidates ranked best first: the first few polished and re-ranked
+    by their overlap at the data's resolution, the rest as alternatives with their overlap."""
+    s_pts, t_pts = np.asarray(src.full.points), np.asarray(tgt.full.points)
+    s_rgb = np.asarray(src.full.colors) if src.full.has_colors() else None
+    t_rgb = np.asarray(tgt.full.colors) if tgt.full.has_colors() else None
+    dist = _data_scale(src, tgt, SCORE_SPACINGS, SCORE_NOISE)
+
+    def score(t: np.ndarray) -> float:
+        return overlap(s_pts, t_pts, src.full_tree, tgt.full_tree, t, dist, s_rgb, t_rgb).score
+
+    contenders = [c for c in ranked[:FINAL_CANDIDATES] if c.quality >= ranked[0].quality - FINAL_MARGIN]
+    # Rivals are compared after a polish on fewer points; the winner then gets all of them.
+    points = FINISH_POINTS if len(contenders) == 1 else RANK_POINTS
+    finals: list[tuple[float, _Candidate]] = []
+    for c in contenders:
+        t = c.transform if c.fined else _fine_icp(src, tgt, c.transform, voxel)
+        t = _polish(src, tgt, _finish(src, tgt, t, voxel), voxel, points)
+        if all(not same_pose(t, f.transform, voxel) for _, f in finals):
+            finals.append((score(t), _Candidate(t, c.fitness, c.rmse, -1.0, c.quality, True)))
+    finals.sort(key=lambda f: -f[0])
+    # Within AMBIGUITY of each other, the truncated chamfer at the same distance decides: its
+    # residuals see what a share does not (the nozzle of a bottle turned about its axis).
+    ties = [f for f in finals if f[0] >= finals[0][0] - AMBIGUITY]
+    if len(ties) > 1:
+        ties.sort(key=lambda f: chamfer(s_pts, t_pts, src.full_tree, tgt.full_tree, f[1].transform, dist))
+        finals = ties + finals[len(ties):]
+    best_score, best = finals[0]
+    t = best.transform
+    if points < FINISH_POINTS:
+        t = _polish(src, tgt, t, voxel, FINISH_POINTS, POLISH_SPACINGS[-1:])
+        best_score = score(t)
+    fit, rmse = evaluate(src.fine, tgt.fine_tree, t, voxel)
+    best = _Candidate(t, fit, rmse, -1.0, best.quality, True)
+    others = [f for f in finals[1:]] + [(score(c.transform), c) for c in ranked[len(finals):]]
+    alts: list[Alternative] = []
+    cands: list[tuple[np.ndarray, float]] = []
+    for sc, c in others:
+        if all(not same_pose(c.transform, u, voxel) for u in [best.transform, *[a.transform for a in alts]]):
+            alts.append(Alternative(c.transform, sc))
+            cands.append((c.transform, c.fitness))
+    alts.sort(key=lambda a: -a.score)
+    cov = _coverage(np.asarray(tgt.fine.points), src.fine_tree, best.transform, voxel)
+    return Registration(
+        best.transform, best.fitness, best.rmse, voxel, tuple(cands), cov, best_score, tuple(alts)
+    )
+
+
 def register_prepared(
     src: Prepared,
     tgt: Prepared,
@@ -405,7 +592,7 @@ def register_prepared(
 
     def coarse_quality(t: np.ndarray) -> float:
         q = evaluate(src.down, down_tree, t, voxel)[0]
-        return math.sqrt(q * _coverage(tgt_pts, src_pts, t, voxel)) if rank == "both" else q
+        return math.sqrt(q * _coverage(tgt_pts, src.down_tree, t, voxel)) if rank == "both" else q
 
     # Coarse ICP for every hypothesis with at least half the best one's consensus.
     top = hyps[0][1] if hyps else 0
@@ -423,34 +610,26 @@ def register_prepared(
         coarse.sort(key=lambda c: -c[0])
         coarse = [c for i, c in enumerate(coarse) if all(not same_pose(c[1], d[1], voxel) for d in coarse[:i])]
     fine_tree, fine_src = tgt.fine_tree, src.fine
-    scored: list[tuple[np.ndarray, float, float, float, float]] = []
+    scored: list[_Candidate] = []
     fine_tgt = np.asarray(tgt.fine.points)
     fine_src_pts = np.asarray(fine_src.points)
     best_coarse = coarse[0][0] if coarse else 0.0
     for k, (q0, t) in enumerate(coarse):
-        if k == 0 or q0 >= best_coarse - 0.02:  # near-ties all get the fine stage
+        fined = k == 0 or q0 >= best_coarse - 0.02  # near-ties all get the fine stage
+        if fined:
             t = _fine_icp(src, tgt, t, voxel)
         fit, rmse = evaluate(fine_src, fine_tree, t, voxel)
         # Coverage is only needed to rank by it; otherwise only the winner's is reported.
-        cov = _coverage(fine_tgt, fine_src_pts, t, voxel) if rank == "both" else -1.0
+        cov = _coverage(fine_tgt, src.fine_tree, t, voxel) if rank == "both" else -1.0
         q = fit if rank == "source" else math.sqrt(fit * cov)
-        scored.append((t, fit, rmse, cov, q))
+        scored.append(_Candidate(t, fit, rmse, cov, q, fined))
     if not scored:
         return Registration(np.eye(4), 0.0, float("inf"), voxel)
     # Best quality; near-ties (within 0.01, e.g. a board turned by 180 degrees) are decided by
     # a truncated two-way chamfer at half the voxel, which sees holes and small features.
-    top_q = max(s[4] for s in scored)
-    ties = [s for s in scored if s[4] >= top_q - 0.01]
+    top_q = max(c.quality for c in scored)
+    ties = [c for c in scored if c.quality >= top_q - 0.01]
     if len(ties) > 1:
-        ties.sort(key=lambda s: _chamfer(fine_src_pts, fine_tgt, fine_tree, s[0], 0.5 * voxel))
-    rest = sorted((s for s in scored if s[4] < top_q - 0.01), key=lambda s: -s[4])
-    scored = ties + rest
-    best = scored[0]
-    if (t_fin := _finish(src, tgt, best[0], voxel)) is not best[0]:
-        best = (t_fin, *evaluate(fine_src, fine_tree, t_fin, voxel), -1.0, best[4])
-    cov = best[3] if best[3] >= 0 else _coverage(fine_tgt, fine_src_pts, best[0], voxel)
-    alts: list[tuple[np.ndarray, float]] = []
-    for t, fit, *_ in scored[1:]:
-        if all(not same_pose(t, u, voxel) for u in [best[0], *[a for a, _ in alts]]):
-            alts.append((t, fit))
-    return Registration(best[0], best[1], best[2], voxel, tuple(alts), cov)
+        ties.sort(key=lambda c: chamfer(fine_src_pts, fine_tgt, src.fine_tree, fine_tree, c.transform, 0.5 * voxel))
+    rest = sorted((c for c in scored if c.quality < top_q - 0.01), key=lambda c: -c.quality)
+    return _decide(src, tgt, ties + rest, voxel)

@@ -8,16 +8,10 @@ import pytest
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
+from perception.consensus import count_inliers, edge_filter
 from perception.descriptor_match import nearest_descriptors
 from perception.icp import icp_point_to_plane
-from perception.kdtree import (
-    KDTree,
-    LazyNormals,
-    bounds,
-    count_inliers,
-    edge_filter,
-    estimate_normals,
-)
+from perception.kdtree import KDTree, LazyNormals, bounds, estimate_normals
 
 
 @pytest.mark.parametrize("bound", [np.inf, 0.02, 0.004])
