@@ -140,3 +140,26 @@ def success(transform: np.ndarray, case: PartialCase) -> bool:
     """Whether a result meets the protocol's tolerances."""
     err_r, err_t = pose_errors(transform, case)
     return err_r < MAX_ROTATION_DEG and err_t < MAX_TRANSLATION and math.isfinite(err_r)
+
+
+def noise_clouds(seed: int = 0) -> dict[str, np.ndarray]:
+    """Scenes that hold no object, in a camera frame (z forward, 0.5-1 m away): uniform noise
+    cubes 5 cm and 30 cm wide, a noisy plane (a 40 cm square, 3 mm noise) and a noise cube
+    with a third of its rows NaN. Each (N, 3); the NaN cloud keeps its NaN rows."""
+    rng = np.random.default_rng(seed)
+    centre = np.array([0.0, 0.0, 0.7])
+
+    def cube(width: float, n: int) -> np.ndarray:
+        return centre + rng.uniform(-width / 2, width / 2, size=(n, 3))
+
+    uv = rng.uniform(-0.2, 0.2, size=(40000, 2))
+    tilt = Rotation.from_euler("x", -50.0, degrees=True).as_matrix()
+    plane = np.column_stack([uv, rng.normal(scale=0.003, size=len(uv))]) @ tilt.T + centre
+    holed = cube(0.1, 15000)
+    holed[rng.random(len(holed)) < 1 / 3] = np.nan
+    return {
+        "noise cube 5 cm": cube(0.05, 20000),
+        "noise cube 30 cm": cube(0.3, 60000),
+        "noisy plane": plane,
+        "noise with NaNs": holed,
+    }

@@ -13,14 +13,12 @@ what a detection explains -> no two detections filling the same space.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import open3d as o3d
-from scipy import ndimage
-from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
+from scipy.spatial import cKDTree
 
 from domains.errors import RecognitionError
 from perception.consensus import match_features, sample_consensus
@@ -34,6 +32,8 @@ from perception.registration import (
     prepare,
     to_pcd,
 )
+from perception.segments import CLUSTER_GAP, GAP_MARGIN, FreeSpace, clusters
+from perception.support import above_support, plane_axes
 
 #: A detection needs this share of its template's points explained...
 MIN_SCORE = 0.5
@@ -58,12 +58,6 @@ TIGHT_FIT = 3.0
 #: ...and at least this share of the template points it explains fit closely after a short
 #: polish at that distance (correct detections 0.91-1.0, a board over two red blocks 0.85).
 MIN_TIGHT = 0.88
-#: Clusters closer than this (m) are one: depth dropouts split shiny tools into pieces...
-CLUSTER_GAP = 0.025
-#: ...unless the sensor saw through the gap: most of the midpoints between the pieces' closest
-#: points lie in free space (a return this far (m) behind them, none before).
-GAP_MARGIN = 0.004
-GAP_PAIRS = 64
 #: Hypotheses whose coarse-ICP score is this far below the acceptance score (or below the
 #: best hypothesis) skip the fine ICP stage: it moves scores by a few points, not by this.
 FINE_GATE = 0.15
@@ -74,16 +68,12 @@ FINE_TIE = 0.05
 SCREEN_ITERS = 6
 SCREEN_KEEP = 2
 SCREEN_GATE = 0.3
-#: Largest share of template points placed under the support surface.
-MAX_SUNK = 0.1
-#: A further support surface (the turntable's top on the desk) is parallel to the first
-#: within 3 degrees; a plane through several objects' tops tilts more (6.8 deg, measured).
-SUPPORT_PARALLEL = math.cos(math.radians(3.0))
-#: Points beyond a support's footprint stay with an object on it when they are joined to
-#: it in steps of at most this (m).
-OVERHANG_STEP = 0.006
 #: Largest difference (rgb, [0,1]) of the mean colours of matched template and scene points.
 MAX_COLOUR_GAP = 0.12
+
+
+#: Largest share of template points placed under the support surface.
+MAX_SUNK = 0.1
 
 
 #: Changes whenever the recogniser's decisions on the same input may change; caches of its
@@ -174,8 +164,8 @@ class Recognizer:
         pts = np.asarray(pcd.points)
         rgb = np.asarray(pcd.colors) if pcd.has_colors() else None
         vp = None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64)
-        free = None if vp is None else _FreeSpace(pts, vp)
-        above, support = _above_support(pts, self.seed, viewpoint=vp)
+        free = None if vp is None else FreeSpace(pts, vp)
+        above, support = above_support(pts, self.seed, viewpoint=vp)
         above_idx = np.flatnonzero(above)
         pts, rgb = pts[above], (rgb[above] if rgb is not None else None)
         if len(pts) < 10:
@@ -185,12 +175,12 @@ class Recognizer:
         # Pieces join across a gap the sensor did not see through (missing depth on a shiny
         # tool), not across one where it saw the turntable between them (a block beside a saw).
         seen = None if free is None else (lambda mids: free.violations(mids, max(2.0 * spacing, GAP_MARGIN)))
-        clusters = _clusters(pts, spacing, CLUSTER_GAP, seen)
+        found = clusters(pts, spacing, CLUSTER_GAP, seen)
         if free is not None:
-            for k, (cluster, _) in enumerate(clusters):
+            for k, (cluster, _) in enumerate(found):
                 free.owner[above_idx[cluster]] = k
         ctx = _Context(free, support)
-        for k, (cluster, pieces) in enumerate(clusters):
+        for k, (cluster, pieces) in enumerate(found):
             out.extend(self._in_cluster(pts[cluster], None if rgb is None else rgb[cluster], pieces, ctx, k))
         out.sort(key=lambda d: -d.score * (0.5 + 0.5 * d.coverage))
         return out if support is None else self._solid(out, support)
@@ -439,7 +429,7 @@ def _inside_columns(
     if not len(a) or not len(b):
         return 0.0
     c, n = support
-    frame = np.stack([*_plane_axes(n), n])
+    frame = np.stack([*plane_axes(n), n])
     qa, qb = (a - c) @ frame.T, (b - c) @ frame.T
     ka = np.floor(qa[:, :2] / cell).astype(np.int64)
     kb = np.floor(qb[:, :2] / cell).astype(np.int64)
@@ -524,55 +514,9 @@ def _local_share(
 class _Context:
     """What a scene tells about every hypothesis in it: line of sight, the support surface."""
 
-    free: _FreeSpace | None
+    free: FreeSpace | None
     #: (point, unit normal towards the objects) of the surface they stand on, if one was found.
     support: tuple[np.ndarray, np.ndarray] | None
-
-
-class _FreeSpace:
-    """Line-of-sight test against a whole scene seen from `viewpoint`."""
-
-    def __init__(self, pts: np.ndarray, viewpoint: np.ndarray) -> None:
-        rel = pts - viewpoint
-        self.range = np.linalg.norm(rel, axis=1)
-        self.view = viewpoint
-        self.tree = cKDTree(rel / np.maximum(self.range, 1e-9)[:, None])
-        # Angular spacing of the scene's rays: a few of it is "the same ray".
-        self.step = 3.0 * point_spacing(pts) / max(float(np.median(self.range)), 1e-6)
-        #: Per scene point, the index of the cluster it belongs to (-1: none, a support).
-        self.owner = np.full(len(pts), -1, dtype=np.int64)
-
-    def _rays(self, pts: np.ndarray) -> list[tuple[float, list[int]]]:
-        """Per point: its range and the scene points on (nearly) the same ray."""
-        if len(pts) == 0:
-            return []
-        rel = pts - self.view
-        r = np.linalg.norm(rel, axis=1)
-        hits = self.tree.query_ball_point(rel / np.maximum(r, 1e-9)[:, None], self.step)
-        return list(zip(r.tolist(), hits, strict=True))
-
-    def violations(self, pts: np.ndarray, margin: float) -> int:
-        """How many of `pts` lie in space the sensor saw through (a return behind, none before)."""
-        return sum(self._seen_through(ri, h, margin) for ri, h in self._rays(pts))
-
-    def line_of_sight(self, pts: np.ndarray, margin: float, own: int) -> tuple[int, int]:
-        """How many of `pts` lie in space the sensor saw through, and how many behind (by more
-        than `margin`) a return of a cluster but `own`: one pass over their rays."""
-        seen = hidden = 0
-        for ri, h in self._rays(pts):
-            if h:
-                seen += self._seen_through(ri, h, margin)
-                k = h[int(np.argmin(self.range[h]))]
-                hidden += bool(self.range[k] < ri - margin and self.owner[k] >= 0 and self.owner[k] != own)
-        return seen, hidden
-
-    def _seen_through(self, ri: float, h: list[int], margin: float) -> bool:
-        # Seen through: the sensor measured something farther along this ray and nothing
-        # nearer. A ray without any return (dropout, sky) is no evidence either way.
-        if not h:
-            return False
-        rng = self.range[h]
-        return float(rng.min()) > ri - margin and float(rng.max()) > ri + margin
 
 
 def object_voxel(pts: np.ndarray) -> float:
@@ -604,243 +548,3 @@ def _object_voxel(views: list[np.ndarray]) -> float:
     return voxel
 
 
-def _above_support(
-    pts: np.ndarray, seed: int, dist: float = 0.006, min_support_m: float = 0.15,
-    viewpoint: np.ndarray | None = None,
-) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
-    """Mask of the points standing on the support surface(s): desk, then turntable top.
-
-    Also returns the last support found as (point, unit normal towards the objects), or None.
-
-    Repeatedly fits the dominant plane (seeded RANSAC), keeps the points on its occupied side
-    that project onto the plane's own footprint, and stops when no plane holds a quarter of
-    what is left. A support surface spans at least `min_support_m` in one connected patch
-    (the turntable is 0.32 m across, 0.2 m of it seen past a drill standing on it; an
-    object's face at most 0.07 m; a plane through the tops of a saw's handle and two blocks
-    spans 0.17 m in three patches, its largest 0.075 m); all points are kept when there is
-    none (an object-only cloud).
-    """
-    rng = np.random.default_rng(seed)
-    keep = np.ones(len(pts), dtype=bool)
-    normal: np.ndarray | None = None
-    support: tuple[np.ndarray, np.ndarray] | None = None
-    for _ in range(3):
-        idx = np.flatnonzero(keep)
-        if len(idx) < 50:
-            break
-        plane = _fit_plane(pts[idx], rng, dist)
-        if plane is None:
-            break
-        c, nrm, inl = plane
-        if normal is not None and abs(float(nrm @ normal)) < SUPPORT_PARALLEL:
-            break  # a wall or an object's face, not another support surface
-        if _span(_largest_patch(pts[idx][inl], c, nrm), nrm) < min_support_m:
-            break  # an object's flat face (a board's top), not a table or turntable
-        normal = nrm
-        signed = (pts[idx] - c) @ nrm
-        over = _over_footprint(pts[idx], pts[idx][inl], c, nrm)
-        up = (signed > dist) & over
-        down = (signed < -dist) & over
-        # The objects stand on the sensor's side of a support; without a viewpoint, on the
-        # side with more points (the turntable's rim below its top can outnumber a screw).
-        upward = float((viewpoint - c) @ nrm) > 0 if viewpoint is not None else up.sum() >= down.sum()
-        near, far = (up, down) if upward else (down, up)
-        # A support hides what lies beneath it: little more than its rim is seen there. A
-        # plane through the tops of a hammer and two blocks has their sides beneath it.
-        if viewpoint is not None and far.sum() > 3 * near.sum() + 0.05 * inl.sum():
-            break
-        # What stands out beyond the support's edge belongs to an object on it when it is
-        # connected to the object (a saw's handle past the turntable's rim).
-        side = signed > dist if upward else signed < -dist
-        near = near | _attached(pts[idx], side & ~over, near, OVERHANG_STEP)
-        keep[:] = False
-        keep[idx[near]] = True
-        support = (c, nrm if upward else -nrm)
-    return keep, support
-
-
-def _attached(pts: np.ndarray, loose: np.ndarray, anchored: np.ndarray, step: float) -> np.ndarray:
-    """Mask of the `loose` points joined to an `anchored` one by a chain of steps <= `step` (m)."""
-    out = np.zeros(len(pts), dtype=bool)
-    cand = np.flatnonzero(loose)
-    if not len(cand) or not anchored.any():
-        return out
-    d, _ = cKDTree(pts[anchored]).query(pts[cand], k=1, distance_upper_bound=step)
-    frontier = np.flatnonzero(np.isfinite(d))
-    if not len(frontier):
-        return out
-    tree = cKDTree(pts[cand])
-    reached = np.zeros(len(cand), dtype=bool)
-    reached[frontier] = True
-    while len(frontier):
-        nb = tree.query_ball_point(pts[cand[frontier]], step)
-        new = np.unique(np.concatenate([np.asarray(n, dtype=np.int64) for n in nb]))
-        new = new[~reached[new]]
-        reached[new] = True
-        frontier = new
-    out[cand[reached]] = True
-    return out
-
-
-def _plane_axes(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors spanning the plane with unit normal `n` (with n, a right-handed frame)."""
-    a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    a /= np.linalg.norm(a)
-    return a, np.cross(n, a)
-
-
-def _largest_patch(plane_pts: np.ndarray, c: np.ndarray, n: np.ndarray, cell: float = 0.01) -> np.ndarray:
-    """The plane points of its largest connected patch (occupied `cell` grid, gaps of a cell closed)."""
-    a, b = _plane_axes(n)
-    q = plane_pts - c
-    uv = np.floor(np.stack([q @ a, q @ b], axis=1) / cell).astype(np.int64)
-    uv -= uv.min(0)
-    grid = np.zeros(tuple(uv.max(0) + 1), dtype=bool)
-    grid[uv[:, 0], uv[:, 1]] = True
-    labels, k = ndimage.label(grid | ndimage.binary_closing(grid, iterations=1))
-    if k <= 1:
-        return plane_pts
-    of_pt = labels[uv[:, 0], uv[:, 1]]
-    return plane_pts[of_pt == int(np.argmax(np.bincount(of_pt)[1:])) + 1]
-
-
-def _span(plane_pts: np.ndarray, n: np.ndarray) -> float:
-    """Smaller of the plane points' two in-plane extents (5-95 percentile), m."""
-    a, b = _plane_axes(n)
-    ext = [float(np.subtract(*np.percentile(plane_pts @ v, [95, 5]))) for v in (a, b)]
-    return min(ext)
-
-
-def _fit_plane(
-    pts: np.ndarray, rng: np.random.Generator, dist: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """(centroid, unit normal, inlier mask) of the dominant plane, or None (< 25% inliers)."""
-    # 5000 points score the candidate planes as well as 20000 (the winner is refitted on
-    # all its inliers below) at a quarter of the time.
-    sub = pts[rng.choice(len(pts), size=min(len(pts), 5000), replace=False)]
-    tri = sub[rng.integers(0, len(sub), size=(1024, 3))]
-    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    ln = np.linalg.norm(nrm, axis=1)
-    ok = ln > 1e-12
-    if not ok.any():
-        return None
-    nrm, tri = nrm[ok] / ln[ok, None], tri[ok]
-    dd = -np.einsum("ij,ij->i", nrm, tri[:, 0])
-    counts = np.concatenate(
-        [(np.abs(sub @ nrm[i : i + 128].T + dd[i : i + 128]) < dist).sum(0) for i in range(0, len(nrm), 128)]
-    )
-    k = int(np.argmax(counts))
-    if counts[k] < 0.25 * len(sub):
-        return None
-    inl = np.abs(pts @ nrm[k] + dd[k]) < dist
-    c = pts[inl].mean(0)
-    _, _, vt = np.linalg.svd(pts[inl][:: max(1, int(inl.sum()) // 5000)] - c, full_matrices=False)
-    n = vt[2] / np.linalg.norm(vt[2])
-    return c, n, np.abs((pts - c) @ n) < dist
-
-
-def _over_footprint(
-    pts: np.ndarray, plane_pts: np.ndarray, c: np.ndarray, n: np.ndarray, cell: float = 0.01
-) -> np.ndarray:
-    """Mask of points whose projection onto the plane falls on a cell the plane occupies."""
-    a, b = _plane_axes(n)
-
-    def cells(p: np.ndarray) -> np.ndarray:
-        q = p - c
-        return np.floor(np.stack([q @ a, q @ b], axis=1) / cell).astype(np.int64)
-
-    occ = cells(plane_pts)
-    lo = occ.min(0) - 1
-    shape = occ.max(0) - lo + 2
-    grid = np.zeros(tuple(shape), dtype=bool)
-    grid[occ[:, 0] - lo[0], occ[:, 1] - lo[1]] = True
-    # Close small gaps (objects hide the plane under them; missing depth leaves holes), and
-    # take the convex hull: a big object near the turntable's edge hides a bay of the plane
-    # open to the outside, which hole filling leaves empty (it dropped half a wood planer).
-    grid = ndimage.binary_fill_holes(ndimage.binary_closing(grid, iterations=3)) | _hull_cells(grid)
-    q = cells(pts) - lo
-    inside = (q >= 0).all(1) & (q < shape).all(1)
-    out = np.zeros(len(pts), dtype=bool)
-    out[inside] = grid[q[inside, 0], q[inside, 1]]
-    return out
-
-
-def _hull_cells(grid: np.ndarray) -> np.ndarray:
-    """The cells of a 2-D grid inside the convex hull of its occupied cells."""
-    occ = np.argwhere(grid)
-    if len(occ) < 3:
-        return grid.copy()
-    try:
-        hull = Delaunay(occ[ConvexHull(occ).vertices])
-    except QhullError:  # collinear cells: no area to fill
-        return grid.copy()
-    cells = np.argwhere(np.ones_like(grid))
-    inside = hull.find_simplex(cells) >= 0
-    return inside.reshape(grid.shape)
-
-
-def _clusters(
-    pts: np.ndarray, spacing: float, gap: float = 0.0, seen: Callable[[np.ndarray], int] | None = None
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Euclidean clusters, largest first: (point indices, gap-free piece of each point).
-
-    Pieces are DBSCAN clusters with a gap of ~4 point spacings; pieces closer than `gap`
-    (m) to each other are then one cluster: shiny, dark tools lose depth in patches and fall
-    apart into pieces a centimetre or two apart. `seen(points)`: how many of the points lie
-    in space the sensor saw through; pieces whose gap it saw through stay apart.
-    """
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-    labels = np.asarray(pcd.cluster_dbscan(eps=max(4.0 * spacing, 0.004), min_points=5))
-    parts = [np.flatnonzero(labels == k) for k in range(int(labels.max()) + 1)] if len(labels) else []
-    groups = _join_close(pts, parts, gap, seen) if gap > 0 and len(parts) > 1 else [[p] for p in parts]
-    out = []
-    for g in groups:
-        idx = np.concatenate(g)
-        if len(idx) < 30:
-            continue
-        piece = np.concatenate([np.full(len(p), k) for k, p in enumerate(g)])
-        order = np.argsort(idx, kind="stable")
-        out.append((idx[order], piece[order]))
-    out.sort(key=lambda c: -len(c[0]))
-    return out
-
-
-def _join_close(
-    pts: np.ndarray, parts: list[np.ndarray], gap: float, seen: Callable[[np.ndarray], int] | None = None
-) -> list[list[np.ndarray]]:
-    """The index arrays grouped: arrays whose points come within `gap` (m) share a group.
-
-    With `seen` (see `_clusters`), only when most midpoints of their closest point pairs lie
-    where the sensor did not see through.
-    """
-    parent = list(range(len(parts)))
-
-    def root(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    trees = [cKDTree(pts[p]) for p in parts]
-    lo = np.array([pts[p].min(0) for p in parts])
-    hi = np.array([pts[p].max(0) for p in parts])
-    for i in range(len(parts)):
-        for j in range(i + 1, len(parts)):
-            # Bounding boxes farther apart than the gap cannot hold close points.
-            if (np.maximum(lo[i], lo[j]) - np.minimum(hi[i], hi[j]) > gap).any():
-                continue
-            if root(i) == root(j):
-                continue
-            close = trees[i].sparse_distance_matrix(trees[j], gap, output_type="ndarray")
-            if not len(close):
-                continue
-            if seen is not None:
-                near = close[np.argsort(close["v"], kind="stable")[:GAP_PAIRS]]
-                mids = 0.5 * (pts[parts[i][near["i"]]] + pts[parts[j][near["j"]]])
-                if seen(mids) > 0.5 * len(mids):
-                    continue
-            parent[root(i)] = root(j)
-    groups: dict[int, list[np.ndarray]] = {}
-    for i, p in enumerate(parts):
-        groups.setdefault(root(i), []).append(p)
-    return list(groups.values())

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from perception.recognition import MIN_KEYPOINTS, Recognizer, _clusters, _object_voxel
+from perception.recognition import MIN_KEYPOINTS, Recognizer, _object_voxel
 from perception.registration import occupied_voxels
+from perception.segments import clusters
 
 
 def test_clusters_closer_than_the_gap_are_joined() -> None:
@@ -15,8 +16,8 @@ def test_clusters_closer_than_the_gap_are_joined() -> None:
     b = a + [0.045, 0.0, 0.0]  # 1.5 cm from a: a shiny tool's pieces after depth dropouts
     c = a + [0.2, 0.0, 0.0]  # another object, far away
     pts = np.vstack([a, b, c])
-    assert len(_clusters(pts, 0.003)) == 3
-    joined = _clusters(pts, 0.003, gap=0.025)
+    assert len(clusters(pts, 0.003)) == 3
+    joined = clusters(pts, 0.003, gap=0.025)
     assert sorted(len(j) for j, _ in joined) == [300, 600]
     big = max(joined, key=lambda j: len(j[0]))
     assert sorted(np.bincount(big[1]).tolist()) == [300, 300]  # its two pieces stay known
@@ -27,10 +28,10 @@ def test_pieces_stay_apart_when_the_sensor_saw_through_their_gap() -> None:
     a = rng.uniform(0.0, 0.03, size=(300, 3))
     b = a + [0.045, 0.0, 0.0]
     # A red block 1.5 cm beside a saw: the turntable is seen between them (every midpoint).
-    apart = _clusters(np.vstack([a, b]), 0.003, gap=0.025, seen=len)
+    apart = clusters(np.vstack([a, b]), 0.003, gap=0.025, seen=len)
     assert sorted(len(j) for j, _ in apart) == [300, 300]
     # A dropout strip on a shiny tool: nothing seen behind the gap.
-    assert len(_clusters(np.vstack([a, b]), 0.003, gap=0.025, seen=lambda m: 0)) == 1
+    assert len(clusters(np.vstack([a, b]), 0.003, gap=0.025, seen=lambda m: 0)) == 1
 
 
 def test_a_block_beside_an_object_is_not_merged_with_it() -> None:
@@ -91,7 +92,7 @@ def test_drill_is_not_taken_for_a_screwdriver_along_its_body(rig: tuple[object, 
 
 
 def test_support_footprint_covers_a_bay_an_object_hides_at_the_edge() -> None:
-    from perception.recognition import _above_support
+    from perception.support import above_support
 
     rng = np.random.default_rng(2)
     # A 40 cm turntable disc seen with a bay open to its edge (the shadow of a big object
@@ -101,13 +102,13 @@ def test_support_footprint_covers_a_bay_an_object_hides_at_the_edge() -> None:
     disc = disc[~((disc[:, 0] > 0.05) & (np.abs(disc[:, 1]) < 0.04))]
     plane = np.column_stack([disc, rng.normal(0, 0.001, len(disc))])
     obj = np.column_stack([rng.uniform(0.06, 0.19, 3000), rng.uniform(-0.03, 0.03, 3000), rng.uniform(0.01, 0.05, 3000)])
-    keep, support = _above_support(np.vstack([plane, obj]), 0)
+    keep, support = above_support(np.vstack([plane, obj]), 0)
     assert keep[len(plane):].mean() > 0.95 and keep[: len(plane)].mean() < 0.01
     assert support is not None and abs(float(support[1][2])) > 0.99
 
 
 def test_objects_are_kept_on_the_viewpoints_side_of_the_support() -> None:
-    from perception.recognition import _above_support
+    from perception.support import above_support
 
     rng = np.random.default_rng(3)
     disc = rng.uniform(-0.2, 0.2, size=(30000, 2))
@@ -117,12 +118,12 @@ def test_objects_are_kept_on_the_viewpoints_side_of_the_support() -> None:
     rim = np.column_stack([0.195 * np.cos(ang), 0.195 * np.sin(ang), rng.uniform(-0.03, -0.01, 2000)])
     screw = np.column_stack([rng.uniform(-0.01, 0.01, (300, 2)), rng.uniform(0.01, 0.05, 300)])  # ...a screw
     pts = np.vstack([top, rim, screw])
-    keep, _ = _above_support(pts, 0, viewpoint=np.array([0.0, -0.5, 0.6]))
+    keep, _ = above_support(pts, 0, viewpoint=np.array([0.0, -0.5, 0.6]))
     assert keep[-300:].all() and not keep[:-300].any()
 
 
 def test_an_object_standing_out_past_the_supports_edge_stays_whole() -> None:
-    from perception.recognition import _above_support
+    from perception.support import above_support
 
     rng = np.random.default_rng(4)
     disc = rng.uniform(-0.2, 0.2, size=(30000, 2))
@@ -132,7 +133,7 @@ def test_an_object_standing_out_past_the_supports_edge_stays_whole() -> None:
     handle = np.column_stack([rng.uniform(0.15, 0.25, 3000), rng.uniform(-0.02, 0.02, 3000), rng.uniform(0.01, 0.03, 3000)])
     # ...and something beyond the rim, 5 cm from the handle, is not on the turntable.
     other = np.column_stack([rng.uniform(0.30, 0.33, 500), rng.uniform(-0.02, 0.02, 500), rng.uniform(0.01, 0.03, 500)])
-    keep, _ = _above_support(np.vstack([top, handle, other]), 0, viewpoint=np.array([0.0, -0.5, 0.6]))
+    keep, _ = above_support(np.vstack([top, handle, other]), 0, viewpoint=np.array([0.0, -0.5, 0.6]))
     n = len(top)
     assert keep[n : n + 3000].all() and not keep[:n].any() and not keep[n + 3000 :].any()
 
