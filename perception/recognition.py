@@ -33,7 +33,8 @@ from perception.registration import (
     to_pcd,
 )
 from perception.segments import CLUSTER_GAP, GAP_MARGIN, FreeSpace, clusters
-from perception.support import above_support, plane_axes
+from perception.support import above_support
+from perception.verification import inside_columns, surface_variation, two_way
 
 #: A detection needs this share of its template's points explained...
 MIN_SCORE = 0.5
@@ -76,6 +77,16 @@ MAX_COLOUR_GAP = 0.12
 MAX_SUNK = 0.1
 
 
+#: A cluster whose median surface variation (`verification.surface_variation`) exceeds this
+#: is scattered points, not a surface: real Kinect, stereo and rig clusters 0.008-0.06,
+#: uniform noise 0.25-0.28 (a volume: 1/3).
+MAX_SURFACE_VARIATION = 0.15
+
+#: Acceptance: a detection's confidence (`Detection.score`) at least this...
+MIN_CONFIDENCE = 0.0
+#: ...and the scene points it explains spanning this share of its visible points' extent.
+MIN_SIZE = 0.0
+
 #: Changes whenever the recogniser's decisions on the same input may change; caches of its
 #: outcomes (the learning tables' object evidence) are keyed by it.
 VERSION = "7"
@@ -87,7 +98,9 @@ class Detection:
     name: str
     #: (4, 4) pose mapping the template's points into the scene frame.
     transform: np.ndarray
-    #: Share of the template's points explained by the scene, in [0, 1].
+    #: Confidence in [0, 1] (`verification.Explained.confidence`): the geometric mean of the
+    #: share of the template's visible points the scene explains and the share of the scene's
+    #: points in the template's space the template explains.
     score: float
     #: Which of the object's templates matched (index into its list).
     template: int = 0
@@ -97,6 +110,10 @@ class Detection:
     coverage: float = 0.0
     #: Centroid (m, scene frame) of the template points placed in the scene.
     centre: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: Share of all the template's points explained by the scene (seen or not), in [0, 1].
+    fit: float = 0.0
+    #: Share of the scene's points in the template's space the template explains, in [0, 1].
+    back: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -181,6 +198,10 @@ class Recognizer:
                 free.owner[above_idx[cluster]] = k
         ctx = _Context(free, support)
         for k, (cluster, pieces) in enumerate(found):
+            # Scattered points (sensor noise, a cloud of clutter) are no object's surface: a
+            # 5 cm cube of noise explained a nut's template completely.
+            if surface_variation(pts[cluster], spacing) > MAX_SURFACE_VARIATION:
+                continue
             out.extend(self._in_cluster(pts[cluster], None if rgb is None else rgb[cluster], pieces, ctx, k))
         out.sort(key=lambda d: -d.score * (0.5 + 0.5 * d.coverage))
         return out if support is None else self._solid(out, support)
@@ -404,9 +425,15 @@ class Recognizer:
             # little of a known object's view missing behind another is taken as it.
             if hidden / len(moved) > MAX_HIDDEN:
                 return None
+        # Both ways where the template lies: its visible points explained by the scene, and
+        # the scene's points in its space explained by it (`verification`).
+        ex = two_way(moved, inl, pts, tol, None if ctx.free is None else ctx.free.view)
+        if ex.confidence < MIN_CONFIDENCE or ex.size < MIN_SIZE:
+            return None
         c = moved.mean(axis=0)
         det = Detection(
-            tpl.name, t, float(fit), tpl.index, float(rmse), coverage, (float(c[0]), float(c[1]), float(c[2]))
+            tpl.name, t, ex.confidence, tpl.index, float(rmse), coverage, (float(c[0]), float(c[1]), float(c[2])),
+            float(fit), ex.back,
         )
         # Closeness after a short polish at that distance: the pose above is fitted within a
         # voxel (7-10 mm for the big objects) and may sit a millimetre or two off.
@@ -421,39 +448,11 @@ class Recognizer:
         return det, explained, tight
 
 
-def _inside_columns(
-    a: np.ndarray, b: np.ndarray, support: tuple[np.ndarray, np.ndarray], tol: float, cell: float = 0.005
-) -> float:
-    """Share of points `a` within the space `b` fills: a column of `cell` on the support
-    plane that holds points of `b`, between their lowest and highest (`tol` m beyond)."""
-    if not len(a) or not len(b):
-        return 0.0
-    c, n = support
-    frame = np.stack([*plane_axes(n), n])
-    qa, qb = (a - c) @ frame.T, (b - c) @ frame.T
-    ka = np.floor(qa[:, :2] / cell).astype(np.int64)
-    kb = np.floor(qb[:, :2] / cell).astype(np.int64)
-    lo = np.minimum(ka.min(0), kb.min(0))
-    width = int(max(ka[:, 1].max(), kb[:, 1].max()) - lo[1] + 1)
-    key_a = (ka[:, 0] - lo[0]) * width + (ka[:, 1] - lo[1])
-    key_b = (kb[:, 0] - lo[0]) * width + (kb[:, 1] - lo[1])
-    cells, inv = np.unique(key_b, return_inverse=True)
-    zlo = np.full(len(cells), np.inf)
-    zhi = np.full(len(cells), -np.inf)
-    np.minimum.at(zlo, inv, qb[:, 2])
-    np.maximum.at(zhi, inv, qb[:, 2])
-    pos = np.clip(np.searchsorted(cells, key_a), 0, len(cells) - 1)
-    hit = cells[pos] == key_a
-    z = qa[:, 2]
-    inside = hit & (z > zlo[pos] - tol) & (z < zhi[pos] + tol)
-    return float(inside.mean())
-
-
 def _apart(a: np.ndarray, b: np.ndarray, support: tuple[np.ndarray, np.ndarray]) -> bool:
     """Two placed templates share no space: at most MAX_OVERLAP of either inside the other's."""
     return (
-        _inside_columns(a, b, support, OVERLAP_MARGIN) <= MAX_OVERLAP
-        and _inside_columns(b, a, support, OVERLAP_MARGIN) <= MAX_OVERLAP
+        inside_columns(a, b, support, OVERLAP_MARGIN) <= MAX_OVERLAP
+        and inside_columns(b, a, support, OVERLAP_MARGIN) <= MAX_OVERLAP
     )
 
 

@@ -139,7 +139,7 @@ def test_an_object_standing_out_past_the_supports_edge_stays_whole() -> None:
 
 
 def test_inside_columns_tells_overlapping_solids_from_neighbours() -> None:
-    from perception.recognition import _inside_columns
+    from perception.verification import inside_columns
 
     rng = np.random.default_rng(5)
     support = (np.zeros(3), np.array([0.0, 0.0, 1.0]))
@@ -148,9 +148,9 @@ def test_inside_columns_tells_overlapping_solids_from_neighbours() -> None:
         return np.column_stack([rng.uniform(x0, x0 + size, 2000), rng.uniform(y0, y0 + size, 2000), rng.uniform(0, h, 2000)])
 
     a = box(0.0, 0.0, 0.06, 0.04)
-    assert _inside_columns(box(0.03, 0.0, 0.06, 0.04), a, support, 0.004) > 0.4  # half inside
-    assert _inside_columns(box(0.07, 0.0, 0.06, 0.04), a, support, 0.004) == 0.0  # 1 cm beside it
-    assert _inside_columns(box(0.0, 0.0, 0.06, 0.04) + [0, 0, 0.06], a, support, 0.004) == 0.0  # on top
+    assert inside_columns(box(0.03, 0.0, 0.06, 0.04), a, support, 0.004) > 0.4  # half inside
+    assert inside_columns(box(0.07, 0.0, 0.06, 0.04), a, support, 0.004) == 0.0  # 1 cm beside it
+    assert inside_columns(box(0.0, 0.0, 0.06, 0.04) + [0, 0, 0.06], a, support, 0.004) == 0.0  # on top
 
 
 def test_look_alikes_beside_an_object_are_not_taken_for_it_or_the_board() -> None:
