@@ -2,7 +2,7 @@
 
 While it moves, the paper's failure criterion 1 is watched (a joint actuator at its torque limit
 for a while: the robot stops itself), as are collisions of the arm's links. Every control tick
-gives the assembly physics (executor.contacts) a chance to engage tools. Joint positions are
+gives the assembly physics (executor.sim.contacts) a chance to engage tools. Joint positions are
 logged at the control rate for ``--export``.
 """
 
@@ -17,10 +17,12 @@ import mujoco
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from domains.se3 import FloatArray, inv_T
 from executor import ik
-from executor.contacts import AssemblyPhysics, arm_contact_force
-from executor.frames import FloatArray, inv
-from executor.world import World
+from executor.reach import model_for
+from executor.report import Cause
+from executor.sim.contacts import AssemblyPhysics, arm_contact_force
+from executor.sim.world import World
 
 CONTROL_HZ = 100.0
 LOG = logging.getLogger("pad.executor")
@@ -66,10 +68,10 @@ class Limits:
 
 @dataclass(frozen=True)
 class Outcome:
-    """How a motion ended: ok, or the failure cause (``torque`` / ``collision``) with a detail."""
+    """How a motion ended: ok, or the failure cause (torque / collision) with a detail."""
 
     ok: bool
-    cause: str | None = None
+    cause: Cause | None = None
     detail: str = ""
 
 
@@ -98,10 +100,14 @@ class Driver:
         self.log = log if log is not None else JointLog()
         self.site = world.gripper_site(arm)
         # commands are poses of the grasp centre; IK is asked for the gripper site
-        self.T_grasp_site = inv(world.grasp_frame(arm)) @ world.site_pose(self.site)
+        self.T_grasp_site = inv_T(world.grasp_frame(arm)) @ world.site_pose(self.site)
         m = world.model
         self.sim_time = 0.0
         self.on_tick: Callable[[], Any] | None = None  # e.g. an interactive viewer's sync
+        # two-arm coordination (executor.arms): a motion's joint waypoints are checked before it
+        # runs, and every control tick may stop it (an arm-arm contact)
+        self.guard: Callable[[str, FloatArray], Outcome] | None = None
+        self.watch: Callable[[], Outcome] | None = None
         self._log_adr: dict[str, list[int]] | None = None  # arm -> qpos addresses of its joints
         self._substeps = max(1, int(round(1.0 / (CONTROL_HZ * m.opt.timestep))))
         robot = world.robot
@@ -175,6 +181,7 @@ class Driver:
                     f"waypoint {i + 1}/{len(poses)}: no IK solution "
                     f"({r.error_pos * 1000:.1f} mm, {np.rad2deg(r.error_rot):.1f} deg off)"
                 )
+            r = self._clear_of_body(T, r)
             if np.abs(np.asarray(r.q) - q).max() > JUMP:
                 LOG.debug(
                     "IK jump at waypoint %d: %.2f rad", i, float(np.abs(np.asarray(r.q) - q).max())
@@ -183,6 +190,20 @@ class Driver:
             T_prev = T
             out.append(q)
         return np.array(out)
+
+    def _clear_of_body(self, T: FloatArray, r: ik.IKResult) -> ik.IKResult:
+        """``r``, or when its joints put the arm into the robot's torso or head, the solution
+        executor.reach found clear of them for the same pose (if any)."""
+        robot = self.world.robot
+        assert robot is not None
+        model = model_for(robot)
+        if not model.body_hit(self.arm, np.asarray(r.q)):
+            return r
+        q = model.joints(self.arm, T)
+        if q is None:
+            return r
+        LOG.debug("IK solution through the robot's body replaced by a clear one")
+        return ik.IKResult(np.asarray(q), True, r.iterations, r.error_pos, r.error_rot)
 
     def self_collides(self, q: FloatArray) -> bool:
         """Whether the arm at joints ``q`` (rad) touches the torso or the other arm (a scratch copy of the state)."""
@@ -214,6 +235,10 @@ class Driver:
         qs = self.solve_path(poses)
         q_now = self.q()
         knots_q = np.vstack([q_now, qs])
+        if self.guard is not None:
+            verdict = self.guard(self.arm, knots_q)
+            if not verdict.ok:
+                return verdict
         dts = np.diff(np.concatenate([[0.0], np.asarray(times, dtype=float) - float(times[0])]))
         dts[0] = max(dts[0], 0.05)
         # slow down segments that would exceed the joint speed limits
@@ -239,6 +264,10 @@ class Driver:
         if self.world.robot is None:
             return Outcome(True)
         q0 = self.q()
+        if self.guard is not None:
+            verdict = self.guard(self.arm, q0 + np.linspace(0.0, 1.0, 13)[:, None] * (q_goal - q0))
+            if not verdict.ok:
+                return verdict
         need = float((np.abs(q_goal - q0) / (self.limits.speed_share * self.vmax)).max())
         T = max(duration, 1.5 * need, 0.05)
         n = int(np.ceil(T * CONTROL_HZ))
@@ -308,12 +337,14 @@ class Driver:
             name = self.world.robot.arms[self.arm].joints[j] if self.world.robot else str(j)
             return Outcome(
                 False,
-                "torque",
+                Cause.TORQUE,
                 f"joint {name} at {force[j]:.1f} N m (limit {self.force_limit[j]:.0f})",
             )
         f, what = arm_contact_force(self.world, self.arm)
         if f > self.limits.collision_force:
-            return Outcome(False, "collision", f"arm link contact force {f:.0f} N ({what})")
+            return Outcome(False, Cause.COLLISION, f"arm link contact force {f:.0f} N ({what})")
+        if self.watch is not None:
+            return self.watch()
         return Outcome(True)
 
     def _step(self) -> None:

@@ -4,19 +4,23 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+if TYPE_CHECKING:
+    from pad import journal
 
 from domains.errors import InputError
 from domains.files import write_atomic
-from pad import journal, runner
 from pad.commands._common import (
     JsonOpt,
     SeedOpt,
+    check_output_dir,
     emit_json,
+    end_live,
     guard,
+    info,
     json_default,
     stderr,
     stdout,
@@ -42,6 +46,8 @@ def reproduce_tables(
     a journal of the same run already holds. Trials run interleaved (`runner.interleaved`);
     ``max_trials`` stops after that many new ones and summarises those done so far.
     """
+    from pad import journal, runner
+
     summaries: dict[str, Any] = {}
     out.mkdir(parents=True, exist_ok=True)
     for name in names:
@@ -80,6 +86,10 @@ def _run_logged(
     workers: int, ray_address: str | None, show_progress: bool,
 ) -> None:
     """Run the trials ``todo`` (in that order), logging each as it finishes, with a progress bar."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from pad import runner
+
     with Progress(
         TextColumn(f"[bold]{name}[/bold]"),
         BarColumn(),
@@ -93,9 +103,11 @@ def _run_logged(
         for i, result in runner.run_trials(table.run, specs, workers=workers, ray_address=ray_address, order=todo):
             log.add(i, result)
             progress.advance(task)
+    if show_progress:
+        end_live(stderr)
 
 
-ORDER = ["table1", "table2", "table3", "table5", "states", "table6"]
+ORDER = ["table1", "table2", "table3", "table5", "states", "table6", "two-arms"]
 
 
 def register(app: typer.Typer) -> None:
@@ -117,10 +129,13 @@ def register(app: typer.Typer) -> None:
         as_json: bool = JsonOpt,
     ) -> None:
         """Regenerate the paper's tables on the simulated rig, side by side with the paper's numbers."""
+        from pad import runner
+
         names = ORDER if table == "all" else [table]
         for n in names:
             if n not in runner.TABLES:
                 raise InputError(f"unknown table {n!r}; known: {', '.join([*ORDER, 'all'])}")
+        check_output_dir("--out", out)
         summaries = reproduce_tables(
             names,
             quick=quick,
@@ -138,3 +153,6 @@ def register(app: typer.Typer) -> None:
             for name, summary in summaries.items():
                 stdout.print(f"\n## {name}\n", markup=False)
                 stdout.print(str(summary.get("markdown", "")), markup=False)
+        for name, summary in summaries.items():
+            files = [out / f"{name}.md", out / f"{name}.json", out / f"{name}.trials.jsonl", *summary["figures"]]
+            info(f"wrote {', '.join(str(f) for f in files)}")

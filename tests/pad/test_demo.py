@@ -10,6 +10,7 @@ from typer.testing import CliRunner
 
 from domains.errors import EngineError, InputError
 from pad import demo, report
+from pad import truth as truth_checks
 from pad.cli import app
 
 runner = CliRunner()
@@ -162,7 +163,7 @@ def test_key_frames_drawn_in_a_worker_are_the_ones_drawn_in_process(tmp_path: Pa
     import robots
     from domains.catalogue import load_catalogue
     from executor.run import Executor
-    from executor.scene import random_setup
+    from executor.sim.scene import random_setup
     from pad.runner import worker_pool
 
     cat = load_catalogue()
@@ -239,7 +240,7 @@ def test_learned_steps_are_compared_with_the_truth_in_mm_and_deg() -> None:
     moved[0, 3] += 0.004  # 4 mm off in x
     truth["steps"][0]["state"] = moved.tolist()
     truth["steps"][1]["part"] = "screw"
-    rows = demo._compare_with_truth(script, truth)
+    rows = truth_checks.compare_steps(script, truth)
     assert rows[0]["error_mm"] == pytest.approx(4.0, abs=1e-6) and rows[0]["within_3mm_3deg"] is False
     assert rows[1]["matches_truth"] is False and rows[1]["differs_from_truth"] == {"part": "screw"}
     assert all(r["within_3mm_3deg"] and r["error_deg"] == pytest.approx(0.0, abs=1e-6) for r in rows[1:])
@@ -260,3 +261,22 @@ def test_report_explains_an_execution_refused_before_it_started() -> None:
     md = report.to_markdown(report.blocks(run))
     assert "success: **no**; nothing was simulated" in md
     assert "Failure at reachability check: unreachable: goal out of reach" in md
+
+
+def test_a_stage_that_differs_from_the_truth_warns_and_the_run_goes_on(tmp_path: Path) -> None:
+    def spotted(run: demo.Run) -> str:
+        run.objects["truth"] = {"segments": [{"start": 0, "end": 10, "action": "aligning", "t_start": 0.0,
+                                              "t_end": 0.5}]}
+        run.data["actions"] = {"segments": [{"start": 0, "end": 10, "action": "inserting", "posterior": 0.5,
+                                             "t_start_s": 0.0, "t_end_s": 0.5}], "evidence": "test"}
+        return "1 action: inserting"
+
+    run = demo.run_demo(demo.DemoConfig(out=tmp_path / "r"),
+                        stages=[("actions", "Actions", spotted), ("next", "Next", _ok("next"))])
+    assert run.stopped is None and demo.exit_code(run) == 0
+    assert [r.status for r in run.records] == ["warning", "ok"]
+    assert run.records[0].warnings == ("action 1 spotted as inserting (posterior 0.50), demonstrated aligning",)
+    md = (tmp_path / "r" / "index.md").read_text(encoding="utf-8")
+    assert "| Actions | warning |" in md and "**warning**: action 1 spotted" in md
+    assert "| 1 | 0-10 | 0.0-0.5 | inserting | 0.500 | aligning (**differs**) | N/A |" in md
+    assert demo.summary_json(run)["status"] == "warning"
