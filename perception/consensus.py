@@ -13,6 +13,7 @@ import math
 import numba
 import numpy as np
 
+from domains.se3 import rotation_angle
 from perception.descriptor_match import nearest_descriptors
 
 
@@ -106,9 +107,8 @@ def _distinct(
 
 
 def same_pose(a: np.ndarray, b: np.ndarray, dist: float, angle: float = 0.2) -> bool:
-    r = a[:3, :3].T @ b[:3, :3]
-    ang = math.acos(max(-1.0, min(1.0, (np.trace(r) - 1.0) / 2.0)))
-    return ang < angle and float(np.linalg.norm(a[:3, 3] - b[:3, 3])) < 2 * dist
+    """Whether poses a and b turn by less than `angle` (rad) and shift by less than 2 `dist` (m)."""
+    return rotation_angle(a[:3, :3].T @ b[:3, :3]) < angle and float(np.linalg.norm(a[:3, 3] - b[:3, 3])) < 2 * dist
 
 
 # ----------------------------------------------------------------------------- refinement

@@ -17,6 +17,7 @@ from scipy.spatial import cKDTree
 
 from domains.catalogue import Symmetry
 from domains.errors import CloudError, InputError
+from domains.se3 import matrix_to_euler, rotation_angle
 from domains.state import AssemblyState
 from perception.icp import icp_point_to_plane, subsample
 from perception.kdtree import KDTree
@@ -97,23 +98,15 @@ TURN_ICP_PULL_DEG = 1.0
 
 
 def euler_deg(t: np.ndarray) -> tuple[float, float, float]:
-    """Euler angles (psi about X, theta about Y, phi about Z) of Eq. 15, in degrees."""
-    r = np.asarray(t, dtype=np.float64)[:3, :3]
-    psi = math.atan2(r[2, 1], r[2, 2])
-    theta = -math.asin(max(-1.0, min(1.0, r[2, 0])))
-    phi = math.atan2(r[1, 0], r[0, 0])
+    """Euler angles (psi about X, theta about Y, phi about Z) of Eq. 15, in degrees
+    (`domains.se3.matrix_to_euler`, gimbal lock included)."""
+    psi, theta, phi = matrix_to_euler(t)
     return (math.degrees(psi), math.degrees(theta), math.degrees(phi))
-
-
-def rotation_angle(a: np.ndarray, b: np.ndarray) -> float:
-    """Angle (rad) of the rotation between two 4x4 poses."""
-    r = a[:3, :3].T @ b[:3, :3]
-    return math.acos(max(-1.0, min(1.0, (float(np.trace(r)) - 1.0) / 2.0)))
 
 
 def pose_distance(a: np.ndarray, b: np.ndarray, length: float = 0.05) -> float:
     """Rotation angle (rad) plus translation offset over `length` (m): a scale-free pose gap."""
-    return rotation_angle(a, b) + float(np.linalg.norm(a[:3, 3] - b[:3, 3])) / length
+    return rotation_angle(a[:3, :3].T @ b[:3, :3]) + float(np.linalg.norm(a[:3, 3] - b[:3, 3])) / length
 
 
 def estimate_state(

@@ -150,6 +150,26 @@ def test_nearest_descriptors_match_scipy() -> None:
 
 
 def test_warm_up_calls_every_kernel() -> None:
-    from perception import compiled
+    """After `warm_up` (what setup.sh runs), a registration compiles nothing more: every kernel
+    it calls from Python was called, with the signatures in use."""
+    import numba
 
-    compiled.warm_up()  # what setup.sh runs; a kernel whose signature changed fails here
+    from perception import compiled, consensus, descriptor_match, icp, kdtree
+    from perception.registration import register
+
+    compiled.warm_up()  # a kernel whose signature changed fails here
+    kernels = [
+        f
+        for m in (kdtree, icp, consensus, descriptor_match)
+        for f in vars(m).values()
+        if isinstance(f, numba.core.registry.CPUDispatcher)
+    ]
+    assert len(kernels) >= 10
+    before = [len(f.signatures) for f in kernels]
+    assert sum(before) >= 10
+    rng = np.random.default_rng(3)
+    pts = np.column_stack([rng.uniform(0, 0.1, 3000), rng.uniform(0, 0.05, 3000), rng.normal(0, 2e-4, 3000)])
+    pts[:, 2] += 0.02 * np.sin(40 * pts[:, 0])
+    register(pts, pts @ Rotation.from_euler("z", 20, degrees=True).as_matrix().T, seed=0)
+    grew = [f.__name__ for f, n in zip(kernels, before, strict=True) if len(f.signatures) != n]
+    assert not grew, f"compiled on first use, not by warm_up: {grew}"

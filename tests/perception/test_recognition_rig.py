@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from perception.recognition import MIN_KEYPOINTS, Recognizer, _object_voxel
-from perception.registration import occupied_voxels
+from perception.registration import occupied_voxels, point_spacing
 from perception.segments import clusters
 
 
@@ -63,7 +63,9 @@ def test_a_thin_sparse_object_gets_a_finer_voxel() -> None:
     strip = np.column_stack([rng.uniform(0, 0.2, 250), rng.uniform(0, 0.015, 250), np.zeros(250)])
     voxel = _object_voxel([strip])
     assert voxel < 0.2 / 25
-    assert occupied_voxels(strip, voxel) >= MIN_KEYPOINTS or occupied_voxels(strip, voxel * 1.2) < MIN_KEYPOINTS
+    assert occupied_voxels(strip, voxel) > occupied_voxels(strip, 0.2 / 25)
+    # Finer until it has enough keypoints or one more step would go below 1.5 point spacings.
+    assert occupied_voxels(strip, voxel) >= MIN_KEYPOINTS or voxel / 1.2 < 1.5 * point_spacing(strip)
 
 
 @pytest.fixture(scope="module")
