@@ -163,3 +163,56 @@ def noise_clouds(seed: int = 0) -> dict[str, np.ndarray]:
         "noisy plane": plane,
         "noise with NaNs": holed,
     }
+
+
+#: Objects of the mOSD learning scenes that are one and the same physical object, as
+#: "scene:object" (object = the label divided by 10), read off the scenes' colour images.
+MOSD_SAME_OBJECTS: dict[str, tuple[str, ...]] = {
+    "biscuit tin": ("learn33:2", "learn34:2", "learn35:3", "learn36:2"),
+    "yellow pot": ("learn33:3", "learn34:3", "learn35:2", "learn36:4"),
+    "white bowl": ("learn33:4", "learn34:4", "learn35:4", "learn36:3"),
+    "biscuit box": ("learn17:3", "learn18:2"),
+    "yellow box": ("learn17:2", "learn18:3"),
+    "muesli box": ("learn25:3", "learn26:2"),
+    "red box": ("learn0:2", "learn1:2"),
+    "cereal box": ("learn2:3", "learn27:2"),
+}
+#: Box-like objects standing among others (scene, object): each, moved away, is a template
+#: to find back in its own scene, where its pose is known.
+MOSD_BOXES: tuple[tuple[str, int], ...] = (("learn0", 3), ("learn1", 2), ("learn2", 2), ("learn25", 2))
+#: Fewest points an mOSD object needs to be a registration model.
+MIN_MODEL_POINTS = 3000
+
+
+def mosd_scenes(folder: str | os.PathLike[str]) -> dict[str, LabelledScene]:
+    """Every labelled scene `learn*.pcd` of an mOSD folder, by name, in name order."""
+    paths = sorted(Path(folder).glob("learn*.pcd"), key=lambda p: (len(p.stem), p.stem))
+    return {p.stem: read_labelled(p) for p in paths}
+
+
+def registration_models(scenes: dict[str, LabelledScene]) -> list[tuple[str, np.ndarray]]:
+    """("scene:object", (N, 6) points) of every object with at least MIN_MODEL_POINTS points."""
+    out = []
+    for name, scene in scenes.items():
+        for label in scene.labels:
+            pts = scene.object(label).points
+            if len(pts) >= MIN_MODEL_POINTS:
+                out.append((f"{name}:{label}", pts))
+    return out
+
+
+def registration_cases(models: list[tuple[str, np.ndarray]], n: int, start: int = 0) -> list[PartialCase]:
+    """n protocol cases cycling over the models; case k has seed k."""
+    return [partial_view(models[k % len(models)][1], k, models[k % len(models)][0]) for k in range(start, start + n)]
+
+
+def box_case(scene: LabelledScene, label: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(template, truth): the object's points moved by a seeded random pose (up to 0.5 m), and
+    the pose that maps the template back onto the scene."""
+    rng = np.random.default_rng(seed)
+    pose = np.eye(4)
+    pose[:3, :3] = Rotation.random(random_state=int(rng.integers(2**31))).as_matrix()
+    pose[:3, 3] = rng.uniform(-0.5, 0.5, 3)
+    tpl = scene.object(label).points.copy()
+    tpl[:, :3] = tpl[:, :3] @ pose[:3, :3].T + pose[:3, 3]
+    return tpl, np.linalg.inv(pose)

@@ -57,11 +57,16 @@ def register(app: typer.Typer) -> None:
         seed: int = SeedOpt,
         as_json: bool = JsonOpt,
     ) -> None:
-        """Find known objects in a scene; exit 1 when none is found."""
+        """Find known objects in a scene; exit 1 when none is found.
+
+        Each detection prints its confidence (both ways: the template's visible points the scene
+        explains, the scene's points where the template lies it explains), its centre in the
+        scene's frame and its rotation (Eq. 15 angles); --json adds the 4x4 transform."""
         import numpy as np
 
         from domains.files import write_atomic
         from perception.recognition import Recognizer
+        from perception.state import euler_deg
 
         tpl = _templates(templates)
         info(f"{sum(len(v) for v in tpl.values())} templates of {len(tpl)} objects")
@@ -70,8 +75,12 @@ def register(app: typer.Typer) -> None:
             {
                 "name": d.name,
                 "score": round(d.score, 4),
+                "centre_mm": [round(v * 1000.0, 2) for v in d.centre],
+                "euler_deg": [round(a, 3) for a in euler_deg(d.transform)],
                 "transform": np.round(d.transform, 6).tolist(),
                 "template": d.template,
+                "fit": round(d.fit, 4),
+                "back": round(d.back, 4),
                 "inlier_rmse_mm": round(d.inlier_rmse * 1000.0, 3),
             }
             for d in dets
@@ -85,11 +94,12 @@ def register(app: typer.Typer) -> None:
             emit_json(payload)
         else:
             if not rows:
-                stdout.print("no known object found", markup=False)
+                stdout.print("no object found", markup=False)
             for r in rows:
-                t = np.asarray(r["transform"])[:3, 3] * 1000.0
+                c, e = r["centre_mm"], r["euler_deg"]
                 stdout.print(
-                    f"{r['name']}\tscore {r['score']:.3f}\tat {t[0]:.1f} {t[1]:.1f} {t[2]:.1f} mm",
+                    f"{r['name']}\tconfidence {r['score']:.3f}\tcentre {c[0]:.1f} {c[1]:.1f} {c[2]:.1f} mm"
+                    f"\trotation psi theta phi {e[0]:.1f} {e[1]:.1f} {e[2]:.1f} deg",
                     markup=False,
                 )
         if not rows:

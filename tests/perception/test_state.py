@@ -10,8 +10,9 @@ import pytest
 
 from domains.catalogue import Symmetry
 from domains.errors import InputError
+from domains.se3 import pose_error
 from domains.state import AssemblyState
-from perception.state import estimate_state, euler_deg, rotation_angle
+from perception.state import estimate_state, euler_deg
 
 
 def _pose(x: float, y: float, z: float, yaw_deg: float) -> np.ndarray:
@@ -45,7 +46,7 @@ def test_estimates_pose_of_part_on_board() -> None:
     truth = _pose(0.043, 0.01, 0.0, 25.0)
     est = estimate_state(part, board, _assembled(board, part, truth, 1), seed=0)
     assert np.linalg.norm(est.matrix[:3, 3] - truth[:3, 3]) < 0.002
-    assert math.degrees(rotation_angle(est.matrix, truth)) < 2.0
+    assert math.degrees(pose_error(est.matrix, truth)[1]) < 2.0
     assert est.rms_m < 0.002 and est.fitness > 0.3
     assert est.translation_mm[0] == pytest.approx(43.0, abs=2.0)
     assert isinstance(est.state, AssemblyState)
@@ -106,7 +107,7 @@ def test_screw_search_finds_sunk_part_from_its_visible_head() -> None:
     model = prepare(clean_pcd(part, "part model"), 0.002)
     state, reg = _screw_search(model, patch, t_asm_ref, np.eye(4), prev, Sym((0, 0, 1), 2), 0.002, reg0)
     assert state[:3, 3] * 1000 == pytest.approx(truth[:3, 3] * 1000, abs=1.0)
-    err = min(rotation_angle(state @ g, truth) for g in Sym((0, 0, 1), 2).rotations())
+    err = min(pose_error(state @ g, truth)[1] for g in Sym((0, 0, 1), 2).rotations())
     assert math.degrees(err) < 3.0
     assert reg.coverage > 0.9 and np.allclose(reg.transform, t_asm_ref @ state)
 

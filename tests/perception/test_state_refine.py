@@ -9,8 +9,9 @@ import open3d as o3d
 import pytest
 
 from domains.catalogue import Symmetry
+from domains.se3 import pose_error
 from perception.registration import clean_pcd, prepare
-from perception.state import _icp, _refine_about_axis, rotation_angle
+from perception.state import _icp, _refine_about_axis
 
 
 def _pose(x: float, y: float, z: float, yaw_deg: float, tilt_deg: float = 0.0) -> np.ndarray:
@@ -50,7 +51,7 @@ def test_refinement_keeps_the_demonstrated_axis_and_finds_the_turn() -> None:
     model = prepare(clean_pcd(part, "part model"), 0.002)
     state = _refine_about_axis(model, patch, t_asm_ref, np.eye(4), start, sym, 0.002, axis)
     assert np.allclose(state[:3, :3] @ axis, axis, atol=1e-9)  # the axis is exactly kept
-    err = min(rotation_angle(state @ g, truth) for g in sym.rotations())
+    err = min(pose_error(state @ g, truth)[1] for g in sym.rotations())
     assert math.degrees(err) < 1.5
     assert np.linalg.norm(state[:3, 3] - truth[:3, 3]) < 0.001
 
@@ -68,7 +69,7 @@ def test_turn_about_a_featureless_axis_stays_at_the_start() -> None:
 
     axis = np.array([0.0, 0.0, 1.0])
     t = _icp(src, cyl, np.asarray(pcd.normals), cKDTree(cyl), np.eye(4), 0.004, 60, axis, 1.0)
-    assert math.degrees(rotation_angle(t, np.eye(4))) < 0.3  # unanchored: 0.7 deg
+    assert math.degrees(pose_error(t, np.eye(4))[1]) < 0.3  # unanchored: 0.7 deg
     assert np.linalg.norm(t[:2, 3] - [-0.0005, 0.0004]) < 0.0003  # the offset is still removed
 
 
@@ -131,7 +132,7 @@ def test_turn_scan_finds_a_slot_and_keeps_a_featureless_turn(slot: bool) -> None
     out = _scan_turn(np.asarray(model.fine.points), model.fine_normals, model.fine_tree, patch, t_asm_ref,
                      np.eye(4), start, sym, 0.002, math.pi)
     if slot:
-        err = min(rotation_angle(out @ g, truth) for g in sym.rotations())
+        err = min(pose_error(out @ g, truth)[1] for g in sym.rotations())
         assert math.degrees(err) < 2.0
         np.testing.assert_allclose(out[:3, 2], [0.0, 0.0, 1.0], atol=1e-9)  # the axis is kept
     else:
