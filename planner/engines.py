@@ -53,7 +53,11 @@ class Engine:
 
 
 def _run(cmd: list[str], cwd: Path, timeout: float, *, pythonpath: str | None = None) -> tuple[int | None, str]:
-    """Run a command in its own process group; (exit code or None on time-out, output)."""
+    """Run a command in its own process group; (exit code or None on time-out, output).
+
+    At the time-out the group gets SIGTERM (a child may end what it started in other sessions,
+    as planner.up_runner does), then SIGKILL 3 s later.
+    """
     env = None
     if pythonpath is not None:
         env = dict(os.environ)
@@ -64,9 +68,23 @@ def _run(cmd: list[str], cwd: Path, timeout: float, *, pythonpath: str | None = 
         out, _ = proc.communicate(timeout=timeout)
         return proc.returncode, out
     except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        out, _ = proc.communicate()
-        return None, out or ""
+        pass
+    for sig, grace in ((signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            pass
+        try:
+            out, _ = proc.communicate(timeout=grace)
+            return None, out or ""
+        except subprocess.TimeoutExpired:
+            continue
+    # something outside the group still holds the pipe: stop reading it
+    for stream in (proc.stdout, proc.stderr):
+        if stream is not None:
+            stream.close()
+    proc.wait()
+    return None, ""
 
 
 class FastDownward(Engine):
@@ -190,35 +208,51 @@ class UPEngine(Engine):
         self.features = _up_features(up_name)
 
     def installed(self) -> bool:
-        """Whether unified-planning knows the engine."""
-        return self.up_name in up_oneshot_engines()
+        """Whether unified-planning knows the engine as a one-shot planner (only it is imported)."""
+        try:
+            from unified_planning.shortcuts import get_environment
+
+            factory = get_environment().factory
+            return self.up_name in factory.engines and bool(factory.engine(self.up_name).is_oneshot_planner())
+        except Exception:  # noqa: BLE001 - an engine whose import fails is not installed
+            return False
 
     def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False,
               mode: Search = Search.FIRST, constrained: bool = False) -> RawResult:
         """Parse with UP's PDDLReader and solve with ``OneshotPlanner(name=...)`` in a child process."""
-        import json
-
-        with tempfile.TemporaryDirectory(prefix="pad-up-") as tmp:
-            d = Path(tmp)
-            (d / "domain.pddl").write_text(domain_text, encoding="utf-8")
-            (d / "problem.pddl").write_text(problem_text, encoding="utf-8")
-            t0 = time.perf_counter()
-            cmd = [sys.executable, "-m", "planner.up_runner", self.up_name, "domain.pddl", "problem.pddl",
-                   str(timeout)]
-            # the child imports planner from this checkout/installation
-            env_root = str(Path(__file__).resolve().parents[1])
-            code, log = _run(cmd, d, timeout + 10, pythonpath=env_root)
-            elapsed = time.perf_counter() - t0
-        if code is None:
-            return RawResult(Status.TIMEOUT, (), elapsed, log)
-        try:
-            obj = json.loads(log.strip().splitlines()[-1])
-        except (json.JSONDecodeError, IndexError):
-            raise EngineError(f"{self.name} failed (exit {code}): {log.strip()[-200:]}") from None
-        if obj["status"] == "error":
+        obj, raw = run_up_child(self.up_name, domain_text, problem_text, timeout)
+        if obj.get("status") == "error":
             raise EngineError(f"{self.name} failed: {obj.get('message', '')}")
-        steps = tuple((n, tuple(a)) for n, a in obj["steps"])
-        return RawResult(Status(obj["status"]), steps, elapsed, log)
+        return raw
+
+
+def run_up_child(up_name: str, domain_text: str, problem_text: str, timeout: float, *,
+                 constraints: bool = False) -> tuple[dict[str, object], RawResult]:
+    """``planner.up_runner`` in a child process, killed 1.5 s after ``timeout`` (it keeps its own
+    time); its JSON answer and the RawResult it means (an error answer: status TIMEOUT, no steps)."""
+    import json
+
+    with tempfile.TemporaryDirectory(prefix="pad-up-") as tmp:
+        d = Path(tmp)
+        (d / "domain.pddl").write_text(domain_text, encoding="utf-8")
+        (d / "problem.pddl").write_text(problem_text, encoding="utf-8")
+        t0 = time.perf_counter()
+        cmd = [sys.executable, "-m", "planner.up_runner", *(["--constraints"] if constraints else []), up_name,
+               "domain.pddl", "problem.pddl", str(timeout)]
+        # the child imports planner from this checkout/installation
+        env_root = str(Path(__file__).resolve().parents[1])
+        code, log = _run(cmd, d, timeout + 1.5, pythonpath=env_root)
+        elapsed = time.perf_counter() - t0
+    if code is None:
+        return {"status": "timeout"}, RawResult(Status.TIMEOUT, (), elapsed, log)
+    try:
+        obj = json.loads(log.strip().splitlines()[-1])
+    except (json.JSONDecodeError, IndexError):
+        raise EngineError(f"up:{up_name} failed (exit {code}): {log.strip()[-200:]}") from None
+    if obj["status"] == "error":
+        return obj, RawResult(Status.TIMEOUT, (), elapsed, log)
+    steps = tuple((n, tuple(a)) for n, a in obj["steps"])
+    return obj, RawResult(Status(obj["status"]), steps, elapsed, log)
 
 
 _UP_KINDS = {

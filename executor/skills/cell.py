@@ -96,6 +96,7 @@ class Cell:
             if arm != active_arm:
                 self.world.park(arm)
         self.grasp_of: dict[str, FloatArray] = {}  # part -> nominal T_grasp_part of its grasp
+        self.held_at: dict[str, FloatArray] = {}  # part -> T_grasp_part observed as it was grasped
         # with two arms, the idle one parks clear of the working one and every motion is checked
         self.coordinator: Coordinator | None = None
         if robot is not None and len(self.world.arms) > 1:
@@ -201,6 +202,9 @@ class Cell:
             except Unreachable:
                 continue
             if any(drv.self_collides(q) for q in qs):
+                continue
+            # another side rather than moving the other arm: the way there and back kept clear
+            if self.coordinator is not None and not self.coordinator.clear(arm, np.vstack([drv.q(), qs])):
                 continue
             qs = qs[-3:]
             margin = float(np.min(np.minimum(qs - drv.q_lo, drv.q_hi - qs)))
