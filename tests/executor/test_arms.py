@@ -78,3 +78,28 @@ def test_reach_rejects_configurations_against_the_robots_body() -> None:
     inward = home + np.array([1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # swung across the robot's front
     hit = model.body_hit("right", inward)
     assert hit.startswith("right_") and ("torso" in hit or "head" in hit)
+
+
+@pytest.mark.slow
+def test_the_two_arm_paper_plan_executes_with_no_arm_contact() -> None:
+    from pathlib import Path
+
+    from domains.skills import read_skill_script
+    from executor import teaching
+    from executor.execution import execute_plan, prepare
+    from planner.load import load_domain
+    from planner.model import Problem
+    from planner.reader import load_text
+    from planner.solve import plan
+
+    root = Path(__file__).resolve().parents[2] / "domains" / "assembly"
+    problem, errors = load_text((root / "problems/paper-two-arms.pddl").read_text(), file="paper-two-arms.pddl")
+    assert not errors and isinstance(problem, Problem)
+    result = plan(load_domain(root / "domain.pddl"), problem, planner="fast-downward", timeout=60.0)
+    assert result.plan is not None
+    cat = load_catalogue()
+    task = prepare(result.plan, read_skill_script(root / "scenarios/paper.json"), cat, lambda: teaching.cached(cat))
+    assert {s.arm for s in task.steps} == {"left", "right"}
+    (report,) = execute_plan(task, baxter.load(), trials=1, seed=0)  # `pad execute`'s default scene
+    assert report.success, report.failure
+    assert report.extra["arms"]["arm_contacts"] == 0

@@ -109,3 +109,22 @@ def test_the_one_arm_paper_problem_claims_only_what_the_left_arm_can_do(world, p
     body = "".join(line + "\n" for line in paper.read_text().splitlines() if not line.startswith(";"))
     left = {"left-gripper": paper_reach.reach["left-gripper"]}
     assert body == build_problem(script, name="paper", reach=left)
+
+
+def test_the_two_arm_paper_plan_uses_both_grippers_and_passes_the_pre_check(world) -> None:  # type: ignore[no-untyped-def]
+    from executor.run import Executor
+    from planner.load import load_domain
+    from planner.model import Problem
+    from planner.reader import load_text
+    from planner.solve import plan
+
+    cat, script, robot, setup, prims, _ = world
+    problem, errors = load_text(TWO_ARMS.read_text(), file=str(TWO_ARMS))
+    assert not errors and isinstance(problem, Problem)
+    result = plan(load_domain(ROOT / "domain.pddl"), problem, planner="fast-downward", timeout=60.0)
+    assert result.plan is not None, result.status
+    steps = ground(result.plan, script)
+    assert {s.arm for s in steps} == {"left", "right"}
+    # the right arm never acts on the parts it misses where they stand
+    assert not {s.part for s in steps if s.arm == "right"} & {"nut", "screw"}
+    Executor(cat, setup, prims, robot=robot, seed=0).check_reachable(steps)
