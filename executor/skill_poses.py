@@ -14,6 +14,7 @@ import numpy as np
 
 from domains.catalogue import ObjectSpec
 from domains.se3 import FloatArray, inv_T, rot_x_T, rot_z_T, trans, wrap, yaw_about
+from executor.sim.contacts import part_extent_of
 from executor.sim.objects import approach_tcp
 
 #: Carried parts: the primitive's TCP is the part's frame turned to point down (perception.sim.teacher).
@@ -23,6 +24,10 @@ T_PART_TCP = rot_x_T(np.pi)
 AXIAL_MOUNT = ("screwdriver",)
 #: Tools are fixed this far (m) beyond the grasp centre: at the finger tips.
 TOOL_GRIP_DEPTH = 0.03
+#: How far (m) the finger pads reach beyond the grasp centre along the approach (robots/baxter),
+#: and the gap kept between their tips and the surface a part stands on.
+FINGER_REACH = 0.035
+TIP_CLEARANCE = 0.003
 #: Yaws (rad) of an overhead grasp of a part with continuous symmetry about its axis.
 CONTINUOUS_YAWS = tuple(k * math.pi / 4 for k in range(8))
 #: Sides a hammer may strike from (rad about the part's axis): the demonstrations' loose yaw.
@@ -31,7 +36,7 @@ HAMMER_SIDES = tuple(k * math.pi / 4 for k in range(8))
 
 def grasp_options(spec: ObjectSpec) -> list[FloatArray]:
     """Overhead grasps of a part (T_part_grasp): the catalogue's under the part's symmetry, and flipped."""
-    G0 = np.asarray(spec.grasps[0], dtype=float) if spec.grasps else rot_x_T(np.pi)
+    G0 = fingertip_grasp(spec, np.asarray(spec.grasps[0], dtype=float) if spec.grasps else rot_x_T(np.pi))
     if spec.symmetry.order == 0:
         turns = [rot_z_T(a) for a in CONTINUOUS_YAWS]
     else:
@@ -41,6 +46,18 @@ def grasp_options(spec: ObjectSpec) -> list[FloatArray]:
         if not any(np.allclose(G, H, atol=1e-9) for H in out):
             out.append(G)
     return out
+
+
+def fingertip_grasp(spec: ObjectSpec, G: FloatArray) -> FloatArray:
+    """``G`` backed off along its approach until the finger tips stay ``TIP_CLEARANCE`` above the
+    part's bottom: a grasp lower than that (a nut 12 mm tall) would drive the fingers into the
+    table the part stands on, and the hand would stop short and off-centre."""
+    lo, _, _ = part_extent_of(spec)
+    tip = G[:3, 3] + FINGER_REACH * G[:3, 2]  # in the part's model frame, z up
+    short = lo + TIP_CLEARANCE - float(tip[2])
+    if short <= 0.0 or G[2, 2] >= 0.0:  # already clear, or not approaching from above
+        return G
+    return trans(0.0, 0.0, short) @ G
 
 
 def symmetric_goals(spec: ObjectSpec, goal: FloatArray) -> list[FloatArray]:

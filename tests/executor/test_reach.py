@@ -128,3 +128,34 @@ def test_the_two_arm_paper_plan_uses_both_grippers_and_passes_the_pre_check(worl
     # the right arm never acts on the parts it misses where they stand
     assert not {s.part for s in steps if s.arm == "right"} & {"nut", "screw"}
     Executor(cat, setup, prims, robot=robot, seed=0).check_reachable(steps)
+
+
+def test_grasps_keep_the_finger_tips_above_the_table() -> None:
+    import mujoco
+
+    from executor.sim.contacts import part_extent_of
+    from executor.skill_poses import FINGER_REACH, TIP_CLEARANCE, grasp_options
+
+    # the pads' reach beyond the grasp centre is the robot model's
+    m = mujoco.MjModel.from_xml_path(str(baxter.SCENE_PATH))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    mount = d.body("left_tool_mount")
+    R = mount.xmat.reshape(3, 3)
+    tips = []
+    for name in ("left_l_finger", "left_r_finger"):
+        for g in np.flatnonzero(m.geom_bodyid == m.body(name).id):
+            if m.geom_contype[g] or m.geom_conaffinity[g]:
+                local = R.T @ (d.geom_xpos[g] - mount.xpos)
+                tips.append(local[2] + m.geom_size[g][2])
+    assert tips and abs(max(tips) - FINGER_REACH) < 1e-3
+    cat = load_catalogue()
+    for oid in ("bolt", "nut", "screw"):
+        spec = cat.get(oid)
+        lo, _, _ = part_extent_of(spec)
+        for G in grasp_options(spec):
+            assert (G[:3, 3] + FINGER_REACH * G[:3, 2])[2] >= lo + TIP_CLEARANCE - 1e-9
+    nut = cat.get("nut")
+    assert grasp_options(nut)[0][2, 3] > np.asarray(nut.grasps[0])[2, 3]  # backed off: the nut is short
+    bolt = cat.get("bolt")
+    assert np.isclose(grasp_options(bolt)[0][2, 3], np.asarray(bolt.grasps[0])[2, 3])  # the bolt's head is high enough
