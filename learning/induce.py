@@ -311,6 +311,56 @@ def changed_points(before: FloatArray, after: FloatArray, T_after_before: FloatA
     return np.asarray(after)[d > CHANGE_DISTANCE]
 
 
+class _Steps:
+    """What induction knows of the parts as it walks the steps: their models and frames, where
+    each assembled part was last estimated, the reference that placed it, the composites' frames."""
+
+    def __init__(self, models: dict[str, FloatArray], frames: dict[str, FloatArray], base: str,
+                 register: RegisterFn) -> None:
+        self.models, self.frames, self.base, self.register = models, frames, base, register
+        self.min_change = MIN_CHANGE_SHARE * min(len(m) for m in models.values())
+        self.placed_ref: dict[str, str] = {}  # part -> reference of the step that placed it
+        self.state_of: dict[str, FloatArray] = {}
+        self.composite_frame: dict[str, FloatArray] = {}  # cp<i> -> T_turntable_base within state model i
+
+    def _centre_in_base(self, p: str) -> FloatArray:
+        """Centre of part p's model in the base frame, at its last estimated state."""
+        T = self.state_of[p] @ np.linalg.inv(self.frames[p])
+        return np.asarray(T[:3, :3] @ _xyz(self.models[p]).mean(axis=0) + T[:3, 3])
+
+    def part_of(self, i: int, previous_model: FloatArray, model: FloatArray, prev_part: str | None,
+                s: int) -> str:
+        """The part step i acted on (rule 2 of the module's docstring)."""
+        T_ab, _ = self.register(previous_model, model, s)
+        grown = changed_points(previous_model, model, T_ab)  # points that are new after step i
+        gone = changed_points(model, previous_model, np.asarray(np.linalg.inv(T_ab), dtype=float))  # no longer there
+        placed = list(self.placed_ref)
+        # a joining part also hides a little of what it lands on; a moved part leaves about as
+        # much behind as it shows in its new place
+        if i > 1 and placed and len(gone) >= self.min_change and len(gone) >= MOVED_SHARE * len(grown):
+            # a part of the assembly moved: the one whose estimated place is nearest what vanished
+            c = np.linalg.inv(self.composite_frame[f"cp{i - 1}"]) @ np.r_[_xyz(gone).mean(axis=0), 1.0]
+            near = {p: float(np.linalg.norm(self._centre_in_base(p) - c[:3])) for p in placed}
+            best = min(near, key=lambda p: near[p])
+            if near[best] < max(0.03, _extent(self.models[best])):
+                return best
+        if len(grown) >= self.min_change:
+            # a part joined: the unplaced part whose model best explains the new points
+            parts = [p for p in self.models if p != self.base]
+            candidates = [p for p in parts if p not in self.placed_ref] or parts
+            fits = {c: self.register(self.models[c], grown, s + 1)[1] for c in candidates}
+            return max(fits, key=lambda c: fits[c])
+        if prev_part is not None:
+            return prev_part
+        raise InputError(f"step {i}: the model after the first action shows no new part")
+
+    def reference_of(self, part: str, i: int) -> str:
+        """Rule 3: a joining part takes cp<i-1> (the base in step 1); a placed part keeps its own."""
+        if part not in self.placed_ref:
+            self.placed_ref[part] = f"cp{i - 1}" if i > 1 else self.base
+        return self.placed_ref[part]
+
+
 def induce(
     demo: Demonstration,
     objects: Sequence[RecognisedObject],
@@ -331,82 +381,41 @@ def induce(
         raise InputError(f"{len(actions)} actions for {len(demo.states)} state models")
     by_folder = {o.folder: o for o in demo.objects}
     parts = [o for o in objects if o.kind == "part"]
-    tools = {o.name: o for o in objects if o.kind == "tool"}
     if len(parts) < 2:
         raise InputError(f"recognised {len(parts)} part(s) on the turntable; an assembly needs at least two")
     models = {o.name: object_model(by_folder[o.folder], demo.T_cam_turntable) for o in parts}
     frames = {o.name: by_folder[o.folder].frame for o in parts}
     conf = {o.name: o.confidence for o in objects}
     base = max(parts, key=lambda o: _extent(models[o.name])).name
-    min_change = MIN_CHANGE_SHARE * min(len(m) for m in models.values())
-
-    def _centre_in_base(p: str) -> FloatArray:
-        """Centre of part p's model in the base frame, at its last estimated state."""
-        T = state_of[p] @ np.linalg.inv(frames[p])
-        return np.asarray(T[:3, :3] @ _xyz(models[p]).mean(axis=0) + T[:3, 3])
-
-    placed_ref: dict[str, str] = {}  # part -> reference of the step that placed it
-    state_of: dict[str, FloatArray] = {}
-    composite_frame: dict[str, FloatArray] = {}  # cp<i> -> T_turntable_base within state model i
+    known = _Steps(models, frames, base, register)
+    rate = float(getattr(demo.stream, "rate_hz", 20.0))
     previous_model, prev_part = models[base], None
     steps: list[Skill] = []
     for i, (act, model) in enumerate(zip(actions, demo.states, strict=True), start=1):
         s = seed + 97 * i
-        # what changed: register the model before this step into the one after it
-        T_ab, _ = register(previous_model, model, s)
-        grown = changed_points(previous_model, model, T_ab)  # points that are new after step i
-        gone = changed_points(model, previous_model, np.asarray(np.linalg.inv(T_ab), dtype=float))  # points no longer there
-        placed = list(placed_ref)
-        moved = None
-        # a joining part also hides a little of what it lands on; a moved part leaves about as
-        # much behind as it shows in its new place
-        if i > 1 and placed and len(gone) >= min_change and len(gone) >= MOVED_SHARE * len(grown):
-            # a part of the assembly moved: the one whose estimated place is nearest what vanished
-            T_tt_base = composite_frame[f"cp{i - 1}"]
-            c = np.linalg.inv(T_tt_base) @ np.r_[_xyz(gone).mean(axis=0), 1.0]
-            near = {p: float(np.linalg.norm(_centre_in_base(p) - c[:3])) for p in placed}
-            best = min(near, key=lambda p: near[p])
-            if near[best] < max(0.03, _extent(models[best])):
-                moved = best
-        if moved is not None:
-            part = moved
-        elif len(grown) >= min_change:
-            # a part joined: the unplaced part whose model best explains the new points
-            candidates = [p.name for p in parts if p.name != base and p.name not in placed_ref]
-            candidates = candidates or [p.name for p in parts if p.name != base]
-            fits = {c: register(models[c], grown, s + 1)[1] for c in candidates}
-            part = max(fits, key=lambda c: fits[c])
-        elif prev_part is not None:
-            part = prev_part
-        else:
-            raise InputError(f"step {i}: the model after the first action shows no new part")
-        if part in placed_ref:
-            reference = placed_ref[part]
-        else:
-            reference = f"cp{i - 1}" if i > 1 else base
-            placed_ref[part] = reference
+        part = known.part_of(i, previous_model, model, prev_part, s)
+        reference = known.reference_of(part, i)
         if reference == base:
             ref_model, ref_frame = models[base], frames[base]
         else:
-            ref_model, ref_frame = demo.states[int(reference[2:]) - 1], composite_frame[reference]
+            ref_model, ref_frame = demo.states[int(reference[2:]) - 1], known.composite_frame[reference]
         sym = catalogue.get(part).symmetry if part in catalogue else None
         # A part the action drives along its thread: its turn follows from its slide.
         pitch = catalogue.get(part).thread_pitch if part in catalogue and act.action in THREAD_ACTIONS else None
         matrix, fitness = estimate(
-            models[part], ref_model, model, previous=state_of.get(part),
+            models[part], ref_model, model, previous=known.state_of.get(part),
             symmetry=None if sym is None or sym.is_none else sym,
             part_frame=frames[part], reference_frame=ref_frame, seed=s + 2,
             **({} if pitch is None else {"thread_pitch": pitch}),
         )
-        state_of[part] = matrix
+        known.state_of[part] = matrix
         T_base, _ = register(models[base], model, s + 3)
-        composite_frame[f"cp{i}"] = T_base @ frames[base]
+        known.composite_frame[f"cp{i}"] = T_base @ frames[base]
         if relabel is not None:
             # Eq. 8-13 again with the step's own part evidence (the part the models show acted on)
             label, post = relabel(act, part)
             act = SpottedAction(act.start, act.end, label, post, act.posteriors)
         tool = TOOL_FOR_ACTION.get(act.action)
-        rate = float(getattr(demo.stream, "rate_hz", 20.0))
         steps.append(Skill(
             action=act.action, tool=tool, part=part, reference=reference, result=f"cp{i}",
             state=AssemblyState(matrix),
@@ -416,124 +425,65 @@ def induce(
                    "state_fitness": round(fitness, 4)},
         ))
         previous_model, prev_part = model, part
+    return _script(steps, demo, objects, base, seed)
+
+
+def _script(steps: list[Skill], demo: Demonstration, objects: Sequence[RecognisedObject], base: str,
+            seed: int) -> SkillScript:
+    """The skill script of the steps: its objects (tools the steps use included) and its meta."""
     objs: dict[str, str] = {o.name: o.kind for o in objects}
-    by_name_folder = {o.folder for o in objects}
+    recognised_folders = {o.folder for o in objects}
     for st in steps:
         if st.tool is not None:
             objs.setdefault(st.tool, "tool")
-    unknown_tools = sorted(t for t in {st.tool for st in steps if st.tool} if t not in tools)
-    unseen = sorted(o.folder for o in demo.objects if o.folder not in by_name_folder)
-    meta = {"source": str(demo.path), "base": base, "seed": seed, "folders_not_recognised": unseen,
-            "objects_recognised": {o.folder: {"id": o.name, "confidence": round(o.confidence, 4)} for o in objects}}
+    seen_tools = {o.name for o in objects if o.kind == "tool"}
+    unknown_tools = sorted(t for t in {st.tool for st in steps if st.tool} if t not in seen_tools)
+    unseen = sorted(o.folder for o in demo.objects if o.folder not in recognised_folders)
+    meta: dict[str, Any] = {
+        "source": str(demo.path), "base": base, "seed": seed, "folders_not_recognised": unseen,
+        "objects_recognised": {o.folder: {"id": o.name, "confidence": round(o.confidence, 4)} for o in objects}}
     if unknown_tools:
         meta["tools_not_seen"] = unknown_tools
     return SkillScript(steps=steps, objects=objs, meta=meta)
 
 
-# ------------------------------------------------------------------------------ models
+@dataclass(frozen=True)
+class LearnedDemonstration:
+    """One demonstration learned: what was recognised, what was spotted, the skill script."""
+
+    demo: Demonstration
+    objects: tuple[RecognisedObject, ...]
+    actions: tuple[SpottedAction, ...]
+    script: SkillScript
 
 
-#: Bumped when how trained_hmm trains changes in a way the source digest would not show.
-MODEL_VERSION = 2
-#: Modules whose code decides the trained HMMs: their source is part of the cache key.
-_MODEL_SOURCES = ("learning.actions.hmm", "learning.actions.em", "learning.actions.forward",
-                  "learning.actions.features", "learning.actions.quantize", "learning.trainer",
-                  "perception.sim.human", "domains.vocabulary")
+#: The stages of :func:`learn_demonstration`, in order (progress reporting names them).
+LEARN_STAGES = ("recognising objects", "spotting actions", "estimating assembly states")
 
 
-def model_version() -> str:
-    """Cache tag of trained_hmm's models: MODEL_VERSION and a digest of the code that trains them."""
-    import hashlib
-    import importlib.util
+def learn_demonstration(
+    demo: Demonstration,
+    find: Callable[[FloatArray], Sequence[Any]],
+    recognizer: Any,
+    catalogue: Catalogue,
+    *,
+    seed: int = 0,
+    stage: Callable[[int], None] | None = None,
+) -> LearnedDemonstration:
+    """Recognise the objects, spot the actions with their evidence, induce the states (paper 3.3-3.5).
 
-    h = hashlib.sha256(f"v{MODEL_VERSION}".encode())
-    for name in _MODEL_SOURCES:
-        spec = importlib.util.find_spec(name)
-        origin = None if spec is None else spec.origin
-        h.update(name.encode())
-        if origin is not None and Path(origin).is_file():
-            h.update(Path(origin).read_bytes())
-    return f"v{MODEL_VERSION}-{h.hexdigest()[:12]}"
-
-
-def trained_hmm(seed: int = 0, cache_dir: str | os.PathLike[str] | None = None, per_action: int = 20,
-                data: Any = None) -> Any:
-    """The paper-configured HMMs trained on `data` (LabelledSequences, a `.ts` file or a
-    DATA/<label>/ folder; default: the simulated trainer, subject 0, ``per_action`` each).
-
-    Trained on the simulated trainer, the model is cached: a hit loads
-    ``cache_dir/actions-paper-s<seed>-n<per_action>-<model_version()>`` (JSON + npz), the
-    version changing with the training and simulator code so a model trained by older code is
-    never reused; a miss trains and writes it. Other data are trained on every call. Nothing
-    is downloaded.
+    ``find`` is a Recognizer's, ``recognizer`` an ActionRecognizer
+    (:func:`learning.action_models.action_recognizer`); ``stage(k)`` is called as stage k of
+    :data:`LEARN_STAGES` starts.
     """
-    from learning.actions.hmm import HMMClassifier
-    from learning.trainer import train_actions, training_data
+    from learning.action_models import object_evidence, part_relabeler
 
-    key = f"actions-paper-s{seed}-n{per_action}-{model_version()}"
-    folder = None if cache_dir is None or data is not None else Path(cache_dir) / key
-    if folder is not None and (folder / "model.json").is_file():
-        try:
-            return HMMClassifier.load(folder)
-        except InputError:
-            pass  # a stale or broken cache entry: retrain over it
-    hmm = train_actions(training_data(data, seed=seed, per_action=per_action), HMMClassifier.paper(seed=seed))
-    if folder is not None:
-        hmm.save(folder)
-    return hmm
-
-
-def action_recognizer(hmm: Any, seed: int = 0) -> Any:
-    """ActionRecognizer as Table 3 measures it: P(A | P, T) counted from the simulated trainer's
-    task sequences (back-off chosen on them), streams moved onto the trainer's rest posture."""
-    from domains.vocabulary import ACTIONS, PART_IDS, TOOL_IDS
-    from learning.actions.bayes import ActionPriors, ActionRecognizer, select_alpha
-    from learning.trainer import trainer_rest_posture
-    from perception.sim.human import simulate_task_sequences
-    from perception.skeleton import PAPER_CHANNELS
-
-    tasks = simulate_task_sequences(40, seed=seed)
-    alpha = select_alpha(tasks, actions=ACTIONS, parts=PART_IDS, tools=TOOL_IDS)
-    priors = ActionPriors.from_sequences(tasks, actions=ACTIONS, parts=PART_IDS, tools=TOOL_IDS, alpha=alpha)
-    rest = getattr(hmm, "rest_posture", None)
-    if rest is None and hmm.n_channels == len(PAPER_CHANNELS):  # a model of the simulated trainer's angles
-        rest = trainer_rest_posture(0, seed)
-    return ActionRecognizer(hmm, priors, rest_posture=rest)
-
-
-def object_evidence(objects: Sequence[RecognisedObject]) -> tuple[dict[str, float], dict[str | None, float]]:
-    """ψp, ψt for spotting: the recognised parts, and tools plus 'by hand', weighted by confidence."""
-    from domains.vocabulary import PART_IDS, TOOL_IDS
-
-    parts = {o.name: max(o.confidence, 1e-3) for o in objects if o.kind == "part" and o.name in PART_IDS}
-    tools: dict[str | None, float] = {o.name: max(o.confidence, 1e-3) for o in objects
-                                      if o.kind == "tool" and o.name in TOOL_IDS}
-    tools[None] = 1.0
-    return parts, tools
-
-
-def part_relabeler(priors: Any) -> Callable[[SpottedAction, str], tuple[str, float]]:
-    """relabel(action, part) for :func:`induce`: bare-hand actions re-decided with the step's part.
-
-    Only an action without a tool (inserting, aligning: they move alike) is re-decided, among
-    the bare-hand actions, by its segment's mean window posterior times P(A | part, by hand)
-    from the priors (Eq. 10 with the part now known); a tool action keeps its label, the tool
-    evidence having decided it already.
-    """
-    bare = [a for a, t in TOOL_FOR_ACTION.items() if t is None]
-
-    def relabel(act: SpottedAction, part: str) -> tuple[str, float]:
-        if TOOL_FOR_ACTION.get(act.action) is not None or not act.posteriors:
-            return act.action, act.confidence
-        try:
-            p_a = priors.p_action(part, None)
-        except InputError:  # a part the priors do not know: no new evidence
-            return act.action, act.confidence
-        score = {a: act.posteriors.get(a, 0.0) * p_a.get(a, 0.0) for a in bare}
-        total = sum(score.values())
-        if total <= 0:
-            return act.action, act.confidence
-        best = max(score, key=lambda a: score[a])
-        return best, float(score[best] / total)
-
-    return relabel
+    started = stage if stage is not None else (lambda _k: None)
+    started(0)
+    objects = recognise_objects(demo, find, catalogue)
+    started(1)
+    part_probs, tool_probs = object_evidence(objects)
+    spotted = spot_actions(demo.stream, recognizer, len(demo.states), part_probs, tool_probs)
+    started(2)
+    script = induce(demo, objects, spotted, catalogue, relabel=part_relabeler(recognizer.priors), seed=seed)
+    return LearnedDemonstration(demo, tuple(objects), tuple(spotted), script)

@@ -147,6 +147,7 @@ def stage_actions(run: Run) -> str:
     """Spot the actions in the skeleton stream: HMMs (cached) fused with the object evidence (Eq. 8-13)."""
     from platformdirs import user_cache_dir
 
+    from learning import action_models as am
     from learning import induce as ind
 
     demo = run.objects["demo"]
@@ -156,9 +157,9 @@ def stage_actions(run: Run) -> str:
             pending.result()
         except Exception:  # noqa: BLE001 - any worker failure: fall back to training in this process
             pass
-    hmm = ind.trained_hmm(seed=0, cache_dir=Path(user_cache_dir("pad")) / "models")
-    recognizer = ind.action_recognizer(hmm, seed=run.config.seed)
-    part_probs, tool_probs = ind.object_evidence(run.objects["recognised"])
+    hmm = am.trained_hmm(seed=0, cache_dir=Path(user_cache_dir("pad")) / "models")
+    recognizer = am.action_recognizer(hmm, seed=run.config.seed)
+    part_probs, tool_probs = am.object_evidence(run.objects["recognised"])
     spotted = ind.spot_actions(demo.stream, recognizer, len(demo.states), part_probs, tool_probs)
     run.objects["spotted"] = spotted
     run.objects["action_recognizer"] = recognizer
@@ -178,6 +179,7 @@ def stage_actions(run: Run) -> str:
 def stage_scripts(run: Run) -> str:
     """Assembly states per step and the skill scripts (Eq. 24): learning.induce; written as scripts.json."""
     from domains.skills import write_skill_script
+    from learning import action_models as am
     from learning import induce as ind
     from perception.state import estimate_state
 
@@ -195,7 +197,7 @@ def stage_scripts(run: Run) -> str:
 
     # Motion alone cannot tell inserting from aligning: re-decide bare-hand steps by their part,
     # as `pad learn` does.
-    relabel = ind.part_relabeler(run.objects["action_recognizer"].priors)
+    relabel = am.part_relabeler(run.objects["action_recognizer"].priors)
     script = ind.induce(demo, run.objects["recognised"], run.objects["spotted"], run.objects["catalogue"],
                         estimate=estimate, relabel=relabel, seed=run.config.seed)
     write_skill_script(run.out / "scripts.json", script)
@@ -449,10 +451,10 @@ def _start_workers(run: Run, todo: list[tuple[str, str, Stage]]) -> Any:
 
 
 def _warm_hmm_cache(cache_dir: str) -> None:
-    """Worker: learning.induce.trained_hmm into the cache (the actions stage then loads it)."""
-    from learning import induce as ind
+    """Worker: learning.action_models.trained_hmm into the cache (the actions stage then loads it)."""
+    from learning.action_models import trained_hmm
 
-    ind.trained_hmm(seed=0, cache_dir=cache_dir)
+    trained_hmm(seed=0, cache_dir=cache_dir)
 
 
 def _salvage_figures(run: Run) -> None:

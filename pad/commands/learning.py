@@ -181,7 +181,8 @@ def learn(
     from domains.catalogue import load_catalogue
     from domains.problem import build_problem
     from domains.skills import write_skill_script
-    from learning import induce as ind
+    from learning.induce import LEARN_STAGES, learn_demonstration, read_demo_folder
+    from pad.commands.reach import parse_arms
     from perception.recognition import Recognizer
 
     for d in demos:
@@ -191,8 +192,6 @@ def learn(
     check_input_file("--catalogue", catalogue)
     check_input_dir("--templates", templates)
     check_input_dir("--actions-model", actions_model)
-    from pad.commands.reach import parse_arms
-
     arm_list = parse_arms(arms)
     if scene is None and (demos[0] / "scene.json").is_file():
         scene = demos[0]
@@ -201,48 +200,25 @@ def learn(
         from executor.scene_file import read_scene
 
         read_scene(scene, cat)  # a bad scene fails before the work starts
-    folders = [ind.read_demo_folder(d) for d in demos]  # read everything first: bad input fails fast
-    if actions_model is not None:
-        from learning.actions.hmm import HMMClassifier
-
-        hmm = HMMClassifier.load(actions_model)
-    else:
-        from platformdirs import user_cache_dir
-
-        info("action models: loading (or training once) the paper-configured HMMs")
-        hmm = ind.trained_hmm(seed=0, cache_dir=Path(user_cache_dir("pad")) / "models")
-    recognizer = ind.action_recognizer(hmm, seed=seed)
+    folders = [read_demo_folder(d) for d in demos]  # read everything first: bad input fails fast
+    recognizer = _action_recognizer(actions_model, seed)
     finder = Recognizer(_templates(templates, cat.ids()), seed=seed)
     scripts: list[Any] = []
     report: list[dict[str, Any]] = []
     from rich.progress import Progress
 
     with Progress(console=stderr, transient=True, disable=verbosity.level < 0 or json_out) as bar:
-        task = bar.add_task("learning", total=len(folders) * 3)
+        task = bar.add_task("learning", total=len(folders) * len(LEARN_STAGES))
         for k, demo in enumerate(folders):
-            bar.update(task, description=f"{demo.path.name}: recognising objects")
-            objects = ind.recognise_objects(demo, finder.find, cat)
-            bar.advance(task)
-            bar.update(task, description=f"{demo.path.name}: spotting actions")
-            part_probs, tool_probs = ind.object_evidence(objects)
-            spotted = ind.spot_actions(demo.stream, recognizer, len(demo.states), part_probs, tool_probs)
-            bar.advance(task)
-            bar.update(task, description=f"{demo.path.name}: estimating {len(demo.states)} assembly states")
-            relabel = ind.part_relabeler(recognizer.priors)
-            script = ind.induce(demo, objects, spotted, cat, relabel=relabel, seed=seed + 1000 * k)
-            bar.advance(task)
-            scripts.append(script)
+            def stage(i: int, k: int = k, name: str = demo.path.name) -> None:
+                bar.update(task, completed=k * len(LEARN_STAGES) + i, description=f"{name}: {LEARN_STAGES[i]}")
+
+            learned = learn_demonstration(demo, finder.find, recognizer, cat, seed=seed + 1000 * k, stage=stage)
+            bar.update(task, completed=(k + 1) * len(LEARN_STAGES))
+            scripts.append(learned.script)
             if len(folders) > 1:
-                write_skill_script(out / f"scripts_{k + 1}.json", script)
-            report.append({
-                "demo": str(demo.path),
-                "objects": {o.folder: {"id": o.name, "kind": o.kind, "confidence": round(o.confidence, 4)}
-                            for o in objects},
-                "steps": [{"action": s.action, "tool": s.tool, "part": s.part, "reference": s.reference,
-                           "result": s.result, "translation_mm": [round(x, 2) for x in s.state.to_json()["translation_mm"]],
-                           "euler_deg": [round(x, 2) for x in s.state.to_json()["euler_deg"]],
-                           "confidence": dict(s.confidence)} for s in script.steps],
-            })
+                write_skill_script(out / f"scripts_{k + 1}.json", learned.script)
+            report.append(_learned_row(learned))
     write_skill_script(out / "scripts.json", scripts[0])
     reach = _reach(out / "scripts.json", scene, seed, arm_list, catalogue)
     problem = build_problem(scripts if len(scripts) > 1 else scripts[0], name=name, grippers=tuple(reach.reach),
@@ -259,6 +235,36 @@ def learn(
             info(f"  S{i} = <{st['action']}, {st['tool'] or 'N/A'}, {st['part']}, {st['reference']}, "
                  f"{st['translation_mm']} mm, {st['euler_deg']} deg>")
     info(f"wrote {out / 'scripts.json'} and {out / 'problem.pddl'}")
+
+
+def _action_recognizer(actions_model: Path | None, seed: int) -> Any:
+    """The ActionRecognizer over the given HMM model folder, or the paper-configured HMMs
+    (trained once into the user cache)."""
+    from learning.action_models import action_recognizer, trained_hmm
+
+    if actions_model is not None:
+        from learning.actions.hmm import HMMClassifier
+
+        hmm = HMMClassifier.load(actions_model)
+    else:
+        from platformdirs import user_cache_dir
+
+        info("action models: loading (or training once) the paper-configured HMMs")
+        hmm = trained_hmm(seed=0, cache_dir=Path(user_cache_dir("pad")) / "models")
+    return action_recognizer(hmm, seed=seed)
+
+
+def _learned_row(learned: Any) -> dict[str, Any]:
+    """One demonstration's part of `pad learn`'s report: its objects and steps."""
+    return {
+        "demo": str(learned.demo.path),
+        "objects": {o.folder: {"id": o.name, "kind": o.kind, "confidence": round(o.confidence, 4)}
+                    for o in learned.objects},
+        "steps": [{"action": s.action, "tool": s.tool, "part": s.part, "reference": s.reference,
+                   "result": s.result, "translation_mm": [round(x, 2) for x in s.state.to_json()["translation_mm"]],
+                   "euler_deg": [round(x, 2) for x in s.state.to_json()["euler_deg"]],
+                   "confidence": dict(s.confidence)} for s in learned.script.steps],
+    }
 
 
 def _reach(scripts: Path, scene: Path | None, seed: int, arms: list[str] | None, catalogue: Path | None) -> Any:

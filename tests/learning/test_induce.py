@@ -287,8 +287,8 @@ def test_a_part_joining_onto_another_is_not_taken_for_moving_it(tmp_path) -> Non
 
 
 def test_bare_hand_actions_are_re_decided_by_the_steps_part() -> None:
+    from learning.action_models import part_relabeler
     from learning.actions.bayes import ActionPriors
-    from learning.induce import part_relabeler
 
     priors = ActionPriors.from_sequences(
         [[("inserting", "bolt", None), ("aligning", "nut", None), ("hammering", "bolt", "hammer")]] * 5
@@ -337,7 +337,7 @@ def test_resting_arm_is_not_spotted_as_an_action() -> None:
 
 
 def test_hmm_cache_key_carries_the_code_version(tmp_path, monkeypatch) -> None:
-    from learning import induce as ind
+    from learning import action_models as ind
 
     v = ind.model_version()
     assert v.startswith(f"v{ind.MODEL_VERSION}-") and v == ind.model_version()
@@ -359,7 +359,7 @@ def test_pad_learns_recogniser_normalises_streams_like_table3s() -> None:
     # back-off chosen on the training tasks (was: no posture, the default back-off).
     import numpy as np
 
-    from learning import induce as ind
+    from learning import action_models as ind
     from learning.actions.bayes import ALPHA_GRID
     from learning.actions.hmm import HMMClassifier
     from learning.reproduce import train
