@@ -111,6 +111,8 @@ def _safe(default: Any) -> Callable[[H], H]:
 
 def build() -> PddlServer:
     """The server with every feature registered."""
+    # One short nested handler per LSP feature, registered on this server instance (pygls'
+    # decorator style); the work is in PddlServer and the workspace, so the length is the list.
     server = PddlServer()
 
     @server.feature(lsp.TEXT_DOCUMENT_DID_OPEN)
