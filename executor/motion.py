@@ -1,7 +1,10 @@
 """Moving an arm along gripper poses: IK per waypoint -> joint position commands at 100 Hz -> MuJoCo.
 
-While it moves, the paper's failure criterion 1 is watched (a joint actuator at its torque limit
-for a while: the robot stops itself), as are collisions of the arm's links. Every control tick
+While it moves, the arm feels for resistance: a joint loaded to ``Limits.contact_share`` of its
+torque limit means it has met something (ordinary motions, hammer blows included, stay far below),
+and the motion stops there, the arm yielding to where it is, instead of pressing on towards its
+command. The paper's failure criterion 1 (a joint at its torque limit for a while) is watched
+for what yielding does not relieve, as are collisions of the arm's links. Every control tick
 gives the assembly physics (executor.sim.contacts) a chance to engage tools. Joint positions are
 logged at the control rate for ``--export``.
 """
@@ -51,10 +54,15 @@ class Unreachable(Exception):
 
 @dataclass(frozen=True)
 class Limits:
-    """Failure thresholds: torque share of the actuator limit and how long (s), arm contact force (N)."""
+    """Failure thresholds: torque share of the actuator limit and how long (s), arm contact force
+    (N); the contact a motion stops at: torque share and how long (s)."""
 
     torque_share: float = 0.95
     torque_hold: float = 0.25
+    # a free motion loads no joint beyond 25 % of its limit (a demo's motions and strikes,
+    # measured); pressing into a surface ramps past this within a few ticks
+    contact_share: float = 0.5
+    contact_hold: float = 0.05
     collision_force: float = 40.0
     ik_tol_pos: float = (
         2e-4  # m: a waypoint closer than this is reached (the servo is coarser anyway)
@@ -65,14 +73,21 @@ class Limits:
     )
     speed_share: float = 0.8  # of the joint velocity limits
 
+    def __post_init__(self) -> None:
+        for name in ("torque_share", "torque_hold", "contact_share", "contact_hold"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+
 
 @dataclass(frozen=True)
 class Outcome:
-    """How a motion ended: ok, or the failure cause (torque / collision) with a detail."""
+    """How a motion ended: ok (``contact``: stopped early where the arm met resistance), or the
+    failure cause (torque / collision) with a detail."""
 
     ok: bool
     cause: Cause | None = None
     detail: str = ""
+    contact: bool = False
 
 
 @dataclass
@@ -109,6 +124,8 @@ class Driver:
         self.guard: Callable[[str, FloatArray], Outcome] | None = None
         self.watch: Callable[[], Outcome] | None = None
         self._log_adr: dict[str, list[int]] | None = None  # arm -> qpos addresses of its joints
+        self.contacts = 0  # motions stopped where the arm met resistance
+        self._contact_detail = ""
         self._substeps = max(1, int(round(1.0 / (CONTROL_HZ * m.opt.timestep))))
         robot = world.robot
         if robot is not None:
@@ -255,7 +272,7 @@ class Driver:
         cmds = path(ts) + self.lag * path.derivative()(ts)
         for cmd in cmds:
             out = self._tick(cmd)
-            if not out.ok:
+            if not out.ok or out.contact:
                 return out
         return Outcome(True)
 
@@ -275,7 +292,7 @@ class Driver:
             s = k / n
             b = 10 * s**3 - 15 * s**4 + 6 * s**5
             out = self._tick(q0 + b * (q_goal - q0))
-            if not out.ok:
+            if not out.ok or out.contact:
                 return out
         return Outcome(True)
 
@@ -290,6 +307,8 @@ class Driver:
             out = self._tick(cmd)
             if not out.ok:
                 return out
+            if out.contact:  # yielded: hold where the arm is now
+                cmd = np.array(self.world.data.ctrl[self.act])
         return Outcome(True)
 
     def move_to(self, T_goal: FloatArray, duration: float, n: int = 10) -> Outcome:
@@ -340,12 +359,32 @@ class Driver:
                 Cause.TORQUE,
                 f"joint {name} at {force[j]:.1f} N m (limit {self.force_limit[j]:.0f})",
             )
+        if self._met_resistance(force):
+            return Outcome(True, contact=True, detail=self._contact_detail)
         f, what = arm_contact_force(self.world, self.arm)
         if f > self.limits.collision_force:
             return Outcome(False, Cause.COLLISION, f"arm link contact force {f:.0f} N ({what})")
         if self.watch is not None:
             return self.watch()
         return Outcome(True)
+
+    def _met_resistance(self, force: FloatArray) -> bool:
+        """Whether a joint has been loaded to the contact share long enough; if so, yield: command
+        the joints where they are, so the arm stops pressing (the motion ends here)."""
+        L = self.limits
+        loaded = force >= L.contact_share * self.force_limit
+        self._loaded = np.where(loaded, getattr(self, "_loaded", np.zeros(len(force))) + 1.0 / CONTROL_HZ, 0.0)
+        if not (self._loaded >= L.contact_hold).any():
+            return False
+        j = int(np.argmax(self._loaded))
+        robot = self.world.robot
+        name = robot.arms[self.arm].joints[j] if robot is not None else str(j)
+        self._contact_detail = f"stopped on contact: joint {name} at {force[j]:.1f} N m"
+        self._loaded = np.zeros(len(force))
+        self.world.data.ctrl[self.act] = np.clip(self.q(), self.q_lo, self.q_hi)
+        self.contacts += 1
+        LOG.debug("t=%.2f %s arm %s", self.world.data.time, self.arm, self._contact_detail)
+        return True
 
     def _step(self) -> None:
         m, d = self.world.model, self.world.data
