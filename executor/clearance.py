@@ -201,10 +201,10 @@ def arm_contacts(world: World) -> list[tuple[str, str]]:
         obj = world.grasped.get(arm) or world.mounted.get(arm)
         if obj is not None:
             owner[m.body(obj).id] = bit
-    out = []
-    for i in range(d.ncon):
-        c = d.contact[i]
-        b1, b2 = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
-        if owner[b1] and owner[b2] and owner[b1] != owner[b2] and c.dist < 0:
-            out.append((m.body(b1).name, m.body(b2).name))
-    return out
+    if d.ncon == 0:
+        return []
+    # this runs every control tick: the contacts between the two arms' bodies in one numpy pass
+    bodies = m.geom_bodyid[d.contact.geom[: d.ncon]]
+    own = owner[bodies]
+    hit = (own[:, 0] != 0) & (own[:, 1] != 0) & (own[:, 0] != own[:, 1]) & (d.contact.dist[: d.ncon] < 0)
+    return [(m.body(int(b1)).name, m.body(int(b2)).name) for b1, b2 in bodies[hit]]

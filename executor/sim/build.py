@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from domains.se3 import FloatArray, make_T
+from domains.se3 import FloatArray
 from executor.sim.geometry import decompose
 from executor.sim.objects import Friction, ObjectModel, Socket, _volume
 from robots import Robot
@@ -21,12 +21,6 @@ CONTYPE_OBJECT, CONAFFINITY_OBJECT = 1, 7
 CARRIERS_PER_SOCKET = 2
 #: Stand-in hand: tool mount offset along the gripper z axis (m), like Baxter's.
 STANDIN_TOOLMOUNT_Z = 0.035
-
-
-def mj_pose(p: FloatArray, q_wxyz: FloatArray) -> FloatArray:
-    """4x4 pose from a MuJoCo position and (w, x, y, z) quaternion (scipy's conversion)."""
-    q = np.asarray(q_wxyz, dtype=float)
-    return make_T(Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix(), p)
 
 
 def mj_quat(T: FloatArray) -> FloatArray:

@@ -21,7 +21,6 @@ from executor.sim.build import (
     CARRIERS_PER_SOCKET,
     SpecBuilder,
     hand_root,
-    mj_pose,
     mj_quat,
     subtree_from,
 )
@@ -141,8 +140,13 @@ class World:
 
     def pose(self, body: str) -> FloatArray:
         """True pose (4x4, base frame) of a body's frame (an object id gives its model frame)."""
-        b = self.model.body(body)
-        return mj_pose(self.data.xpos[b.id], self.data.xquat[b.id])
+        # MuJoCo's own rotation matrix of the body (computed with its quaternion at every
+        # kinematics pass): this runs several times per control tick
+        i = self.model.body(body).id
+        T = np.eye(4)
+        T[:3, :3] = self.data.xmat[i].reshape(3, 3)
+        T[:3, 3] = self.data.xpos[i]
+        return T
 
     def site_pose(self, site: str) -> FloatArray:
         """True pose (4x4, base frame) of a site."""
