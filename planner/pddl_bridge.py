@@ -46,9 +46,9 @@ def to_pddl_package(domain: Domain, problem: Problem) -> tuple[object, object]:
             raise UnsupportedFeature("equality is not STRIPS")
         return Predicate(a.pred, *(term(t, scope) for t in a.args))
 
-    def formula(f: Formula | None, scope: dict[str, Variable]) -> object | None:
-        if f is None:
-            return None
+    def formula(f: Formula | None, scope: dict[str, Variable]) -> object:
+        if f is None:  # no precondition, no hard goal: the empty conjunction (the formatter drops None)
+            return PAnd()
         if isinstance(f, Atom):
             return atom(f, scope)
         if isinstance(f, And):

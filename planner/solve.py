@@ -22,7 +22,7 @@ from planner.compile import (
 )
 from planner.engines import Engine, get_engine
 from planner.fast_downward import Run, TranslatorRejected
-from planner.model import Domain, Problem, Typed
+from planner.model import And, Domain, Problem, Typed
 from planner.plans import Plan, PlanStep
 from planner.reader import raise_errors
 from planner.status import RawResult, Search, Status
@@ -143,10 +143,29 @@ def _as_written(domain: Domain, problem: Problem, compiled: Compiled, d: Domain,
             and (problem.metric is None or uses_total_cost(problem.metric)))
 
 
+def _empty_plan_suffices(domain: Domain, problem: Problem) -> bool:
+    """Whether the empty plan solves the hard task (a goal true initially, constraints kept).
+
+    Nothing is searched then: an engine may refuse a task with nothing to achieve or spend its
+    time grounding one, and the empty plan is also the cheapest (action costs are never
+    negative). With derived predicates the initial fixpoint can take a second on large tasks,
+    so only an empty goal is tried there; Fast Downward finds a goal true initially itself.
+    """
+    goal = problem.goal
+    if domain.derived and not (goal is None or (isinstance(goal, And) and not goal.args)):
+        return False
+    return validate(domain, problem, Plan(())).valid
+
+
 def _solve(domain: Domain, problem: Problem, task_d: Domain, task_p: Problem, engine: Engine, planner: str,
            timeout: float, t0: float, mode: Search, speculation: Run | None = None) -> PlanResult:
     """Plan for the hard part of (task_d, task_p); validate against the original (domain, problem)."""
     hard_d, hard_p = strip_preferences(task_d, task_p)
+    if _empty_plan_suffices(hard_d, hard_p):
+        validation = validate(domain, problem, Plan(()))
+        if validation.valid:
+            return PlanResult(Status.SOLVED, planner, Plan((), validation.cost), time.perf_counter() - t0,
+                              validation, "none")
     constrained = _declares_constraints(hard_d, hard_p) or hard_d.constraints is not None \
         or hard_p.constraints is not None
     compiled = compile_constraints(hard_d, hard_p)

@@ -98,6 +98,9 @@ class World:
         """The problem's initial state."""
         atoms = frozenset((f.pred, *f.args) for f in self.problem.init if isinstance(f, Atom))
         values = {(f.fluent.name, *f.fluent.args): f.value for f in self.problem.init if isinstance(f, NumericFact)}
+        if any(f.name == "total-cost" and not f.params for f in self.domain.functions):
+            # a total-cost the problem leaves out starts at 0 (IPC settlers), as VAL and FD read it
+            values.setdefault(("total-cost",), 0.0)
         return State(self._with_derived(atoms), values)
 
     # ---------------------------------------------------------------- truth
@@ -196,7 +199,7 @@ class World:
             self._collect(action.effect, s, b, adds, dels, updates)
         values = dict(s.values)
         for op, key, v in updates:
-            old = values.get(key, 0.0 if op in ("increase", "decrease") and key == ("total-cost",) else None)
+            old = values.get(key)
             if old is None and op != "assign":
                 raise InputError(f"numeric fluent ({' '.join(key)}) has no value")
             values[key] = {"assign": v, "increase": (old or 0) + v, "decrease": (old or 0) - v,

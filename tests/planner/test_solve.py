@@ -162,3 +162,44 @@ def test_missing_engine_says_how_to_install(monkeypatch: pytest.MonkeyPatch) -> 
 def test_timeout_is_a_status() -> None:
     d, p = _task(CLASH_DOMAIN, CLASH_PROBLEM)
     assert plan(d, p, planner="fast-downward", timeout=0.01).status is Status.TIMEOUT
+
+
+TRIVIAL_DOMAIN = """(define (domain trivial)
+  (:requirements :strips :constraints :action-costs)
+  (:predicates (a) (b))
+  (:functions (total-cost) - number)
+  (:action mk-a :parameters () :precondition () :effect (and (a) (increase (total-cost) 1)))
+  (:action mk-b :parameters () :precondition (a) :effect (and (b) (increase (total-cost) 1))))"""
+STRIPS_DOMAIN = """(define (domain trivial)
+  (:requirements :strips :constraints)
+  (:predicates (a) (b))
+  (:action mk-a :parameters () :precondition () :effect (a))
+  (:action mk-b :parameters () :precondition (a) :effect (b)))"""
+
+
+@pytest.mark.parametrize("engine", ["fast-downward", "pyperplan"])
+@pytest.mark.parametrize("goal", ["(and)", "(and (a))", "(a)"])
+def test_goal_true_initially_is_solved_by_the_empty_plan(engine: str, goal: str) -> None:
+    # with costs the problem leaves total-cost out of :init (IPC settlers): it starts at 0
+    costs = engine == "fast-downward"
+    d, p = _task(TRIVIAL_DOMAIN if costs else STRIPS_DOMAIN,
+                 f"(define (problem t) (:domain trivial) (:init (a)) (:goal {goal})"
+                 + (" (:metric minimize (total-cost)))" if costs else ")"))
+    for mode in Search:
+        res = plan(d, p, planner=engine, timeout=30, mode=mode)
+        assert res.status is Status.SOLVED and res.plan is not None and res.plan.steps == ()
+        assert res.validation is not None and res.validation.valid and res.cost == 0
+
+
+@pytest.mark.parametrize("engine", ["fast-downward", "pyperplan"])
+def test_empty_goal_with_a_hard_constraint_still_plans(engine: str) -> None:
+    d, p = _task(STRIPS_DOMAIN, "(define (problem t) (:domain trivial) (:init) (:goal (and)) "
+                                 "(:constraints (at end (b))))")
+    res = plan(d, p, planner=engine, timeout=60)
+    assert res.status is Status.SOLVED and [s.name for s in res.plan.steps] == ["mk-a", "mk-b"]  # type: ignore[union-attr]
+
+
+def test_strips_engine_takes_an_action_without_precondition() -> None:
+    d, p = _task(STRIPS_DOMAIN, "(define (problem t) (:domain trivial) (:init) (:goal (b)))")
+    res = plan(d, p, planner="pyperplan", timeout=30)
+    assert res.status is Status.SOLVED and [s.name for s in res.plan.steps] == ["mk-a", "mk-b"]  # type: ignore[union-attr]
