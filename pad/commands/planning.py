@@ -19,6 +19,7 @@ from pad.commands._common import (
     check_number,
     check_output_file,
     emit_json,
+    error_json,
     guard,
     info,
     stderr,
@@ -62,8 +63,10 @@ def check_cmd(
     found += _geometry_warnings(problem, prob, scene, scripts, seed, found)
     errors = [e for e in found if e.severity == "error"]
     warnings = [e for e in found if e.severity == "warning"]
-    report = {"ok": not errors, "errors": [_diagnostic_json(e) for e in errors],
-              "warnings": [_diagnostic_json(e) for e in warnings]}
+    report: dict[str, Any] = {"ok": not errors, "errors": [_diagnostic_json(e) for e in errors],
+                              "warnings": [_diagnostic_json(e) for e in warnings]}
+    if errors:  # the error fields every command's --json error has, for the first error
+        report.update({k: v for k, v in error_json(errors[0], EXIT_BAD_INPUT).items() if k != "errors"})
     if out is not None:
         write_atomic(out, json.dumps(report, indent=2) + "\n")
         wrote("report", out)

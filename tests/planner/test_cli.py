@@ -73,13 +73,16 @@ def test_problem_for_another_domain_points_at_its_domain_line(tmp_path: Path) ->
     assert res.stderr.startswith(f"{problem}:{line}:{col}: error: problem is for domain"), res.stderr
 
 
-def test_errors_with_json_are_one_object_on_stdout(tmp_path: Path) -> None:
+@pytest.mark.parametrize("command", ["plan", "validate", "check"])
+def test_errors_with_json_are_one_object_on_stdout(tmp_path: Path, command: str) -> None:
     bad = tmp_path / "d.pddl"
     bad.write_text("(define (domain d) (:predicates (p)) (:action a :parameters () :effect (q)))\n")
-    res = runner.invoke(app, ["plan", str(bad), TASK[1], "--json"])
+    extra = [str(MINI / "good.plan")] if command == "validate" else []
+    res = runner.invoke(app, [command, str(bad), TASK[1], *extra, "--json"])
     assert res.exit_code == 2
     obj = json.loads(res.stdout)
-    assert obj["exit_code"] == 2 and obj["file"] == str(bad) and obj["line"] == 1 and "error" in obj
+    assert obj["exit_code"] == 2 and obj["file"] == str(bad) and obj["line"] == 1 and obj["col"] == 72
+    assert obj["error"].startswith("undeclared predicate 'q'")
 
 
 def test_optimal_and_anytime_exclude_each_other() -> None:
