@@ -173,3 +173,49 @@ def test_dynamic_facts_are_the_observed_predicates(task):
     atoms = _belief(problem, _obs({"bolt": ("inserted",)}))
     assert {a[0] for a in dynamic(atoms)} <= {"part-at", "tool-at", "part-state", "gripper-can-reach"}
     assert ("mates", "bolt", "baseboard") in atoms - dynamic(atoms)
+
+
+class _Tracker:
+    """Markers of the fake cell: ``hidden`` objects show no marker to the camera."""
+
+    def __init__(self, poses, hidden):
+        self.poses, self.hidden = poses, hidden
+        self.noise = type("N", (), {"looks": 1})()
+
+    def observe(self, oid, looks=None):
+        from executor.sim.markers import PerceptionLost
+
+        if oid in self.hidden:
+            raise PerceptionLost(f"no marker of {oid} is visible")
+        return self.poses[oid]
+
+
+class _Driver:
+    def __init__(self, T):
+        self.T = T
+
+    def gripper_pose(self):
+        return self.T
+
+
+def _cell(poses, hidden, grip):
+    world = type("W", (), {"objects": dict.fromkeys(poses), "fixed": ()})()
+    return type("C", (), {"tracker": _Tracker(poses, hidden), "world": world,
+                          "drivers": {"left": _Driver(grip), "right": _Driver(trans(0.6, -0.6, 0.3))}})()
+
+
+def test_a_held_tool_whose_markers_face_away_stays_mounted_one_seen_elsewhere_does_not():
+    script = read_skill_script(SCRIPT)
+    obs = Observer(load_catalogue(), script, ["baseboard", "hammer", "wrench"])
+    grip = trans(0.6, 0.3, 0.2)
+    poses = {"baseboard": trans(0.65, 0.0, -0.13), "hammer": grip @ trans(0.0, 0.0, 0.03),
+             "wrench": trans(0.5, 0.3, -0.15)}
+    seen = obs.observe(_cell(poses, (), grip))
+    assert seen.mounted == {"left": "hammer"} and seen.unseen == ()
+    hidden = _cell(poses, ("hammer",), grip)
+    assert obs.observe(hidden).unseen == ("hammer",) and obs.observe(hidden).mounted == {}
+    kept = obs.observe(hidden, held={"left": "hammer"})
+    assert kept.mounted == {"left": "hammer"} and kept.unseen == ()
+    # a tool believed held but seen on the table fell off: it is not mounted
+    fell = obs.observe(_cell({**poses, "hammer": trans(0.5, 0.1, -0.15)}, (), grip), held={"left": "hammer"})
+    assert fell.mounted == {} and "hammer" in fell.poses
