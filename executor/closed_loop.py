@@ -196,7 +196,8 @@ class ClosedLoop:
         t0, c0 = time.perf_counter(), cpu_s()
         if held is None and self._obs is not None:
             held = self._obs.mounted
-        obs = self.observer.observe(self.cell, believed=self._states, held=held)
+        obs = self.observer.observe(self.cell, believed=self._states, held=held,
+                                    last=self._obs.poses if self._obs is not None else None)
         self._states = dict(obs.states)
         self._obs = obs
         reach = self.reach.reach(obs) if self.reach is not None else {g: tuple(obs.poses) for g in

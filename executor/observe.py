@@ -3,13 +3,16 @@
 An observation looks at every object the task expects through the AR-marker tracker (a long
 look: the observations the postcondition check averages) and derives:
 
-- **where things are**: the observed pose of each object in the camera's view; an object whose
-  marker is not seen, or seen outside the workcell (``VIEW``), is *unseen* (missing);
+- **where things are**: the observed pose of each object in the camera's view; an object seen
+  outside the workcell (``VIEW``), or whose markers were never seen, is *unseen* (missing);
 - **what each gripper holds**: a tool whose observed pose is within ``MOUNT_DISTANCE`` of a
   gripper's grasp centre (known from the arm's joint sensors) is mounted on it; a tool believed
   mounted whose markers all face away from the camera (a hammer held on its side) stays mounted
   and is not missing: the robot holds it and has not let go, and a tool that falls lies on the
   table, markers up, where it is seen;
+- **objects out of sight**: an object whose markers all face away from the camera (a tool
+  knocked onto its side) is believed where it was last seen: a hidden marker is no evidence
+  that the object left. An object never seen, or seen outside the workcell, is *unseen*;
 - **assembly states reached**: per part, the script's steps on it in order. Step j's state is
   reached when the part, in its reference's frame, is within tolerance of S'j (modulo the
   part's symmetry), or on the way from S'j to the next step's S'j+1 (a bolt part-way down under
@@ -111,10 +114,10 @@ class Observer:
     # ---- looking --------------------------------------------------------------------------
     def observe(
         self, cell: Cell, believed: Mapping[str, tuple[str, ...]] | None = None,
-        held: Mapping[str, str] | None = None,
+        held: Mapping[str, str] | None = None, last: Mapping[str, FloatArray] | None = None,
     ) -> Observation:
         """A long look through the markers; ``believed``: the states the robot believed so far,
-        ``held``: the tools it believed mounted (arm -> tool)."""
+        ``held``: the tools it believed mounted (arm -> tool), ``last``: the poses it saw last."""
         t0 = time.perf_counter()
         looks = cell.tracker.noise.looks * self.tol.check_observations
         poses: dict[str, FloatArray] = {}
@@ -140,6 +143,10 @@ class Observer:
             if tool in hidden and arm not in mounted:
                 mounted[arm] = tool
                 unseen.remove(tool)
+        for oid in sorted(hidden & set(last or {})):  # markers turned away: where it was last seen
+            if oid in unseen and oid not in mounted.values():
+                poses[oid] = np.asarray((last or {})[oid], dtype=float)
+                unseen.remove(oid)
         states, errors = self.states(poses, believed or {}, truth=False)
         return Observation(poses, tuple(unseen), mounted, states, time.perf_counter() - t0, False, errors)
 

@@ -219,3 +219,16 @@ def test_a_held_tool_whose_markers_face_away_stays_mounted_one_seen_elsewhere_do
     # a tool believed held but seen on the table fell off: it is not mounted
     fell = obs.observe(_cell({**poses, "hammer": trans(0.5, 0.1, -0.15)}, (), grip), held={"left": "hammer"})
     assert fell.mounted == {} and "hammer" in fell.poses
+
+
+def test_an_object_whose_markers_turn_away_is_believed_where_it_was_last_seen():
+    script = read_skill_script(SCRIPT)
+    obs = Observer(load_catalogue(), script, ["baseboard", "screwdriver"])
+    poses = {"baseboard": trans(0.65, 0.0, -0.13), "screwdriver": trans(0.58, -0.35, -0.15)}
+    grip = trans(0.6, 0.3, 0.2)
+    first = obs.observe(_cell(poses, (), grip))
+    hidden = obs.observe(_cell(poses, ("screwdriver",), grip), last=first.poses)
+    assert hidden.unseen == () and np.allclose(hidden.poses["screwdriver"], first.poses["screwdriver"])
+    # seen outside the workcell: it left, whatever was seen before
+    gone = obs.observe(_cell({**poses, "screwdriver": trans(3.0, 3.0, 0.0)}, (), grip), last=first.poses)
+    assert gone.unseen == ("screwdriver",)
