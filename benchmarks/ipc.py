@@ -18,6 +18,7 @@ of summed wall times pad/FD on the tasks both solve.
 
     .venv/bin/python benchmarks/ipc.py ../shared/reference/pddl/ipc ../shared/reference/pddl/pddl3
     .venv/bin/python benchmarks/ipc.py FOLDER --timeout 20 --only gripper,psr --json out.json
+    .venv/bin/python benchmarks/ipc.py FOLDER --first 1 --planner up:fast-downward
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ class Row:
     variant: str
     problem: str
     domain: str = ""
+    costs: bool = False  # the metric minimises total-cost (action costs)
     check: str = ""  # ok | warn | error | no-domain
     check_s: float = math.nan
     val_parse: str = ""  # ok | error
@@ -144,7 +146,8 @@ def _pad(*args: str) -> list[str]:
 
 
 # ---------------------------------------------------------------- one task
-def run_task(variant: str, problem: Path, timeout: float, work: Path, fd_driver: Path) -> Row:
+def run_task(variant: str, problem: Path, timeout: float, work: Path, fd_driver: Path,
+             planner: str = "fast-downward") -> Row:
     """Every measurement of one task."""
     row = Row(variant, problem.name)
     domain = domain_file_for(problem)
@@ -152,6 +155,8 @@ def run_task(variant: str, problem: Path, timeout: float, work: Path, fd_driver:
         row.check = "no-domain"
         return row
     row.domain = domain.name
+    row.costs = bool(re.search(r"\(:metric\s+minimize\s+\(\s*total-cost\s*\)", problem.read_text(errors="replace"),
+                               re.IGNORECASE))
     env_pad = [str(domain), str(problem)]
     code, _, err, row.check_s = _run(_pad("check", *env_pad), 60)
     row.check = "error" if code else ("warn" if ": warning: " in err else "ok")
@@ -163,7 +168,7 @@ def run_task(variant: str, problem: Path, timeout: float, work: Path, fd_driver:
     pad_plan = work / "pad.plan"
     pad_plan.unlink(missing_ok=True)
     code, out, err, row.pad_s = _run(_pad("plan", *env_pad, "--timeout", f"{timeout:g}", "-o", str(pad_plan),
-                                          "--json"), timeout + 10)
+                                          "--planner", planner, "--json"), timeout + 10)
     row.traceback |= "Traceback" in err or "internal error" in err
     try:
         obj = json.loads(out.strip().splitlines()[-1]) if out.strip() else {}
@@ -210,7 +215,7 @@ def run_task(variant: str, problem: Path, timeout: float, work: Path, fd_driver:
 
 
 # ---------------------------------------------------------------- report
-def totals(rows: list[Row]) -> dict[str, object]:
+def totals(rows: list[Row], timeout: float) -> dict[str, object]:
     """The figures the issue asks for."""
     judged = [r for r in rows if r.check != "no-domain"]
     both = [r for r in judged if r.pad == "solved" and r.fd == "solved"]
@@ -230,6 +235,9 @@ def totals(rows: list[Row]) -> dict[str, object]:
         "pad/VAL disagreements": sum(r.disagreements for r in judged),
         "tracebacks": sum(r.traceback for r in judged),
         "both solve": len(both),
+        "action-cost tasks pad solves": sum(r.costs and r.pad == "solved" for r in judged),
+        "  of them within 90% of --timeout": sum(r.costs and r.pad == "solved" and r.pad_s < 0.9 * timeout
+                                                 for r in judged),
         "wall pad (s)": round(pad_t, 2),
         "wall FD (s)": round(fd_t, 2),
         "wall pad/FD": round(pad_t / fd_t, 3) if fd_t else None,
@@ -241,7 +249,7 @@ def _fmt(x: float | None) -> str:
         f"{x:.2f}")
 
 
-def print_table(rows: list[Row]) -> None:
+def print_table(rows: list[Row], timeout: float) -> None:
     """The per-task table and the totals, with rich."""
     from rich.console import Console
     from rich.table import Table
@@ -261,7 +269,7 @@ def print_table(rows: list[Row]) -> None:
     summary = Table(title="totals")
     summary.add_column("figure")
     summary.add_column("value", justify="right")
-    for k, v in totals(rows).items():
+    for k, v in totals(rows, timeout).items():
         summary.add_row(k, str(v))
     console.print(summary)
 
@@ -278,6 +286,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", default="", help="comma-separated substrings of the variants to run")
     ap.add_argument("--first", type=int, default=0, help="at most this many problems per variant (0: all)")
     ap.add_argument("--json", type=Path, default=None, help="write every row and the totals here")
+    ap.add_argument("--planner", default="fast-downward", help="pad plan's --planner (default: fast-downward)")
     args = ap.parse_args(argv)
     if not math.isfinite(args.timeout) or args.timeout <= 0:
         ap.error("--timeout must be a positive number")
@@ -289,12 +298,13 @@ def main(argv: list[str] | None = None) -> int:
         job = progress.add_task("tasks", total=len(tasks))
         for variant, problem in tasks:
             progress.update(job, description=f"{variant}/{problem.name}")
-            rows.append(run_task(variant, problem, args.timeout, Path(tmp), fd_driver))
+            rows.append(run_task(variant, problem, args.timeout, Path(tmp), fd_driver, args.planner))
             progress.advance(job)
             if args.json is not None:  # after every task: a long run interrupted keeps what it measured
-                doc = {"timeout": args.timeout, "rows": [asdict(r) for r in rows], "totals": totals(rows)}
+                doc = {"timeout": args.timeout, "planner": args.planner, "rows": [asdict(r) for r in rows],
+                       "totals": totals(rows, args.timeout)}
                 args.json.write_text(json.dumps(doc, indent=1) + "\n")
-    print_table(rows)
+    print_table(rows, args.timeout)
     return 0
 
 

@@ -175,6 +175,7 @@ def plan_cmd(
     check_output_file("--out", out)
     engine = get_engine(planner)  # an unknown planner is bad usage, said before any work
     mode = Search.OPTIMAL if optimal else Search.ANYTIME if anytime else Search.FIRST
+    timeout = max(0.1, timeout - _since_start())  # --timeout bounds the whole command, start-up included
     # Fast Downward starts on the files as written while PAD reads them (used if nothing needs compiling)
     speculation = engine.speculate(domain, problem, timeout) if isinstance(engine, FastDownward) and \
         mode is Search.FIRST and engine.installed() else None
@@ -204,6 +205,19 @@ def plan_cmd(
         stderr.print(f"{result.status}: no plan found by {planner} ({result.time_s:.1f} s); "
                      f"why: pad explain {domain} {problem}", markup=False)
     raise typer.Exit(result.status.exit_code)
+
+
+def _since_start() -> float:
+    """Seconds since this process started (0 where /proc does not say)."""
+    import os
+    import time
+
+    try:
+        with open("/proc/self/stat", encoding="ascii") as fh:  # noqa: PTH123
+            started = int(fh.read().rsplit(")", 1)[1].split()[19]) / os.sysconf("SC_CLK_TCK")
+        return max(0.0, time.clock_gettime(time.CLOCK_BOOTTIME) - started)
+    except (OSError, ValueError, IndexError, AttributeError):
+        return 0.0
 
 
 @guard
