@@ -197,6 +197,127 @@ class Pyperplan(Engine):
             raise EngineError(f"pyperplan failed (exit {code}): {' | '.join(last)}")
 
 
+class UPChild:
+    """``planner.up_runner`` serving one unified-planning engine: unified-planning is imported
+    once per command, in the child, which says whether the engine exists and what it takes, then
+    solves each task sent to it. A request that runs out of time ends the child (the next one
+    starts a new child)."""
+
+    def __init__(self, up_name: str) -> None:
+        self.up_name = up_name
+        self.proc: subprocess.Popen[bytes] | None = None
+        self.info: dict[str, object] = {}
+
+    def _start(self) -> subprocess.Popen[bytes]:
+        if self.proc is None or self.proc.poll() is not None:
+            env = dict(os.environ)
+            root = str(Path(__file__).resolve().parents[1])  # the child imports planner from this checkout
+            env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+            self.proc = subprocess.Popen([sys.executable, "-m", "planner.up_runner", self.up_name],
+                                         stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                         stderr=subprocess.DEVNULL, start_new_session=True, env=env)
+            self.info = self._answer(None) or {"installed": False, "features": []}
+        return self.proc
+
+    def _answer(self, deadline: float | None) -> dict[str, object] | None:
+        """The child's next JSON line (None when it ends or the deadline passes first)."""
+        import json
+        import selectors
+
+        assert self.proc is not None and self.proc.stdout is not None
+        with selectors.DefaultSelector() as sel:
+            sel.register(self.proc.stdout, selectors.EVENT_READ)
+            left = None if deadline is None else max(0.0, deadline - time.monotonic())
+            if not sel.select(left):
+                return None
+        line = self.proc.stdout.readline()
+        try:
+            return json.loads(line) if line else None
+        except json.JSONDecodeError:
+            return None
+
+    def engine_info(self) -> dict[str, object]:
+        """``{"installed", "features"}`` as the child reports them."""
+        self._start()
+        return self.info
+
+    def solve(self, domain_text: str, problem_text: str, timeout: float, *,
+              constraints: bool = False) -> tuple[dict[str, object], RawResult]:
+        """One task, answered within ``timeout`` + 1.5 s; the JSON answer and the RawResult it means
+        (an error answer: status TIMEOUT, no steps)."""
+        import json
+
+        proc = self._start()
+        t0 = time.perf_counter()
+        with tempfile.TemporaryDirectory(prefix="pad-up-") as tmp:
+            d = Path(tmp)
+            (d / "domain.pddl").write_text(domain_text, encoding="utf-8")
+            (d / "problem.pddl").write_text(problem_text, encoding="utf-8")
+            request = {"domain": str(d / "domain.pddl"), "problem": str(d / "problem.pddl"), "timeout": timeout,
+                       "constraints": constraints}
+            obj: dict[str, object] | None = None
+            if proc.stdin is not None and proc.poll() is None:
+                try:
+                    proc.stdin.write((json.dumps(request) + "\n").encode())
+                    proc.stdin.flush()
+                    obj = self._answer(time.monotonic() + timeout + 1.5)
+                except BrokenPipeError:
+                    obj = None
+            elapsed = time.perf_counter() - t0
+        if obj is None:
+            alive = proc.poll() is None
+            self.close()
+            if alive:
+                return {"status": "timeout"}, RawResult(Status.TIMEOUT, (), elapsed, "")
+            raise EngineError(f"up:{self.up_name} ended without an answer (exit {proc.returncode})")
+        if obj.get("status") == "error":
+            return obj, RawResult(Status.TIMEOUT, (), elapsed, "")
+        steps = tuple((str(n), tuple(a)) for n, a in obj.get("steps", []))  # type: ignore[attr-defined]
+        return obj, RawResult(Status(str(obj["status"])), steps, elapsed, "")
+
+    def close(self) -> None:
+        """End the child: SIGTERM (it ends the planner unified-planning started), then SIGKILL."""
+        proc, self.proc = self.proc, None
+        if proc is None:
+            return
+        if proc.stdin is not None:
+            try:
+                proc.stdin.close()
+            except BrokenPipeError:
+                pass
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            if proc.poll() is not None:
+                break
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                proc.wait(timeout=3.0)
+            except subprocess.TimeoutExpired:
+                continue
+        if proc.stdout is not None:
+            proc.stdout.close()
+        proc.wait()
+
+
+_CHILDREN: dict[str, UPChild] = {}
+
+
+def _close_children() -> None:
+    for child in _CHILDREN.values():
+        child.close()
+
+
+def up_child(up_name: str) -> UPChild:
+    """The command's one child for ``up_name`` (ended when the process exits)."""
+    if not _CHILDREN:
+        import atexit
+
+        atexit.register(_close_children)
+    return _CHILDREN.setdefault(up_name, UPChild(up_name))
+
+
 class UPEngine(Engine):
     """Any unified-planning OneshotPlanner, fed with our PDDL text through UP's PDDLReader."""
 
@@ -205,22 +326,24 @@ class UPEngine(Engine):
     def __init__(self, up_name: str) -> None:
         self.up_name = up_name
         self.name = f"up:{up_name}"
-        self.features = _up_features(up_name)
+        self.installed()  # sets the features
 
     def installed(self) -> bool:
-        """Whether unified-planning knows the engine as a one-shot planner (only it is imported)."""
-        try:
-            from unified_planning.shortcuts import get_environment
+        """Whether unified-planning knows the engine as a one-shot planner; ``features`` from the
+        ProblemKind it declares."""
+        if "unified_planning" in sys.modules:  # already imported here (pad planners): no child needed
+            from planner.up_runner import engine_info
 
-            factory = get_environment().factory
-            return self.up_name in factory.engines and bool(factory.engine(self.up_name).is_oneshot_planner())
-        except Exception:  # noqa: BLE001 - an engine whose import fails is not installed
-            return False
+            info = engine_info(self.up_name)
+        else:
+            info = up_child(self.up_name).engine_info()
+        self.features = tuple(str(f) for f in info.get("features", ()))  # type: ignore[attr-defined]
+        return bool(info.get("installed"))
 
     def solve(self, domain_text: str, problem_text: str, timeout: float, *, costs: bool = False,
               mode: Search = Search.FIRST, constrained: bool = False) -> RawResult:
-        """Parse with UP's PDDLReader and solve with ``OneshotPlanner(name=...)`` in a child process."""
-        obj, raw = run_up_child(self.up_name, domain_text, problem_text, timeout)
+        """Parse with UP's PDDLReader and solve with ``OneshotPlanner(name=...)`` in the child."""
+        obj, raw = up_child(self.up_name).solve(domain_text, problem_text, timeout)
         if obj.get("status") == "error":
             raise EngineError(f"{self.name} failed: {obj.get('message', '')}")
         return raw
@@ -228,54 +351,8 @@ class UPEngine(Engine):
 
 def run_up_child(up_name: str, domain_text: str, problem_text: str, timeout: float, *,
                  constraints: bool = False) -> tuple[dict[str, object], RawResult]:
-    """``planner.up_runner`` in a child process, killed 1.5 s after ``timeout`` (it keeps its own
-    time); its JSON answer and the RawResult it means (an error answer: status TIMEOUT, no steps)."""
-    import json
-
-    with tempfile.TemporaryDirectory(prefix="pad-up-") as tmp:
-        d = Path(tmp)
-        (d / "domain.pddl").write_text(domain_text, encoding="utf-8")
-        (d / "problem.pddl").write_text(problem_text, encoding="utf-8")
-        t0 = time.perf_counter()
-        cmd = [sys.executable, "-m", "planner.up_runner", *(["--constraints"] if constraints else []), up_name,
-               "domain.pddl", "problem.pddl", str(timeout)]
-        # the child imports planner from this checkout/installation
-        env_root = str(Path(__file__).resolve().parents[1])
-        code, log = _run(cmd, d, timeout + 1.5, pythonpath=env_root)
-        elapsed = time.perf_counter() - t0
-    if code is None:
-        return {"status": "timeout"}, RawResult(Status.TIMEOUT, (), elapsed, log)
-    try:
-        obj = json.loads(log.strip().splitlines()[-1])
-    except (json.JSONDecodeError, IndexError):
-        raise EngineError(f"up:{up_name} failed (exit {code}): {log.strip()[-200:]}") from None
-    if obj["status"] == "error":
-        return obj, RawResult(Status.TIMEOUT, (), elapsed, log)
-    steps = tuple((n, tuple(a)) for n, a in obj["steps"])
-    return obj, RawResult(Status(obj["status"]), steps, elapsed, log)
-
-
-_UP_KINDS = {
-    "NEGATIVE_CONDITIONS": ":negative-preconditions",
-    "DISJUNCTIVE_CONDITIONS": ":disjunctive-preconditions",
-    "EQUALITIES": ":equality",
-    "EXISTENTIAL_CONDITIONS": ":existential-preconditions",
-    "UNIVERSAL_CONDITIONS": ":universal-preconditions",
-    "CONDITIONAL_EFFECTS": ":conditional-effects",
-    "ACTIONS_COST": ":action-costs",
-}
-
-
-def _up_features(up_name: str) -> tuple[str, ...]:
-    """PDDL requirements a unified-planning engine declares (from its supported ProblemKind)."""
-    try:
-        from unified_planning.shortcuts import get_environment
-
-        kind = get_environment().factory.engine(up_name).supported_kind()
-    except Exception:  # an engine that cannot say takes plain STRIPS
-        return STRIPS[:2]
-    declared = {str(f) for f in kind.features}
-    return (":strips", ":typing", *(req for flag, req in _UP_KINDS.items() if flag in declared))
+    """One task through unified-planning's engine ``up_name`` in the command's child for it."""
+    return up_child(up_name).solve(domain_text, problem_text, timeout, constraints=constraints)
 
 
 def up_oneshot_engines() -> tuple[str, ...]:

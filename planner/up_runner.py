@@ -1,11 +1,14 @@
-"""Run one unified-planning OneshotPlanner on PDDL files in its own process (hard time-out).
+"""Unified-planning OneshotPlanners on PDDL files, in a process of their own (hard time-out).
 
-``python -m planner.up_runner [--constraints] ENGINE DOMAIN PROBLEM TIMEOUT`` prints one JSON
-object: ``{"status": "solved"|"timeout"|"unsolvable"|"error", "steps": [[name, [args]]],
-"message"}``. With ``--constraints`` the task's trajectory constraints are first compiled away by
-unified-planning's TrajectoryConstraintsRemover and the plan is mapped back to the task's
-actions. TIMEOUT counts from this process's start: importing unified-planning, reading the task
-and compiling it come out of the engine's time, and the parent kills the process soon after.
+``python -m planner.up_runner ENGINE`` imports unified-planning once and prints one JSON line,
+``{"installed": bool, "features": [PDDL requirements]}`` (the engine's declared ProblemKind),
+then answers requests read from stdin until it closes: each request a JSON line
+``{"domain": PATH, "problem": PATH, "timeout": S, "constraints": BOOL}``, each answer a JSON
+line ``{"status": "solved"|"timeout"|"unsolvable"|"error", "steps": [[name, [args]]],
+"stage", "message"}``. With ``constraints`` the task's trajectory constraints are first
+compiled away by unified-planning's TrajectoryConstraintsRemover and the plan is mapped back to
+the task's actions. A request's time-out counts from its arrival: reading and compiling the
+task come out of the engine's time, and the parent ends the process soon after.
 """
 
 from __future__ import annotations
@@ -17,8 +20,36 @@ import sys
 import time
 from typing import Any
 
-STARTED = time.perf_counter()
 _ENGINES: list[Any] = []  # the running OneshotPlanner: its planner process is ended with this one
+
+#: unified-planning ProblemKind features -> the PDDL requirement each one means
+UP_KINDS = {
+    "NEGATIVE_CONDITIONS": ":negative-preconditions",
+    "DISJUNCTIVE_CONDITIONS": ":disjunctive-preconditions",
+    "EQUALITIES": ":equality",
+    "EXISTENTIAL_CONDITIONS": ":existential-preconditions",
+    "UNIVERSAL_CONDITIONS": ":universal-preconditions",
+    "CONDITIONAL_EFFECTS": ":conditional-effects",
+    "ACTIONS_COST": ":action-costs",
+}
+
+
+def engine_info(engine: str) -> dict[str, Any]:
+    """Whether unified-planning has ``engine`` as a OneshotPlanner, and the requirements it declares."""
+    try:
+        from unified_planning.shortcuts import get_environment
+
+        factory = get_environment().factory
+        cls = factory.engine(engine) if engine in factory.engines else None
+        installed = cls is not None and bool(cls.is_oneshot_planner())
+    except Exception:  # noqa: BLE001 - an engine whose import fails is not installed
+        return {"installed": False, "features": []}
+    try:
+        declared = {str(f) for f in cls.supported_kind().features}  # type: ignore[union-attr]
+    except Exception:  # noqa: BLE001 - an engine that cannot say takes plain STRIPS
+        declared = set()
+    return {"installed": installed,
+            "features": [":strips", ":typing", *(req for flag, req in UP_KINDS.items() if flag in declared)]}
 
 
 def _stop(signum: int, frame: object) -> None:
@@ -39,7 +70,8 @@ def _first_line(err: Exception) -> str:
     return f"{type(err).__name__}: {text.splitlines()[0]}" if text else type(err).__name__
 
 
-def _solve(engine: str, domain: str, problem: str, timeout: float, constraints: bool) -> dict[str, Any]:
+def _solve(engine: str, domain: str, problem: str, timeout: float, constraints: bool,
+           started: float) -> dict[str, Any]:
     from unified_planning.engines import PlanGenerationResultStatus as S
     from unified_planning.io import PDDLReader
     from unified_planning.shortcuts import OneshotPlanner, get_environment
@@ -63,7 +95,7 @@ def _solve(engine: str, domain: str, problem: str, timeout: float, constraints: 
         except Exception as err:  # noqa: BLE001
             return {"status": "error", "stage": "compile", "steps": [], "message": _first_line(err)}
         up_problem, back = compiled.problem, compiled.map_back_action_instance
-    left = timeout - (time.perf_counter() - STARTED)
+    left = timeout - (time.perf_counter() - started)
     if left <= 0:
         return {"status": "timeout", "steps": []}
     try:
@@ -71,6 +103,7 @@ def _solve(engine: str, domain: str, problem: str, timeout: float, constraints: 
         with OneshotPlanner(name=engine, **kind) as planner:
             _ENGINES.append(planner)
             res = planner.solve(up_problem, timeout=left)
+            _ENGINES.remove(planner)
     except Exception as err:  # noqa: BLE001
         return {"status": "error", "stage": "solve", "steps": [], "message": _first_line(err)}
     if res.status in (S.SOLVED_SATISFICING, S.SOLVED_OPTIMALLY) and res.plan is not None:
@@ -84,13 +117,24 @@ def _solve(engine: str, domain: str, problem: str, timeout: float, constraints: 
     return {"status": "error", "stage": "solve", "steps": [], "message": res.status.name}
 
 
+def _send(obj: dict[str, Any]) -> None:
+    sys.stdout.write(json.dumps(obj) + "\n")
+    sys.stdout.flush()
+
+
 def main(argv: list[str]) -> int:
-    """Entry point; returns the process exit code (0 whatever the planning outcome)."""
+    """Entry point; returns the process exit code (0 whatever the planning outcomes)."""
     signal.signal(signal.SIGTERM, _stop)
-    constraints = bool(argv) and argv[0] == "--constraints"
-    engine, domain, problem, timeout = argv[int(constraints):int(constraints) + 4]
-    out = _solve(engine, domain, problem, float(timeout), constraints)
-    sys.stdout.write(json.dumps(out) + "\n")
+    engine = argv[0]
+    info = engine_info(engine)
+    _send(info)
+    if not info["installed"]:
+        return 0
+    for line in sys.stdin:
+        started = time.perf_counter()
+        req = json.loads(line)
+        _send(_solve(engine, req["domain"], req["problem"], float(req["timeout"]), bool(req.get("constraints")),
+                     started))
     return 0
 
 

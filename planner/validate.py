@@ -219,6 +219,12 @@ def validate(domain: Domain, problem: Problem, plan: Plan) -> Validation:
     world = World(domain, problem)
     state = world.initial_state()
     states = [state]
+    # without trajectory constraints or derived predicates only the current state matters: it
+    # is changed in place instead of copied at every step
+    in_place = domain.constraints is None and problem.constraints is None and not world.derived
+    if in_place:
+        atoms, values = set(state.atoms), dict(state.values)
+        state = State(atoms, values)  # type: ignore[arg-type]  # read only through membership tests
     violations: dict[str, int] = {}
     failure: Failure | None = None
 
@@ -246,11 +252,14 @@ def validate(domain: Domain, problem: Problem, plan: Plan) -> Validation:
                 if name is not None:
                     count(name, not world.holds(body, state, b))
         try:
-            state = world.apply(action, binding, state)
+            if in_place:
+                world.apply_in_place(action, binding, atoms, values)
+            else:
+                state = world.apply(action, binding, state)
+                states.append(state)
         except InputError as err:
             failure = Failure(index, f"{shown}: {err}")
             break
-        states.append(state)
 
     n = len(plan.steps)
     if failure is None:

@@ -192,22 +192,40 @@ class World:
 
     def apply(self, action: Action, b: Mapping[str, str], s: State) -> State:
         """Successor state (effects evaluated in ``s``; deletes before adds, as PDDL defines)."""
+        adds, dels, values = self._changes(action, b, s)
+        atoms = (s.atoms - dels) | adds
+        if self.derived:
+            atoms = self._with_derived(frozenset(a for a in atoms if a[0] not in self.derived))
+        return State(frozenset(atoms), {**s.values, **values})
+
+    def apply_in_place(self, action: Action, b: Mapping[str, str], atoms: set[GroundAtom],
+                       values: dict[Fluent, float]) -> None:
+        """``apply`` on a state held as a set and a dict, changed in place (no derived predicates).
+
+        For runs whose earlier states are not needed: copying every state is what makes a long
+        plan on a large task slow to validate (IPC visitall: 1130 steps, thousands of atoms).
+        """
+        adds, dels, new = self._changes(action, b, State(atoms, values))  # type: ignore[arg-type]
+        atoms -= dels
+        atoms |= adds
+        values.update(new)
+
+    def _changes(self, action: Action, b: Mapping[str, str], s: State
+                 ) -> tuple[set[GroundAtom], set[GroundAtom], dict[Fluent, float]]:
+        """The atoms ``action`` adds and deletes in ``s`` and the fluent values it sets."""
         adds: set[GroundAtom] = set()
         dels: set[GroundAtom] = set()
         updates: list[tuple[str, Fluent, float]] = []
         if action.effect is not None:
             self._collect(action.effect, s, b, adds, dels, updates)
-        values = dict(s.values)
+        values: dict[Fluent, float] = {}
         for op, key, v in updates:
-            old = values.get(key)
+            old = values.get(key, s.values.get(key))
             if old is None and op != "assign":
                 raise InputError(f"numeric fluent ({' '.join(key)}) has no value")
             values[key] = {"assign": v, "increase": (old or 0) + v, "decrease": (old or 0) - v,
                            "scale-up": (old or 0) * v, "scale-down": (old or 0) / v if v else float("nan")}[op]
-        atoms = (s.atoms - dels) | adds
-        if self.derived:
-            atoms = self._with_derived(frozenset(a for a in atoms if a[0] not in self.derived))
-        return State(frozenset(atoms), values)
+        return adds, dels, values
 
     def _collect(self, e: Effect, s: State, b: Mapping[str, str], adds: set[GroundAtom], dels: set[GroundAtom],
                  updates: list[tuple[str, Fluent, float]]) -> None:
