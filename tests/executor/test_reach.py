@@ -109,3 +109,53 @@ def test_the_one_arm_paper_problem_claims_only_what_the_left_arm_can_do(world, p
     body = "".join(line + "\n" for line in paper.read_text().splitlines() if not line.startswith(";"))
     left = {"left-gripper": paper_reach.reach["left-gripper"]}
     assert body == build_problem(script, name="paper", reach=left)
+
+
+def test_the_two_arm_paper_plan_uses_both_grippers_and_passes_the_pre_check(world) -> None:  # type: ignore[no-untyped-def]
+    from executor.run import Executor
+    from planner.load import load_domain
+    from planner.model import Problem
+    from planner.reader import load_text
+    from planner.solve import plan
+
+    cat, script, robot, setup, prims, _ = world
+    problem, errors = load_text(TWO_ARMS.read_text(), file=str(TWO_ARMS))
+    assert not errors and isinstance(problem, Problem)
+    result = plan(load_domain(ROOT / "domain.pddl"), problem, planner="fast-downward", timeout=60.0)
+    assert result.plan is not None, result.status
+    steps = ground(result.plan, script)
+    assert {s.arm for s in steps} == {"left", "right"}
+    # the right arm never acts on the parts it misses where they stand
+    assert not {s.part for s in steps if s.arm == "right"} & {"nut", "screw"}
+    Executor(cat, setup, prims, robot=robot, seed=0).check_reachable(steps)
+
+
+def test_grasps_keep_the_finger_tips_above_the_table() -> None:
+    import mujoco
+
+    from executor.sim.contacts import part_extent_of
+    from executor.skill_poses import FINGER_REACH, TIP_CLEARANCE, grasp_options
+
+    # the pads' reach beyond the grasp centre is the robot model's
+    m = mujoco.MjModel.from_xml_path(str(baxter.SCENE_PATH))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    mount = d.body("left_tool_mount")
+    R = mount.xmat.reshape(3, 3)
+    tips = []
+    for name in ("left_l_finger", "left_r_finger"):
+        for g in np.flatnonzero(m.geom_bodyid == m.body(name).id):
+            if m.geom_contype[g] or m.geom_conaffinity[g]:
+                local = R.T @ (d.geom_xpos[g] - mount.xpos)
+                tips.append(local[2] + m.geom_size[g][2])
+    assert tips and abs(max(tips) - FINGER_REACH) < 1e-3
+    cat = load_catalogue()
+    for oid in ("bolt", "nut", "screw"):
+        spec = cat.get(oid)
+        lo, _, _ = part_extent_of(spec)
+        for G in grasp_options(spec):
+            assert (G[:3, 3] + FINGER_REACH * G[:3, 2])[2] >= lo + TIP_CLEARANCE - 1e-9
+    nut = cat.get("nut")
+    assert grasp_options(nut)[0][2, 3] > np.asarray(nut.grasps[0])[2, 3]  # backed off: the nut is short
+    bolt = cat.get("bolt")
+    assert np.isclose(grasp_options(bolt)[0][2, 3], np.asarray(bolt.grasps[0])[2, 3])  # the bolt's head is high enough
