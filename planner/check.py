@@ -191,6 +191,8 @@ class _Checker:
 
     def derived_rules(self) -> None:
         """Derived predicates: declared (else declared here, with a warning), arity, bodies, strata."""
+        if not self.d.derived:  # planner.derived is imported only for domains that need it (start-up)
+            return
         from planner.derived import strata
 
         for r in self.d.derived:

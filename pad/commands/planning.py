@@ -208,10 +208,15 @@ def plan_cmd(
 
 
 def _since_start() -> float:
-    """Seconds since this process started (0 where /proc does not say)."""
+    """Seconds since this process started when it is the ``pad`` command (0 when PAD runs inside
+    another program, such as a test runner, or where /proc does not say)."""
     import os
+    import sys
     import time
 
+    main = Path(sys.argv[0]) if sys.argv else Path()
+    if not (main.name == "pad" or (main.name == "__main__.py" and main.parent.name == "pad")):
+        return 0.0
     try:
         with open("/proc/self/stat", encoding="ascii") as fh:  # noqa: PTH123
             started = int(fh.read().rsplit(")", 1)[1].split()[19]) / os.sysconf("SC_CLK_TCK")
