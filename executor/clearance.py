@@ -172,6 +172,28 @@ class ArmClearance:
         """Closest approach of ``arm`` (with what it holds) moving through ``qs`` to the table and loose objects."""
         return self._sweep(arm, qs, self.scene_geoms(arm), distmax)
 
+    def to_objects(self, arm: str, qs: FloatArray, poses: Mapping[str, FloatArray], distmax: float = DISTMAX) -> Closest:
+        """Closest approach of ``arm`` (with what it holds) moving through ``qs`` to the objects of
+        ``poses``, each put at the pose given (4x4, base frame: where the robot observes it)."""
+        m = self.world.model
+        bodies = {m.body(o).id for o in poses}
+        targets = [g for g in np.flatnonzero(m.geom_contype == 1).tolist() if int(m.geom_bodyid[g]) in bodies]
+        ga = self.body_geoms(arm)
+        best = Closest(distmax, 0, ("", ""))
+        if not targets:
+            return best
+        for i, q in enumerate(np.atleast_2d(np.asarray(qs, dtype=float))):
+            self._set({arm: q})
+            for oid, T in poses.items():
+                a = int(m.joint(f"{oid}_free").qposadr[0])
+                self.scratch.qpos[a : a + 3] = np.asarray(T)[:3, 3]
+                self.scratch.qpos[a + 3 : a + 7] = matrix_to_quat(np.asarray(T)[:3, :3])
+            mujoco.mj_kinematics(m, self.scratch)
+            dist, g1, g2 = self._closest(ga, targets, best.distance)
+            if dist < best.distance:
+                best = Closest(dist, i, (self._name(g1), self._name(g2)))
+        return best
+
     def robot_geoms(self) -> list[int]:
         """Geoms of the robot's own body the arms must stay out of: torso, head."""
         m = self.world.model

@@ -16,13 +16,13 @@ import numpy as np
 from domains.catalogue import Catalogue
 from domains.errors import ExecutionError
 from domains.se3 import FloatArray, inv_T, rot_z_T, rotation_angle, trans
-from executor.arms import Coordinator
+from executor.arms import Coordinator, densify
 from executor.grounding import GroundedStep
 from executor.motion import Driver, JointLog, Limits, Outcome, Unreachable
 from executor.reach import Need, Op, carry_need, model_for, op_needs, primitive_poses
 from executor.report import Cause
 from executor.sim.contacts import AssemblyPhysics, no_contact_pairs
-from executor.sim.markers import MarkerNoise, MarkerTracker
+from executor.sim.markers import MarkerNoise, MarkerTracker, PerceptionLost
 from executor.sim.objects import Friction, ObjectModel, object_model
 from executor.sim.scene import Setup
 from executor.sim.world import World
@@ -33,6 +33,12 @@ from robots import Robot
 LOG = logging.getLogger("pad.executor")
 
 #: The robot replays some primitives slower than the teacher showed them (its servos lag).
+#: Poses of a primitive checked when choosing among anchors (besides the way there), the
+#: clearance kept from the parts standing by, and how near (m) the step's part a part counts as
+#: part of the work (the assembly it joins) rather than a bystander.
+KEY_POSES = 8
+BYSTANDER_CLEARANCE = 0.01
+WORK_RADIUS = 0.12
 SLOWDOWN = {"wrenching": 3.0, "screwing": 2.0, "inserting": 1.5, "aligning": 1.5}
 
 
@@ -86,6 +92,9 @@ class Cell:
         self.physics = AssemblyPhysics(self.world)
         self.rng = np.random.default_rng(seed)
         self.tracker = MarkerTracker(self.world, self.rng, noise)
+        # glances at the parts standing by (Cell.bystanders) draw from their own seeded stream, so
+        # the observations the work depends on stay the same draws
+        self.glance = MarkerTracker(self.world, np.random.default_rng([seed, 24]), noise)
         self.primitives = primitives
         self.log = JointLog()
         self.drivers = {
@@ -185,20 +194,29 @@ class Cell:
         return poses[-1]
 
     def roomiest(
-        self, arm: str, action: str, anchors: list[FloatArray], T_tcp_gripper: FloatArray
+        self,
+        arm: str,
+        action: str,
+        anchors: list[FloatArray],
+        T_tcp_gripper: FloatArray,
+        keep_clear: Mapping[str, FloatArray] | None = None,
     ) -> FloatArray:
-        """The anchor whose primitive starts and ends farthest inside the arm's joint limits."""
+        """The anchor whose primitive starts and ends farthest inside the arm's joint limits, among
+        those whose way there and primitive keep ``BYSTANDER_CLEARANCE`` from the objects of
+        ``keep_clear`` (observed poses) when any does."""
         drv = self.drivers[arm]
         if self.world.robot is None:
             return anchors[0]
-        best, best_margin = anchors[0], -np.inf
+        best, best_key = anchors[0], (False, -np.inf)
         for A in anchors:
             traj = self.primitives[action].generalize(A)
             poses = np.asarray(traj.poses) @ T_tcp_gripper
             # the way there (as follow_primitive will move) and the primitive's key poses
-            path = np.concatenate([drv.line_poses(poses[0]), poses[[len(poses) // 2, -1]]])
+            n = len(poses)
+            keys = sorted({*range(0, n, max(1, n // KEY_POSES)), n // 2, n - 1} - {0}) or [0]
+            line = drv.line_poses(poses[0])
             try:
-                qs = drv.solve_path(path)
+                qs = drv.solve_path(np.concatenate([line, poses[keys]]))
             except Unreachable:
                 continue
             if any(drv.self_collides(q) for q in qs):
@@ -206,11 +224,35 @@ class Cell:
             # another side rather than moving the other arm: the way there and back kept clear
             if self.coordinator is not None and not self.coordinator.clear(arm, np.vstack([drv.q(), qs])):
                 continue
-            qs = qs[-3:]
-            margin = float(np.min(np.minimum(qs - drv.q_lo, drv.q_hi - qs)))
-            if margin > best_margin:
-                best, best_margin = A, margin
+            clear = True
+            if keep_clear and self.coordinator is not None:
+                near = self.coordinator.clearance.to_objects(arm, densify(np.vstack([drv.q(), qs])), keep_clear, 0.05)
+                clear = near.distance >= BYSTANDER_CLEARANCE
+            mid = len(line) + keys.index(n // 2) if n // 2 in keys else -1
+            ends = qs[[len(line) - 1, mid, -1]]  # start, middle, end
+            key = (clear, float(np.min(np.minimum(ends - drv.q_lo, drv.q_hi - ends))))
+            if key > best_key:
+                best, best_key = A, key
         return best
+
+    def bystanders(self, st: GroundedStep) -> dict[str, FloatArray]:
+        """Observed poses of the parts standing apart from the step's work (farther than
+        ``WORK_RADIUS`` from its part, not held): what a tool's swing should not knock over."""
+        if st.part is None:
+            return {}
+        here = self.glance.observe(st.part)[:3, 3]
+        held = set(self.world.grasped.values())
+        out = {}
+        for oid, obj in self.objects.items():
+            if obj.kind != "part" or oid in (st.part, st.frame) or oid in held or oid in self.world.fixed:
+                continue
+            try:
+                T = self.glance.observe(oid, looks=1)
+            except PerceptionLost:
+                continue  # fallen over already: nothing left to keep standing
+            if np.linalg.norm(T[:2, 3] - here[:2]) > WORK_RADIUS:
+                out[oid] = T
+        return out
 
     def can_follow(self, arm: str, action: str, anchor: FloatArray, T_tcp_gripper: FloatArray) -> bool:
         """Whether the arm reaches the primitive's start, middle and end at ``anchor`` (executor.reach)."""

@@ -38,7 +38,7 @@ def hammer(cell: Cell, st: GroundedStep) -> None:
     # where the arm has most room
     T_tcp_gripper = cell.tool_tcp_gripper(st.arm, tool)
     options = hammer_anchors(T_part @ trans(0, 0, -aim))
-    anchor = cell.roomiest(st.arm, st.action, options, T_tcp_gripper)
+    anchor = cell.roomiest(st.arm, st.action, options, T_tcp_gripper, cell.bystanders(st))
     cell.follow_primitive(st.arm, st.action, anchor, T_tcp_gripper)
     cell.lift(st.arm, 0.05)
 
@@ -79,7 +79,7 @@ def _screw_anchor(
     assert st.part is not None and st.goal is not None
     pitch = float(cell.catalogue.get(st.part).thread_pitch or 0.0)
     options = screw_anchors(T_part, S_obs, st.goal, pitch)
-    return cell.roomiest(st.arm, st.action, options, cell.tool_tcp_gripper(st.arm, tool))
+    return cell.roomiest(st.arm, st.action, options, cell.tool_tcp_gripper(st.arm, tool), cell.bystanders(st))
 
 
 def _fine_turn(

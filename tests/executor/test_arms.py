@@ -103,3 +103,15 @@ def test_the_two_arm_paper_plan_executes_with_no_arm_contact() -> None:
     (report,) = execute_plan(task, baxter.load(), trials=1, seed=0)  # `pad execute`'s default scene
     assert report.success, report.failure
     assert report.extra["arms"]["arm_contacts"] == 0
+
+
+def test_clearance_to_objects_where_they_are_observed(cell: Cell) -> None:
+    c = cell.coordinator
+    assert c is not None
+    home = cell.drivers["right"].q()  # where it stands (parked)
+    hand = cell.drivers["right"].gripper_pose()
+    at_hand = {"bolt": trans(0.0, 0.0, -0.02) @ hand}  # observed just below the grasp centre
+    far = {"bolt": trans(0.6, 0.5, -0.15)}
+    assert c.clearance.to_objects("right", home[None], at_hand, 0.05).distance < 0.01
+    assert c.clearance.to_objects("right", home[None], far, 0.05).distance == 0.05
+    assert c.clearance.to_objects("right", home[None], {}, 0.05).distance == 0.05
