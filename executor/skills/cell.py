@@ -213,7 +213,9 @@ class Cell:
             poses = np.asarray(traj.poses) @ T_tcp_gripper
             # the way there (as follow_primitive will move) and the primitive's key poses
             n = len(poses)
-            keys = sorted({*range(0, n, max(1, n // KEY_POSES)), n // 2, n - 1} - {0}) or [0]
+            # (more of them where there are parts standing by to keep clear of)
+            every = max(1, n // KEY_POSES) if keep_clear else n
+            keys = sorted({*range(0, n, every), n // 2, n - 1} - {0}) or [0]
             line = drv.line_poses(poses[0])
             try:
                 qs = drv.solve_path(np.concatenate([line, poses[keys]]))
