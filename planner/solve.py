@@ -28,6 +28,7 @@ from planner.reader import raise_errors
 from planner.status import RawResult, Search, Status
 from planner.strips import compile_disjunctions, compile_negative_preconditions, original_action
 from planner.validate import Validation, validate
+from planner.world import World
 
 
 @dataclass(frozen=True)
@@ -169,6 +170,7 @@ def _solve(domain: Domain, problem: Problem, task_d: Domain, task_p: Problem, en
     constrained = _declares_constraints(hard_d, hard_p) or hard_d.constraints is not None \
         or hard_p.constraints is not None
     compiled = compile_constraints(hard_d, hard_p)
+    world: World | None = None  # the validator's, when made early
     if compiled.impossible:
         return PlanResult(Status.UNSOLVABLE, planner, None, time.perf_counter() - t0, None, "monitor")
     if compiled.general:
@@ -182,6 +184,9 @@ def _solve(domain: Domain, problem: Problem, task_d: Domain, task_p: Problem, en
         early: RawResult | None = None
         if speculation is not None and not constrained and mode is Search.FIRST and task_d is domain \
                 and task_p is problem and _as_written(domain, problem, compiled, d, p):
+            # the validator's World (derived rules ground once) is made while Fast Downward searches
+            world = World(domain, problem)
+            world.initial_state()
             try:
                 early = speculation.finish()  # Fast Downward on the files as written: its own plan
             except TranslatorRejected:  # sloppiness PAD reads and FD does not: hand it PAD's text
@@ -199,7 +204,7 @@ def _solve(domain: Domain, problem: Problem, task_d: Domain, task_p: Problem, en
     named = [(original_action(n), args) for n, args in raw.steps]
     steps = tuple(PlanStep(n, args[: arity.get(n, len(args))], i) for i, (n, args) in enumerate(named, 1))
     result_plan = Plan(steps, float(len(steps)))
-    validation = validate(domain, problem, result_plan)
+    validation = validate(domain, problem, result_plan, world=world)
     if not validation.valid:
         assert validation.failure is not None
         raise EngineError(f"{planner} returned a plan that does not validate: step {validation.failure.step}: "

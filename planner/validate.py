@@ -214,9 +214,13 @@ def describe_failure(failure: Failure, length: int) -> str:
     return f"after the last step ({length}): {failure.reason}"
 
 
-def validate(domain: Domain, problem: Problem, plan: Plan) -> Validation:
-    """Execute ``plan`` from the initial state and check everything PDDL 3.0 asks of it."""
-    world = World(domain, problem)
+def validate(domain: Domain, problem: Problem, plan: Plan, *, world: World | None = None) -> Validation:
+    """Execute ``plan`` from the initial state and check everything PDDL 3.0 asks of it.
+
+    ``world``: the task's World made beforehand (its derived-predicate rules ground once), e.g.
+    while an engine searches.
+    """
+    world = world if world is not None else World(domain, problem)
     state = world.initial_state()
     states = [state]
     # without trajectory constraints or derived predicates only the current state matters: it
