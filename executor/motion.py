@@ -198,7 +198,7 @@ class Driver:
                     f"waypoint {i + 1}/{len(poses)}: no IK solution "
                     f"({r.error_pos * 1000:.1f} mm, {np.rad2deg(r.error_rot):.1f} deg off)"
                 )
-            r = self._clear_of_body(T, r)
+            r = self._clear_of_body(T, r, q)
             if np.abs(np.asarray(r.q) - q).max() > JUMP:
                 LOG.debug(
                     "IK jump at waypoint %d: %.2f rad", i, float(np.abs(np.asarray(r.q) - q).max())
@@ -208,7 +208,7 @@ class Driver:
             out.append(q)
         return np.array(out)
 
-    def _clear_of_body(self, T: FloatArray, r: ik.IKResult) -> ik.IKResult:
+    def _clear_of_body(self, T: FloatArray, r: ik.IKResult, seed: FloatArray) -> ik.IKResult:
         """``r``, or when its joints put the arm into the robot's torso or head, the solution
         executor.reach found clear of them for the same pose (if any)."""
         robot = self.world.robot
@@ -216,7 +216,9 @@ class Driver:
         model = model_for(robot)
         if not model.body_hit(self.arm, np.asarray(r.q)):
             return r
-        q = model.joints(self.arm, T)
+        q = model.joints_near(self.arm, T, seed)  # the seed's branch first: no swing between waypoints
+        if q is None:
+            q = model.joints(self.arm, T)
         if q is None:
             return r
         LOG.debug("IK solution through the robot's body replaced by a clear one")

@@ -64,6 +64,10 @@ IK_ITERATIONS = 400
 #: Further IK seeds (fixed, uniform in the joint ranges) when a solution passes through the robot's body.
 RESEEDS = 6
 RESEED_SEED = 24
+#: Points IK'd along a straight approach, and the largest joint step (rad) between two of them
+#: (the driver's: a larger one is another IK branch).
+LINE_POINTS = 4
+LINE_JUMP = 0.3
 
 
 def gripper_of(arm: str) -> str:
@@ -99,6 +103,8 @@ class Need:
     what: str
     subject: str
     options: tuple[tuple[FloatArray, ...], ...]
+    #: the first two poses of each option are one straight move (an approach and its grasp)
+    straight: bool = False
 
 
 def primitive_poses(prim: Primitive, anchor: FloatArray, T_tcp_grasp: FloatArray) -> tuple[FloatArray, ...]:
@@ -139,13 +145,13 @@ def carry_need(op: Op, spec: ObjectSpec, prim: Primitive, grasps: Sequence[Float
         pick = (trans(0, 0, APPROACH) @ T_grasp, T_grasp)
         for S in symmetric_goals(spec, op.goal):
             options.append(pick + primitive_poses(prim, op.T_frame @ S, T_tcp_grasp))
-    return Need(f"step {op.index} {op.text}", op.part, tuple(options))
+    return Need(f"step {op.index} {op.text}", op.part, tuple(options), straight=True)
 
 
 def above_need(subject: str, what: str, T_part: FloatArray, spec: ObjectSpec) -> Need:
     """An overhead pose above a part where it is (any of its grasps) and the approach to it."""
     options = tuple((trans(0, 0, ABOVE) @ T_part @ G, T_part @ G) for G in grasp_options(spec))
-    return Need(what, subject, options)
+    return Need(what, subject, options, straight=True)
 
 
 def script_ops(script: SkillScript, placements: Mapping[str, FloatArray]) -> list[tuple[Op, str]]:
@@ -281,6 +287,13 @@ class ReachModel:
         a = self._solve(arm, T_grasp)
         return a.q if a.ok else None
 
+    def joints_near(self, arm: str, T_grasp: FloatArray, seed: FloatArray) -> FloatArray | None:
+        """Joints for ``T_grasp`` IK finds from ``seed`` (the same branch), when clear of the robot's body."""
+        r = self._solver(arm).solve(np.ascontiguousarray(np.asarray(T_grasp, dtype=float) @ self._T_grasp_site[arm]),
+                                    np.asarray(seed, dtype=float), TOL_POS, TOL_ROT, float(self.iterations))
+        q = np.array(r.q, dtype=float)
+        return q if r.success and not self.body_hit(arm, q) else None
+
     def _solve(self, arm: str, T_grasp: FloatArray) -> _Answer:
         T = np.ascontiguousarray(np.asarray(T_grasp, dtype=float) @ self._T_grasp_site[arm])
         key = (arm, np.round(T, 9).tobytes())
@@ -304,11 +317,52 @@ class ReachModel:
             self._cache[key] = answer
         return self._cache[key]
 
+    def _line(self, arm: str, start: _Answer, T0: FloatArray, T1: FloatArray) -> _Answer:
+        """The straight move from ``T0`` (solved: ``start``) to ``T1`` as the driver makes it: IK of
+        points along it, each seeded from the last, clear of the robot's body and with no joint
+        jumping more than ``LINE_JUMP`` (another IK branch: the arm would swing between them)."""
+        key = (arm, np.round(T1, 9).tobytes() + np.round(start.q, 9).tobytes())
+        if key not in self._cache:
+            s = self._solver(arm)
+            q, answer = start.q, None
+            for a in np.linspace(0.0, 1.0, LINE_POINTS + 1)[1:]:
+                T = T0.copy()
+                T[:3, 3] = (1 - a) * T0[:3, 3] + a * T1[:3, 3]
+                if a == 1.0:
+                    T = T1
+                r = s.solve(np.ascontiguousarray(T @ self._T_grasp_site[arm]), q, TOL_POS, TOL_ROT, float(self.iterations))
+                q1 = np.array(r.q, dtype=float)
+                if not r.success:
+                    answer = _Answer(False, float(r.error_pos), q1)
+                    break
+                hit = self.body_hit(arm, q1)
+                if not hit and np.abs(q1 - q).max() > LINE_JUMP:
+                    hit = "the arm on another IK branch on its way down"
+                if hit:
+                    answer = _Answer(False, 0.0, q1, hit)
+                    break
+                q = q1
+            q.setflags(write=False)
+            self._cache[key] = answer or _Answer(True, 0.0, q)
+        return self._cache[key]
+
+    def _option(self, arm: str, option: Sequence[FloatArray], straight: bool) -> tuple[FloatArray, _Answer] | None:
+        """The first pose of ``option`` the arm misses, with IK's answer (None: it makes them all)."""
+        prev: _Answer | None = None
+        for i, T in enumerate(option):
+            a = self._solve(arm, T)
+            if a.ok and straight and i == 1 and prev is not None:
+                a = self._line(arm, prev, option[0], T)
+            if not a.ok:
+                return T, a
+            prev = a
+        return None
+
     def meets(self, arm: str, need: Need) -> Miss | None:
         """None when every pose of one option is reachable, else where the closest option fails."""
         best: tuple[float, FloatArray, str] | None = None
         for option in need.options:
-            failed = next(((T, a) for T in option for a in (self._solve(arm, T),) if not a.ok), None)
+            failed = self._option(arm, option, need.straight)
             if failed is None:
                 return None
             T, a = failed

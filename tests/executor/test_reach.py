@@ -159,3 +159,20 @@ def test_grasps_keep_the_finger_tips_above_the_table() -> None:
     assert grasp_options(nut)[0][2, 3] > np.asarray(nut.grasps[0])[2, 3]  # backed off: the nut is short
     bolt = cat.get("bolt")
     assert np.isclose(grasp_options(bolt)[0][2, 3], np.asarray(bolt.grasps[0])[2, 3])  # the bolt's head is high enough
+
+
+def test_a_straight_approach_stays_on_its_ik_branch(world) -> None:  # type: ignore[no-untyped-def]
+    from domains.se3 import rot_x_T
+    from executor.reach import LINE_JUMP, Need
+
+    _, _, _, _, _, model = world
+    above = trans(0.65, 0.15, 0.0) @ rot_x_T(np.pi)
+    down = trans(0.0, 0.0, -0.08) @ above
+    q0 = model.joints("left", above)
+    assert q0 is not None
+    q1 = model.joints_near("left", down, q0)
+    assert q1 is not None and np.abs(q1 - q0).max() < 4 * LINE_JUMP  # the same branch, 8 cm lower
+    assert model.meets("left", Need("x", "bolt", ((above, down),), straight=True)) is None
+    far = trans(2.0, 0.0, 0.0) @ above
+    miss = model.meets("left", Need("x", "bolt", ((above, far),), straight=True))
+    assert miss is not None and "out of the left arm's reach" in miss.message()
