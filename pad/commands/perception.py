@@ -15,6 +15,7 @@ from pad.commands._common import (
     EXIT_NEGATIVE,
     JsonOpt,
     SeedOpt,
+    check_output_file,
     emit_json,
     guard,
     info,
@@ -68,6 +69,7 @@ def register(app: typer.Typer) -> None:
         from perception.recognition import Recognizer
         from perception.state import euler_deg
 
+        check_output_file("--out", out, suffixes=(".json",))
         tpl = _templates(templates)
         info(f"{sum(len(v) for v in tpl.values())} templates of {len(tpl)} objects")
         dets = Recognizer(tpl, seed=seed).find(_read(scene))
@@ -124,6 +126,7 @@ def register(app: typer.Typer) -> None:
 
         if voxel is not None and not voxel > 0:
             raise InputError(f"--voxel must be a positive length in metres; got {voxel}")
+        check_output_file("--out", out, suffixes=(".json",))
         r = reg(_read(source), _read(target), voxel=voxel, seed=seed)
         t = r.transform
         payload = {
@@ -134,6 +137,11 @@ def register(app: typer.Typer) -> None:
             "euler_deg": [round(a, 3) for a in euler_deg(t)],
             "voxel_mm": round(r.voxel * 1000.0, 3),
             "confident": r.confident,
+            "score": round(r.score, 6),
+            "ambiguous": r.ambiguous,
+            "alternatives": [
+                {"transform": np.round(a.transform, 9).tolist(), "score": round(a.score, 6)} for a in r.alternatives
+            ],
         }
         if out is not None:
             import json
@@ -150,6 +158,12 @@ def register(app: typer.Typer) -> None:
                 f"D = ({d[0]:.2f}, {d[1]:.2f}, {d[2]:.2f}) mm   psi theta phi = ({e[0]:.2f}, {e[1]:.2f}, {e[2]:.2f}) deg",
                 markup=False,
             )
+            if r.ambiguous:
+                a = r.alternatives[0]
+                stdout.print(
+                    f"ambiguous: another pose explains the data nearly as well (score {a.score:.4f} vs {r.score:.4f})",
+                    markup=False,
+                )
             if not r.confident:
                 stdout.print("no confident alignment", markup=False)
         if not r.confident:

@@ -53,3 +53,41 @@ def test_register_with_an_absurd_voxel_exits_2_with_one_line(tmp_path: Path) -> 
     res = CliRunner().invoke(app, ["register", str(tmp_path / "s.ply"), str(tmp_path / "s.ply"), "--voxel", "1e-12"])
     assert res.exit_code == 2, res.output
     assert "too many" in res.output and "Traceback" not in res.output
+
+
+def test_recognize_prints_the_centre_in_the_scene_and_the_rotation(tmp_path: Path) -> None:
+    (tmp_path / "tpl").mkdir()
+    tpl = _bracket()
+    write_cloud(tmp_path / "tpl" / "bracket.ply", tpl)
+    t = np.eye(4)
+    t[:3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]
+    t[:3, 3] = [0.2, -0.1, 0.8]
+    scene = tpl @ t[:3, :3].T + t[:3, 3]
+    write_cloud(tmp_path / "scene.ply", scene)
+    res = CliRunner().invoke(app, ["recognize", str(tmp_path / "scene.ply"), "--templates", str(tmp_path / "tpl")])
+    assert res.exit_code == 0, res.output
+    line = next(x for x in res.stdout.splitlines() if x.startswith("bracket"))
+    words = line.replace("\t", " ").split()
+    centre = np.array([float(v) for v in words[words.index("centre") + 1:][:3]]) / 1000.0
+    # The object's centre lies inside the scene cloud; the transform's translation does not.
+    assert np.linalg.norm(centre - scene.mean(axis=0)) < 0.01
+    assert np.linalg.norm(t[:3, 3] - scene.mean(axis=0)) > 0.03
+    assert "rotation" in line and "confidence" in line
+
+
+def test_recognize_finds_nothing_in_a_noise_cube(tmp_path: Path) -> None:
+    (tmp_path / "tpl").mkdir()
+    write_cloud(tmp_path / "tpl" / "bracket.ply", _bracket())
+    rng = np.random.default_rng(0)
+    write_cloud(tmp_path / "scene.ply", np.array([0.0, 0.0, 0.7]) + rng.uniform(-0.025, 0.025, size=(20000, 3)))
+    res = CliRunner().invoke(app, ["recognize", str(tmp_path / "scene.ply"), "--templates", str(tmp_path / "tpl")])
+    assert res.exit_code == 1, res.output
+    assert "no object found" in res.stdout
+
+
+def test_recognize_checks_its_output_path_first(tmp_path: Path) -> None:
+    (tmp_path / "tpl").mkdir()
+    res = CliRunner().invoke(
+        app, ["recognize", str(tmp_path / "nope.ply"), "--templates", str(tmp_path / "tpl"), "-o", str(tmp_path)]
+    )
+    assert res.exit_code == 2 and "--out" in res.output and "Traceback" not in res.output
