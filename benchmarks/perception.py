@@ -13,9 +13,11 @@ Three suites on the reference data (`--reference`, default $PAD_REFERENCE or ../
                  away, found back in their own cluttered scene (pose within 3 deg and 1 cm).
 The tutorial pipeline (open3d's global registration example: voxel downsampling, FPFH, RANSAC
 on feature matching, point-to-plane ICP) gets PAD's voxel choice; as a recogniser it registers
-every template onto the scene and reports those with a fitness of at least 0.5.
+every template onto the scene and reports those with a fitness of at least 0.5 (on the real
+scenes only with --tutorial-real: a small template at its voxel on a whole Kinect scene costs
+it ~15 s of CPU, ~1 min per scene).
 Usage: .venv/bin/python benchmarks/perception.py [--suite all|registration|false|recall]
-       [--rounds N] [--templates DIR]
+       [--rounds N] [--templates DIR] [--tutorial-real]
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ sys.path[:1] = [str(Path(__file__).resolve().parents[1])]
 
 import numpy as np  # noqa: E402
 import open3d as o3d  # noqa: E402
+
+o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)  # "too few correspondences"
 from scipy.spatial import cKDTree  # noqa: E402
 
 from domains.se3 import rotation_angle  # noqa: E402
@@ -165,7 +169,7 @@ def tutorial_detections(templates: dict[str, list[np.ndarray]], scene: np.ndarra
     return found
 
 
-def false_suite(reference: Path, template_dir: Path) -> None:
+def false_suite(reference: Path, template_dir: Path, tutorial_real: bool) -> None:
     scenes = real_scenes(reference)
     noise = realscans.noise_clouds(0)
     table = []
@@ -173,24 +177,28 @@ def false_suite(reference: Path, template_dir: Path) -> None:
         templates = catalogue_templates(views, template_dir / f"views{views}")
         rec = Recognizer(templates, seed=0)
         for suite, group in (("real scenes", scenes), ("noise clouds", noise)):
-            pad = tut = 0
+            pad, tut = 0, None  # type: int, int | None
             t_pad = t_tut = 0.0
             for name, cloud in group.items():
                 t0 = time.perf_counter()
                 dets = rec.find(cloud)
                 t_pad += time.perf_counter() - t0
-                t0 = time.perf_counter()
-                tdet = tutorial_detections(templates, cloud)
-                t_tut += time.perf_counter() - t0
                 pad += len(dets)
-                tut += len(tdet)
                 shown = ", ".join(f"{d.name} {d.score:.2f}" for d in dets) or "-"
-                print(f"  {views} views, {name}: PAD {shown}; tutorial {', '.join(tdet) or '-'}", flush=True)
+                tshown = "not run"
+                if tutorial_real or suite == "noise clouds":
+                    t0 = time.perf_counter()
+                    tdet = tutorial_detections(templates, cloud)
+                    t_tut += time.perf_counter() - t0
+                    tut = (tut or 0) + len(tdet)
+                    tshown = ", ".join(tdet) or "-"
+                print(f"  {views} views, {name}: PAD {shown}; tutorial {tshown}", flush=True)
             table.append((views, suite, len(group), pad, tut, t_pad / len(group), t_tut / len(group)))
     print("\n| templates | scenes | count | PAD false detections | tutorial (fitness >= 0.5) | PAD s / scene | tutorial s / scene |")
     print("|---|---|---|---|---|---|---|")
     for views, suite, n, pad, tut, tp, tt in table:
-        print(f"| `pad scan` {views} views | {suite} | {n} | {pad} | {tut} | {tp:.1f} | {tt:.1f} |")
+        tcol = ("not run", "-") if tut is None else (str(tut), f"{tt:.1f}")
+        print(f"| `pad scan` {views} views | {suite} | {n} | {pad} | {tcol[0]} | {tp:.1f} | {tcol[1]} |")
 
 
 # ----------------------------------------------------------------------------- recall
@@ -256,6 +264,8 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=1, help="registration cases per model (seeds)")
     default_ref = os.environ.get("PAD_REFERENCE", str(Path(__file__).resolve().parents[2] / "shared" / "reference"))
     ap.add_argument("--reference", type=Path, default=Path(default_ref), help="the reference data folder")
+    ap.add_argument("--tutorial-real", action="store_true",
+                    help="run the tutorial recogniser on the real scenes too (slow: ~1 min CPU per scene)")
     ap.add_argument("--templates", type=Path, default=Path(tempfile.gettempdir()) / "pad-benchmark-templates",
                     help="cache of the catalogue templates (made on first use)")
     args = ap.parse_args()
@@ -266,7 +276,7 @@ def main() -> None:
         registration_suite(args.reference, args.rounds)
     if args.suite in ("all", "false"):
         print("\n## false detections\n", flush=True)
-        false_suite(args.reference, args.templates)
+        false_suite(args.reference, args.templates, args.tutorial_real)
     if args.suite in ("all", "recall"):
         print("\n## recall on real objects\n", flush=True)
         recall_suite(args.reference)
