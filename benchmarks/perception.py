@@ -13,11 +13,10 @@ Three suites on the reference data (`--reference`, default $PAD_REFERENCE or ../
                  away, found back in their own cluttered scene (pose within 3 deg and 1 cm).
 The tutorial pipeline (open3d's global registration example: voxel downsampling, FPFH, RANSAC
 on feature matching, point-to-plane ICP) gets PAD's voxel choice; as a recogniser it registers
-every template onto the scene and reports those with a fitness of at least 0.5 (on the real
-scenes only with --tutorial-real: a small template at its voxel on a whole Kinect scene costs
-it ~15 s of CPU, ~1 min per scene).
+every template onto the scene and reports those with a fitness of at least 0.5 (in the false-detection suite only with --tutorial-false: a small template at its
+voxel on a whole Kinect scene or a 30 cm noise cube costs it 10-15 s of CPU, 1-2 min per scene).
 Usage: .venv/bin/python benchmarks/perception.py [--suite all|registration|false|recall]
-       [--rounds N] [--templates DIR] [--tutorial-real]
+       [--rounds N] [--templates DIR] [--tutorial-false]
 """
 
 from __future__ import annotations
@@ -169,7 +168,7 @@ def tutorial_detections(templates: dict[str, list[np.ndarray]], scene: np.ndarra
     return found
 
 
-def false_suite(reference: Path, template_dir: Path, tutorial_real: bool) -> None:
+def false_suite(reference: Path, template_dir: Path, tutorial_false: bool) -> None:
     scenes = real_scenes(reference)
     noise = realscans.noise_clouds(0)
     table = []
@@ -186,7 +185,7 @@ def false_suite(reference: Path, template_dir: Path, tutorial_real: bool) -> Non
                 pad += len(dets)
                 shown = ", ".join(f"{d.name} {d.score:.2f}" for d in dets) or "-"
                 tshown = "not run"
-                if tutorial_real or suite == "noise clouds":
+                if tutorial_false:
                     t0 = time.perf_counter()
                     tdet = tutorial_detections(templates, cloud)
                     t_tut += time.perf_counter() - t0
@@ -264,8 +263,8 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=1, help="registration cases per model (seeds)")
     default_ref = os.environ.get("PAD_REFERENCE", str(Path(__file__).resolve().parents[2] / "shared" / "reference"))
     ap.add_argument("--reference", type=Path, default=Path(default_ref), help="the reference data folder")
-    ap.add_argument("--tutorial-real", action="store_true",
-                    help="run the tutorial recogniser on the real scenes too (slow: ~1 min CPU per scene)")
+    ap.add_argument("--tutorial-false", action="store_true",
+                    help="run the tutorial recogniser in the false-detection suite (slow: 1-2 min CPU per scene)")
     ap.add_argument("--templates", type=Path, default=Path(tempfile.gettempdir()) / "pad-benchmark-templates",
                     help="cache of the catalogue templates (made on first use)")
     args = ap.parse_args()
@@ -276,7 +275,7 @@ def main() -> None:
         registration_suite(args.reference, args.rounds)
     if args.suite in ("all", "false"):
         print("\n## false detections\n", flush=True)
-        false_suite(args.reference, args.templates, args.tutorial_real)
+        false_suite(args.reference, args.templates, args.tutorial_false)
     if args.suite in ("all", "recall"):
         print("\n## recall on real objects\n", flush=True)
         recall_suite(args.reference)

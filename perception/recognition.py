@@ -45,6 +45,8 @@ MIN_LOCAL_COVERAGE = 0.5
 #: ...within this many object sizes of its centre (beyond the template, so a part embedded
 #: in a larger surface sees that surface around it).
 LOCAL_RADIUS = 0.75
+#: ...counting the gap-free pieces holding at least this share of the points it explains.
+LIES_ON = 0.2
 #: Largest share of template points that lie, unexplained, in space the sensor saw through.
 MAX_FREE_SPACE = 0.15
 #: Largest share of a detection's template points inside the space a better one fills.
@@ -496,14 +498,18 @@ def _local_share(
 ) -> float:
     """Share of the cluster's points near an instance (`moved`) that it explains.
 
-    Near: within `radius` of its centre, in a piece of which it explains at least a tenth
-    or (with `claimed`) explained by an earlier instance (what that instance left over is not
-    an object).
+    Near: within `radius` of its centre, in a piece of which it explains at least a tenth or
+    which holds LIES_ON of what it explains, or (with `claimed`) explained by an earlier
+    instance (what that instance left over is not an object).
     """
     d, _ = cKDTree(moved).query(cluster.pts, k=1, distance_upper_bound=tol)
     hit = np.isfinite(d)
     n_piece = np.bincount(cluster.pieces)
-    touched = np.bincount(cluster.pieces[hit], minlength=len(n_piece)) >= 0.1 * n_piece
+    n_hit = np.bincount(cluster.pieces[hit], minlength=len(n_piece))
+    # The pieces it lies on count however large they are: a small template explains a tenth
+    # of no big surface, and a wrench's strip on a box's face would otherwise see nothing
+    # around it.
+    touched = (n_hit >= 0.1 * n_piece) | (n_hit >= LIES_ON * max(int(hit.sum()), 1))
     counted = (touched[cluster.pieces] | cluster.claimed) if claimed else (touched[cluster.pieces] & ~cluster.claimed)
     near = counted & (np.linalg.norm(cluster.pts - moved.mean(axis=0), axis=1) < radius)
     return float(hit[near].mean()) if near.sum() >= 10 else 1.0

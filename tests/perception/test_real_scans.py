@@ -136,3 +136,21 @@ def test_the_same_tin_is_found_in_another_scene(mosd: dict[str, realscans.Labell
     assert dets
     moved = tpl[:, :3] @ dets[0].transform[:3, :3].T + dets[0].transform[:3, 3]
     assert (cKDTree(obj).query(moved, distance_upper_bound=0.01)[0] < 0.01).mean() > 0.5
+
+
+
+def test_a_wrench_scanned_from_4_views_is_not_found_on_a_box_face(mosd: dict[str, realscans.LabelledScene]) -> None:
+    # The fused 4-view wrench (as `pad scan --views 4` makes it) is a flat strip of ~150
+    # points: it fits the face of a box lying flat completely, but the face goes on around it.
+    from domains.catalogue import load_catalogue
+    from perception.meshes import object_mesh, resting_pose
+    from perception.sim.camera import Body
+    from perception.sim.demonstration import shininess
+    from perception.sim.turntable import Turntable, scan_model
+
+    spec = load_catalogue().get("wrench")
+    body = Body(object_mesh(spec), resting_pose(spec), spec.id, shininess(spec))
+    model, _, _ = scan_model(Turntable().scanning(), [body], 4, seed=0, refine_icp=True)
+    rec = Recognizer({"wrench": [model]}, seed=0)
+    for name in ("learn25", "learn26"):
+        assert rec.find(mosd[name].points) == [], name
