@@ -172,6 +172,28 @@ class ArmClearance:
         """Closest approach of ``arm`` (with what it holds) moving through ``qs`` to the table and loose objects."""
         return self._sweep(arm, qs, self.scene_geoms(arm), distmax)
 
+    def to_objects(self, arm: str, qs: FloatArray, poses: Mapping[str, FloatArray], distmax: float = DISTMAX) -> Closest:
+        """Closest approach of ``arm`` (with what it holds) moving through ``qs`` to the objects of
+        ``poses``, each put at the pose given (4x4, base frame: where the robot observes it)."""
+        m = self.world.model
+        bodies = {m.body(o).id for o in poses}
+        targets = [g for g in np.flatnonzero(m.geom_contype == 1).tolist() if int(m.geom_bodyid[g]) in bodies]
+        ga = self.body_geoms(arm)
+        best = Closest(distmax, 0, ("", ""))
+        if not targets:
+            return best
+        for i, q in enumerate(np.atleast_2d(np.asarray(qs, dtype=float))):
+            self._set({arm: q})
+            for oid, T in poses.items():
+                a = int(m.joint(f"{oid}_free").qposadr[0])
+                self.scratch.qpos[a : a + 3] = np.asarray(T)[:3, 3]
+                self.scratch.qpos[a + 3 : a + 7] = matrix_to_quat(np.asarray(T)[:3, :3])
+            mujoco.mj_kinematics(m, self.scratch)
+            dist, g1, g2 = self._closest(ga, targets, best.distance)
+            if dist < best.distance:
+                best = Closest(dist, i, (self._name(g1), self._name(g2)))
+        return best
+
     def robot_geoms(self) -> list[int]:
         """Geoms of the robot's own body the arms must stay out of: torso, head."""
         m = self.world.model
@@ -201,10 +223,10 @@ def arm_contacts(world: World) -> list[tuple[str, str]]:
         obj = world.grasped.get(arm) or world.mounted.get(arm)
         if obj is not None:
             owner[m.body(obj).id] = bit
-    out = []
-    for i in range(d.ncon):
-        c = d.contact[i]
-        b1, b2 = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
-        if owner[b1] and owner[b2] and owner[b1] != owner[b2] and c.dist < 0:
-            out.append((m.body(b1).name, m.body(b2).name))
-    return out
+    if d.ncon == 0:
+        return []
+    # this runs every control tick: the contacts between the two arms' bodies in one numpy pass
+    bodies = m.geom_bodyid[d.contact.geom[: d.ncon]]
+    own = owner[bodies]
+    hit = (own[:, 0] != 0) & (own[:, 1] != 0) & (own[:, 0] != own[:, 1]) & (d.contact.dist[: d.ncon] < 0)
+    return [(m.body(int(b1)).name, m.body(int(b2)).name) for b1, b2 in bodies[hit]]
