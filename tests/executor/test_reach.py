@@ -163,7 +163,7 @@ def test_grasps_keep_the_finger_tips_above_the_table() -> None:
 
 def test_a_straight_approach_stays_on_its_ik_branch(world) -> None:  # type: ignore[no-untyped-def]
     from domains.se3 import rot_x_T
-    from executor.reach import LINE_JUMP, Need
+    from executor.reach_ik import LINE_JUMP, Need
 
     _, _, _, _, _, model = world
     above = trans(0.65, 0.15, 0.0) @ rot_x_T(np.pi)
