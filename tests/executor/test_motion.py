@@ -49,3 +49,30 @@ def test_without_the_contact_stop_the_same_move_ends_on_the_torque_criterion():
 def test_limits_refuse_a_contact_share_that_is_not_positive(share):
     with pytest.raises(ValueError, match="contact_share"):
         Limits(contact_share=share)
+
+
+@pytest.mark.slow
+def test_aligning_a_nut_again_picks_it_off_the_board_without_pressing_into_it():
+    """The demo's failure: a nut already at S4 on the board is aligned once more (the observed
+    check asked for another attempt); the 12 mm nut's overhead grasp puts the finger tips into the
+    board, and the pick pressed on until the wrist's torque criterion stopped the step (as it does
+    in this scene with the contact stop turned off: Limits(contact_share=2.0))."""
+    from domains.skills import read_skill_script
+    from executor import teaching
+    from executor.grounding import ground
+    from executor.tolerances import TOLERANCES
+    from planner.plans import parse_plan
+
+    from .test_run import PAPER
+
+    cat = load_catalogue()
+    script = read_skill_script(PAPER)
+    prims = teaching.train(cat, ["aligning"], n_demos=4, seed=0)
+    setup = random_setup(cat, ["baseboard", "nut"], np.random.default_rng(0))
+    ex = Executor(cat, setup, prims, robot=baxter.load(), seed=0)
+    assert ex.place("nut", "baseboard", np.asarray(script.steps[3].state.matrix))  # S4: on the board
+    (step,) = ground(parse_plan("(aligning nut cp3 left-gripper)"), script)
+    rep = ex.run_step(step)
+    assert rep.success and rep.cause is None, rep
+    assert rep.error_mm <= TOLERANCES.true_mm and rep.error_deg <= TOLERANCES.true_deg
+    assert ex.drivers["left"].contacts >= 1  # the finger tips met the board and the arm stopped there
