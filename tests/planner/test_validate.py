@@ -96,3 +96,32 @@ def test_paper_plan_with_wrong_order_is_rejected(repo_root: Path, tmp_path: Path
     assert not ours.valid
     assert ours.failure is not None and "sometime-before" in ours.failure.reason
     assert val(dom, prob, plan)[0] is False
+
+
+TOGGLE_DOMAIN = """(define (domain toggle)
+  (:requirements :strips :conditional-effects :negative-preconditions :action-costs :constraints)
+  (:predicates (on) (lit) (seen))
+  (:functions (total-cost) - number)
+  (:action flip :parameters ()
+    :effect (and (when (on) (not (on))) (when (not (on)) (on)) (when (on) (seen)) (increase (total-cost) 2)))
+  (:action keep :parameters () :effect (and (not (lit)) (lit) (increase (total-cost) 1))))"""
+
+
+@pytest.mark.parametrize("constraints", ["", "(:constraints (sometime (on)))"])
+def test_states_are_the_same_changed_in_place_or_copied(constraints: str) -> None:
+    """A run without constraints changes one state in place; with them every state is kept: the
+    same semantics (effects read the state before the step; an atom deleted and added stays)."""
+    from planner.plans import Plan, PlanStep
+    from planner.reader import load_text
+
+    from planner.model import Domain, Problem
+
+    d, _ = load_text(TOGGLE_DOMAIN, file="d.pddl")
+    p, _ = load_text("(define (problem t) (:domain toggle) (:init (lit) (= (total-cost) 0)) "
+                     f"(:goal (and (on) (lit) (seen))) {constraints} (:metric minimize (total-cost)))", file="p.pddl")
+    assert isinstance(d, Domain) and isinstance(p, Problem)
+    steps = tuple(PlanStep(n, ()) for n in ("flip", "flip", "flip", "keep"))
+    res = validate(d, p, Plan(steps))
+    assert res.valid and res.metric == 7 and res.cost == 7
+    short = validate(d, p, Plan(steps[:2]))
+    assert not short.valid and short.failure is not None and "goal" in short.failure.reason
