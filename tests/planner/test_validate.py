@@ -111,10 +111,9 @@ TOGGLE_DOMAIN = """(define (domain toggle)
 def test_states_are_the_same_changed_in_place_or_copied(constraints: str) -> None:
     """A run without constraints changes one state in place; with them every state is kept: the
     same semantics (effects read the state before the step; an atom deleted and added stays)."""
+    from planner.model import Domain, Problem
     from planner.plans import Plan, PlanStep
     from planner.reader import load_text
-
-    from planner.model import Domain, Problem
 
     d, _ = load_text(TOGGLE_DOMAIN, file="d.pddl")
     p, _ = load_text("(define (problem t) (:domain toggle) (:init (lit) (= (total-cost) 0)) "
