@@ -147,6 +147,7 @@ def stage_actions(run: Run) -> str:
     """Spot the actions in the skeleton stream: HMMs (cached) fused with the object evidence (Eq. 8-13)."""
     from platformdirs import user_cache_dir
 
+    from learning import action_models as am
     from learning import induce as ind
 
     demo = run.objects["demo"]
@@ -156,9 +157,9 @@ def stage_actions(run: Run) -> str:
             pending.result()
         except Exception:  # noqa: BLE001 - any worker failure: fall back to training in this process
             pass
-    hmm = ind.trained_hmm(seed=0, cache_dir=Path(user_cache_dir("pad")) / "models")
-    recognizer = ind.action_recognizer(hmm, seed=run.config.seed)
-    part_probs, tool_probs = ind.object_evidence(run.objects["recognised"])
+    hmm = am.trained_hmm(seed=0, cache_dir=Path(user_cache_dir("pad")) / "models")
+    recognizer = am.action_recognizer(hmm, seed=run.config.seed)
+    part_probs, tool_probs = am.object_evidence(run.objects["recognised"])
     spotted = ind.spot_actions(demo.stream, recognizer, len(demo.states), part_probs, tool_probs)
     run.objects["spotted"] = spotted
     run.objects["action_recognizer"] = recognizer
@@ -178,6 +179,7 @@ def stage_actions(run: Run) -> str:
 def stage_scripts(run: Run) -> str:
     """Assembly states per step and the skill scripts (Eq. 24): learning.induce; written as scripts.json."""
     from domains.skills import write_skill_script
+    from learning import action_models as am
     from learning import induce as ind
     from perception.state import estimate_state
 
@@ -195,7 +197,7 @@ def stage_scripts(run: Run) -> str:
 
     # Motion alone cannot tell inserting from aligning: re-decide bare-hand steps by their part,
     # as `pad learn` does.
-    relabel = ind.part_relabeler(run.objects["action_recognizer"].priors)
+    relabel = am.part_relabeler(run.objects["action_recognizer"].priors)
     script = ind.induce(demo, run.objects["recognised"], run.objects["spotted"], run.objects["catalogue"],
                         estimate=estimate, relabel=relabel, seed=run.config.seed)
     write_skill_script(run.out / "scripts.json", script)
@@ -287,7 +289,8 @@ def stage_execute(run: Run) -> str:
     seed = run.config.seed
     executor = new_executor(task, robots.load("baxter"), _scene_rng(run), seed)
     try:
-        executor.check_reachable(task.steps)
+        if not run.config.replan:  # closed loop: the first look checks the plan against the scene, and replans
+            executor.check_reachable(task.steps)
     except ExecutionError as err:
         # the goals are the learned scripts', not the user's input: in the demo this is a failed execution
         why = Failure(None, None, Cause.UNREACHABLE, one_line(str(err)), when="reachability check before execution")
@@ -302,7 +305,7 @@ def stage_execute(run: Run) -> str:
     executor.on_keyframe = frames
     frames("start")
     try:
-        report = executor.execute(task.steps)
+        report = _run_plan(run, executor, task.steps)
         frames("end")
     finally:
         frames.close()
@@ -321,7 +324,22 @@ def stage_execute(run: Run) -> str:
         f = report.failure
         assert f is not None
         raise ExecutionFailed(f"execution failed at plan step {f.step} ({f.action}): {f.cause}: {f.detail}")
-    return f"{done}/{len(task.steps)} plan steps reached their postcondition; real-time factor {report.real_time_factor:.2f}"
+    loop = report.extra.get("replanning")
+    replans = "" if loop is None else f"; {len(loop['replans'])} replan(s), audit {'valid' if loop['audit']['valid'] else 'INVALID'}"
+    return (f"{done}/{len(report.steps)} executed steps reached their postcondition; real-time factor "
+            f"{report.real_time_factor:.2f}{replans}")
+
+
+def _run_plan(run: Run, executor: Any, steps: Any) -> Any:
+    """The plan's execution report: closed loop (executor.closed_loop) unless --no-replan."""
+    if not run.config.replan:
+        return executor.execute(steps)
+    from executor.closed_loop import ClosedLoop, LoopConfig
+
+    domain, problem = run.objects["task"]
+    config = LoopConfig(planner=run.config.planner, timeout=run.config.timeout)
+    loop = ClosedLoop(executor, domain, problem, run.objects["script"], config=config)
+    return loop.run(run.objects["plan"], steps).report
 
 
 def _aside_worker() -> Any:
@@ -449,10 +467,10 @@ def _start_workers(run: Run, todo: list[tuple[str, str, Stage]]) -> Any:
 
 
 def _warm_hmm_cache(cache_dir: str) -> None:
-    """Worker: learning.induce.trained_hmm into the cache (the actions stage then loads it)."""
-    from learning import induce as ind
+    """Worker: learning.action_models.trained_hmm into the cache (the actions stage then loads it)."""
+    from learning.action_models import trained_hmm
 
-    ind.trained_hmm(seed=0, cache_dir=cache_dir)
+    trained_hmm(seed=0, cache_dir=cache_dir)
 
 
 def _salvage_figures(run: Run) -> None:

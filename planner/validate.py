@@ -214,11 +214,21 @@ def describe_failure(failure: Failure, length: int) -> str:
     return f"after the last step ({length}): {failure.reason}"
 
 
-def validate(domain: Domain, problem: Problem, plan: Plan) -> Validation:
-    """Execute ``plan`` from the initial state and check everything PDDL 3.0 asks of it."""
-    world = World(domain, problem)
+def validate(domain: Domain, problem: Problem, plan: Plan, *, world: World | None = None) -> Validation:
+    """Execute ``plan`` from the initial state and check everything PDDL 3.0 asks of it.
+
+    ``world``: the task's World made beforehand (its derived-predicate rules ground once), e.g.
+    while an engine searches.
+    """
+    world = world if world is not None else World(domain, problem)
     state = world.initial_state()
     states = [state]
+    # without trajectory constraints or derived predicates only the current state matters: it
+    # is changed in place instead of copied at every step
+    in_place = domain.constraints is None and problem.constraints is None and not world.derived
+    if in_place:
+        atoms, values = set(state.atoms), dict(state.values)
+        state = State(atoms, values)  # type: ignore[arg-type]  # read only through membership tests
     violations: dict[str, int] = {}
     failure: Failure | None = None
 
@@ -246,11 +256,14 @@ def validate(domain: Domain, problem: Problem, plan: Plan) -> Validation:
                 if name is not None:
                     count(name, not world.holds(body, state, b))
         try:
-            state = world.apply(action, binding, state)
+            if in_place:
+                world.apply_in_place(action, binding, atoms, values)
+            else:
+                state = world.apply(action, binding, state)
+                states.append(state)
         except InputError as err:
             failure = Failure(index, f"{shown}: {err}")
             break
-        states.append(state)
 
     n = len(plan.steps)
     if failure is None:
