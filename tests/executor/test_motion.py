@@ -54,9 +54,10 @@ def test_limits_refuse_a_contact_share_that_is_not_positive(share):
 @pytest.mark.slow
 def test_aligning_a_nut_again_picks_it_off_the_board_without_pressing_into_it():
     """The demo's failure: a nut already at S4 on the board is aligned once more (the observed
-    check asked for another attempt); the 12 mm nut's overhead grasp puts the finger tips into the
-    board, and the pick pressed on until the wrist's torque criterion stopped the step (as it does
-    in this scene with the contact stop turned off: Limits(contact_share=2.0))."""
+    check asked for another attempt). With the catalogue's grasp (the finger tips 29 mm into the
+    board) and no contact stop, the pick pressed on in this scene until left_w1's torque
+    criterion stopped the step; the grasp backed off to the finger tips and the contact stop
+    each prevent it."""
     from domains.skills import read_skill_script
     from executor import teaching
     from executor.grounding import ground
@@ -75,4 +76,3 @@ def test_aligning_a_nut_again_picks_it_off_the_board_without_pressing_into_it():
     rep = ex.run_step(step)
     assert rep.success and rep.cause is None, rep
     assert rep.error_mm <= TOLERANCES.true_mm and rep.error_deg <= TOLERANCES.true_deg
-    assert ex.drivers["left"].contacts >= 1  # the finger tips met the board and the arm stopped there
