@@ -12,7 +12,7 @@ normalise streams the same way.
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -74,8 +74,10 @@ def training_data(source: str | os.PathLike[str] | LabelledSequences | None = No
     return read_labelled(source)
 
 
-def train_actions(data: LabelledSequences, classifier: Any) -> Any:
-    """Fit `classifier` (an HMMClassifier, configured or auto) on `data`; returns it."""
+def train_actions(data: LabelledSequences, classifier: Any,
+                  progress: Callable[[str, int], None] | None = None) -> Any:
+    """Fit `classifier` (an HMMClassifier, configured or auto) on `data`; returns it.
+    `progress(stage, n)`: called as each stage of the settings' selection starts."""
     if len(data.label_set) < 2:
         raise InputError(f"{data.source}: need recordings of at least two labels, found {data.label_set}")
-    return classifier.fit(list(data.sequences), list(data.labels))
+    return classifier.fit(list(data.sequences), list(data.labels), progress=progress)

@@ -13,7 +13,7 @@ is the paper's configuration, fixed in full.
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -196,14 +196,16 @@ class HMMClassifier:
     # Training
 
     def fit(
-        self, sequences: Sequence[Any], labels: Sequence[str], *, calibrate: bool = True
+        self, sequences: Sequence[Any], labels: Sequence[str], *, calibrate: bool = True,
+        progress: Callable[[str, int], None] | None = None,
     ) -> HMMClassifier:
         """Train one HMM per distinct label; sequences (T,k) arrays, labels strings.
 
         Settings left at None are first chosen by stratified cross-validation on these data
         (`self.selection` then holds the choice and its CV accuracy). With `calibrate`, a
         2-fold cross-fit sets `temperature`, the factor on window log-likelihoods that makes
-        their softmax match held-out accuracy (window scoring only).
+        their softmax match held-out accuracy (window scoring only). `progress(stage, n)` is
+        called as each stage of the selection starts, with its number of new candidates.
         """
         seqs = check_sequences(sequences)
         labels = [str(x) for x in labels]
@@ -212,13 +214,15 @@ class HMMClassifier:
         if any(not lb for lb in labels):
             raise InputError("labels must be non-empty strings")
         with threadpool_limits(limits=1, user_api="blas"):  # tiny matrices: extra threads only spin
-            return self._fit(seqs, labels, calibrate=calibrate)
+            return self._fit(seqs, labels, calibrate=calibrate, progress=progress)
 
-    def _fit(self, seqs: list[np.ndarray], labels: list[str], *, calibrate: bool) -> HMMClassifier:
+    def _fit(self, seqs: list[np.ndarray], labels: list[str], *, calibrate: bool,
+             progress: Callable[[str, int], None] | None) -> HMMClassifier:
         if self.auto:
             from learning.actions.select import select
 
-            self.selection = select(seqs, labels, fixed=self.fixed, seed=self.seed, workers=self.workers)
+            self.selection = select(seqs, labels, fixed=self.fixed, seed=self.seed, workers=self.workers,
+                                    progress=progress)
             for k, v in self.selection.config.items():
                 setattr(self, k, v)
         return self._fit_fixed(seqs, labels, calibrate=calibrate)

@@ -75,11 +75,12 @@ def train_actions(
     """Train one HMM per label (paper 3.3.1); settings not given are chosen by cross-validation.
 
     Every setting left out (states, emission, covariance, symbols, topology, paths, features,
-    standardisation, resampling) is chosen by stratified 5-fold cross-validation on DATA only;
+    standardisation, resampling) is chosen by stratified cross-validation (5 folds, 3 from 150 recordings on) on DATA only;
     the choice and its CV accuracy are printed and saved with the model.
     """
     from learning.actions.data import read_labelled
     from learning.actions.hmm import HMMClassifier
+    from learning.actions.select import n_folds
     from learning.trainer import rest_posture_of
     from learning.trainer import train_actions as train_actions_on
 
@@ -99,7 +100,13 @@ def train_actions(
     info(f"{len(train.sequences)} recordings of {len(train.label_set)} labels, {len(train.channels)} channels")
     if clf.auto:
         info(f"choosing {', '.join(k for k, v in clf.config().items() if v is None)} by cross-validation ...")
-    train_actions_on(train, clf)
+    folds = n_folds(list(train.labels))
+
+    def stage(name: str, n: int) -> None:
+        if n:
+            info(f"  {name}: {n} settings x {folds} folds")
+
+    train_actions_on(train, clf, progress=stage)
     clf.rest_posture = rest_posture_of(train.sequences)  # recordings with idle periods show the trainer's
     clf.save(out)
     train_acc = sum(p == y for p, y in zip(clf.predict(list(train.sequences)), train.labels, strict=True)) / len(train.labels)

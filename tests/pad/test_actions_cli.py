@@ -58,6 +58,7 @@ def test_a_ts_file_trains_with_the_choice_printed_and_classify_reports(tmp_path:
                               "--test", str(test), "--workers", "1"])
     assert res.exit_code == 0, res.output
     assert "chosen by 4-fold cross-validation" in res.stdout and "CV accuracy" in res.stdout
+    assert "size: " in res.output and "x 4 folds" in res.output  # each stage of the search shows
     assert (tmp_path / "m" / "test" / "confusion.png").stat().st_size > 1000
     meta = json.loads((tmp_path / "m" / "model.json").read_text())
     assert meta["format"] == "pad.hmm-classifier/2" and meta["selection"]["cv_accuracy"] > 0.9
