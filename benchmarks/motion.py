@@ -124,7 +124,8 @@ def markdown(results: list[dict[str, Any]], load: tuple[float, float]) -> str:
         if a:
             c = a["config"]
             em = f"discrete {c['n_symbols']}" if c["emission"] == "discrete" else f"gaussian {c['covariance']}"
-            desc = (f"{c['topology']}, {c['n_states']} states, {em}, {c['features']}, {c['standardise']}, "
+            top = f"left-right x {c['paths']} paths" if c["topology"] == "left-right" and c["paths"] > 1 else c["topology"]
+            desc = (f"{top}, {c['n_states']} states, {em}, {c['features']}, {c['standardise']}, "
                     f"resample {c['resample'] or 'off'}")
             lines.append(f"| {r['set']} | {desc} | {a['cv_accuracy']:.4f} ({a['n_folds']}) | {a['tried']} |")
     lines += ["", f"Load average (1 min) at start / end: {load[0]:.1f} / {load[1]:.1f}."]
