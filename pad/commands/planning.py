@@ -19,6 +19,7 @@ from pad.commands._common import (
     check_number,
     check_output_file,
     emit_json,
+    error_json,
     guard,
     info,
     stderr,
@@ -62,8 +63,10 @@ def check_cmd(
     found += _geometry_warnings(problem, prob, scene, scripts, seed, found)
     errors = [e for e in found if e.severity == "error"]
     warnings = [e for e in found if e.severity == "warning"]
-    report = {"ok": not errors, "errors": [_diagnostic_json(e) for e in errors],
-              "warnings": [_diagnostic_json(e) for e in warnings]}
+    report: dict[str, Any] = {"ok": not errors, "errors": [_diagnostic_json(e) for e in errors],
+                              "warnings": [_diagnostic_json(e) for e in warnings]}
+    if errors:  # the error fields every command's --json error has, for the first error
+        report.update({k: v for k, v in error_json(errors[0], EXIT_BAD_INPUT).items() if k != "errors"})
     if out is not None:
         write_atomic(out, json.dumps(report, indent=2) + "\n")
         wrote("report", out)
@@ -172,6 +175,7 @@ def plan_cmd(
     check_output_file("--out", out)
     engine = get_engine(planner)  # an unknown planner is bad usage, said before any work
     mode = Search.OPTIMAL if optimal else Search.ANYTIME if anytime else Search.FIRST
+    timeout = max(0.1, timeout - _since_start())  # --timeout bounds the whole command, start-up included
     # Fast Downward starts on the files as written while PAD reads them (used if nothing needs compiling)
     speculation = engine.speculate(domain, problem, timeout) if isinstance(engine, FastDownward) and \
         mode is Search.FIRST and engine.installed() else None
@@ -201,6 +205,24 @@ def plan_cmd(
         stderr.print(f"{result.status}: no plan found by {planner} ({result.time_s:.1f} s); "
                      f"why: pad explain {domain} {problem}", markup=False)
     raise typer.Exit(result.status.exit_code)
+
+
+def _since_start() -> float:
+    """Seconds since this process started when it is the ``pad`` command (0 when PAD runs inside
+    another program, such as a test runner, or where /proc does not say)."""
+    import os
+    import sys
+    import time
+
+    main = Path(sys.argv[0]) if sys.argv else Path()
+    if not (main.name == "pad" or (main.name == "__main__.py" and main.parent.name == "pad")):
+        return 0.0
+    try:
+        with open("/proc/self/stat", encoding="ascii") as fh:  # noqa: PTH123
+            started = int(fh.read().rsplit(")", 1)[1].split()[19]) / os.sysconf("SC_CLK_TCK")
+        return max(0.0, time.clock_gettime(time.CLOCK_BOOTTIME) - started)
+    except (OSError, ValueError, IndexError, AttributeError):
+        return 0.0
 
 
 @guard
