@@ -80,4 +80,6 @@ def train_actions(data: LabelledSequences, classifier: Any,
     `progress(stage, n)`: called as each stage of the settings' selection starts."""
     if len(data.label_set) < 2:
         raise InputError(f"{data.source}: need recordings of at least two labels, found {data.label_set}")
+    if progress is None:  # any classifier with fit(sequences, labels)
+        return classifier.fit(list(data.sequences), list(data.labels))
     return classifier.fit(list(data.sequences), list(data.labels), progress=progress)
