@@ -117,9 +117,12 @@ class Observer:
         held: Mapping[str, str] | None = None, last: Mapping[str, FloatArray] | None = None,
     ) -> Observation:
         """A long look through the markers; ``believed``: the states the robot believed so far,
-        ``held``: the tools it believed mounted (arm -> tool), ``last``: the poses it saw last."""
+        ``held``: the tools it believed mounted (arm -> tool), ``last``: the poses it saw last.
+        The look draws its marker noise from ``cell.look`` when the cell has that stream (looking
+        between steps leaves the skills' own noise as it is without looking), else ``cell.tracker``."""
         t0 = time.perf_counter()
-        looks = cell.tracker.noise.looks * self.tol.check_observations
+        tracker = getattr(cell, "look", None) or cell.tracker
+        looks = tracker.noise.looks * self.tol.check_observations
         poses: dict[str, FloatArray] = {}
         unseen: list[str] = []
         hidden: set[str] = set()  # no marker faces the camera (not: seen elsewhere)
@@ -128,7 +131,7 @@ class Observer:
                 unseen.append(oid)
                 continue
             try:
-                T = cell.tracker.observe(oid, looks=looks)
+                T = tracker.observe(oid, looks=looks)
             except PerceptionLost:
                 unseen.append(oid)
                 hidden.add(oid)

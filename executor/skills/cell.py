@@ -95,6 +95,8 @@ class Cell:
         # glances at the parts standing by (Cell.bystanders) draw from their own seeded stream, so
         # the observations the work depends on stay the same draws
         self.glance = MarkerTracker(self.world, np.random.default_rng([seed, 24]), noise)
+        # the closed loop's looks between steps (executor.observe) draw from a stream of their own too
+        self.look = MarkerTracker(self.world, np.random.default_rng([seed, 22]), noise)
         self.primitives = primitives
         self.log = JointLog()
         self.drivers = {
