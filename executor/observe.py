@@ -126,6 +126,7 @@ class Observer:
         poses: dict[str, FloatArray] = {}
         unseen: list[str] = []
         hidden: set[str] = set()  # no marker faces the camera (not: seen elsewhere)
+        outside: dict[str, FloatArray] = {}  # seen outside the workcell's view
         for oid in self.objects:
             if oid not in cell.world.objects:
                 unseen.append(oid)
@@ -138,10 +139,13 @@ class Observer:
                 continue
             if not in_view(T):
                 unseen.append(oid)
+                outside[oid] = T
                 continue
             # the fixed board lies flat on the table the robot knows (as the skills take it)
             poses[oid] = upright(T, np.eye(4)) if oid in cell.world.fixed else T
-        mounted = self._mounted(cell, poses)
+        # a tool at a gripper is in the hand even where the arm parks it outside the workcell
+        mounted = self._mounted(cell, {**poses, **outside})
+        unseen = [o for o in unseen if o not in mounted.values()]
         for arm, tool in (held or {}).items():  # held on its side, markers away: still in the hand
             if tool in hidden and arm not in mounted:
                 mounted[arm] = tool

@@ -232,3 +232,12 @@ def test_an_object_whose_markers_turn_away_is_believed_where_it_was_last_seen():
     # seen outside the workcell: it left, whatever was seen before
     gone = obs.observe(_cell({**poses, "screwdriver": trans(3.0, 3.0, 0.0)}, (), grip), last=first.poses)
     assert gone.unseen == ("screwdriver",)
+
+
+def test_a_tool_at_a_gripper_parked_outside_the_workcell_is_mounted_not_missing():
+    script = read_skill_script(SCRIPT)
+    obs = Observer(load_catalogue(), script, ["baseboard", "hammer"])
+    grip = trans(0.3, 0.9, 0.4)  # the idle arm parked beyond the camera's view
+    poses = {"baseboard": trans(0.65, 0.0, -0.13), "hammer": grip @ trans(0.0, 0.0, 0.03)}
+    seen = obs.observe(_cell(poses, (), grip))
+    assert seen.mounted == {"left": "hammer"} and seen.unseen == ()
