@@ -175,7 +175,9 @@ def plan_cmd(
     check_output_file("--out", out)
     engine = get_engine(planner)  # an unknown planner is bad usage, said before any work
     mode = Search.OPTIMAL if optimal else Search.ANYTIME if anytime else Search.FIRST
-    timeout = max(0.1, timeout - _since_start())  # --timeout bounds the whole command, start-up included
+    # --timeout bounds the whole command, start-up included; a start-up that used it all still
+    # leaves the engine a moment, never more than the user asked for
+    timeout = max(min(timeout, 0.1), timeout - _since_start())
     # Fast Downward starts on the files as written while PAD reads them (used if nothing needs compiling)
     speculation = engine.speculate(domain, problem, timeout) if isinstance(engine, FastDownward) and \
         mode is Search.FIRST and engine.installed() else None
