@@ -27,6 +27,7 @@ import numpy as np  # noqa: E402
 import open3d as o3d  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
+import benchmarks.perception as real_scan_benchmark  # noqa: E402
 from domains.catalogue import load_catalogue  # noqa: E402
 from perception.meshes import object_mesh, resting_pose  # noqa: E402
 from perception.registration import choose_voxel, register  # noqa: E402
@@ -37,27 +38,9 @@ OBJECTS = ("baseboard", "hammer", "wrench", "saw", "drill", "screwdriver")
 
 
 def tutorial(src: np.ndarray, tgt: np.ndarray, voxel: float, seed: int) -> np.ndarray:
-    """open3d's global registration tutorial, unchanged but for the voxel."""
-    reg = o3d.pipelines.registration
-    o3d.utility.random.seed(seed)
-
-    def prep(p: np.ndarray) -> tuple[o3d.geometry.PointCloud, reg.Feature]:
-        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p)).voxel_down_sample(voxel)
-        pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=voxel * 2, max_nn=30))
-        f = reg.compute_fpfh_feature(  # type: ignore[call-arg]
-            pcd, o3d.geometry.KDTreeSearchParamHybrid(radius=voxel * 5, max_nn=100)
-        )
-        return pcd, f
-
-    (s, fs), (t, ft) = prep(src), prep(tgt)
-    d = voxel * 1.5
-    res = reg.registration_ransac_based_on_feature_matching(
-        s, t, fs, ft, True, d, reg.TransformationEstimationPointToPoint(False), 3,
-        [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9), reg.CorrespondenceCheckerBasedOnDistance(d)],
-        reg.RANSACConvergenceCriteria(100000, 0.999),
-    )
-    icp = reg.registration_icp(s, t, voxel * 0.4, res.transformation, reg.TransformationEstimationPointToPlane())
-    return np.asarray(icp.transformation)
+    """open3d's global registration tutorial, unchanged but for the voxel (the real-scan
+    benchmark's own run of it): the transform."""
+    return real_scan_benchmark.tutorial(src, tgt, voxel, seed)[0]
 
 
 def registration_cases(trials: int) -> list[tuple[str, int, np.ndarray, np.ndarray, np.ndarray]]:
