@@ -260,11 +260,16 @@ def _learned_row(learned: Any) -> dict[str, Any]:
         "demo": str(learned.demo.path),
         "objects": {o.folder: {"id": o.name, "kind": o.kind, "confidence": round(o.confidence, 4)}
                     for o in learned.objects},
-        "steps": [{"action": s.action, "tool": s.tool, "part": s.part, "reference": s.reference,
-                   "result": s.result, "translation_mm": [round(x, 2) for x in s.state.to_json()["translation_mm"]],
-                   "euler_deg": [round(x, 2) for x in s.state.to_json()["euler_deg"]],
-                   "confidence": dict(s.confidence)} for s in learned.script.steps],
+        "steps": [_step_row(s) for s in learned.script.steps],
     }
+
+
+def _step_row(step: Any) -> dict[str, Any]:
+    """One learned step as `pad learn` reports it (state in mm and degrees, 2 decimals)."""
+    state = step.state.to_json()
+    return {"action": step.action, "tool": step.tool, "part": step.part, "reference": step.reference,
+            "result": step.result, "translation_mm": [round(x, 2) for x in state["translation_mm"]],
+            "euler_deg": [round(x, 2) for x in state["euler_deg"]], "confidence": dict(step.confidence)}
 
 
 def _reach(scripts: Path, scene: Path | None, seed: int, arms: list[str] | None, catalogue: Path | None) -> Any:
