@@ -16,7 +16,7 @@ Totals: tasks accepted by pad / VAL / FD, solved by pad / FD, pad plans VAL reje
 pad/VAL disagreements (verdict or metric on FD's plans and pad's), tracebacks, and the ratio
 of summed wall times pad/FD on the tasks both solve.
 
-    .venv/bin/python benchmarks/ipc.py ../shared/reference/pddl/ipc ../shared/reference/pddl/pddl3
+    .venv/bin/python benchmarks/ipc.py $PAD_REFERENCE/pddl/ipc $PAD_REFERENCE/pddl/pddl3
     .venv/bin/python benchmarks/ipc.py FOLDER --timeout 20 --only gripper,psr --json out.json
     .venv/bin/python benchmarks/ipc.py FOLDER --first 1 --planner up:fast-downward
 """

@@ -27,10 +27,11 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def largest_domain() -> Path:
-    root = Path(os.environ.get("PAD_REFERENCE", REPO.parent / "shared" / "reference")) / "pddl"
-    domains = [p for p in root.glob("**/*.pddl") if "domain" in p.name]
+    ref = os.environ.get("PAD_REFERENCE")
+    root = Path(ref) / "pddl" if ref else None
+    domains = [p for p in root.glob("**/*.pddl") if "domain" in p.name] if root is not None else []
     if not domains:
-        sys.exit(f"no corpus under {root}; pass a domain file")
+        sys.exit(f"no corpus under {root} (set PAD_REFERENCE); pass a domain file")
     return max(domains, key=lambda p: p.stat().st_size)
 
 

@@ -1,7 +1,7 @@
 """Action recognition on real recordings: PAD's HMM classifier vs 1-NN DTW, in one process.
 
-Every set `<name>/<name>_{TRAIN,TEST}.ts` under the motion folder (default: the shared
-reference data, `$PAD_REFERENCE/motion`) is read with PAD's `.ts` reader and classified by
+Every set `<name>/<name>_{TRAIN,TEST}.ts` under the motion folder (default: the
+reference data's, `$PAD_REFERENCE/motion`) is read with PAD's `.ts` reader and classified by
 
 - `HMMClassifier(seed=0)`: the auto mode (settings chosen by CV on the TRAIN split only);
 - `HMMClassifier.paper(seed=0)`: the paper's configuration (10 states, 8 symbols, ergodic);
@@ -39,10 +39,9 @@ from learning.actions.hmm import HMMClassifier  # noqa: E402
 BAND = 0.10
 
 
-def default_data() -> Path:
+def default_data() -> Path | None:
     ref = os.environ.get("PAD_REFERENCE")
-    root = Path(ref) if ref else Path(__file__).resolve().parents[2] / "shared" / "reference"
-    return root / "motion"
+    return Path(ref) / "motion" if ref else None
 
 
 def dtw_1nn(train: LabelledSequences, test: LabelledSequences, band: float | None) -> list[str]:
@@ -161,7 +160,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None, help="folder for results.json/.md/.png")
     args = ap.parse_args()
     data = args.data or default_data()
-    if not data.is_dir():
+    if data is None or not data.is_dir():
         sys.exit(f"benchmarks/motion.py: error: {data}: no such folder (give --data or set PAD_REFERENCE)")
     names = [n for n in args.sets.split(",") if n] or sorted(
         p.name for p in data.iterdir() if (p / f"{p.name}_TRAIN.ts").is_file())

@@ -1,6 +1,6 @@
 """Perception on real scans: PAD against the plain open3d tutorial pipeline, same inputs, same run.
 
-Three suites on the reference data (`--reference`, default $PAD_REFERENCE or ../shared/reference):
+Three suites on the reference data (`--reference`, default $PAD_REFERENCE):
   registration   the partial-view protocol (perception.realscans): every mOSD object of at least
                  3000 points (boxes, cylinders) and the YCB mustard bottle as the model; the
                  target is it cut by a random plane to 55 %, 0.4 % noise, 10 % clutter, a random
@@ -261,15 +261,16 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--suite", choices=("all", "registration", "false", "recall"), default="all")
     ap.add_argument("--rounds", type=int, default=1, help="registration cases per model (seeds)")
-    default_ref = os.environ.get("PAD_REFERENCE", str(Path(__file__).resolve().parents[2] / "shared" / "reference"))
-    ap.add_argument("--reference", type=Path, default=Path(default_ref), help="the reference data folder")
+    env_ref = os.environ.get("PAD_REFERENCE")
+    ap.add_argument("--reference", type=Path, default=Path(env_ref) if env_ref else None,
+                    help="the reference data folder (default: $PAD_REFERENCE)")
     ap.add_argument("--tutorial-false", action="store_true",
                     help="run the tutorial recogniser in the false-detection suite (slow: 1-2 min CPU per scene)")
     ap.add_argument("--templates", type=Path, default=Path(tempfile.gettempdir()) / "pad-benchmark-templates",
                     help="cache of the catalogue templates (made on first use)")
     args = ap.parse_args()
-    if not args.reference.is_dir():
-        sys.exit(f"benchmarks/perception.py: error: no reference data at {args.reference}")
+    if args.reference is None or not args.reference.is_dir():
+        sys.exit(f"benchmarks/perception.py: error: no reference data at '{args.reference}' (give --reference or set PAD_REFERENCE)")
     if args.suite in ("all", "registration"):
         print("## registration of real partial views\n", flush=True)
         registration_suite(args.reference, args.rounds)
