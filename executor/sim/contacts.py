@@ -98,6 +98,26 @@ def solids_extent(solids: tuple[Solid, ...]) -> tuple[float, float, float]:
     return float(lo), float(hi), 0.0 if has_bore else float(r_lo)
 
 
+def solids_footprint(solids: tuple[Solid, ...]) -> tuple[float, float, float, float]:
+    """(x min, x max, y min, y max) in the model frame (m) that the solids cover seen from above
+    (each solid's bounding box; holes left out: they remove material, never add it)."""
+    corners = []
+    for s in solids:
+        if s.subtract:
+            continue
+        half = np.array([s.size[0], s.size[0], s.size[1]]) if s.kind == "cylinder" else np.asarray(s.size[:3])
+        signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
+        T = np.asarray(s.pose, dtype=float)
+        corners.append((signs * half) @ T[:3, :3].T + T[:3, 3])
+    pts = np.vstack(corners)
+    return float(pts[:, 0].min()), float(pts[:, 0].max()), float(pts[:, 1].min()), float(pts[:, 1].max())
+
+
+def footprint_of(spec: ObjectSpec) -> tuple[float, float, float, float]:
+    """solids_footprint of a catalogue object."""
+    return solids_footprint(object_model(spec).solids)
+
+
 class AssemblyPhysics:
     """The rules above, applied to a World between simulation steps."""
 

@@ -42,6 +42,8 @@ PUSH_DISTANCE = (0.04, 0.12)
 #: Where a part out of one arm's reach stands: x about the board, |y| on the other arm's side (m).
 SIDE_X = (-0.06, 0.08)
 SIDE_Y = (0.20, 0.28)
+#: How far (m) a dropped tool lands from its rest, along its length.
+DROP_SHIFT = (0.03, 0.10)
 #: Clearance (m) a moved part or tool keeps from every other object.
 SPACING = 0.05
 #: The table the parts stand on (base frame, m): x and y ranges (inside the camera's view).
@@ -269,10 +271,11 @@ class Injector:
         tool = self.spec.subject
         if world.mounted.get(arm) != tool:
             return
+        # it lands along its own place on the table (tools rest side by side, each along its
+        # length: executor.sim.scene), not across another tool
         rest = self._rest(tool, world)
-        xy = self._free_spot(cell, rest[:3, 3], (0.03, 0.10), tool)
         T = rest.copy()
-        T[:2, 3] = xy
+        T[:3, 3] += rest[:3, 0] * float(self.rng.choice([-1.0, 1.0]) * self.rng.uniform(*DROP_SHIFT))
         world.unmount(arm, T)
         self._settle(cell)
         self.fired = True

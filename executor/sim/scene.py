@@ -9,13 +9,17 @@ import numpy as np
 
 from domains.catalogue import Catalogue
 from domains.se3 import FloatArray, rot_z_T, trans
-from executor.sim.contacts import part_extent_of
+from executor.sim.contacts import footprint_of, part_extent_of
 
 #: The workstation (robots/baxter/scene.xml) in the base frame; robot-less worlds use the same.
 WORKSTATION = trans(0.65, 0.0, -0.15)
-#: Where loose parts stand (relative to the workstation) and where tools rest.
+#: Where loose parts stand (relative to the workstation) and where the first tool rests; each
+#: further tool lies beside the one before it, farther out on the right, ``TOOL_GAP`` m between
+#: their footprints (tools laid end to end a fixed step apart overlapped: the long wrench under
+#: the screwdriver, which fell once the wrench was taken).
 PART_SLOTS = {"bolt": (-0.02, 0.17), "nut": (0.06, 0.15), "screw": (0.04, 0.22)}
 TOOL_REST = (0.05, -0.35)
+TOOL_GAP = 0.03
 
 
 @dataclass(frozen=True)
@@ -42,7 +46,7 @@ def random_setup(
     """Baseboard within ``board_xy`` m and ``board_yaw`` rad of the workstation; parts upright beside it."""
     placements: dict[str, FloatArray] = {}
     rests: dict[str, FloatArray] = {}
-    k_tool = 0
+    edge: float | None = None  # the last tool's right edge (y, relative to the workstation)
     for oid in objects:
         spec = catalogue.get(oid)
         lo, _, _ = part_extent_of(spec)
@@ -58,9 +62,11 @@ def random_setup(
                 workstation @ trans(sx + dx, sy + dy, -lo) @ rot_z_T(rng.uniform(-np.pi, np.pi))
             )
         else:
-            # tools wait on the table out of the way until the operator mounts them
-            T = workstation @ trans(TOOL_REST[0] - 0.12 * k_tool, TOOL_REST[1], 0.0)
+            # tools wait on the table out of the way until the operator mounts them, side by side
+            _, _, y_lo, y_hi = footprint_of(spec)
+            y = TOOL_REST[1] if edge is None else edge - TOOL_GAP - y_hi
+            edge = y + y_lo
+            T = workstation @ trans(TOOL_REST[0], y, 0.0)
             placements[oid] = T
             rests[oid] = T
-            k_tool += 1
     return Setup(placements=placements, fixed=("baseboard",), rests=rests)

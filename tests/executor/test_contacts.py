@@ -106,3 +106,29 @@ def test_screw_thread_advances_with_the_turn(cat):
     w.turn_seated("screw", np.pi)
     s1, _ = w.carrier_joints("screw")
     assert s0 - s1 == pytest.approx(cat.get("screw").thread_pitch / 2, rel=1e-6)
+
+
+def test_tools_rest_apart_and_stay_where_they_were_put(cat):
+    """The tools' rests leave a gap between their footprints: no tool leans on another (one
+    that did fell over once the other was mounted)."""
+    from executor.sim.contacts import footprint_of
+    from executor.sim.scene import TOOL_GAP, random_setup
+
+    tools = ["hammer", "screwdriver", "wrench"]
+    setup = random_setup(cat, ["baseboard", *tools], np.random.default_rng(0))
+    sides = []  # (right edge, left edge) of each tool's footprint, y in the base frame
+    for t in tools:
+        _, _, y0, y1 = footprint_of(cat.get(t))
+        y = float(np.asarray(setup.rests[t])[1, 3])
+        sides.append((y + y0, y + y1))
+    for k in range(1, len(sides)):
+        assert sides[k - 1][0] - sides[k][1] >= TOOL_GAP - 1e-9  # each next tool farther out, clear of the last
+    objects = {o: object_model(cat.get(o)) for o in setup.placements}
+    from robots import baxter
+
+    world = World(objects, setup.placements, robot=baxter.load(), fixed=setup.fixed)  # the table
+    start = {t: world.pose(t).copy() for t in tools}
+    mujoco.mj_step(world.model, world.data, nstep=500)
+    for t in tools:
+        assert np.linalg.norm(world.pose(t)[:3, 3] - start[t][:3, 3]) < 0.003, t
+        assert world.pose(t)[2, 2] > np.cos(np.deg2rad(3.0)), t
