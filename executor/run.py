@@ -49,7 +49,10 @@ class Budget:
             "inserting": 4,
             "aligning": 4,
             "hammering": 8,
-            "wrenching": 4,
+            # the wrench's jaw can slip off the head part-way through the primitive's turn (the
+            # arm lags under the turn's load): an attempt may leave most of the turn to do, and
+            # the turn within the fine turn's reach is made by the fine turn on a later attempt
+            "wrenching": 6,
             "screwing": 12,
         }
     )
