@@ -245,8 +245,15 @@ def rig_scan(object_id: str, seed: int) -> np.ndarray:
     return object_views(tt, [frame], [angle])[0]
 
 
-def rig_templates(objects: Sequence[str], *, seed: int = 12345, n_views: int = 4) -> dict[str, list[np.ndarray]]:
-    """Per object, `n_views` turntable views over a full turn (the paper's template extraction)."""
+def rig_templates(
+    objects: Sequence[str], *, seed: int = 12345, n_views: int = 4, cache_dir: str | os.PathLike[str] | None = None,
+) -> dict[str, list[np.ndarray]]:
+    """Per object, `n_views` turntable views over a full turn (the paper's template extraction).
+
+    cache_dir: where an object's views are kept once rendered (one ``.npz`` per object), under a
+    key made of its mesh, its resting pose, the turntable, the seed, the view count and the code
+    that renders and extracts them, so a change to any of these renders again.
+    """
     from domains.catalogue import load_catalogue
     from perception.meshes import object_mesh, resting_pose
     from perception.sim.camera import Body
@@ -257,9 +264,53 @@ def rig_templates(objects: Sequence[str], *, seed: int = 12345, n_views: int = 4
     out: dict[str, list[np.ndarray]] = {}
     for o in objects:
         spec = cat.get(o)
-        frames, angles = tt.scan([Body(object_mesh(spec), resting_pose(spec), o)], n_views, seed=seed)
+        mesh, pose = object_mesh(spec), resting_pose(spec)
+        file = None if cache_dir is None else Path(cache_dir) / f"{o}-{_template_key(mesh, pose, tt, seed, n_views)}.npz"
+        if file is not None and file.is_file():
+            try:
+                with np.load(file) as z:
+                    out[o] = [z[f"v{k}"] for k in range(len(z.files))]
+                continue
+            except (OSError, ValueError, KeyError):
+                pass  # a broken cache entry: render it again over it
+        frames, angles = tt.scan([Body(mesh, pose, o)], n_views, seed=seed)
         out[o] = [v for v in object_views(tt, frames, angles) if len(v) >= 30]
+        if file is not None:
+            _save_views(file, out[o])
     return out
+
+
+#: The modules whose code makes the rig's templates (a change to any of them renders again).
+_TEMPLATE_SOURCES = ("perception.sim.camera", "perception.sim.turntable", "perception.extraction",
+                     "perception.clouds", "perception.meshes", "learning.evidence")
+
+
+def _template_key(mesh: Any, pose: np.ndarray, tt: Any, seed: int, n_views: int) -> str:
+    import hashlib
+    import importlib.util
+
+    h = hashlib.sha256(f"{seed}/{n_views}/{tt!r}".encode())
+    for arr in (np.asarray(mesh.vertices), np.asarray(mesh.triangles), np.asarray(mesh.vertex_colors), pose):
+        h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
+    for name in _TEMPLATE_SOURCES:
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.origin is not None and Path(spec.origin).is_file():
+            h.update(Path(spec.origin).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _save_views(file: Path, views: list[np.ndarray]) -> None:
+    """Write the views beside the cache file and rename into place (parallel runs never read half a file)."""
+    tmp = file.with_name(f"{file.stem}.tmp-{os.getpid()}.npz")
+    try:
+        file.parent.mkdir(parents=True, exist_ok=True)
+        arrays: dict[str, Any] = {f"v{k}": v for k, v in enumerate(views)}
+        np.savez(tmp, **arrays)
+        os.replace(tmp, file)
+    except OSError:
+        pass  # a read-only cache: the views are in memory
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def rig_provider(

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -311,12 +312,45 @@ def changed_points(before: FloatArray, after: FloatArray, T_after_before: FloatA
     return np.asarray(after)[d > CHANGE_DISTANCE]
 
 
+class _Registrations:
+    """``register`` calls, computed ahead on worker processes where the walk over the steps does not
+    decide their inputs (each call is deterministic, so the results are the same as in turn)."""
+
+    def __init__(self, register: RegisterFn, pool: Executor | None) -> None:
+        self.register, self.pool = register, pool
+        self._ahead: dict[tuple[int, int, int], Future[tuple[FloatArray, float]]] = {}
+
+    def ahead(self, source: FloatArray, target: FloatArray, seed: int) -> None:
+        """Start register(source, target, seed) on the pool (no-op without one)."""
+        if self.pool is None:
+            return
+        try:
+            self._ahead[(id(source), id(target), seed)] = self.pool.submit(self.register, source, target, seed)
+        except RuntimeError:  # the pool is shut down or broken: compute in this process instead
+            self.pool = None
+
+    def __call__(self, source: FloatArray, target: FloatArray, seed: int) -> tuple[FloatArray, float]:
+        fut = self._ahead.pop((id(source), id(target), seed), None)
+        if fut is not None:
+            try:
+                return fut.result()
+            except (OSError, RuntimeError):  # a worker died (BrokenProcessPool): compute it here
+                self.pool = None
+        return self.register(source, target, seed)
+
+    def many(self, calls: Sequence[tuple[FloatArray, FloatArray, int]]) -> list[tuple[FloatArray, float]]:
+        """Several calls at once, side by side on the pool."""
+        for source, target, seed in calls:
+            self.ahead(source, target, seed)
+        return [self(source, target, seed) for source, target, seed in calls]
+
+
 class _Steps:
     """What induction knows of the parts as it walks the steps: their models and frames, where
     each assembled part was last estimated, the reference that placed it, the composites' frames."""
 
     def __init__(self, models: dict[str, FloatArray], frames: dict[str, FloatArray], base: str,
-                 register: RegisterFn) -> None:
+                 register: _Registrations) -> None:
         self.models, self.frames, self.base, self.register = models, frames, base, register
         self.min_change = MIN_CHANGE_SHARE * min(len(m) for m in models.values())
         self.placed_ref: dict[str, str] = {}  # part -> reference of the step that placed it
@@ -348,7 +382,8 @@ class _Steps:
             # a part joined: the unplaced part whose model best explains the new points
             parts = [p for p in self.models if p != self.base]
             candidates = [p for p in parts if p not in self.placed_ref] or parts
-            fits = {c: self.register(self.models[c], grown, s + 1)[1] for c in candidates}
+            regs = self.register.many([(self.models[c], grown, s + 1) for c in candidates])
+            fits = {c: fit for c, (_, fit) in zip(candidates, regs, strict=True)}
             return max(fits, key=lambda c: fits[c])
         if prev_part is not None:
             return prev_part
@@ -371,11 +406,15 @@ def induce(
     estimate: EstimateFn = default_estimate,
     relabel: Callable[[SpottedAction, str], tuple[str, float]] | None = None,
     seed: int = 0,
+    pool: Executor | None = None,
 ) -> SkillScript:
     """The skill script of one demonstration from its recognised objects and spotted actions.
 
     relabel(action, part) -> (action, posterior): re-decides each step's action once its part
-    is known (see :func:`part_relabeler`); None keeps the spotted one.
+    is known (see :func:`part_relabeler`); None keeps the spotted one. pool: worker processes
+    that run the registrations the steps do not decide (model i-1 onto model i, the base onto
+    model i, the candidate parts onto the new points) beside the state estimates; ``register``
+    must then be picklable (a module-level function). The script is the same with or without it.
     """
     if len(actions) != len(demo.states):
         raise InputError(f"{len(actions)} actions for {len(demo.states)} state models")
@@ -387,7 +426,12 @@ def induce(
     frames = {o.name: by_folder[o.folder].frame for o in parts}
     conf = {o.name: o.confidence for o in objects}
     base = max(parts, key=lambda o: _extent(models[o.name])).name
-    known = _Steps(models, frames, base, register)
+    reg = _Registrations(register, pool)
+    for i, model in enumerate(demo.states, start=1):  # the loop asks for these in this order
+        before = models[base] if i == 1 else demo.states[i - 2]
+        reg.ahead(before, model, seed + 97 * i)
+        reg.ahead(models[base], model, seed + 97 * i + 3)
+    known = _Steps(models, frames, base, reg)
     rate = float(getattr(demo.stream, "rate_hz", 20.0))
     previous_model, prev_part = models[base], None
     steps: list[Skill] = []
@@ -409,7 +453,7 @@ def induce(
             **({} if pitch is None else {"thread_pitch": pitch}),
         )
         known.state_of[part] = matrix
-        T_base, _ = register(models[base], model, s + 3)
+        T_base, _ = reg(models[base], model, s + 3)
         known.composite_frame[f"cp{i}"] = T_base @ frames[base]
         if relabel is not None:
             # Eq. 8-13 again with the step's own part evidence (the part the models show acted on)
@@ -469,12 +513,13 @@ def learn_demonstration(
     *,
     seed: int = 0,
     stage: Callable[[int], None] | None = None,
+    pool: Executor | None = None,
 ) -> LearnedDemonstration:
     """Recognise the objects, spot the actions with their evidence, induce the states (paper 3.3-3.5).
 
     ``find`` is a Recognizer's, ``recognizer`` an ActionRecognizer
     (:func:`learning.action_models.action_recognizer`); ``stage(k)`` is called as stage k of
-    :data:`LEARN_STAGES` starts.
+    :data:`LEARN_STAGES` starts; ``pool``: worker processes for the registrations (see :func:`induce`).
     """
     from learning.action_models import object_evidence, part_relabeler
 
@@ -485,5 +530,6 @@ def learn_demonstration(
     part_probs, tool_probs = object_evidence(objects)
     spotted = spot_actions(demo.stream, recognizer, len(demo.states), part_probs, tool_probs)
     started(2)
-    script = induce(demo, objects, spotted, catalogue, relabel=part_relabeler(recognizer.priors), seed=seed)
+    script = induce(demo, objects, spotted, catalogue, relabel=part_relabeler(recognizer.priors), seed=seed,
+                    pool=pool)
     return LearnedDemonstration(demo, tuple(objects), tuple(spotted), script)

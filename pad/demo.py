@@ -78,7 +78,7 @@ def stage_recognition(run: Run) -> str:
     cat = load_catalogue()
     demo = ind.read_demo_folder(run.objects["demo_dir"])
     # the rig's template library holds every catalogue object, so look-alikes compete
-    templates = _templates(run.objects.pop("templates", None)) or rig_templates(cat.ids())
+    templates = _templates(run.objects.pop("templates", None)) or rig_templates(cat.ids(), cache_dir=_template_cache())
     views = [v for obj in demo.objects for v in obj.views]
     found = _find_all(templates, views, run.config.seed, run.objects.get("pool"))
     by_view = {id(v): d for v, d in zip(views, found, strict=True)}  # the folder's own view arrays
@@ -199,7 +199,7 @@ def stage_scripts(run: Run) -> str:
     # as `pad learn` does.
     relabel = am.part_relabeler(run.objects["action_recognizer"].priors)
     script = ind.induce(demo, run.objects["recognised"], run.objects["spotted"], run.objects["catalogue"],
-                        estimate=estimate, relabel=relabel, seed=run.config.seed)
+                        estimate=estimate, relabel=relabel, seed=run.config.seed, pool=run.objects.get("pool"))
     write_skill_script(run.out / "scripts.json", script)
     run.objects["script"] = script
     run.objects["registrations"] = regs
@@ -456,7 +456,9 @@ def _start_workers(run: Run, todo: list[tuple[str, str, Stage]]) -> Any:
             run.objects["hmm_training"] = pool.submit(_warm_hmm_cache, str(Path(user_cache_dir("pad")) / "models"))
         if stage_recognition in fns:
             # one object per job: rig_templates scans each object on its own, so the union is the same
-            run.objects["templates"] = {oid: pool.submit(rig_templates, [oid]) for oid in load_catalogue().ids()}
+            cache = _template_cache()
+            run.objects["templates"] = {oid: pool.submit(rig_templates, [oid], cache_dir=cache)
+                                        for oid in load_catalogue().ids()}
     except OSError:  # the workers would not start: every stage runs in this process
         pool.shutdown(wait=False, cancel_futures=True)
         run.objects.pop("hmm_training", None)
@@ -464,6 +466,13 @@ def _start_workers(run: Run, todo: list[tuple[str, str, Stage]]) -> Any:
         return None
     run.objects["pool"] = pool
     return pool
+
+
+def _template_cache() -> Path:
+    """Where the rig's recognition templates are kept once rendered (the user cache)."""
+    from platformdirs import user_cache_dir
+
+    return Path(user_cache_dir("pad")) / "templates"
 
 
 def _warm_hmm_cache(cache_dir: str) -> None:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -140,9 +142,11 @@ def _templates(folder: Path | None, ids: list[str]) -> dict[str, Any]:
     from perception.io import read_cloud
 
     if folder is None:
+        from platformdirs import user_cache_dir
+
         from learning.evidence import rig_templates
 
-        return dict(rig_templates(ids))
+        return dict(rig_templates(ids, cache_dir=Path(user_cache_dir("pad")) / "templates"))
     if not folder.is_dir():
         raise InputError(f"{folder}: no such templates folder (holds <id>.ply or <id>/*.ply)")
     out: dict[str, Any] = {}
@@ -207,13 +211,15 @@ def learn(
     report: list[dict[str, Any]] = []
     from rich.progress import Progress
 
-    with Progress(console=stderr, transient=True, disable=verbosity.level < 0 or json_out) as bar:
+    with Progress(console=stderr, transient=True, disable=verbosity.level < 0 or json_out) as bar, \
+            _registration_pool() as pool:
         task = bar.add_task("learning", total=len(folders) * len(LEARN_STAGES))
         for k, demo in enumerate(folders):
             def stage(i: int, k: int = k, name: str = demo.path.name) -> None:
                 bar.update(task, completed=k * len(LEARN_STAGES) + i, description=f"{name}: {LEARN_STAGES[i]}")
 
-            learned = learn_demonstration(demo, finder.find, recognizer, cat, seed=seed + 1000 * k, stage=stage)
+            learned = learn_demonstration(demo, finder.find, recognizer, cat, seed=seed + 1000 * k, stage=stage,
+                                          pool=pool)
             bar.update(task, completed=(k + 1) * len(LEARN_STAGES))
             scripts.append(learned.script)
             if len(folders) > 1:
@@ -235,6 +241,26 @@ def learn(
             info(f"  S{i} = <{st['action']}, {st['tool'] or 'N/A'}, {st['part']}, {st['reference']}, "
                  f"{st['translation_mm']} mm, {st['euler_deg']} deg>")
     info(f"wrote {out / 'scripts.json'} and {out / 'problem.pddl'}")
+
+
+@contextlib.contextmanager
+def _registration_pool() -> Iterator[Any]:
+    """Worker processes for the state registrations (the learned script is the same without them)."""
+    from domains.workers import default_workers, worker_pool
+
+    workers = default_workers()
+    if workers < 2:
+        yield None
+        return
+    try:
+        pool = worker_pool(workers, blas_threads=1, import_main=False)
+    except OSError:  # no processes here: everything runs in this one
+        yield None
+        return
+    try:
+        yield pool
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _action_recognizer(actions_model: Path | None, seed: int) -> Any:

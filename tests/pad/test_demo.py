@@ -220,6 +220,25 @@ def test_rig_templates_of_one_object_per_job_are_the_library() -> None:
         assert len(views) == len(apart[oid]) and all(np.array_equal(a, b) for a, b in zip(views, apart[oid], strict=True))
 
 
+def test_rig_templates_from_the_cache_are_the_rendered_ones(tmp_path: Path) -> None:
+    import numpy as np
+
+    from learning.evidence import rig_templates
+
+    fresh = rig_templates(["nut"])
+    first = rig_templates(["nut"], cache_dir=tmp_path)
+    (entry,) = tmp_path.glob("nut-*.npz")
+    again = rig_templates(["nut"], cache_dir=tmp_path)
+    for views in (first["nut"], again["nut"]):
+        assert len(views) == len(fresh["nut"]) and all(np.array_equal(a, b) for a, b in zip(views, fresh["nut"], strict=True))
+    rig_templates(["nut"], cache_dir=tmp_path, seed=7)  # another seed is another entry
+    assert len(list(tmp_path.glob("nut-*.npz"))) == 2
+    entry.write_bytes(b"not an npz")  # a broken entry is rendered again, over it
+    mended = rig_templates(["nut"], cache_dir=tmp_path)
+    assert all(np.array_equal(a, b) for a, b in zip(mended["nut"], fresh["nut"], strict=True))
+    assert np.load(entry).files
+
+
 def test_cli_shows_stage_table_and_report_path(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(demo, "STAGES", [("demonstration", "Simulated demonstration", _ok("d"))])
     res = runner.invoke(app, ["demo", "--out", str(tmp_path / "r")])
