@@ -10,6 +10,11 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+if "plan" in sys.argv:  # `pad plan`: Fast Downward may start on its files while the CLI loads
+    from planner import early
+
+    early.start(sys.argv)
+
 import typer
 from typer.core import TyperGroup
 
@@ -100,8 +105,22 @@ for _module in (planning, editing, scanning, perception, actions, learning, reac
     _module.register(app)
 
 
+def _invoked(argv: list[str]) -> str | None:
+    """The command word of ``argv`` (after the root options), or None."""
+    i = 0
+    while i < len(argv) and argv[i].startswith("-"):
+        i += 2 if argv[i] == "--seed" else 1
+    return argv[i] if i < len(argv) else None
+
+
 def main() -> None:
     """Console-script entry point."""
+    # typer builds every registered command's click parameters before dispatching (0.01-0.02 s
+    # CPU for twenty commands, on every start-up): a known command word needs only its own
+    word = _invoked(sys.argv[1:])
+    only = [c for c in app.registered_commands if c.name == word]
+    if only:
+        app.registered_commands = only
     app()
 
 

@@ -32,6 +32,7 @@ from planner.model import (
     Quantified,
     Typed,
     When,
+    nnf,
 )
 
 if TYPE_CHECKING:
@@ -96,20 +97,20 @@ class _Rule:
     neg: tuple[Atom, ...]
 
 
-def _nnf(f: Formula, neg: bool = False) -> Formula:
-    if isinstance(f, Atom):
-        return Not(f) if neg else f
-    if isinstance(f, Not):
-        return _nnf(f.arg, not neg)
-    if isinstance(f, Imply):
-        return _nnf(Or((Not(f.left), f.right)), neg)
+def _check_body(f: Formula) -> None:
+    """Raise for what a derived predicate's body (in NNF) may not hold: only literals of atoms,
+    ``and``, ``or`` and the quantifiers."""
+    if isinstance(f, Not) and isinstance(f.arg, Atom) or isinstance(f, Atom):
+        return
     if isinstance(f, (And, Or)):
-        junctor = (Or if isinstance(f, And) else And) if neg else type(f)
-        return junctor(tuple(_nnf(g, neg) for g in f.args))
+        for g in f.args:
+            _check_body(g)
+        return
     if isinstance(f, Quantified):
-        kind = ("exists" if f.kind == "forall" else "forall") if neg else f.kind
-        return Quantified(kind, f.vars, _nnf(f.body, neg))
-    raise UnsupportedFeature(f"'{type(f).__name__.lower()}' is not supported in a derived predicate's body")
+        _check_body(f.body)
+        return
+    node = f.arg if isinstance(f, Not) else f
+    raise UnsupportedFeature(f"'{type(node).__name__.lower()}' is not supported in a derived predicate's body")
 
 
 def _free(f: Formula, bound: frozenset[str] = frozenset()) -> list[str]:
@@ -140,7 +141,9 @@ class _Splitter:
 
     def rule(self, head: str, params: tuple[Typed, ...], body: Formula) -> None:
         scope = {p.name: p for p in params}
-        for vars_, pos, neg in self.conjuncts(_nnf(body), scope):
+        body = nnf(body)
+        _check_body(body)
+        for vars_, pos, neg in self.conjuncts(body, scope):
             self.rules.append(_Rule(head, tuple(p.name for p in params), tuple(params) + tuple(vars_),
                                     tuple(pos), tuple(neg)))
 
@@ -173,7 +176,7 @@ class _Splitter:
             inner = dict(scope, **{v.name: v for v in vars_})
             return [(vars_ + v, p, n) for v, p, n in self.conjuncts(substitute(f.body, fresh), inner)]
         if isinstance(f, Quantified):  # forall x: φ  ==  not exists x: not φ
-            return [([], [], [self.aux(_nnf(Quantified("exists", f.vars, _nnf(f.body, True))), scope)])]
+            return [([], [], [self.aux(nnf(Quantified("exists", f.vars, nnf(f.body, True))), scope)])]
         assert isinstance(f, And)
         out: list[tuple[list[Typed], list[Atom], list[Atom]]] = [([], [], [])]
         for g in f.args:

@@ -223,7 +223,8 @@ class Run:
             old.unlink()
         self.pid = os.fork()
         if self.pid == 0:
-            _child(folder, str(build), str(build / "downward"), [domain, problem, "--sas-file", "output.sas"], options)
+            _child(folder, str(build), str(build / "downward"), [domain, problem, "--sas-file", "output.sas"], options,
+                   timeout)
         _own_group(self.pid)
 
     def cancel(self) -> None:
@@ -311,11 +312,18 @@ def _poll(pid: int, deadline: float) -> int | None:
         time.sleep(0.005)
 
 
-def _child(folder: Path, build: str, binary: str, translate_args: list[str], options: list[str]) -> None:
+def _child(folder: Path, build: str, binary: str, translate_args: list[str], options: list[str],
+           timeout: float) -> None:
     """The forked child of a Run: translate, then exec the search (never returns)."""
     code = 30
     try:
         os.setpgid(0, 0)
+        # the parent kills the child at the deadline; a CPU limit a little beyond it ends the
+        # child (and the search it becomes) should the parent itself be killed first
+        import resource
+
+        limit = int(timeout) + 10
+        resource.setrlimit(resource.RLIMIT_CPU, (limit, limit + 1))
         os.chdir(folder)
         fd = os.open("run.log", os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         os.dup2(fd, 1)

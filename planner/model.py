@@ -130,6 +130,24 @@ class Trajectory:
 Formula = Atom | Not | And | Or | Imply | Quantified | Compare | Preference | Trajectory
 
 
+def nnf(f: Formula, neg: bool = False) -> Formula:
+    """Negation normal form of ``f`` (of ``not f`` with ``neg``): ``imply`` expanded, negations
+    moved down through ``and``/``or`` and the quantifiers (which swap), ``not`` left only in
+    front of the other nodes (atoms, comparisons, preferences, trajectory operators), which are
+    kept whole. Positions are dropped on the nodes rebuilt."""
+    if isinstance(f, Not):
+        return nnf(f.arg, not neg)
+    if isinstance(f, Imply):
+        return nnf(Or((Not(f.left), f.right)), neg)
+    if isinstance(f, (And, Or)):
+        junctor = (Or if isinstance(f, And) else And) if neg else type(f)
+        return junctor(tuple(nnf(g, neg) for g in f.args))
+    if isinstance(f, Quantified):
+        kind = ("exists" if f.kind == "forall" else "forall") if neg else f.kind
+        return Quantified(kind, f.vars, nnf(f.body, neg))
+    return Not(f) if neg else f
+
+
 # ---------------------------------------------------------------- numeric expressions
 @dataclass(frozen=True)
 class Num:

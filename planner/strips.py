@@ -26,6 +26,7 @@ from planner.model import (
     Quantified,
     Typed,
     When,
+    nnf,
 )
 from planner.world import World, substitute
 
@@ -105,25 +106,21 @@ MAX_DISJUNCTS = 64
 SPLIT = "--pad"
 
 
-def _nnf(f: Formula, neg: bool = False) -> Formula:
-    """Negation normal form (``imply`` expanded); raises UnsupportedFeature for ``forall``."""
-    if isinstance(f, Atom):
-        return Not(f) if neg else f
-    if isinstance(f, Not):
-        return _nnf(f.arg, not neg)
-    if isinstance(f, Imply):
-        return _nnf(Or((Not(f.left), f.right)), neg)
+def _no_forall(f: Formula) -> Formula:
+    """``f`` (in NNF) itself; raises UnsupportedFeature when it quantifies universally."""
     if isinstance(f, (And, Or)):
-        kind = (Or if isinstance(f, And) else And) if neg else type(f)
-        return kind(tuple(_nnf(g, neg) for g in f.args))
-    if isinstance(f, Quantified) and (f.kind == "exists") != neg:
-        return Quantified("exists", f.vars, _nnf(f.body, neg))
-    raise UnsupportedFeature("a universally quantified precondition cannot be compiled to STRIPS")
+        for g in f.args:
+            _no_forall(g)
+    elif isinstance(f, Quantified):
+        if f.kind != "exists":
+            raise UnsupportedFeature("a universally quantified precondition cannot be compiled to STRIPS")
+        _no_forall(f.body)
+    return f
 
 
 def _dnf(f: Formula, counter: list[int]) -> list[tuple[tuple[Typed, ...], tuple[Formula, ...]]]:
     """Disjuncts (existential variables lifted to parameters, literals) of an NNF formula."""
-    if isinstance(f, (Atom, Not)):
+    if not isinstance(f, (And, Or, Quantified)):  # a literal
         return [((), (f,))]
     if isinstance(f, Or):
         out = [d for g in f.args for d in _dnf(g, counter)]
@@ -155,7 +152,7 @@ def compile_disjunctions(domain: Domain) -> Domain:
         if act.precondition is None or not _needs_split(act.precondition):
             actions.append(act)
             continue
-        disjuncts = _dnf(_nnf(act.precondition), [0])
+        disjuncts = _dnf(_no_forall(nnf(act.precondition)), [0])
         for k, (vars_, lits) in enumerate(disjuncts):
             name = act.name if len(disjuncts) == 1 else f"{act.name}{SPLIT}{k}"
             actions.append(replace(act, name=name, params=act.params + vars_, precondition=conjoin(list(lits))))

@@ -166,6 +166,7 @@ def plan_cmd(
     heaviest first, keeping every improvement (--no-optimise skips that).
     """
     from domains.errors import InputError
+    from planner import early
     from planner.engines import FastDownward, get_engine
     from planner.status import Search
 
@@ -179,8 +180,11 @@ def plan_cmd(
     # leaves the engine a moment, never more than the user asked for
     timeout = max(min(timeout, 0.1), timeout - _since_start())
     # Fast Downward starts on the files as written while PAD reads them (used if nothing needs compiling)
-    speculation = engine.speculate(domain, problem, timeout) if isinstance(engine, FastDownward) and \
-        mode is Search.FIRST and engine.installed() else None
+    speculation = None
+    if isinstance(engine, FastDownward) and mode is Search.FIRST and engine.installed():
+        speculation = early.claim(domain, problem, timeout) or engine.speculate(domain, problem, timeout)
+    else:
+        early.cancel()  # started from the command line's words, not wanted by these options
     try:
         from domains.files import write_atomic
         from planner.load import load_task
@@ -216,8 +220,9 @@ def _since_start() -> float:
     import sys
     import time
 
-    main = Path(sys.argv[0]) if sys.argv else Path()
-    if not (main.name == "pad" or (main.name == "__main__.py" and main.parent.name == "pad")):
+    from planner.early import is_pad_command
+
+    if not (sys.argv and is_pad_command(sys.argv[0])):
         return 0.0
     try:
         with open("/proc/self/stat", encoding="ascii") as fh:  # noqa: PTH123
