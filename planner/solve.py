@@ -12,14 +12,12 @@ from planner.check import check
 from planner.compile import (
     Compiled,
     compile_constraints,
-    compile_cost_fluents,
-    constant_costs,
     engine_requirements,
     features,
-    integer_costs,
     strip_preferences,
     uses_total_cost,
 )
+from planner.costs import compile_cost_fluents, constant_costs, integer_costs
 from planner.engines import Engine, get_engine
 from planner.fast_downward import Run, TranslatorRejected
 from planner.model import And, Domain, Problem, Typed

@@ -109,98 +109,113 @@ def _safe(default: Any) -> Callable[[H], H]:
     return wrap
 
 
-def build() -> PddlServer:
-    """The server with every feature registered."""
-    # One short nested handler per LSP feature, registered on this server instance (pygls'
-    # decorator style); the work is in PddlServer and the workspace, so the length is the list.
-    server = PddlServer()
-
-    @server.feature(lsp.TEXT_DOCUMENT_DID_OPEN)
-    @_safe(None)
-    def did_open(ls: PddlServer, params: lsp.DidOpenTextDocumentParams) -> None:
-        ls.refresh(params.text_document.uri)
-
-    @server.feature(lsp.TEXT_DOCUMENT_DID_CHANGE)
-    @_safe(None)
-    def did_change(ls: PddlServer, params: lsp.DidChangeTextDocumentParams) -> None:
-        ls.refresh(params.text_document.uri)
-
-    @server.feature(lsp.TEXT_DOCUMENT_DID_CLOSE)
-    @_safe(None)
-    def did_close(ls: PddlServer, params: lsp.DidCloseTextDocumentParams) -> None:
-        ls.pddl.close(ls.path(params.text_document.uri))
-        ls.text_document_publish_diagnostics(lsp.PublishDiagnosticsParams(uri=params.text_document.uri,
-                                                                          diagnostics=[]))
-
-    @server.feature(lsp.TEXT_DOCUMENT_HOVER)
-    @_safe(None)
-    def hover(ls: PddlServer, params: lsp.HoverParams) -> lsp.Hover | None:
-        uri = params.text_document.uri
-        text = ls.pddl.hover(ls.path(uri), *ls.position(uri, params.position))
-        if text is None:
-            return None
-        return lsp.Hover(lsp.MarkupContent(lsp.MarkupKind.Markdown, text))
-
-    @server.feature(lsp.TEXT_DOCUMENT_DEFINITION)
-    @_safe([])
-    def definition(ls: PddlServer, params: lsp.DefinitionParams) -> list[lsp.Location]:
-        uri = params.text_document.uri
-        return [ls.location(x) for x in ls.pddl.definition(ls.path(uri), *ls.position(uri, params.position))]
-
-    @server.feature(lsp.TEXT_DOCUMENT_REFERENCES)
-    @_safe([])
-    def references(ls: PddlServer, params: lsp.ReferenceParams) -> list[lsp.Location]:
-        uri = params.text_document.uri
-        found = ls.pddl.references(ls.path(uri), *ls.position(uri, params.position),
-                                   include_declaration=params.context.include_declaration)
-        return [ls.location(x) for x in found]
-
-    @server.feature(lsp.TEXT_DOCUMENT_COMPLETION, lsp.CompletionOptions(trigger_characters=["(", "-", " ", ":"]))
-    @_safe(lsp.CompletionList(is_incomplete=False, items=[]))
-    def completion(ls: PddlServer, params: lsp.CompletionParams) -> lsp.CompletionList:
-        uri = params.text_document.uri
-        items = [lsp.CompletionItem(label, kind=_ITEM_KINDS.get(kind), detail=kind)
-                 for label, kind in ls.pddl.completion(ls.path(uri), *ls.position(uri, params.position))]
-        return lsp.CompletionList(is_incomplete=False, items=items)
-
-    @server.feature(lsp.TEXT_DOCUMENT_RENAME)
-    def rename(ls: PddlServer, params: lsp.RenameParams) -> lsp.WorkspaceEdit | None:
-        uri = params.text_document.uri
-        try:
-            found = ls.pddl.rename(ls.path(uri), *ls.position(uri, params.position), params.new_name)
-        except ValueError as err:
-            raise _RequestFailed(str(err)) from None
-        changes = {ls.uri(path): [lsp.TextEdit(ls.range(path, x.line, x.col, x.end_line, x.end_col),
-                                               params.new_name.lower()) for x in locs]
-                   for path, locs in found.items()}
-        return lsp.WorkspaceEdit(changes=changes)
-
-    @server.feature(lsp.TEXT_DOCUMENT_FORMATTING)
-    @_safe(None)
-    def formatting(ls: PddlServer, params: lsp.DocumentFormattingParams) -> list[lsp.TextEdit] | None:
-        uri = params.text_document.uri
-        doc = ls.document(uri)
-        text = ls.pddl.format(ls.path(uri))
-        if text is None or text == doc.source:
-            return [] if text is not None else None
-        end = lsp.Position(len(doc.lines), 0)
-        return [lsp.TextEdit(lsp.Range(lsp.Position(0, 0), end), text)]
-
-    @server.feature(lsp.TEXT_DOCUMENT_DOCUMENT_SYMBOL)
-    @_safe([])
-    def symbols(ls: PddlServer, params: lsp.DocumentSymbolParams) -> list[lsp.DocumentSymbol]:
-        path = ls.path(params.text_document.uri)
-        out = []
-        for s in ls.pddl.symbols(path):
-            r = ls.range(path, s.range.line, s.range.col, s.range.end_line, s.range.end_col)
-            out.append(lsp.DocumentSymbol(s.name, _KINDS.get(s.kind, lsp.SymbolKind.Variable), r, r, detail=s.kind))
-        return out
-
-    return server
-
-
 class _RequestFailed(Exception):
     """A request the server refuses (pygls answers it with an error response)."""
+
+
+# ---------------------------------------------------------------- the features, one handler each
+@_safe(None)
+def did_open(ls: PddlServer, params: lsp.DidOpenTextDocumentParams) -> None:
+    ls.refresh(params.text_document.uri)
+
+
+@_safe(None)
+def did_change(ls: PddlServer, params: lsp.DidChangeTextDocumentParams) -> None:
+    ls.refresh(params.text_document.uri)
+
+
+@_safe(None)
+def did_close(ls: PddlServer, params: lsp.DidCloseTextDocumentParams) -> None:
+    ls.pddl.close(ls.path(params.text_document.uri))
+    ls.text_document_publish_diagnostics(lsp.PublishDiagnosticsParams(uri=params.text_document.uri,
+                                                                      diagnostics=[]))
+
+
+@_safe(None)
+def hover(ls: PddlServer, params: lsp.HoverParams) -> lsp.Hover | None:
+    uri = params.text_document.uri
+    text = ls.pddl.hover(ls.path(uri), *ls.position(uri, params.position))
+    if text is None:
+        return None
+    return lsp.Hover(lsp.MarkupContent(lsp.MarkupKind.Markdown, text))
+
+
+@_safe([])
+def definition(ls: PddlServer, params: lsp.DefinitionParams) -> list[lsp.Location]:
+    uri = params.text_document.uri
+    return [ls.location(x) for x in ls.pddl.definition(ls.path(uri), *ls.position(uri, params.position))]
+
+
+@_safe([])
+def references(ls: PddlServer, params: lsp.ReferenceParams) -> list[lsp.Location]:
+    uri = params.text_document.uri
+    found = ls.pddl.references(ls.path(uri), *ls.position(uri, params.position),
+                               include_declaration=params.context.include_declaration)
+    return [ls.location(x) for x in found]
+
+
+@_safe(lsp.CompletionList(is_incomplete=False, items=[]))
+def completion(ls: PddlServer, params: lsp.CompletionParams) -> lsp.CompletionList:
+    uri = params.text_document.uri
+    items = [lsp.CompletionItem(label, kind=_ITEM_KINDS.get(kind), detail=kind)
+             for label, kind in ls.pddl.completion(ls.path(uri), *ls.position(uri, params.position))]
+    return lsp.CompletionList(is_incomplete=False, items=items)
+
+
+def rename(ls: PddlServer, params: lsp.RenameParams) -> lsp.WorkspaceEdit | None:
+    uri = params.text_document.uri
+    try:
+        found = ls.pddl.rename(ls.path(uri), *ls.position(uri, params.position), params.new_name)
+    except ValueError as err:
+        raise _RequestFailed(str(err)) from None
+    changes = {ls.uri(path): [lsp.TextEdit(ls.range(path, x.line, x.col, x.end_line, x.end_col),
+                                           params.new_name.lower()) for x in locs]
+               for path, locs in found.items()}
+    return lsp.WorkspaceEdit(changes=changes)
+
+
+@_safe(None)
+def formatting(ls: PddlServer, params: lsp.DocumentFormattingParams) -> list[lsp.TextEdit] | None:
+    uri = params.text_document.uri
+    doc = ls.document(uri)
+    text = ls.pddl.format(ls.path(uri))
+    if text is None or text == doc.source:
+        return [] if text is not None else None
+    end = lsp.Position(len(doc.lines), 0)
+    return [lsp.TextEdit(lsp.Range(lsp.Position(0, 0), end), text)]
+
+
+@_safe([])
+def symbols(ls: PddlServer, params: lsp.DocumentSymbolParams) -> list[lsp.DocumentSymbol]:
+    path = ls.path(params.text_document.uri)
+    out = []
+    for s in ls.pddl.symbols(path):
+        r = ls.range(path, s.range.line, s.range.col, s.range.end_line, s.range.end_col)
+        out.append(lsp.DocumentSymbol(s.name, _KINDS.get(s.kind, lsp.SymbolKind.Variable), r, r, detail=s.kind))
+    return out
+
+
+#: (protocol method, its options, handler) of every feature the server offers
+_FEATURES: tuple[tuple[str, Any, Callable[..., Any]], ...] = (
+    (lsp.TEXT_DOCUMENT_DID_OPEN, None, did_open),
+    (lsp.TEXT_DOCUMENT_DID_CHANGE, None, did_change),
+    (lsp.TEXT_DOCUMENT_DID_CLOSE, None, did_close),
+    (lsp.TEXT_DOCUMENT_HOVER, None, hover),
+    (lsp.TEXT_DOCUMENT_DEFINITION, None, definition),
+    (lsp.TEXT_DOCUMENT_REFERENCES, None, references),
+    (lsp.TEXT_DOCUMENT_COMPLETION, lsp.CompletionOptions(trigger_characters=["(", "-", " ", ":"]), completion),
+    (lsp.TEXT_DOCUMENT_RENAME, None, rename),
+    (lsp.TEXT_DOCUMENT_FORMATTING, None, formatting),
+    (lsp.TEXT_DOCUMENT_DOCUMENT_SYMBOL, None, symbols),
+)
+
+
+def build() -> PddlServer:
+    """The server with every feature registered."""
+    server = PddlServer()
+    for method, options, handler in _FEATURES:
+        server.feature(method, options)(handler)
+    return server
 
 
 def serve() -> None:
