@@ -69,11 +69,6 @@ class _Checker:
         cons = conjoin([i.formula for i in items if i.kind == "constraint"])
         d = dataclasses.replace(self.domain, constraints=None)
         p = dataclasses.replace(self.problem, goal=goal or And(()), constraints=cons, metric=None)
-        if goal is None:  # planners need a goal: without one, only the empty plan is tried
-            from planner.plans import Plan
-            from planner.validate import validate
-
-            return False if validate(d, p, Plan(())).valid else None
         compiled = compile_constraints(*strip_preferences(d, p))
         if compiled.impossible:
             return True

@@ -93,6 +93,8 @@ def _solve(engine: str, domain: str, problem: str, timeout: float, constraints: 
             compiled = TrajectoryConstraintsRemover().compile(up_problem,
                                                               CompilationKind.TRAJECTORY_CONSTRAINTS_REMOVING)
         except Exception as err:  # noqa: BLE001
+            if str(err).startswith("PROBLEM NOT SOLVABLE"):  # the remover's proof: a constraint fails initially
+                return {"status": "unsolvable", "steps": []}
             return {"status": "error", "stage": "compile", "steps": [], "message": _first_line(err)}
         up_problem, back = compiled.problem, compiled.map_back_action_instance
     left = timeout - (time.perf_counter() - started)

@@ -242,3 +242,12 @@ def test_pad_plan_points_to_pad_explain(tmp_path: Path) -> None:
     result = CliRunner().invoke(app, ["plan", str(ASSEMBLY), str(path), "--timeout", "60"])
     assert result.exit_code == 1
     assert f"why: pad explain {ASSEMBLY} {path}" in result.output
+
+
+def test_a_constraint_alone_is_a_minimal_conflict(reference_dir: Path, tmp_path: Path) -> None:
+    # the robot starts in rooma: the constraint alone has no plan, whatever the goals
+    domain, text = _ipc(reference_dir, "ipc/gripper", "prob01.pddl")
+    e, _ = run(domain, add_constraints(text, "(always (at-robby roomb))"), tmp_path)
+    assert e.status == "unsolvable"
+    assert e.conflict is not None and e.conflict.proven
+    assert e.conflict.goals == () and e.conflict.constraints == ("(always (at-robby roomb))",)
