@@ -19,6 +19,7 @@ import numpy as np
 from domains.errors import ExecutionError, PadError
 from domains.files import write_atomic
 from pad import truth
+from pad.aside import KeyFrames, aside_worker, draw_gmr, drawn
 from pad.demo_run import (
     ARTEFACTS,
     REPORT_FORMAT,
@@ -299,9 +300,9 @@ def stage_execute(run: Run) -> str:
         run.data["execution"] = doc
         raise ExecutionFailed(f"execution not started: {one_line(str(err))}") from None
     # the simulation keeps this process busy: a second one draws the GMR figures and the key frames
-    aside = _aside_worker()
-    gmr = None if aside is None else aside.submit(_draw_gmr, prims, str(run.out / "figures"))
-    frames = _KeyFrames(executor, run.out / "figures" / "keyframes", small=run.config.quick, pool=aside)
+    aside = aside_worker()
+    gmr = None if aside is None else aside.submit(draw_gmr, prims, str(run.out / "figures"))
+    frames = KeyFrames(executor, run.out / "figures" / "keyframes", small=run.config.quick, pool=aside)
     executor.on_keyframe = frames
     frames("start")
     try:
@@ -310,7 +311,7 @@ def stage_execute(run: Run) -> str:
     finally:
         frames.close()
         if aside is not None:
-            run.objects["gmr_figures"] = _drawn(gmr)
+            run.objects["gmr_figures"] = drawn(gmr)
             aside.shutdown(wait=True, cancel_futures=True)
     doc = {**report.to_json(), "seed": seed, "primitives": primitives_summary(prims),
            "key_frames": [p.relative_to(run.out).as_posix() for p in frames.paths],
@@ -340,31 +341,6 @@ def _run_plan(run: Run, executor: Any, steps: Any) -> Any:
     config = LoopConfig(planner=run.config.planner, timeout=run.config.timeout)
     loop = ClosedLoop(executor, domain, problem, run.objects["script"], config=config)
     return loop.run(run.objects["plan"], steps).report
-
-
-def _aside_worker() -> Any:
-    """One worker process beside the simulation, or None where processes cannot be started."""
-    from pad.runner import worker_pool
-
-    try:
-        return worker_pool(1)
-    except OSError:
-        return None
-
-
-def _draw_gmr(prims: dict[str, Any], folder: str) -> dict[str, list[Path]]:
-    """Worker: the GMR figures (Figs. 22-23) of every primitive, as pad.report.write_figures names them."""
-    from learning.plots import plot_primitive
-
-    return {action: plot_primitive(prim, folder, stem=f"gmr-{action}") for action, prim in sorted(prims.items())}
-
-
-def _drawn(future: Any) -> dict[str, list[Path]] | None:
-    """The GMR figures drawn aside; None if that failed (the figures stage then draws them)."""
-    try:
-        return None if future is None else future.result()
-    except Exception:  # noqa: BLE001 - any worker failure: drawn again in this process
-        return None
 
 
 def stage_figures(run: Run) -> str:
@@ -501,96 +477,3 @@ def _catalogue() -> Any:
     from domains.catalogue import load_catalogue
 
     return load_catalogue()
-
-
-class _KeyFrames:
-    """Executor key-frame callback around executor.sim.render; a missing GL is noted, not fatal.
-
-    With a worker pool the frames are drawn there (the state is pickled when the executor calls,
-    so the simulation goes on meanwhile); ``close`` waits for them. Without one, in this process.
-    """
-
-    def __init__(self, executor: Any, folder: Path, *, small: bool, pool: Any = None) -> None:
-        self.executor = executor
-        self.folder = folder
-        self.size = (320, 240) if small else (640, 480)
-        self.paths: list[Path] = []
-        self.error = ""
-        self._renderer: Any = None
-        self._pool = pool
-        self._pending: list[tuple[Path, Any]] = []
-
-    def __call__(self, label: str) -> None:
-        if self.error:
-            return
-        if self._pool is not None:
-            self._submit(label)
-            return
-        try:
-            if self._renderer is None:
-                from executor.sim.render import KeyframeRenderer
-
-                self._renderer = KeyframeRenderer(self.executor.world, self.folder, *self.size)
-            self.paths.append(self._renderer(label))
-        except (PadError, OSError, RuntimeError) as err:  # no EGL/OSMesa here: the run goes on without frames
-            self.error = f"{type(err).__name__}: {err}"
-
-    def _submit(self, label: str) -> None:
-        import pickle
-
-        self.folder.mkdir(parents=True, exist_ok=True)
-        path = self.folder / f"{len(self._pending):03d}-{label}.png"  # numbered as KeyframeRenderer does
-        state = pickle.dumps(self.executor.world.data)  # now: the simulation moves on
-        try:
-            fut = self._pool.submit(_render_state, state, str(path), *self.size)
-        except RuntimeError as err:  # the worker is gone
-            self.error = f"{type(err).__name__}: {err}"
-            return
-        self._pending.append((path, fut))
-
-    def _collect(self) -> None:
-        """Wait for the frames drawn aside; from the first that failed on, none is kept (as in process)."""
-        for path, fut in self._pending:
-            if not self.error:
-                try:
-                    fut.result()
-                    self.paths.append(path)
-                    continue
-                except (PadError, OSError, RuntimeError) as err:
-                    self.error = f"{type(err).__name__}: {err}"
-            if not fut.cancel():  # already being drawn or drawn: wait for it, then drop its file
-                fut.exception()
-                path.unlink(missing_ok=True)
-        self._pending = []
-
-    def shown(self) -> list[Path]:
-        """The frames the report shows: the start, the last attempt of each plan step, the end."""
-        last: dict[str, Path] = {}
-        for p in self.paths:
-            key = p.stem.split("-", 1)[1].split("-", 1)[0]  # NNN-step3-hammering-2 -> step3
-            last[key] = p
-        return list(last.values())
-
-    def close(self) -> None:
-        """Wait for the frames drawn aside; free the GL context."""
-        self._collect()
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-
-#: Worker state: (width, height) -> executor.sim.render.StateRenderer of the model being executed.
-_STATE_RENDERERS: dict[tuple[int, int], Any] = {}
-
-
-def _render_state(state: bytes, path: str, width: int, height: int) -> None:
-    """Worker: a pickled MjData (it carries its model) as a PNG key frame at ``path``."""
-    import pickle
-
-    from executor.sim.render import StateRenderer
-
-    data = pickle.loads(state)
-    key = (width, height)
-    if key not in _STATE_RENDERERS:  # one per worker process: the stage has one worker, one model
-        _STATE_RENDERERS[key] = StateRenderer(data.model, width, height)
-    write_atomic(Path(path), _STATE_RENDERERS[key].png(data))

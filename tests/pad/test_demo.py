@@ -9,7 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from domains.errors import EngineError, InputError
-from pad import demo, report
+from pad import aside, demo, report
 from pad import truth as truth_checks
 from pad.cli import app
 
@@ -168,23 +168,23 @@ def test_key_frames_drawn_in_a_worker_are_the_ones_drawn_in_process(tmp_path: Pa
 
     cat = load_catalogue()
     ex = Executor(cat, random_setup(cat, ["baseboard", "bolt"], np.random.default_rng(0)), {}, robot=robots.load("baxter"))
-    here = demo._KeyFrames(ex, tmp_path / "here", small=True)
+    here = aside.KeyFrames(ex, tmp_path / "here", small=True)
     with worker_pool(1) as pool:
-        aside = demo._KeyFrames(ex, tmp_path / "aside", small=True, pool=pool)
+        away = aside.KeyFrames(ex, tmp_path / "aside", small=True, pool=pool)
         for label in ("start", "moved"):
             here(label)
-            aside(label)  # the state is taken now, drawn later: the move below must not show in it
+            away(label)  # the state is taken now, drawn later: the move below must not show in it
             T = ex.world.pose("bolt")
             T[2, 3] += 0.08
             ex.world.set_object_pose("bolt", T)
-        aside.close()
+        away.close()
     here.close()
     if here.error:
         pytest.skip(f"no off-screen rendering here: {here.error}")
-    assert not aside.error
-    assert [p.name for p in aside.paths] == [p.name for p in here.paths] == ["000-start.png", "001-moved.png"]
-    assert [p.read_bytes() for p in aside.paths] == [p.read_bytes() for p in here.paths]
-    assert aside.paths[0].read_bytes() != aside.paths[1].read_bytes()
+    assert not away.error
+    assert [p.name for p in away.paths] == [p.name for p in here.paths] == ["000-start.png", "001-moved.png"]
+    assert [p.read_bytes() for p in away.paths] == [p.read_bytes() for p in here.paths]
+    assert away.paths[0].read_bytes() != away.paths[1].read_bytes()
 
 
 def test_key_frames_after_one_that_failed_aside_are_dropped(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -196,10 +196,10 @@ def test_key_frames_after_one_that_failed_aside_are_dropped(tmp_path: Path, monk
             raise RuntimeError("no GL context")
         Path(path).write_bytes(state)
 
-    monkeypatch.setattr(demo, "_render_state", render)
+    monkeypatch.setattr(aside, "_render_state", render)
     ex = SimpleNamespace(world=SimpleNamespace(data={"t": 0}))
     with ThreadPoolExecutor(1) as pool:
-        frames = demo._KeyFrames(ex, tmp_path / "kf", small=True, pool=pool)
+        frames = aside.KeyFrames(ex, tmp_path / "kf", small=True, pool=pool)
         for label in ("start", "broken", "after"):
             frames(label)
         frames.close()
