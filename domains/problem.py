@@ -76,11 +76,54 @@ def build_problem(
     grippers = _names(grippers, "gripper")
     stations = _names(stations, "station")
     actions = _actions(primitives)
+    g = _gather(demos_in)
+    n = len(g.demos)
+    # Goal: the part states a strict majority of the demonstrations reach (all, for one).
+    counts: dict[Fact, int] = {}
+    for d in g.demos:
+        for f in d.facts:
+            counts[f] = counts.get(f, 0) + 1
+    goal = [f for f, c in counts.items() if 2 * c > n]
+    votes = _orderings(g.demos)
+    hard = [o for o in votes if o.hard]
+    soft = [o for o in votes if not o.hard]
+    _check_unique(list(g.parts) + list(g.tools) + list(g.composites.values()) + list(grippers) + list(stations))
+    reachable = _reach(reach, grippers, list(g.parts) + list(g.creates))
 
+    lines = [f"(define (problem {name})", "  (:domain assembly)"]
+    if soft:
+        lines.append("  (:requirements :preferences)")
+    lines += _objects_lines(g, grippers, stations)
+    lines.append("  (:init")
+    lines += [f"    {fact}" for fact in _init_facts(g, grippers, stations[0], actions, reachable)]
+    lines[-1] += ")"
+    # The layout is `pad fmt`'s canonical one, so generated problems pass `pad fmt --check`.
+    lines += ["  (:goal", "    (and"]
+    lines += [f"      (part-state {p} {s})" for p, s in goal]
+    lines[-1] += "))"
+    lines += _constraint_lines(hard, soft)
+    lines[-1] += ")"
+    return "\n".join(lines) + "\n"
+
+
+@dataclass(frozen=True)
+class _Gathered:
+    """The objects and facts of all demonstrations, in first-seen order."""
+
+    parts: dict[str, None]
+    tools: dict[str, None]
+    tool_for: dict[tuple[str, str], None]
+    composites: dict[Fact, str]  # creating fact -> canonical cp name
+    creates: dict[str, Fact]
+    demos: list[_Demo]
+    mates: dict[tuple[str, str], None]
+
+
+def _gather(demos_in: Sequence[SkillScript]) -> _Gathered:
     parts: dict[str, None] = {}
     tools: dict[str, None] = {}
     tool_for: dict[tuple[str, str], None] = {}
-    composites: dict[Fact, str] = {}  # creating fact -> canonical cp name
+    composites: dict[Fact, str] = {}
     creates: dict[str, Fact] = {}
     demos: list[_Demo] = []
     for script in demos_in:
@@ -88,61 +131,45 @@ def build_problem(
             parts.setdefault(p, None)
         for t in script.tools():
             tools.setdefault(t, None)
-            default = [a for a, tt in TOOL_FOR_ACTION.items() if tt == t]
-            for a in default:
+            for a in [a for a, tt in TOOL_FOR_ACTION.items() if tt == t]:
                 tool_for.setdefault((t, ABILITY_FOR_ACTION[a]), None)
         demos.append(_demo(script, composites, creates, tool_for))
-
-    n = len(demos)
-    # Goal: the part states a strict majority of the demonstrations reach (all, for one).
-    counts: dict[Fact, int] = {}
-    for d in demos:
-        for f in d.facts:
-            counts[f] = counts.get(f, 0) + 1
-    goal = [f for f, c in counts.items() if 2 * c > n]
-
-    votes = _orderings(demos)
-    hard = [o for o in votes if o.hard]
-    soft = [o for o in votes if not o.hard]
-
-    all_names = list(parts) + list(tools) + list(composites.values()) + list(grippers) + list(stations)
-    _check_unique(all_names)
-
     mates: dict[tuple[str, str], None] = {}
     for d in demos:
         for m in d.mates:
             mates.setdefault(m, None)
-    station = stations[0]
-    every_part = list(parts) + list(creates)
-    reachable = _reach(reach, grippers, every_part)
+    return _Gathered(parts, tools, tool_for, composites, creates, demos, mates)
 
-    lines = [f"(define (problem {name})", "  (:domain assembly)"]
-    if soft:
-        lines.append("  (:requirements :preferences)")
-    lines.append("  (:objects")
-    lines.append(f"    {' '.join(grippers)} - gripper")
-    if tools:
-        lines.append(f"    {' '.join(tools)} - tool")
-    lines.append(f"    {' '.join(parts)} - part")
-    if creates:
-        lines.append(f"    {' '.join(creates)} - assembly")
+
+def _objects_lines(g: _Gathered, grippers: Sequence[str], stations: Sequence[str]) -> list[str]:
+    lines = ["  (:objects", f"    {' '.join(grippers)} - gripper"]
+    if g.tools:
+        lines.append(f"    {' '.join(g.tools)} - tool")
+    lines.append(f"    {' '.join(g.parts)} - part")
+    if g.creates:
+        lines.append(f"    {' '.join(g.creates)} - assembly")
     lines.append(f"    {' '.join(stations)} - station)")
-    init: list[str] = []
-    init += [f"(part-at {p} {station})" for p in parts]
+    return lines
+
+
+def _init_facts(g: _Gathered, grippers: Sequence[str], station: str, actions: Sequence[str],
+                reachable: set[tuple[str, str]]) -> list[str]:
+    every_part = list(g.parts) + list(g.creates)
+    tools = list(g.tools)
+    init = [f"(part-at {p} {station})" for p in g.parts]
     init += [f"(tool-at {t} {station})" for t in tools]
-    init += [f"(gripper-can-reach {g} {p})" for g in grippers for p in every_part if (g, p) in reachable]
-    init += [f"(gripper-able {g} {ABILITY_FOR_ACTION[a]})" for g in grippers for a in actions]
-    init += [f"(tool-for {t} {a})" for (t, a) in sorted(tool_for, key=lambda k: (list(tools).index(k[0]), k[1]))]
-    init += [f"(part-ready {p})" for p in parts]
-    init += [f"(mates {p} {r})" for (p, r) in mates]
-    init += [f"(creates {c} {p} {s})" for c, (p, s) in creates.items()]
-    lines.append("  (:init")
-    lines += [f"    {fact}" for fact in init]
-    lines[-1] += ")"
-    # The layout is `pad fmt`'s canonical one, so generated problems pass `pad fmt --check`.
-    lines += ["  (:goal", "    (and"]
-    lines += [f"      (part-state {p} {s})" for p, s in goal]
-    lines[-1] += "))"
+    init += [f"(gripper-can-reach {gr} {p})" for gr in grippers for p in every_part if (gr, p) in reachable]
+    init += [f"(gripper-able {gr} {ABILITY_FOR_ACTION[a]})" for gr in grippers for a in actions]
+    init += [f"(tool-for {t} {a})" for (t, a) in sorted(g.tool_for, key=lambda k: (tools.index(k[0]), k[1]))]
+    init += [f"(part-ready {p})" for p in g.parts]
+    init += [f"(mates {p} {r})" for (p, r) in g.mates]
+    init += [f"(creates {c} {p} {s})" for c, (p, s) in g.creates.items()]
+    return init
+
+
+def _constraint_lines(hard: Sequence[Ordering], soft: Sequence[Ordering]) -> list[str]:
+    """The (:constraints ...) block (hard orderings, then soft ones as preferences) and the metric."""
+    lines: list[str] = []
     if hard or soft:
         lines += ["  (:constraints", "    (and"]
         for o in hard:
@@ -155,8 +182,7 @@ def build_problem(
         terms = [f"(is-violated order-{k})" for k in range(1, len(soft) + 1)]
         metric = terms[0] if len(terms) == 1 else f"(+ {' '.join(terms)})"
         lines.append(f"  (:metric minimize {metric})")
-    lines[-1] += ")"
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def orderings(scripts: SkillScript | Sequence[SkillScript]) -> list[Ordering]:
