@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -105,13 +106,66 @@ def execute_cmd(
         info("no display: --viewer needs one (set DISPLAY); running headless")
         viewer = False
 
+    from executor import teaching
+    from executor.execution import execute_plan, execution_document, prepare
+    from robots import baxter
+
+    inputs = _read_inputs(domain, problem, plan, scripts, catalogue, fault)
+    cat = inputs.catalogue
+
+    def prims() -> Any:
+        if primitives is not None:
+            return teaching.load(primitives)
+        info(f"primitives: the simulated teacher's (cache: {teaching.cache_dir()})")
+        return teaching.cached(cat)
+
+    task = prepare(inputs.plan, inputs.script, cat, prims)
+    robot = baxter.load()
+    watching = _Watch(render, export, viewer, robot, trials, len(task.steps))
+    closed = replan or inputs.fault is not None
+    if closed:
+        from executor.recovery import execute_replanning
+
+        reports = execute_replanning(
+            task, inputs.domain, inputs.problem, inputs.script, inputs.plan, robot, trials=trials, seed=seed,
+            fault=inputs.fault, replan=replan, problems_dir=problems, on_replan=_said_replan,
+            watch=watching.start, done=watching.done,
+        )
+    else:
+        reports = execute_plan(
+            task, robot, trials=trials, seed=seed, watch=watching.start, done=watching.done
+        )
+    about: dict[str, Any] = {"domain": str(domain), "problem": str(problem), "plan": str(plan)}
+    if closed:
+        about |= {"replan": replan, "fault": None if inputs.fault is None else str(inputs.fault)}
+    result = execution_document(reports, seed=seed, **about)
+    if render is not None:
+        result["render"] = str(render)
+    if export is not None:
+        result["export"] = str(export)
+    _emit(result, out, json_out)
+
+
+@dataclass(frozen=True)
+class _Inputs:
+    """What `pad execute` read from its files, checked."""
+
+    domain: Any
+    problem: Any
+    plan: Any
+    script: Any
+    catalogue: Any
+    fault: Any
+
+
+def _read_inputs(domain: Path, problem: Path, plan: Path, scripts: Path, catalogue: Path | None,
+                 fault: str | None) -> _Inputs:
+    """Read and check the task, the plan, the scripts, the catalogue and the --fault spec."""
     from domains.catalogue import load_catalogue
     from domains.skills import read_skill_script
-    from executor import teaching
-    from executor.execution import check_plan, execute_plan, execution_document, prepare
+    from executor.execution import check_plan
     from planner.load import load_task
     from planner.plans import read_plan
-    from robots import baxter
 
     dom, prob = load_task(domain, problem)
     the_plan = read_plan(plan)
@@ -125,36 +179,7 @@ def execute_cmd(
         from executor.sim.faults import parse_fault
 
         spec = parse_fault(fault, ground(the_plan, script))
-
-    def prims() -> Any:
-        if primitives is not None:
-            return teaching.load(primitives)
-        info(f"primitives: the simulated teacher's (cache: {teaching.cache_dir()})")
-        return teaching.cached(cat)
-
-    task = prepare(the_plan, script, cat, prims)
-    robot = baxter.load()
-    watching = _Watch(render, export, viewer, robot, trials, len(task.steps))
-    if replan or spec is not None:
-        from executor.recovery import execute_replanning
-
-        reports = execute_replanning(
-            task, dom, prob, script, the_plan, robot, trials=trials, seed=seed, fault=spec, replan=replan,
-            problems_dir=problems, on_replan=_said_replan, watch=watching.start, done=watching.done,
-        )
-    else:
-        reports = execute_plan(
-            task, robot, trials=trials, seed=seed, watch=watching.start, done=watching.done
-        )
-    about: dict[str, Any] = {"domain": str(domain), "problem": str(problem), "plan": str(plan)}
-    if replan or spec is not None:
-        about |= {"replan": replan, "fault": None if spec is None else str(spec)}
-    result = execution_document(reports, seed=seed, **about)
-    if render is not None:
-        result["render"] = str(render)
-    if export is not None:
-        result["export"] = str(export)
-    _emit(result, out, json_out)
+    return _Inputs(dom, prob, the_plan, script, cat, spec)
 
 
 def _said_replan(k: int, r: Any) -> None:
