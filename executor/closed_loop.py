@@ -190,12 +190,19 @@ class ClosedLoop:
         self._obs: Observation | None = None
 
     # ---- looking ----------------------------------------------------------------------------
-    def look(self, held: Mapping[str, str] | None = None) -> frozenset[GroundAtom]:
+    def look(
+        self, held: Mapping[str, str] | None = None, reached: frozenset[GroundAtom] = frozenset()
+    ) -> frozenset[GroundAtom]:
         """Observe the cell; the believed state (static facts and the observed ones). ``held``:
-        the tools the robot believes it holds (arm -> tool; default: as last observed)."""
+        the tools the robot believes it holds (arm -> tool; default: as last observed);
+        ``reached``: ``part-state`` facts its own postcondition check has just seen hold (they
+        join the believed states, so one look's noise does not undo the check's verdict)."""
         t0, c0 = time.perf_counter(), cpu_s()
         if held is None and self._obs is not None:
             held = self._obs.mounted
+        for a in reached:
+            if a[0] == "part-state" and a[2] not in self._states.get(a[1], ()):
+                self._states[a[1]] = (*self._states.get(a[1], ()), a[2])
         obs = self.observer.observe(self.cell, believed=self._states, held=held,
                                     last=self._obs.poses if self._obs is not None else None)
         self._states = dict(obs.states)
@@ -245,7 +252,7 @@ class ClosedLoop:
             # the tools in the hands as the robot's own steps left them (a mount that succeeded
             # holds its tool even when the tool's markers face away from the camera)
             held = _held(expected) if rep.success else None
-            belief = self.look(held)
+            belief = self.look(held, expected if rep.success else frozenset())
             if rep.cause == Cause.UNREACHABLE and st.part is not None and self.reach is not None:
                 self.reach.refused.add((gripper_of(st.arm), st.part))
                 belief = self.look(held)

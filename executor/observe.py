@@ -223,17 +223,20 @@ class Observer:
         return self.tol.observed_mm, self.tol.observed_deg
 
     def _on_the_way(self, S: FloatArray, steps: list[_Step], j: int, truth: bool) -> bool:
-        """Whether the part (pose S in step j's frame) lies between S'j and S'j+1: past step j."""
+        """Whether the part (pose S in step j's frame) lies between S'j and S'j+1: past step j.
+        When step j+1 only turns the part where it is (a bolt wrenched where the hammer left it),
+        the part at S'j's position with its axis upright is past step j whatever its angle: the
+        angle is step j+1's business, and a turn that ends a few degrees short leaves step j done."""
         if j + 1 >= len(steps) or steps[j + 1].frame != steps[j].frame:
             return False
         a, b = steps[j].goal[:3, 3], steps[j + 1].goal[:3, 3]
         p = S[:3, 3]
         ab = b - a
-        if float(ab @ ab) < 1e-12:  # the same position (a turn): the states' own check decides
-            return False
-        u = float(np.clip((p - a) @ ab / (ab @ ab), 0.0, 1.0))
         mm, deg = self._limits(truth)
-        off = float(np.linalg.norm(p - (a + u * ab))) * 1e3
         axis = steps[j].goal[:3, :3].T @ S[:3, :3] @ np.array([0.0, 0.0, 1.0])
         tilt = float(np.degrees(np.arccos(np.clip(axis[2], -1.0, 1.0))))
+        if float(ab @ ab) * 1e6 <= mm**2:  # the same position within tolerance: a turn
+            return float(np.linalg.norm(p - a)) * 1e3 <= mm and tilt <= deg
+        u = float(np.clip((p - a) @ ab / (ab @ ab), 0.0, 1.0))
+        off = float(np.linalg.norm(p - (a + u * ab))) * 1e3
         return 0.0 < u < 1.0 and off <= mm and tilt <= deg

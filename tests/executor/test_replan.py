@@ -241,3 +241,18 @@ def test_a_tool_at_a_gripper_parked_outside_the_workcell_is_mounted_not_missing(
     poses = {"baseboard": trans(0.65, 0.0, -0.13), "hammer": grip @ trans(0.0, 0.0, 0.03)}
     seen = obs.observe(_cell(poses, (), grip))
     assert seen.mounted == {"left": "hammer"} and seen.unseen == ()
+
+
+def test_a_turn_that_ends_short_leaves_the_state_before_it(observer):
+    """A bolt wrenched to a few degrees short of S3 is still hammered in (and inserted): the turn's
+    angle decides only the wrenched state, so the earlier states do not vanish with it."""
+    script = read_skill_script(SCRIPT)
+    board = trans(0.65, 0.0, -0.13) @ rot_z_T(0.1)
+    loose = trans(0.6, 0.2, -0.15)
+    short = _state(script, 2) @ rot_z_T(np.deg2rad(4.0))
+    poses = {"baseboard": board, "bolt": board @ short, "nut": loose, "screw": loose @ trans(0.1, 0, 0)}
+    assert observer.states(poses, {}, truth=False)[0]["bolt"] == ("inserted", "hammered-in")
+    assert observer.states(poses, {}, truth=True)[0]["bolt"] == ("inserted", "hammered-in")
+    # off the hammered position (3.5 mm aside): none of them
+    aside = trans(0.0035, 0.0, 0.0) @ short
+    assert observer.states({**poses, "bolt": board @ aside}, {}, truth=False)[0]["bolt"] == ()
