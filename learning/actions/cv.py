@@ -48,59 +48,89 @@ def stratified_folds(labels: Sequence[str], k: int, seed: int) -> list[np.ndarra
     return [np.asarray(sorted(f)) for f in folds]
 
 
+@dataclass(frozen=True)
+class FoldResult:
+    """One candidate on one fold: correct predictions, summed margin, held-out scores.
+
+    `scores` (n_test, n_labels): per-frame log-likelihood of each held-out sequence under each
+    label's model (labels sorted), minus the row's best: what model averaging adds up.
+    """
+
+    correct: int
+    margin: float
+    scores: np.ndarray
+
+
 def fold_scores(seqs: list[np.ndarray], labels: list[str], config: dict[str, Any], test: np.ndarray,
-                seed: int) -> tuple[int, float]:
-    """Correct held-out predictions and their summed margin for one candidate and fold.
+                seed: int) -> FoldResult:
+    """Held-out predictions of one candidate trained on the other folds.
 
     The margin of a held-out sequence is the per-frame log-likelihood of its true label's
-    model minus the best other model's: how clearly it was right (or wrong).
+    model minus the best other model's: how clearly it was right (or wrong). Frames are those
+    the model sees (after resampling).
     """
     from learning.actions.hmm import HMMClassifier
 
+    names = sorted(set(labels))
     held = set(test.tolist())
     train = [i for i in range(len(seqs)) if i not in held]
+    truth = np.array([names.index(labels[i]) for i in test])
     clf = HMMClassifier(**config, seed=seed, n_restarts=CV_RESTARTS, n_iter=CV_ITER)
     try:
         clf.fit([seqs[i] for i in train], [labels[i] for i in train], calibrate=False)
     except InputError:  # EM failed on this fold's data: the candidate gets nothing right
-        return 0, -FAILED_MARGIN * len(test)
-    ll = clf.log_likelihood_matrix([seqs[i] for i in test])
-    frames = np.array([seqs[i].shape[0] for i in test], dtype=float)
-    truth = np.array([clf.labels.index(labels[i]) for i in test])
-    correct = int(np.sum(np.argmax(ll, axis=1) == truth))
-    per_frame = np.maximum(ll, -1e300) / frames[:, None]
+        failed = np.zeros((len(test), len(names)))
+        failed[np.arange(len(test)), truth] = -FAILED_MARGIN
+        return FoldResult(0, -FAILED_MARGIN * len(test), failed)
+    ll = np.full((len(test), len(names)), -np.inf)
+    ll[:, [names.index(lb) for lb in clf.labels]] = clf.log_likelihood_matrix([seqs[i] for i in test])
+    frames = np.array([-(-seqs[i].shape[0] // clf.factor) for i in test], dtype=float)
+    per_frame = np.clip(np.maximum(ll, -1e300) / frames[:, None], -FAILED_MARGIN / 2, None)
+    per_frame -= per_frame.max(axis=1, keepdims=True)
+    correct = int(np.sum(np.argmax(per_frame, axis=1) == truth))
     own = per_frame[np.arange(len(test)), truth]
-    other = np.where(np.arange(ll.shape[1])[None, :] == truth[:, None], -np.inf, per_frame).max(axis=1)
-    return correct, float(np.sum(np.clip(own - other, -FAILED_MARGIN / 2, FAILED_MARGIN / 2)))
+    other = np.where(np.arange(len(names))[None, :] == truth[:, None], -np.inf, per_frame).max(axis=1)
+    return FoldResult(correct, float(np.sum(np.clip(own - other, -FAILED_MARGIN / 2, FAILED_MARGIN / 2))),
+                      per_frame)
 
 
 def _run_chunk(payload: tuple[list[np.ndarray], list[str], list[tuple[dict[str, Any], np.ndarray]], int]
-               ) -> list[tuple[int, float]]:
+               ) -> list[FoldResult]:
     """Worker: every (candidate, fold) of one chunk, on data sent once per chunk."""
     seqs, labels, jobs, seed = payload
     return [fold_scores(seqs, labels, cfg, test, seed) for cfg, test in jobs]
 
 
-def evaluate(seqs: list[np.ndarray], labels: list[str], candidates: list[dict[str, Any]],
-             folds: list[np.ndarray], *, seed: int, stage: str, pool: Executor | None = None,
-             workers: int = 1) -> list[Trial]:
-    """Cross-validate every candidate on `folds` (in `pool` when given); Trials in candidate order."""
-    jobs = [(c, f) for c in candidates for f in folds]
+def run_folds(seqs: list[np.ndarray], labels: list[str], jobs: list[tuple[dict[str, Any], np.ndarray]], *,
+              seed: int, pool: Executor | None = None, workers: int = 1) -> list[FoldResult]:
+    """`fold_scores` of every (candidate, held-out fold) job (in `pool` when given), in job order."""
+    if not jobs:
+        return []
     n_chunks = min(len(jobs), 3 * workers) if pool is not None else 1
     # Round-robin chunks: the costly candidates (many states, full covariances) spread out.
     chunks = [jobs[i::n_chunks] for i in range(n_chunks)]
-    results: dict[int, tuple[int, float]] = {}
     if pool is None:
-        results = dict(enumerate(_run_chunk((seqs, labels, jobs, seed))))
-    else:
-        futures = [pool.submit(_run_chunk, (seqs, labels, chunk, seed)) for chunk in chunks]
-        for c, fut in enumerate(futures):
-            for j, r in enumerate(fut.result()):
-                results[c + j * n_chunks] = r
+        return _run_chunk((seqs, labels, jobs, seed))
+    results: dict[int, FoldResult] = {}
+    futures = [pool.submit(_run_chunk, (seqs, labels, chunk, seed)) for chunk in chunks]
+    for c, fut in enumerate(futures):
+        for j, r in enumerate(fut.result()):
+            results[c + j * n_chunks] = r
+    return [results[i] for i in range(len(jobs))]
+
+
+def trial(config: dict[str, Any], per_fold: Sequence[FoldResult], folds: Sequence[np.ndarray],
+          stage: str) -> Trial:
+    """The Trial of a candidate from its results on `folds` (any subset of the folds)."""
     n = sum(len(f) for f in folds)
-    trials = []
-    for ci, cand in enumerate(candidates):
-        per = [results[ci * len(folds) + fi] for fi in range(len(folds))]
-        accs = tuple(r[0] / len(f) for r, f in zip(per, folds, strict=True))
-        trials.append(Trial(dict(cand), sum(r[0] for r in per) / n, sum(r[1] for r in per) / n, accs, stage))
-    return trials
+    accs = tuple(r.correct / len(f) for r, f in zip(per_fold, folds, strict=True))
+    return Trial(dict(config), sum(r.correct for r in per_fold) / n, sum(r.margin for r in per_fold) / n, accs,
+                 stage)
+
+
+def held_out_scores(per_fold: Sequence[FoldResult], folds: Sequence[np.ndarray], n: int) -> np.ndarray:
+    """(n, n_labels): every sequence scored by the fold that held it out."""
+    held = np.zeros((n, per_fold[0].scores.shape[1]))
+    for r, f in zip(per_fold, folds, strict=True):
+        held[f] = r.scores
+    return held

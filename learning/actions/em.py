@@ -24,6 +24,8 @@ from learning.actions.quantize import quantize
 EMISSION_FLOOR = 1e-3
 #: Floor on Gaussian variances, in standardised units.
 MIN_COVAR = 1e-2
+#: Frames' worth of prior on a Gaussian state's initial mean and covariance (see `_hmmlearn_model`).
+PRIOR_WEIGHT = 1e-3
 
 
 @dataclass(frozen=True)
@@ -153,8 +155,16 @@ def _hmmlearn_model(z: list[np.ndarray], sym: list[np.ndarray] | None, cfg: EMSe
         x_all = np.concatenate(z)
         means = np.stack([x_all[assign == s].mean(axis=0) if np.any(assign == s) else x_all.mean(axis=0)
                           for s in range(n_states)])
+        # A sliver of prior weight on the initial means and covariances: a state EM empties
+        # (a chain no sequence takes any more) keeps finite parameters instead of 0/0 = NaN,
+        # which would poison every other state's likelihood; states with frames hardly move.
+        dims = x_all.shape[1]
+        matrix = cfg.covariance in ("full", "tied")
         model = hmm.GaussianHMM(
             n_components=n_states, covariance_type=cfg.covariance, min_covar=MIN_COVAR, n_iter=cfg.n_iter,
+            means_prior=means, means_weight=PRIOR_WEIGHT,
+            covars_prior=PRIOR_WEIGHT * MIN_COVAR * np.eye(dims) if matrix else 1e-2,
+            covars_weight=(dims if matrix else 1) + PRIOR_WEIGHT,
             random_state=int(rng.integers(2**31)), init_params="", params="stmc", implementation="scaling",
         )
         model.means_ = means

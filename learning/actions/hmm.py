@@ -119,6 +119,7 @@ class HMMClassifier:
         standardise: str | None = None,
         resample: int | None = None,
         paths: int | None = None,
+        members: int | None = None,
         n_restarts: int = 3,
         n_iter: int = 30,
         workers: int | None = None,
@@ -129,7 +130,7 @@ class HMMClassifier:
         _check_choice("covariance", covariance, COVARIANCES)
         _check_choice("standardise", standardise, STANDARDISE)
         for name, value, low in (("n_states", n_states, 1), ("n_symbols", n_symbols, 2), ("resample", resample, 0), ("paths", paths, 1),
-                                 ("n_restarts", n_restarts, 1), ("n_iter", n_iter, 1), ("workers", workers, 1)):
+                                 ("members", members, 1), ("n_restarts", n_restarts, 1), ("n_iter", n_iter, 1), ("workers", workers, 1)):
             if value is not None and (isinstance(value, bool) or int(value) != value or int(value) < low):
                 raise InputError(f"{name} must be an integer >= {low}; got {value!r}")
         if paths is not None and paths > 1 and topology == "ergodic":
@@ -143,6 +144,8 @@ class HMMClassifier:
         self.standardise = standardise
         self.resample = None if resample is None else int(resample)
         self.paths = None if paths is None else int(paths)
+        #: how many of the best CV configurations are averaged (None: chosen by CV in the auto mode)
+        self.members = None if members is None else int(members)
         self.seed = int(seed)
         self.n_restarts = int(n_restarts)
         self.n_iter = int(n_iter)
@@ -152,6 +155,11 @@ class HMMClassifier:
                 setattr(self, k, v)  # a setting that does not apply: nothing to choose
         #: the settings given to the constructor (the rest are chosen by `fit`)
         self.fixed: dict[str, Any] = {k: getattr(self, k) for k in SETTINGS if getattr(self, k) is not None}
+        if not self.auto and (self.members or 1) > 1:
+            raise InputError(f"members={self.members} averages the best configurations the search finds; "
+                             "leave some setting to choose")
+        #: the further members of a model average (fitted classifiers, next best CV first)
+        self.ensemble: list[HMMClassifier] = []
         self.selection: Selection | None = None
         self.labels: list[str] = []
         self.n_channels = 0
@@ -222,9 +230,12 @@ class HMMClassifier:
             from learning.actions.select import select
 
             self.selection = select(seqs, labels, fixed=self.fixed, seed=self.seed, workers=self.workers,
-                                    progress=progress)
+                                    progress=progress, members=self.members)
             for k, v in self.selection.config.items():
                 setattr(self, k, v)
+            self.ensemble = [HMMClassifier(**t.config, seed=self.seed, n_restarts=self.n_restarts, n_iter=self.n_iter)
+                             ._fit_fixed(seqs, labels, calibrate=False)
+                             for t in self.selection.trials[1:self.selection.members]]
         return self._fit_fixed(seqs, labels, calibrate=calibrate)
 
     def _fit_fixed(self, seqs: list[np.ndarray], labels: list[str], *, calibrate: bool) -> HMMClassifier:
@@ -306,8 +317,9 @@ class HMMClassifier:
 
     @property
     def windows_supported(self) -> bool:
-        """Sliding windows of a stream can be scored (no per-sequence standardisation, no resampling)."""
-        return self.standardise == "global" and self.factor == 1
+        """Sliding windows of a stream can be scored (one model, no per-sequence standardisation, no
+        resampling)."""
+        return self.standardise == "global" and self.factor == 1 and not self.ensemble
 
     def _require_fitted(self) -> None:
         if not self.models:
@@ -335,7 +347,19 @@ class HMMClassifier:
         if isinstance(sequences, np.ndarray) and sequences.ndim == 2:
             sequences = [sequences]
         with threadpool_limits(limits=1, user_api="blas"):  # tiny matrices: extra threads only spin
-            return self._log_likelihood_matrix([self._prepare(s) for s in sequences])
+            ll = self._log_likelihood_matrix([self._prepare(s) for s in sequences])
+            if not self.ensemble:
+                return ll
+            # A model average: each member's per-frame log-likelihood (frames it sees), centred
+            # per sequence, averaged, and scaled back to the sequence's frames.
+            frames = np.array([np.asarray(s).shape[0] for s in sequences], dtype=float)
+            total = np.zeros_like(ll)
+            for m in [self, *self.ensemble]:
+                part = ll if m is self else m._log_likelihood_matrix([m._prepare(s) for s in sequences])
+                seen = np.ceil(frames / m.factor)[:, None]
+                part = np.maximum(part, -1e300) / seen
+                total += part - part.max(axis=1, keepdims=True)
+            return total / (1 + len(self.ensemble)) * frames[:, None]
 
     def _log_likelihood_matrix(self, z: list[np.ndarray]) -> np.ndarray:
         symbols = [quantize(x, self.centers, self.radius) for x in z] if self.centers is not None else None
@@ -355,8 +379,9 @@ class HMMClassifier:
         """log-likelihood of every sliding window under every model: (n_windows, n_labels)."""
         z = self._prepare(seq)
         if not self.windows_supported:
-            raise InputError("this model standardises or resamples whole sequences, so it cannot score "
-                             "sliding windows; train one with standardise='global' and resample=0 for spotting")
+            raise InputError("this model standardises or resamples whole sequences or averages several models, "
+                             "so it cannot score sliding windows; train one with standardise='global', "
+                             "resample=0 and members=1 for spotting")
         if z.shape[0] < window:
             raise InputError(f"sequence of {z.shape[0]} frames is shorter than the window ({window})")
         symbols = quantize(z, self.centers, self.radius) if self.centers is not None else None

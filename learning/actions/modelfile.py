@@ -3,7 +3,9 @@
 JSON and npz only (a model file must never be able to run code). `model.json` holds the
 format, the full configuration, how it was chosen (`selection`: CV accuracy, folds, the
 settings tried; null when every setting was given), labels, channel count, the resampling
-factor, thresholds, temperature and the trainer's rest posture (or null). `arrays.npz` holds mean, scale, the codebook (centres,
+factor, thresholds, temperature, the trainer's rest posture (or null) and `members`: the
+sub-folders (`member2/`, ...) holding the further models of a model average, each a model
+folder of its own. `arrays.npz` holds mean, scale, the codebook (centres,
 radius) and per model `m<i>_startprob`, `m<i>_transmat` and `m<i>_emission` or
 `m<i>_means`/`m<i>_covars` ((S,d) diagonal, (S,d,d) full). Format /1 (diagonal Gaussians
 saved as `m<i>_variances`, no covariance/standardise/resample settings) is still read.
@@ -57,7 +59,10 @@ def save_model(clf: HMMClassifier, d: Path) -> Path:
         "thresholds": clf.thresholds,
         "temperature": clf.temperature,
         "rest_posture": None if clf.rest_posture is None else [float(x) for x in clf.rest_posture],
+        "members": [f"member{j}" for j in range(2, len(clf.ensemble) + 2)],
     }
+    for j, member in enumerate(clf.ensemble, start=2):
+        save_model(member, d / f"member{j}")
     write_atomic(d / "model.json", json.dumps(meta, indent=2) + "\n")
     return d
 
@@ -182,4 +187,21 @@ def load_model(d: Path) -> HMMClassifier:
             assert clf.covariance is not None
             covars = arr.covars(i, s, dim, clf.covariance)
             clf.models[label] = StateModel(start, trans, means=arr.get(f"m{i}_means", (s, dim)), covars=covars)
+    clf.ensemble = _members(d, meta, clf)
     return clf
+
+
+def _members(d: Path, meta: dict[str, Any], clf: HMMClassifier) -> list[HMMClassifier]:
+    """The further members of a model average: sub-folders named in `members`, alike in labels
+    and channels."""
+    names = meta.get("members") or []
+    if not isinstance(names, list) or not all(isinstance(n, str) and n.startswith("member") and n[6:].isdigit()
+                                              for n in names):
+        raise ModelFileError(f"{d / 'model.json'}: 'members' must list member<N> sub-folders")
+    out = []
+    for name in names:
+        m = load_model(d / name)
+        if m.labels != clf.labels or m.n_channels != clf.n_channels or m.ensemble:
+            raise ModelFileError(f"{d / name}: a member's labels or channels differ from the model's")
+        out.append(m)
+    return out

@@ -24,13 +24,21 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from domains.errors import InputError
-from learning.actions.cv import Trial, evaluate, stratified_folds
+from learning.actions.cv import (
+    FoldResult,
+    Trial,
+    held_out_scores,
+    run_folds,
+    stratified_folds,
+    trial,
+)
 from learning.actions.features import downsample_factor
 from learning.actions.hmm import SETTINGS, canonical
 
@@ -47,6 +55,13 @@ RESAMPLE_TARGET = 60
 #: The search runs on at most this many training sequences (a stratified, seeded subsample):
 #: its cost grows with the data, its choice hardly does. The final fit uses every sequence.
 SEARCH_SEQUENCES = 300
+#: Racing: a stage of more than RACE_MIN new candidates runs each on the first RACE_FOLDS
+#: folds; the better RACE_KEEP of them (at least RACE_MIN) go on to the other folds.
+RACE_MIN = 4
+RACE_FOLDS = 2
+RACE_KEEP = 0.5
+#: Model averaging: how many of the best configurations may be averaged (chosen by CV).
+MEMBERS = (1, 3, 5, 7)
 #: Numbers of states tried (left-right: those up to the median length; ergodic: all).
 LR_LADDER = (3, 5, 8, 12, 16, 24, 32, 48)
 ERGODIC_LADDER = (3, 5, 8, 12)
@@ -70,12 +85,17 @@ class Selection:
     fixed: tuple[str, ...]
     trials: tuple[Trial, ...]
     seconds: float
+    #: how many of the best trials (`trials[:members]`) the model averages, and that average's
+    #: CV accuracy (the mean of their held-out scores)
+    members: int = 1
+    members_cv: float = float("nan")
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-able dict (saved with the model)."""
         return {
             "config": self.config, "cv_accuracy": self.cv_accuracy, "folds": list(self.folds),
             "n_folds": self.n_folds, "fixed": list(self.fixed), "seconds": round(self.seconds, 2),
+            "members": self.members, "members_cv": self.members_cv,
             "trials": [{"config": t.config, "accuracy": t.accuracy, "margin": t.margin,
                         "folds": list(t.folds), "stage": t.stage} for t in self.trials],
         }
@@ -86,7 +106,8 @@ class Selection:
         trials = tuple(Trial(dict(t["config"]), float(t["accuracy"]), float(t["margin"]),
                              tuple(float(x) for x in t["folds"]), str(t["stage"])) for t in d["trials"])
         return cls(dict(d["config"]), float(d["cv_accuracy"]), tuple(float(x) for x in d["folds"]),
-                   int(d["n_folds"]), tuple(str(x) for x in d["fixed"]), trials, float(d["seconds"]))
+                   int(d["n_folds"]), tuple(str(x) for x in d["fixed"]), trials, float(d["seconds"]),
+                   int(d.get("members", 1)), float(d.get("members_cv", d["cv_accuracy"])))
 
 
 @dataclass(frozen=True)
@@ -182,9 +203,13 @@ def refine_candidates(best: dict[str, Any], shape: DataShape, fixed: dict[str, A
 # ------------------------------------------------------------------------------- search
 
 
+def _order(trials: list[Trial]) -> list[int]:
+    """Indices, best first: accuracy, then margin, then the order tried (a stable sort)."""
+    return sorted(range(len(trials)), key=lambda i: (-round(trials[i].accuracy, 9), -trials[i].margin))
+
+
 def _ranked(trials: list[Trial]) -> list[Trial]:
-    """Best first: accuracy, then margin, then the order tried (a stable sort)."""
-    return sorted(trials, key=lambda t: (-round(t.accuracy, 9), -t.margin))
+    return [trials[i] for i in _order(trials)]
 
 
 def _best_of(ranked: list[Trial], topology: str) -> list[dict[str, Any]]:
@@ -209,9 +234,69 @@ def subsample(labels: list[str], n: int, seed: int) -> list[int]:
     return sorted(out)
 
 
+class _Search:
+    """The candidates cross-validated so far: complete trials (with their held-out scores) and
+    those raced out after the first folds."""
+
+    def __init__(self, seqs: list[np.ndarray], labels: list[str], folds: list[np.ndarray], seed: int,
+                 workers: int, progress: Callable[[str, int], None] | None) -> None:
+        self.seqs, self.labels, self.folds, self.seed = seqs, labels, folds, seed
+        self.workers, self.progress = workers, progress
+        self.pool: Executor | None = None
+        self.tried: list[Trial] = []
+        self.scores: list[np.ndarray] = []  # held-out scores of each complete trial
+        self.raced: list[Trial] = []
+
+    def _folds(self, jobs: list[tuple[dict[str, Any], np.ndarray]]) -> list[FoldResult]:
+        return run_folds(self.seqs, self.labels, jobs, seed=self.seed, pool=self.pool, workers=self.workers)
+
+    def run(self, cands: list[dict[str, Any]], stage: str) -> list[Trial]:
+        """Cross-validate the new ones of `cands` (racing them when there are many); all trials ranked."""
+        new: list[dict[str, Any]] = []
+        for c in cands:
+            if all(c != t.config for t in self.tried + self.raced) and c not in new:
+                new.append(c)
+        if self.progress is not None:
+            self.progress(stage, len(new))
+        folds = self.folds
+        racing = len(new) > RACE_MIN and len(folds) > RACE_FOLDS
+        first = folds[:RACE_FOLDS] if racing else folds
+        res = self._folds([(c, f) for c in new for f in first])
+        per = [res[i * len(first):(i + 1) * len(first)] for i in range(len(new))]
+        keep = list(range(len(new)))
+        if racing:
+            early = [trial(c, p, first, f"{stage}, raced out") for c, p in zip(new, per, strict=True)]
+            keep = sorted(_order(early)[:max(RACE_MIN, int(np.ceil(RACE_KEEP * len(new))))])
+            self.raced.extend(early[i] for i in range(len(new)) if i not in keep)
+            rest = self._folds([(new[i], f) for i in keep for f in folds[RACE_FOLDS:]])
+            n_rest = len(folds) - RACE_FOLDS
+            for j, i in enumerate(keep):
+                per[i] = list(per[i]) + rest[j * n_rest:(j + 1) * n_rest]
+        for i in keep:
+            self.tried.append(trial(new[i], per[i], folds, stage))
+            self.scores.append(held_out_scores(per[i], folds, len(self.seqs)))
+        return _ranked(self.tried)
+
+    def average(self, members: int | None) -> tuple[int, float]:
+        """How many of the best trials to average (`members`, else the MEMBERS count of best mean
+        held-out accuracy, ties to the larger: averaging lowers the variance of the choice) and
+        that average's CV accuracy. Averaging adds no fit: the held-out scores are kept."""
+        order = _order(self.tried)
+        names = sorted(set(self.labels))
+        truth = np.array([names.index(lb) for lb in self.labels])
+        best = (-1.0, 0)
+        for m in (members,) if members is not None else MEMBERS:
+            m = min(m, len(order))
+            acc = float(np.mean(np.mean([self.scores[i] for i in order[:m]], axis=0).argmax(axis=1) == truth))
+            best = max(best, (acc, m))
+        return best[1], best[0]
+
+
 def select(seqs: list[np.ndarray], labels: list[str], *, fixed: dict[str, Any], seed: int = 0,
-           workers: int | None = None, progress: Callable[[str, int], None] | None = None) -> Selection:
-    """The settings (those not in `fixed`) with the best stratified CV accuracy on these data."""
+           workers: int | None = None, progress: Callable[[str, int], None] | None = None,
+           members: int | None = None) -> Selection:
+    """The settings (those not in `fixed`) with the best stratified CV accuracy on these data, and
+    how many of the best to average (`members`, or chosen from MEMBERS by CV when None)."""
     from domains.workers import default_workers, in_worker, worker_pool
 
     t0 = time.perf_counter()
@@ -228,20 +313,9 @@ def select(seqs: list[np.ndarray], labels: list[str], *, fixed: dict[str, Any], 
         k = n_folds(labels)
     folds = stratified_folds(labels, k, seed)
     shape = describe(seqs)
-    tried: list[Trial] = []
-    pool = worker_pool(workers, blas_threads=1, import_main=False) if workers > 1 and not in_worker() else None
-
-    def run(cands: list[dict[str, Any]], stage: str) -> list[Trial]:
-        new: list[dict[str, Any]] = []
-        for c in cands:
-            if all(c != t.config for t in tried) and c not in new:
-                new.append(c)
-        if progress is not None:
-            progress(stage, len(new))
-        if new:
-            tried.extend(evaluate(seqs, labels, new, folds, seed=seed, stage=stage, pool=pool, workers=workers))
-        return _ranked(tried)
-
+    search = _Search(seqs, labels, folds, seed, workers, progress)
+    search.pool = worker_pool(workers, blas_threads=1, import_main=False) if workers > 1 and not in_worker() else None
+    run = search.run
     try:
         ranked = run(structure_candidates(shape, fixed), "structure")
         ranked = run(size_candidates(_best_of(ranked, "left-right") + _best_of(ranked, "ergodic"), shape, fixed),
@@ -251,8 +325,9 @@ def select(seqs: list[np.ndarray], labels: list[str], *, fixed: dict[str, Any], 
         ranked = run(emission_candidates(ranked[0].config, shape, fixed), "emission")
         ranked = run(refine_candidates(ranked[0].config, shape, fixed), "refine")
     finally:
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
+        if search.pool is not None:
+            search.pool.shutdown(cancel_futures=True)
     best = ranked[0]
-    return Selection(best.config, best.accuracy, best.folds, k, tuple(sorted(fixed)), tuple(ranked),
-                     round(time.perf_counter() - t0, 2))
+    n_members, members_cv = search.average(members)
+    return Selection(best.config, best.accuracy, best.folds, k, tuple(sorted(fixed)),
+                     tuple(ranked) + tuple(search.raced), round(time.perf_counter() - t0, 2), n_members, members_cv)

@@ -74,20 +74,82 @@ def _channel(path: Path, line: int, dim: int, text: str) -> np.ndarray:
     return np.asarray(values, dtype=float)
 
 
-def read_ts(path: str | os.PathLike[str]) -> TsData:
-    """Read a `.ts` file with class labels; every failure is a TsFormatError naming the line."""
-    p = Path(path)
+def _read_text(p: Path) -> str:
     try:
-        text = p.read_text(encoding="utf-8")
+        return p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InputError(f"{p}: no such file") from None
     except IsADirectoryError:
         raise InputError(f"{p}: is a folder, expected a .ts file") from None
     except UnicodeDecodeError as err:
         raise InputError(f"{p}: not a UTF-8 text file ({err.reason})") from None
-    header: dict[str, str] = {}
+
+
+@dataclass
+class _Header:
+    """The `@key value` lines read so far; `dims` and `class_labels` are fixed at `@data`."""
+
+    fields: dict[str, str]
     class_labels: tuple[str, ...] | None = None
     dims: int | None = None
+
+
+def _header_line(p: Path, n: int, line: str, head: _Header) -> bool:
+    """Read one header line into `head`; True when it is the `@data` line."""
+    if not line.startswith("@"):
+        raise TsFormatError(p, n, "data before the @data line")
+    key, _, value = line[1:].partition(" ")
+    key = key.lower()
+    if key == "data":
+        if head.class_labels is None:
+            raise TsFormatError(p, n, "no '@classLabel true ...' line before @data (labels are needed)")
+        if _bool(p, n, "timestamps", head.fields.get("timestamps", "false")):
+            raise TsFormatError(p, n, "@timeStamps true is not supported (give evenly sampled series)")
+        if "dimensions" in head.fields:
+            head.dims = _positive(p, n, "dimensions", head.fields["dimensions"])
+        elif _bool(p, n, "univariate", head.fields.get("univariate", "false")):
+            head.dims = 1
+        return True
+    if key == "classlabel":
+        words = value.split()
+        if not words or not _bool(p, n, "classLabel", words[0]):
+            raise TsFormatError(p, n, "@classLabel must be 'true' followed by the labels")
+        if len(words) < 3:
+            raise TsFormatError(p, n, "@classLabel declares fewer than two labels")
+        head.class_labels = tuple(words[1:])
+    head.fields[key] = value
+    return False
+
+
+def _series_line(p: Path, n: int, line: str, head: _Header) -> tuple[np.ndarray, str]:
+    """One data line: its (T,k) series and label (the first series fixes `dims` if undeclared)."""
+    fields = line.split(":")
+    label = fields[-1].strip()
+    if len(fields) < 2:
+        raise TsFormatError(p, n, "truncated series: no ':' before a class label")
+    assert head.class_labels is not None
+    if label not in head.class_labels:
+        # "1,2:3,4" cut after a channel leaves values where the label should be.
+        hint = " (truncated line?)" if "," in label else ""
+        raise TsFormatError(p, n, f"label {label[:30]!r} is not one of @classLabel's "
+                                  f"{' '.join(head.class_labels)}{hint}")
+    chans = fields[:-1]
+    if head.dims is None:
+        head.dims = len(chans)
+    if len(chans) != head.dims:
+        raise TsFormatError(p, n, f"series has {len(chans)} channels; expected {head.dims} (mixed dimensions)")
+    cols = [_channel(p, n, d, c) for d, c in enumerate(chans)]
+    lengths = {c.shape[0] for c in cols}
+    if len(lengths) > 1:
+        raise TsFormatError(p, n, f"channels of one series differ in length: {sorted(lengths)}")
+    return np.stack(cols, axis=1), label
+
+
+def read_ts(path: str | os.PathLike[str]) -> TsData:
+    """Read a `.ts` file with class labels; every failure is a TsFormatError naming the line."""
+    p = Path(path)
+    text = _read_text(p)
+    head = _Header({})
     series: list[np.ndarray] = []
     labels: list[str] = []
     rows: list[int] = []  # the line of each series
@@ -99,63 +161,24 @@ def read_ts(path: str | os.PathLike[str]) -> TsData:
             continue
         last = n
         if not in_data:
-            if not line.startswith("@"):
-                raise TsFormatError(p, n, "data before the @data line")
-            key, _, value = line[1:].partition(" ")
-            key = key.lower()
-            if key == "data":
-                in_data = True
-                if class_labels is None:
-                    raise TsFormatError(p, n, "no '@classLabel true ...' line before @data (labels are needed)")
-                if _bool(p, n, "timestamps", header.get("timestamps", "false")):
-                    raise TsFormatError(p, n, "@timeStamps true is not supported (give evenly sampled series)")
-                if "dimensions" in header:
-                    dims = _positive(p, n, "dimensions", header["dimensions"])
-                elif _bool(p, n, "univariate", header.get("univariate", "false")):
-                    dims = 1
-                continue
-            if key == "classlabel":
-                words = value.split()
-                if not words or not _bool(p, n, "classLabel", words[0]):
-                    raise TsFormatError(p, n, "@classLabel must be 'true' followed by the labels")
-                if len(words) < 3:
-                    raise TsFormatError(p, n, "@classLabel declares fewer than two labels")
-                class_labels = tuple(words[1:])
-            header[key] = value
+            in_data = _header_line(p, n, line, head)
             continue
-        fields = line.split(":")
-        label = fields[-1].strip()
-        if len(fields) < 2:
-            raise TsFormatError(p, n, "truncated series: no ':' before a class label")
-        assert class_labels is not None
-        if label not in class_labels:
-            # "1,2:3,4" cut after a channel leaves values where the label should be.
-            hint = " (truncated line?)" if "," in label else ""
-            raise TsFormatError(p, n, f"label {label[:30]!r} is not one of @classLabel's "
-                                      f"{' '.join(class_labels)}{hint}")
-        chans = fields[:-1]
-        if dims is None:
-            dims = len(chans)
-        if len(chans) != dims:
-            raise TsFormatError(p, n, f"series has {len(chans)} channels; expected {dims} (mixed dimensions)")
-        cols = [_channel(p, n, d, c) for d, c in enumerate(chans)]
-        lengths = {c.shape[0] for c in cols}
-        if len(lengths) > 1:
-            raise TsFormatError(p, n, f"channels of one series differ in length: {sorted(lengths)}")
-        series.append(np.stack(cols, axis=1))
+        s, label = _series_line(p, n, line, head)
+        series.append(s)
         labels.append(label)
         rows.append(n)
     if not in_data:
         raise TsFormatError(p, max(last, 1), "no @data line (truncated header?)")
     if not series:
         raise TsFormatError(p, max(last, 1), "no series after @data")
-    if "serieslength" in header and _bool(p, last, "equalLength", header.get("equallength", "false")):
-        want = _positive(p, last, "seriesLength", header["serieslength"])
+    if "serieslength" in head.fields and _bool(p, last, "equalLength", head.fields.get("equallength", "false")):
+        want = _positive(p, last, "seriesLength", head.fields["serieslength"])
         for s, row in zip(series, rows, strict=True):
             if s.shape[0] != want:
                 raise TsFormatError(p, row, f"series has {s.shape[0]} values; @seriesLength is {want}")
-    assert class_labels is not None
-    return TsData(str(p), header.get("problemname", p.stem).strip(), tuple(series), tuple(labels), class_labels)
+    assert head.class_labels is not None
+    return TsData(str(p), head.fields.get("problemname", p.stem).strip(), tuple(series), tuple(labels),
+                  head.class_labels)
 
 
 def _positive(path: Path, line: int, key: str, value: str) -> int:

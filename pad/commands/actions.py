@@ -66,6 +66,7 @@ def train_actions(
     standardise: str | None = typer.Option(None, "--standardise", help="global | sequence (default: chosen)."),
     paths: int | None = typer.Option(None, "--paths", min=1, help="Parallel left-right chains per label (default: chosen)."),
     resample: int | None = typer.Option(None, "--resample", min=0, help="Block-average long sequences to about this many frames; 0 = never (default: chosen)."),
+    members: int | None = typer.Option(None, "--members", min=1, help="Average the N best settings found (default: chosen; 1 for spotting)."),
     test: Path | None = typer.Option(None, "--test", help="Labelled test data (same formats as DATA): accuracy, confusion matrix, recall."),
     workers: int | None = typer.Option(None, "--workers", min=1, help="Processes for choosing the settings (default: up to 2)."),
     select: bool = typer.Option(False, "--select", hidden=True, help="Kept for old scripts: choosing is the default."),
@@ -76,7 +77,9 @@ def train_actions(
 
     Every setting left out (states, emission, covariance, symbols, topology, paths, features,
     standardisation, resampling) is chosen by stratified cross-validation (5 folds, 3 from 150 recordings on) on DATA only;
-    the choice and its CV accuracy are printed and saved with the model.
+    the choice and its CV accuracy are printed and saved with the model. The best few settings
+    may be averaged (--members; chosen by CV too): a model for `pad learn` needs --members 1,
+    --standardise global and --resample 0.
     """
     from learning.actions.data import read_labelled
     from learning.actions.hmm import HMMClassifier
@@ -90,9 +93,10 @@ def train_actions(
     given: dict[str, Any] = {"n_states": states, "n_symbols": symbols, "emission": emission, "covariance": covariance,
              "topology": topology, "features": features, "standardise": standardise, "resample": resample,
                              "paths": paths}
-    if paper and any(v is not None for v in given.values()):
+    if paper and any(v is not None for v in [*given.values(), members]):
         raise InputError("--paper fixes every setting; give it alone or give the settings")
-    clf = HMMClassifier.paper(seed=seed) if paper else HMMClassifier(**given, seed=seed, workers=workers)
+    clf = HMMClassifier.paper(seed=seed) if paper else HMMClassifier(**given, members=members, seed=seed,
+                                                                              workers=workers)
     train = read_labelled(data)
     if len(train.label_set) < 2:
         raise InputError(f"{data}: need recordings of at least two labels, found {train.label_set}")
@@ -117,6 +121,7 @@ def train_actions(
         "cv_accuracy": None if sel is None else round(sel.cv_accuracy, 4),
         "cv_folds": None if sel is None else sel.n_folds, "fixed": sorted(clf.fixed),
         "selection_seconds": None if sel is None else round(sel.seconds, 1),
+        "members": 1 + len(clf.ensemble), "members_cv": None if sel is None else round(sel.members_cv, 4),
         "temperature": clf.temperature,
     }
     if test_data is not None:
@@ -128,6 +133,9 @@ def train_actions(
     if sel is not None:
         typer.echo(f"chosen by {sel.n_folds}-fold cross-validation on DATA ({len(sel.trials)} settings tried, "
                    f"{sel.seconds:.0f} s): CV accuracy {sel.cv_accuracy:.3f}")
+    if clf.ensemble:
+        assert sel is not None
+        typer.echo(f"averaging the {1 + len(clf.ensemble)} best settings: CV accuracy {sel.members_cv:.3f}")
     typer.echo(f"training accuracy {train_acc:.3f}")
     if "test" in result:
         _print_test(result["test"])
