@@ -118,3 +118,67 @@ def test_large_training_sets_are_searched_on_a_stratified_subsample() -> None:
     got = [labels[i] for i in keep]
     assert got.count("a") == 199 and got.count("b") == 100 and got.count("c") == 3  # shares of 903, >= 3 kept
     assert keep == subsample(labels, 300, seed=0) and keep != subsample(labels, 300, seed=1)
+
+
+def _shapes(seed: int, per_label: int = 5) -> tuple[list[np.ndarray], list[str]]:
+    """Two labels of sine shapes at random phase, gain and length."""
+    rng = np.random.default_rng(seed)
+    seqs, labels = [], []
+    for label, f in (("a", 1.0), ("b", 2.0)):
+        for _ in range(per_label):
+            t = np.linspace(0, 1, int(rng.integers(40, 70)))
+            x = np.sin(2 * np.pi * f * t + rng.normal(0, 0.3)) * rng.uniform(0.5, 2)
+            seqs.append(x[:, None] + rng.normal(0, 0.1, (t.size, 1)))
+            labels.append(label)
+    return seqs, labels
+
+
+def test_em_keeps_a_chain_it_empties_finite() -> None:
+    # Four chains for five sequences: EM hands a chain's sequences to the others, and that
+    # chain's states, left without frames, once became 0/0 = NaN and failed every restart.
+    for seed in range(3):
+        seqs, labels = _shapes(seed)
+        clf = HMMClassifier(topology="left-right", paths=4, n_states=8, emission="gaussian", covariance="diag",
+                            features="raw", standardise="sequence", resample=0, n_restarts=1, seed=seed)
+        ll = clf.fit(seqs, labels, calibrate=False).log_likelihood_matrix(seqs)
+        assert np.all(np.isfinite(ll))
+        for m in clf.models.values():
+            assert m.means is not None and m.covars is not None
+            assert np.all(np.isfinite(m.means)) and np.all(np.isfinite(m.covars))
+
+
+def test_model_average_of_the_best_settings_round_trips_and_refuses_windows(tmp_path: Path) -> None:
+    seqs, labels = _shapes(0, per_label=4)
+    narrow = {k: v for k, v in NARROW.items() if k != "covariance"}
+    clf = HMMClassifier(seed=0, workers=1, members=3, **narrow, features="raw").fit(seqs, labels, calibrate=False)
+    sel = clf.selection
+    assert sel is not None and sel.members == 3 and len(clf.ensemble) == 2
+    assert [m.config() for m in clf.ensemble] == [{**t.config, "seed": 0, "n_restarts": 1, "n_iter": 10}
+                                                  for t in sel.trials[1:3]]
+    test, truth = _shapes(1, per_label=4)
+    ll = clf.log_likelihood_matrix(test)
+    assert clf.predict(test) == [clf.labels[i] for i in ll.argmax(axis=1)]
+    assert np.mean([p == y for p, y in zip(clf.predict(test), truth, strict=True)]) >= 0.75
+    clf.save(tmp_path / "m")
+    back = HMMClassifier.load(tmp_path / "m")
+    assert len(back.ensemble) == 2 and back.selection == sel
+    np.testing.assert_allclose(back.log_likelihood_matrix(test), ll)
+    with pytest.raises(InputError, match="members=1"):
+        back.window_log_likelihoods(test[0])
+    with pytest.raises(InputError, match="members=3 averages"):  # nothing left to search: nothing to average
+        HMMClassifier(members=3, **HMMClassifier.paper().config())
+
+
+def test_racing_drops_the_worse_half_of_a_large_stage_after_the_first_folds() -> None:
+    from learning.actions.select import RACE_FOLDS
+
+    seqs, labels = _offset_signals(5, seed=0)
+    clf = HMMClassifier(seed=0, workers=1, **NARROW).fit(seqs, labels, calibrate=False)
+    sel = clf.selection
+    assert sel is not None and sel.n_folds == 5
+    complete = [t for t in sel.trials if len(t.folds) == sel.n_folds]
+    raced = [t for t in sel.trials if t.stage.endswith("raced out")]
+    assert raced and all(len(t.folds) == RACE_FOLDS for t in raced)  # the structure stage has 6 candidates
+    assert len(complete) + len(raced) == len(sel.trials)
+    assert sel.config == complete[0].config and sel.cv_accuracy == max(t.accuracy for t in complete)
+    assert all(t.config not in [c.config for c in complete] for t in raced)

@@ -101,3 +101,9 @@ def test_bad_data_exits_2_with_one_line(tmp_path: Path) -> None:
     assert res.exit_code == 2
     res = runner.invoke(app, ["train-actions", str(data), "--out", str(tmp_path / "m"), "--paper", "--states", "4"])
     assert res.exit_code == 2 and "--paper fixes every setting" in res.output
+    res = runner.invoke(app, ["train-actions", str(data), "--out", str(tmp_path / "m"), "--paper", "--members", "3"])
+    assert res.exit_code == 2 and "--paper fixes every setting" in res.output
+    fixed = ["--states", "3", "--emission", "gaussian", "--topology", "left-right", "--features", "raw",
+             "--standardise", "global", "--resample", "0", "--paths", "1", "--covariance", "diag"]
+    res = runner.invoke(app, ["train-actions", str(data), "--out", str(tmp_path / "m"), *fixed, "--members", "3"])
+    assert res.exit_code == 2 and "members=3 averages" in res.output and not (tmp_path / "m").exists()
