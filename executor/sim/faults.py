@@ -6,7 +6,7 @@
 |---|---|
 | ``slip`` | the part of STEP (inserting, aligning) slips out of the gripper as it is lifted, 2-8 cm up |
 | ``push`` | after STEP, a loose part a later step carries is pushed 4-12 cm across the table |
-| ``tool-drop`` | the tool of STEP (a mount-tool or a tool step) falls off the gripper onto the table just after it is mounted |
+| ``tool-drop`` | the tool of STEP (a mount-tool or a tool step) falls off the gripper onto the table just after it is mounted, 3-10 cm along its rest |
 | ``out-of-reach`` | the part of STEP starts where the arm of STEP cannot reach it and the other arm can |
 | ``missing`` | the part of STEP is taken out of the cell after step STEP-1 (STEP 1: before anything moves) |
 | ``undone`` | after STEP, its effect is undone: its part is pulled out (with the parts assembled onto it) and laid on the table |
