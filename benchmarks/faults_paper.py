@@ -7,7 +7,11 @@ once per fault: goal reached on the simulator's truth, the audit of the executed
 against the original problem (every hard constraint), the replans and the time of each
 (observe + problem + plan, wall and CPU), the sim and wall time of the run.
 
-Usage: .venv/bin/python benchmarks/faults_paper.py [SEED] [--json FILE]
+With ``--replans N`` it only times replanning the whole task from the start, in the scenes of
+seeds 0..N-1 (nothing moves): observe + problem + plan, twice per scene (the first look computes
+the reach IK, the second reuses its answers), wall and CPU.
+
+Usage: .venv/bin/python benchmarks/faults_paper.py [SEED] [--json FILE] [--replans N]
 """
 
 from __future__ import annotations
@@ -43,6 +47,36 @@ AT = {
     "out-of-reach": ("inserting", "screw"),
     "undone": ("hammering", "bolt"),
 }
+
+
+def replan_times(scenes: int) -> None:
+    """Time a replan of the whole paper task from the start in ``scenes`` scenes (see the module doc)."""
+    import numpy as np
+
+    from executor.closed_loop import ClosedLoop
+    from executor.reach import scene_objects
+    from executor.run import Executor
+    from executor.sim.scene import random_setup
+
+    domain, problem = load_task(DOMAIN, PROBLEM)
+    script = read_skill_script(SCRIPT)
+    cat = load_catalogue()
+    prims = teaching.cached(cat)
+    robot = baxter.load()
+    rows = []
+    for seed in range(scenes):
+        rng = np.random.default_rng(seed)
+        setup = random_setup(cat, scene_objects(script, cat), rng)
+        loop = ClosedLoop(Executor(cat, setup, prims, robot=robot, seed=int(rng.integers(2**31))), domain, problem, script)
+        for look in ("first", "again"):
+            belief = loop.look()
+            steps = loop._replan("timing", [belief], belief, 0) or []
+            t = loop.replans[-1].time_s
+            rows.append(t)
+            print(f"  scene {seed} ({look} look): {len(steps)} steps; observe {t['observe']:.2f} s, problem "
+                  f"{t['problem']:.3f} s, plan {t['plan']:.2f} s; total {t['total']:.2f} s wall, {t['cpu']:.2f} s CPU")
+    tot, cpu = [r["total"] for r in rows], [r["cpu"] for r in rows]
+    print(f"replan: {min(tot):.2f}-{max(tot):.2f} s wall, {min(cpu):.2f}-{max(cpu):.2f} s CPU (target < 2 s)")
 
 
 def main(seed: int = 0, out: Path | None = None) -> None:
@@ -107,4 +141,8 @@ if __name__ == "__main__":
         i = args.index("--json")
         json_out = Path(args[i + 1])
         del args[i : i + 2]
-    main(int(args[0]) if args else 0, json_out)
+    if "--replans" in args:
+        i = args.index("--replans")
+        replan_times(int(args[i + 1]))
+    else:
+        main(int(args[0]) if args else 0, json_out)
