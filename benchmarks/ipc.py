@@ -291,7 +291,8 @@ def main(argv: list[str] | None = None) -> int:
     if not math.isfinite(args.timeout) or args.timeout <= 0:
         ap.error("--timeout must be a positive number")
     tasks = problems(args.folders, [o for o in args.only.split(",") if o], args.first)
-    _run(_pad("--help"), 60)  # the first start-up compiles PAD's bytecode: not one task's time
+    # PAD's bytecode compiled first, as an installed package has it: no task's time includes that
+    _run([sys.executable, "-m", "compileall", "-q", *(str(REPO / p) for p in ("domains", "planner", "pad"))], 300)
     rows: list[Row] = []
     fd_driver = driver()
     with tempfile.TemporaryDirectory(prefix="pad-ipc-") as tmp, Progress(transient=True) as progress:

@@ -63,7 +63,7 @@ class PlanResult:
 
 def plan(domain: Domain, problem: Problem, *, planner: str = "fast-downward", timeout: float = 60.0,
          optimise: bool = True, domain_file: str = "<domain>", problem_file: str = "<problem>",
-         mode: Search = Search.FIRST, speculation: Run | None = None) -> PlanResult:
+         mode: Search = Search.FIRST, speculation: Run | None = None, checked: bool = False) -> PlanResult:
     """Solve ``problem`` within ``timeout`` s: hard constraints enforced, violated preferences reported.
 
     ``mode`` asks the engine for the first plan (default), an optimal one, or improving plans
@@ -71,11 +71,13 @@ def plan(domain: Domain, problem: Problem, *, planner: str = "fast-downward", ti
     one, heaviest metric weight first, keeping each one whose plan improves the metric
     (greedy, within the time-out). ``speculation`` is Fast Downward already started on the
     files as written (``FastDownward.speculate``): used when the task needs no compilation,
-    cancelled otherwise.
+    cancelled otherwise. ``checked``: the caller has just checked this very task
+    (``planner.load.load_task``), so it is not checked again.
     """
     t0 = time.perf_counter()
     try:
-        raise_errors(check(domain, problem, domain_file=domain_file, problem_file=problem_file))
+        if not checked:
+            raise_errors(check(domain, problem, domain_file=domain_file, problem_file=problem_file))
         engine = get_engine(planner)
         if not engine.installed():
             from domains.errors import BackendMissing

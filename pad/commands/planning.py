@@ -193,7 +193,7 @@ def plan_cmd(
 
         d, p = load_task(domain, problem)
         result = plan(d, p, planner=planner, timeout=timeout, optimise=optimise, domain_file=str(domain),
-                      problem_file=str(problem), mode=mode, speculation=speculation)
+                      problem_file=str(problem), mode=mode, speculation=speculation, checked=True)
     finally:
         if speculation is not None:
             speculation.cancel()
