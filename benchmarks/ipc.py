@@ -13,8 +13,9 @@ PAD runs with its bytecode cached, as an installed package does (the first start
 compiles it, is not timed).
 
 Totals: tasks accepted by pad / VAL / FD, solved by pad / FD, pad plans VAL rejects,
-pad/VAL disagreements (verdict or metric on FD's plans and pad's), tracebacks, and the ratio
-of summed wall times pad/FD on the tasks both solve.
+pad/VAL disagreements (verdict or metric on FD's plans and pad's), tracebacks, and the ratios
+of summed wall times and of summed CPU times (user + system of each command's process tree)
+pad/FD on the tasks both solve.
 
     .venv/bin/python benchmarks/ipc.py $PAD_REFERENCE/pddl/ipc $PAD_REFERENCE/pddl/pddl3
     .venv/bin/python benchmarks/ipc.py FOLDER --timeout 20 --only gripper,psr --json out.json
@@ -57,12 +58,14 @@ class Row:
     val_parse_s: float = math.nan
     pad: str = ""  # solved | unsolvable | timeout | error
     pad_s: float = math.nan
+    pad_cpu: float = math.nan  # user + system seconds of pad's process and every child it waited for
     pad_len: int = 0
     pad_metric: float | None = None
     val_on_pad: str = ""  # valid | invalid | -
     val_on_pad_value: float | None = None
     fd: str = ""  # solved | unsolvable | timeout | rejected | error
     fd_s: float = math.nan
+    fd_cpu: float = math.nan
     fd_len: int = 0
     pad_on_fd: str = ""  # valid | invalid | error | -
     pad_on_fd_metric: float | None = None
@@ -130,6 +133,16 @@ def _run(cmd: list[str], timeout: float, cwd: Path | None = None) -> tuple[int |
         return None, out or "", err or "", time.perf_counter() - t0
 
 
+def _run_cpu(cmd: list[str], timeout: float, cwd: Path | None = None) -> tuple[int | None, str, str, float, float]:
+    """``_run`` and the CPU seconds (user + system) of the command's whole process tree."""
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    code, out, err, wall = _run(cmd, timeout, cwd)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return code, out, err, wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
 def val_validate(domain: Path, problem: Path, plan: Path) -> tuple[str, float | None]:
     """VAL's verdict on a plan and its value ('error' when VAL cannot judge)."""
     code, out, _, _ = _run([str(val_binary("Validate")), "-v", str(domain), str(problem), str(plan)], 120)
@@ -167,8 +180,8 @@ def run_task(variant: str, problem: Path, timeout: float, work: Path, fd_driver:
 
     pad_plan = work / "pad.plan"
     pad_plan.unlink(missing_ok=True)
-    code, out, err, row.pad_s = _run(_pad("plan", *env_pad, "--timeout", f"{timeout:g}", "-o", str(pad_plan),
-                                          "--planner", planner, "--json"), timeout + 10)
+    command = _pad("plan", *env_pad, "--timeout", f"{timeout:g}", "-o", str(pad_plan), "--planner", planner, "--json")
+    code, out, err, row.pad_s, row.pad_cpu = _run_cpu(command, timeout + 10)
     row.traceback |= "Traceback" in err or "internal error" in err
     try:
         obj = json.loads(out.strip().splitlines()[-1]) if out.strip() else {}
@@ -188,8 +201,8 @@ def run_task(variant: str, problem: Path, timeout: float, work: Path, fd_driver:
     fd_dir = work / "fd"
     shutil.rmtree(fd_dir, ignore_errors=True)
     fd_dir.mkdir()
-    code, out, err, row.fd_s = _run([sys.executable, str(fd_driver), "--alias", "lama-first", str(domain.resolve()),
-                                     str(problem.resolve())], timeout, cwd=fd_dir)
+    command = [sys.executable, str(fd_driver), "--alias", "lama-first", str(domain.resolve()), str(problem.resolve())]
+    code, out, err, row.fd_s, row.fd_cpu = _run_cpu(command, timeout, cwd=fd_dir)
     fd_plan = fd_dir / "sas_plan"
     if code is None or code in (21, 23, 24):
         row.fd = "timeout"
@@ -220,6 +233,7 @@ def totals(rows: list[Row], timeout: float) -> dict[str, object]:
     judged = [r for r in rows if r.check != "no-domain"]
     both = [r for r in judged if r.pad == "solved" and r.fd == "solved"]
     pad_t, fd_t = sum(r.pad_s for r in both), sum(r.fd_s for r in both)
+    pad_c, fd_c = sum(r.pad_cpu for r in both), sum(r.fd_cpu for r in both)
     return {
         "tasks": len(judged),
         "no domain file": len(rows) - len(judged),
@@ -241,6 +255,9 @@ def totals(rows: list[Row], timeout: float) -> dict[str, object]:
         "wall pad (s)": round(pad_t, 2),
         "wall FD (s)": round(fd_t, 2),
         "wall pad/FD": round(pad_t / fd_t, 3) if fd_t else None,
+        "CPU pad (s)": round(pad_c, 2),
+        "CPU FD (s)": round(fd_c, 2),
+        "CPU pad/FD": round(pad_c / fd_c, 3) if fd_c else None,
     }
 
 
@@ -255,13 +272,13 @@ def print_table(rows: list[Row], timeout: float) -> None:
     from rich.table import Table
 
     table = Table(title="pad vs VAL and Fast Downward (lama-first)")
-    for col in ("variant", "problem", "check", "VAL parse", "pad plan", "pad s", "VAL on pad", "FD", "FD s",
+    for col in ("variant", "problem", "check", "VAL parse", "pad plan", "pad s (CPU)", "VAL on pad", "FD", "FD s (CPU)",
                 "pad/VAL on FD plan", "notes"):
         table.add_column(col, overflow="fold")
     for r in rows:
         table.add_row(r.variant, r.problem, f"{r.check} {_fmt(r.check_s)}", f"{r.val_parse} {_fmt(r.val_parse_s)}",
-                      f"{r.pad} {r.pad_len or ''}", _fmt(r.pad_s), f"{r.val_on_pad} {_fmt(r.val_on_pad_value)}",
-                      f"{r.fd} {r.fd_len or ''}", _fmt(r.fd_s),
+                      f"{r.pad} {r.pad_len or ''}", f"{_fmt(r.pad_s)} ({_fmt(r.pad_cpu)})", f"{r.val_on_pad} {_fmt(r.val_on_pad_value)}",
+                      f"{r.fd} {r.fd_len or ''}", f"{_fmt(r.fd_s)} ({_fmt(r.fd_cpu)})",
                       f"{r.pad_on_fd} {_fmt(r.pad_on_fd_metric)} / {r.val_on_fd} {_fmt(r.val_on_fd_value)}",
                       "; ".join(r.notes)[:80])
     console = Console(width=max(160, shutil.get_terminal_size().columns))
