@@ -346,10 +346,24 @@ def _child(folder: Path, build: str, binary: str, translate_args: list[str], opt
         os._exit(1)
 
 
+#: The collector's thresholds in the translator's process (Python's default: 700, 10, 10).
+TRANSLATOR_GC = (100_000, 50, 100)
+
+
 def _translate_here(build: str, args: list[str]) -> int:
-    """Run FD's translator module in this process as ``python -m`` would; its exit code."""
+    """Run FD's translator module in this (forked) process as ``python -m`` would; its exit code.
+
+    The translator builds a large graph of objects that live until it ends; with the default
+    thresholds the cyclic collector traverses that graph again and again (a fifth to a quarter
+    of the translator's CPU on the larger IPC tasks, e.g. snake, tetris). Here it runs rarely,
+    and what the process had before the fork is frozen out of it (never traversed, its pages
+    stay shared with the parent). The output file is the same.
+    """
+    import gc
     import runpy
 
+    gc.freeze()
+    gc.set_threshold(*TRANSLATOR_GC)
     sys.path.insert(0, build)
     sys.argv = ["translate", *args]
     try:
