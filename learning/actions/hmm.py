@@ -94,6 +94,13 @@ def _check_choice(name: str, value: Any, known: tuple[str, ...]) -> None:
         raise InputError(f"unknown {name} '{value}'; known: {', '.join(known)}")
 
 
+def _fit_member(payload: tuple[HMMClassifier, list[np.ndarray], list[str]]) -> HMMClassifier:
+    """Worker: fit one further member of a model average (fixed settings, no calibration)."""
+    clf, seqs, labels = payload
+    with threadpool_limits(limits=1, user_api="blas"):
+        return clf._fit_fixed(seqs, labels, calibrate=False)
+
+
 class HMMClassifier:
     """One HMM per label; classify a sequence by the label whose model explains it best.
 
@@ -226,17 +233,29 @@ class HMMClassifier:
 
     def _fit(self, seqs: list[np.ndarray], labels: list[str], *, calibrate: bool,
              progress: Callable[[str, int], None] | None) -> HMMClassifier:
-        if self.auto:
-            from learning.actions.select import select
+        if not self.auto:
+            return self._fit_fixed(seqs, labels, calibrate=calibrate)
+        from domains.workers import default_workers, in_worker, worker_pool
+        from learning.actions.select import select
 
-            self.selection = select(seqs, labels, fixed=self.fixed, seed=self.seed, workers=self.workers,
-                                    progress=progress, members=self.members)
+        workers = default_workers() if self.workers is None else self.workers
+        pool = worker_pool(workers, blas_threads=1, import_main=False) if workers > 1 and not in_worker() else None
+        try:
+            self.selection = select(seqs, labels, fixed=self.fixed, seed=self.seed, workers=workers,
+                                    progress=progress, members=self.members, pool=pool)
             for k, v in self.selection.config.items():
                 setattr(self, k, v)
-            self.ensemble = [HMMClassifier(**t.config, seed=self.seed, n_restarts=self.n_restarts, n_iter=self.n_iter)
-                             ._fit_fixed(seqs, labels, calibrate=False)
-                             for t in self.selection.trials[1:self.selection.members]]
-        return self._fit_fixed(seqs, labels, calibrate=calibrate)
+            members = [HMMClassifier(**t.config, seed=self.seed, n_restarts=self.n_restarts, n_iter=self.n_iter)
+                       for t in self.selection.trials[1:self.selection.members]]
+            # The further members fit in the pool while this process fits the best one.
+            futures = [pool.submit(_fit_member, (m, seqs, labels)) for m in members] if pool is not None else []
+            self._fit_fixed(seqs, labels, calibrate=calibrate)
+            self.ensemble = [f.result() for f in futures] if pool is not None else [
+                _fit_member((m, seqs, labels)) for m in members]
+        finally:
+            if pool is not None:
+                pool.shutdown(cancel_futures=True)
+        return self
 
     def _fit_fixed(self, seqs: list[np.ndarray], labels: list[str], *, calibrate: bool) -> HMMClassifier:
         assert self.features is not None and self.standardise is not None and self.resample is not None

@@ -294,9 +294,11 @@ class _Search:
 
 def select(seqs: list[np.ndarray], labels: list[str], *, fixed: dict[str, Any], seed: int = 0,
            workers: int | None = None, progress: Callable[[str, int], None] | None = None,
-           members: int | None = None) -> Selection:
+           members: int | None = None, pool: Executor | None = None) -> Selection:
     """The settings (those not in `fixed`) with the best stratified CV accuracy on these data, and
-    how many of the best to average (`members`, or chosen from MEMBERS by CV when None)."""
+    how many of the best to average (`members`, or chosen from MEMBERS by CV when None).
+
+    `pool`: the caller's worker pool (left open); without one, a pool of `workers` is made."""
     from domains.workers import default_workers, in_worker, worker_pool
 
     t0 = time.perf_counter()
@@ -314,7 +316,8 @@ def select(seqs: list[np.ndarray], labels: list[str], *, fixed: dict[str, Any], 
     folds = stratified_folds(labels, k, seed)
     shape = describe(seqs)
     search = _Search(seqs, labels, folds, seed, workers, progress)
-    search.pool = worker_pool(workers, blas_threads=1, import_main=False) if workers > 1 and not in_worker() else None
+    own = pool is None and workers > 1 and not in_worker()
+    search.pool = worker_pool(workers, blas_threads=1, import_main=False) if own else pool
     run = search.run
     try:
         ranked = run(structure_candidates(shape, fixed), "structure")
@@ -325,7 +328,7 @@ def select(seqs: list[np.ndarray], labels: list[str], *, fixed: dict[str, Any], 
         ranked = run(emission_candidates(ranked[0].config, shape, fixed), "emission")
         ranked = run(refine_candidates(ranked[0].config, shape, fixed), "refine")
     finally:
-        if search.pool is not None:
+        if own and search.pool is not None:
             search.pool.shutdown(cancel_futures=True)
     best = ranked[0]
     n_members, members_cv = search.average(members)

@@ -157,6 +157,8 @@ def test_model_average_of_the_best_settings_round_trips_and_refuses_windows(tmp_
                                                   for t in sel.trials[1:3]]
     test, truth = _shapes(1, per_label=4)
     ll = clf.log_likelihood_matrix(test)
+    par = HMMClassifier(seed=0, workers=2, members=3, **narrow, features="raw").fit(seqs, labels, calibrate=False)
+    np.testing.assert_array_equal(par.log_likelihood_matrix(test), ll)  # members fitted in the pool alike
     assert clf.predict(test) == [clf.labels[i] for i in ll.argmax(axis=1)]
     assert np.mean([p == y for p, y in zip(clf.predict(test), truth, strict=True)]) >= 0.75
     clf.save(tmp_path / "m")
