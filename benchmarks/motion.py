@@ -91,7 +91,8 @@ def run_set(name: str, folder: Path, workers: int | None) -> dict[str, Any]:
         if clf.selection is not None:
             chosen = {"config": {k: v for k, v in clf.config().items() if k not in ("seed", "n_restarts", "n_iter")},
                       "cv_accuracy": clf.selection.cv_accuracy, "n_folds": clf.selection.n_folds,
-                      "tried": len(clf.selection.trials), "selection_s": clf.selection.seconds}
+                      "tried": len(clf.selection.trials), "selection_s": clf.selection.seconds,
+                      "members": 1 + len(clf.ensemble), "members_cv": clf.selection.members_cv}
         print(f"  {name:<24} {method:<12} {rows[-1]['accuracy']:.4f}  fit {t1 - t0:7.1f} s  predict {t2 - t1:6.1f} s"
               f"  cpu {rows[-1]['cpu_s']:7.1f} s", flush=True)
     for method, band in (("1-NN DTW full", None), ("1-NN DTW 10%", BAND)):
@@ -117,7 +118,8 @@ def markdown(results: list[dict[str, Any]], load: tuple[float, float]) -> str:
                      f"{acc['1-NN DTW full']['accuracy']:.4f} | {acc['1-NN DTW 10%']['accuracy']:.4f} | "
                      f"{'yes' if auto['accuracy'] >= best_dtw else 'NO'} | {auto['fit_s'] + auto['predict_s']:.1f} | "
                      f"{auto['cpu_s']:.1f} |")
-    lines += ["", "| set | auto: chosen settings | CV accuracy (folds) | settings tried |", "|---|---|---|---|"]
+    lines += ["", "| set | auto: best settings | CV accuracy (folds) | settings tried | members averaged (their CV) |",
+              "|---|---|---|---|---|"]
     for r in results:
         a = r["auto"]
         if a:
@@ -126,7 +128,8 @@ def markdown(results: list[dict[str, Any]], load: tuple[float, float]) -> str:
             top = f"left-right x {c['paths']} paths" if c["topology"] == "left-right" and c["paths"] > 1 else c["topology"]
             desc = (f"{top}, {c['n_states']} states, {em}, {c['features']}, {c['standardise']}, "
                     f"resample {c['resample'] or 'off'}")
-            lines.append(f"| {r['set']} | {desc} | {a['cv_accuracy']:.4f} ({a['n_folds']}) | {a['tried']} |")
+            lines.append(f"| {r['set']} | {desc} | {a['cv_accuracy']:.4f} ({a['n_folds']}) | {a['tried']} | "
+                         f"{a['members']} ({a['members_cv']:.4f}) |")
     lines += ["", f"Load average (1 min) at start / end: {load[0]:.1f} / {load[1]:.1f}."]
     return "\n".join(lines) + "\n"
 
