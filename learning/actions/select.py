@@ -55,10 +55,10 @@ RESAMPLE_TARGET = 60
 #: The search runs on at most this many training sequences (a stratified, seeded subsample):
 #: its cost grows with the data, its choice hardly does. The final fit uses every sequence.
 SEARCH_SEQUENCES = 300
-#: Racing: a stage of more than RACE_MIN new candidates runs each on the first RACE_FOLDS
-#: folds; the better RACE_KEEP of them (at least RACE_MIN) go on to the other folds.
+#: Racing: a stage of more than RACE_MIN new candidates runs each on the first half of the
+#: folds (rounded down: 2 of 5, 1 of 3); the better RACE_KEEP of them (at least RACE_MIN) go on
+#: to the other folds.
 RACE_MIN = 4
-RACE_FOLDS = 2
 RACE_KEEP = 0.5
 #: Model averaging: how many of the best configurations may be averaged (chosen by CV).
 MEMBERS = (1, 3, 5, 7)
@@ -259,8 +259,9 @@ class _Search:
         if self.progress is not None:
             self.progress(stage, len(new))
         folds = self.folds
-        racing = len(new) > RACE_MIN and len(folds) > RACE_FOLDS
-        first = folds[:RACE_FOLDS] if racing else folds
+        n_first = len(folds) // 2
+        racing = len(new) > RACE_MIN and n_first >= 1
+        first = folds[:n_first] if racing else folds
         res = self._folds([(c, f) for c in new for f in first])
         per = [res[i * len(first):(i + 1) * len(first)] for i in range(len(new))]
         keep = list(range(len(new)))
@@ -268,8 +269,8 @@ class _Search:
             early = [trial(c, p, first, f"{stage}, raced out") for c, p in zip(new, per, strict=True)]
             keep = sorted(_order(early)[:max(RACE_MIN, int(np.ceil(RACE_KEEP * len(new))))])
             self.raced.extend(early[i] for i in range(len(new)) if i not in keep)
-            rest = self._folds([(new[i], f) for i in keep for f in folds[RACE_FOLDS:]])
-            n_rest = len(folds) - RACE_FOLDS
+            rest = self._folds([(new[i], f) for i in keep for f in folds[n_first:]])
+            n_rest = len(folds) - n_first
             for j, i in enumerate(keep):
                 per[i] = list(per[i]) + rest[j * n_rest:(j + 1) * n_rest]
         for i in keep:

@@ -172,15 +172,13 @@ def test_model_average_of_the_best_settings_round_trips_and_refuses_windows(tmp_
 
 
 def test_racing_drops_the_worse_half_of_a_large_stage_after_the_first_folds() -> None:
-    from learning.actions.select import RACE_FOLDS
-
     seqs, labels = _offset_signals(5, seed=0)
     clf = HMMClassifier(seed=0, workers=1, **NARROW).fit(seqs, labels, calibrate=False)
     sel = clf.selection
     assert sel is not None and sel.n_folds == 5
     complete = [t for t in sel.trials if len(t.folds) == sel.n_folds]
     raced = [t for t in sel.trials if t.stage.endswith("raced out")]
-    assert raced and all(len(t.folds) == RACE_FOLDS for t in raced)  # the structure stage has 6 candidates
+    assert raced and all(len(t.folds) == 2 for t in raced)  # the structure stage has 6 candidates
     assert len(complete) + len(raced) == len(sel.trials)
     assert sel.config == complete[0].config and sel.cv_accuracy == max(t.accuracy for t in complete)
     assert all(t.config not in [c.config for c in complete] for t in raced)
