@@ -21,6 +21,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from domains.errors import InputError
+from learning.actions.cv import CV_RESTARTS
 from learning.actions.em import EMSettings, StateModel, fit_model, log_emission, split_emission
 from learning.actions.features import FEATURES, STANDARDISE, downsample_factor, prepare
 from learning.actions.forward import sequence_logliks, window_logliks
@@ -98,7 +99,7 @@ def _fit_member(payload: tuple[HMMClassifier, list[np.ndarray], list[str]]) -> H
     """Worker: fit one further member of a model average (fixed settings, no calibration)."""
     clf, seqs, labels = payload
     with threadpool_limits(limits=1, user_api="blas"):
-        return clf._fit_fixed(seqs, labels, calibrate=False)
+        return clf._fit_fixed(seqs, labels, calibrate=False, windows=False)
 
 
 class HMMClassifier:
@@ -245,11 +246,13 @@ class HMMClassifier:
                                     progress=progress, members=self.members, pool=pool)
             for k, v in self.selection.config.items():
                 setattr(self, k, v)
-            members = [HMMClassifier(**t.config, seed=self.seed, n_restarts=self.n_restarts, n_iter=self.n_iter)
+            # Further members fit as the search's candidates did (one EM start): their average,
+            # not each one's best start, is what the CV measured.
+            members = [HMMClassifier(**t.config, seed=self.seed, n_restarts=CV_RESTARTS, n_iter=self.n_iter)
                        for t in self.selection.trials[1:self.selection.members]]
             # The further members fit in the pool while this process fits the best one.
             futures = [pool.submit(_fit_member, (m, seqs, labels)) for m in members] if pool is not None else []
-            self._fit_fixed(seqs, labels, calibrate=calibrate)
+            self._fit_fixed(seqs, labels, calibrate=calibrate, windows=not members)  # an average scores no windows
             self.ensemble = [f.result() for f in futures] if pool is not None else [
                 _fit_member((m, seqs, labels)) for m in members]
         finally:
@@ -257,7 +260,10 @@ class HMMClassifier:
                 pool.shutdown(cancel_futures=True)
         return self
 
-    def _fit_fixed(self, seqs: list[np.ndarray], labels: list[str], *, calibrate: bool) -> HMMClassifier:
+    def _fit_fixed(self, seqs: list[np.ndarray], labels: list[str], *, calibrate: bool,
+                   windows: bool = True) -> HMMClassifier:
+        """Fit with every setting fixed; `windows`: also the thresholds and temperature of window
+        scoring (spotting), when the settings allow it."""
         assert self.features is not None and self.standardise is not None and self.resample is not None
         self.factor = downsample_factor([s.shape[0] for s in seqs], self.resample) if self.resample else 1
         feats = [prepare(s, self.features, self.standardise, self.factor) for s in seqs]
@@ -277,11 +283,11 @@ class HMMClassifier:
             mine = [x for x, y in zip(z, labels, strict=True) if y == label]
             self.models[label] = fit_model(mine, em, seed=self.seed * 1000 + li, centers=self.centers)
         self.thresholds = {}
-        if self.windows_supported:  # thresholds serve spotting, which scores windows
+        if windows and self.windows_supported:  # thresholds serve spotting, which scores windows
             self.thresholds = {label: self._threshold([x for x, y in zip(z, labels, strict=True) if y == label],
                                                       label) for label in self.labels}
         self.temperature = 1.0 / SPOT_WINDOW
-        if calibrate and len(self.labels) > 1 and self.windows_supported:
+        if windows and calibrate and len(self.labels) > 1 and self.windows_supported:
             self.temperature = self._calibrate(seqs, labels)
         return self
 
