@@ -326,7 +326,9 @@ class HMMClassifier:
                 truth.append(np.full(ll.shape[0], sub.labels.index(labels[i])))
         if not scores:
             return 1.0 / SPOT_WINDOW
-        ll_all, y = np.concatenate(scores), np.concatenate(truth)
+        # A window some model cannot emit (-inf) stays the least likely, finitely: -inf - -inf
+        # would make every temperature's score NaN.
+        ll_all, y = np.maximum(np.concatenate(scores), -1e300), np.concatenate(truth)
         grid = np.geomspace(1e-3, 1.0, 61)
         best, best_val = grid[0], -np.inf
         for beta in grid:
