@@ -322,8 +322,11 @@ def _child(folder: Path, build: str, binary: str, translate_args: list[str], opt
         # child (and the search it becomes) should the parent itself be killed first
         import resource
 
-        limit = int(timeout) + 10
-        resource.setrlimit(resource.RLIMIT_CPU, (limit, limit + 1))
+        limit = int(min(timeout, 1e9)) + 10
+        try:
+            resource.setrlimit(resource.RLIMIT_CPU, (limit, limit + 1))
+        except (ValueError, OSError):  # a lower hard limit is set already: it stays
+            pass
         os.chdir(folder)
         fd = os.open("run.log", os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         os.dup2(fd, 1)
