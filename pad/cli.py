@@ -117,11 +117,13 @@ def main() -> None:
     """Console-script entry point."""
     # typer builds every registered command's click parameters before dispatching (0.01-0.02 s
     # CPU for twenty commands, on every start-up): a known command word needs only its own
+    every = app.registered_commands
     word = _invoked(sys.argv[1:])
-    only = [c for c in app.registered_commands if c.name == word]
-    if only:
-        app.registered_commands = only
-    app()
+    app.registered_commands = [c for c in every if c.name == word] or every
+    try:
+        app()
+    finally:
+        app.registered_commands = every
 
 
 if __name__ == "__main__":  # pragma: no cover
