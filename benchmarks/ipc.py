@@ -58,7 +58,9 @@ class Row:
     val_parse_s: float = math.nan
     pad: str = ""  # solved | unsolvable | timeout | error
     pad_s: float = math.nan
-    pad_cpu: float = math.nan  # user + system seconds of pad's process and every child it waited for
+    # user + system seconds of the command and every process it waited for (a run killed at the
+    # time-out leaves out what the kill orphaned: compare CPU on the tasks both solve)
+    pad_cpu: float = math.nan
     pad_len: int = 0
     pad_metric: float | None = None
     val_on_pad: str = ""  # valid | invalid | -
