@@ -100,3 +100,35 @@ def chamfer(
     d1, _ = tgt_tree.query(src @ r.T + t, distance_upper_bound=tau)
     d2, _ = src_tree.query((tgt - t) @ r, distance_upper_bound=tau)
     return float(np.mean(np.minimum(d1, tau) ** 2) + np.mean(np.minimum(d2, tau) ** 2))
+
+
+#: A point tells two poses apart when its truncated residuals under them differ by more than
+#: this share of the truncation distance (the bulk both poses fit differs by the noise only).
+DECISIVE_SHARE = 0.5
+
+
+def decisive(
+    src: np.ndarray, tgt: np.ndarray, src_tree: KDTree, tgt_tree: KDTree,
+    transforms: list[np.ndarray], tau: float,
+) -> list[float]:
+    """Per pose, the truncated squared residuals (m^2, both directions) summed over the points
+    the poses disagree on: lower is better.
+
+    Poses that explain nearly the same shares (a box turned end for end, a board whose flip
+    only a small hole breaks, a bottle turned about its axis) differ only where the shape is
+    asymmetric; over all points (a chamfer) the bulk's residuals, which every pose fits to the
+    noise, outweigh those few, and the pose ICP fitted more tightly wins. Only the points whose
+    residuals differ between the poses by more than DECISIVE_SHARE of `tau` count here.
+    """
+    res_s, res_t = [], []
+    for t in transforms:
+        r, p = t[:3, :3], t[:3, 3]
+        d1, _ = tgt_tree.query(src @ r.T + p, distance_upper_bound=tau)
+        d2, _ = src_tree.query((tgt - p) @ r, distance_upper_bound=tau)
+        res_s.append(np.minimum(d1, tau))
+        res_t.append(np.minimum(d2, tau))
+    costs = np.zeros(len(transforms))
+    for res in (np.array(res_s), np.array(res_t)):
+        split = res.max(axis=0) - res.min(axis=0) > DECISIVE_SHARE * tau
+        costs += (res[:, split] ** 2).sum(axis=1)
+    return [float(c) for c in costs]

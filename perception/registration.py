@@ -31,7 +31,7 @@ from perception.icp import (
 )
 from perception.io import as_points
 from perception.kdtree import KDTree, LazyNormals, bounds, estimate_normals, voxel_cells
-from perception.overlap import chamfer, isolated, overlap
+from perception.overlap import chamfer, decisive, isolated, overlap
 
 #: Fewest finite points a cloud must have to be registered.
 MIN_POINTS = 10
@@ -545,12 +545,14 @@ def _decide(src: Prepared, tgt: Prepared, ranked: list[_Candidate], voxel: float
         if all(not same_pose(t, f.transform, voxel) for _, f in finals):
             finals.append((score(t), _Candidate(t, c.fitness, c.rmse, -1.0, c.quality, True)))
     finals.sort(key=lambda f: -f[0])
-    # Within AMBIGUITY of each other, the truncated chamfer at the same distance decides: its
-    # residuals see what a share does not (the nozzle of a bottle turned about its axis).
+    # Within AMBIGUITY of each other, the residuals at the same distance of the points the poses
+    # disagree on decide: they see what a share does not (the nozzle of a bottle turned about
+    # its axis, a board's peg hole), without the bulk's noise (`overlap.decisive`).
     ties = [f for f in finals if f[0] >= finals[0][0] - AMBIGUITY]
     if len(ties) > 1:
-        ties.sort(key=lambda f: chamfer(s_pts, t_pts, src.full_tree, tgt.full_tree, f[1].transform, dist))
-        finals = ties + finals[len(ties):]
+        costs = decisive(s_pts, t_pts, src.full_tree, tgt.full_tree, [f[1].transform for f in ties], dist)
+        order = sorted(range(len(ties)), key=lambda i: costs[i])
+        finals = [ties[i] for i in order] + finals[len(ties):]
     best_score, best = finals[0]
     t = best.transform
     if points < FINISH_POINTS:
