@@ -455,23 +455,7 @@ def _scan_turn(
     n = max(8, int(round(sector / math.radians(TURN_SCAN_STEP_DEG))))
     step = sector / n
     turns = (np.arange(n) - n // 2) * step  # turns[n // 2] == 0: the state as given
-
-    def cost(turn: float) -> float:
-        # the patch turned by -turn about the model's axis = the part turned by +turn
-        r = _axis_angle(a_m, -turn)
-        moved = (local - c_m) @ r.T + c_m
-        d, j = tree.query(moved, k=1, distance_upper_bound=3.0 * voxel)
-        ok = np.isfinite(d)
-        q, nq = m_pts[j[ok]], m_nrm[j[ok]]
-        res = np.einsum("ij,ij->i", moved[ok] - q, nq)
-        w = np.abs(np.einsum("ij,ij->i", nq, np.cross(a_m, q - c_m)))
-        if w.sum() <= 0.0:
-            return math.inf
-        # unmatched points count as fully truncated, at the mean weight
-        miss = float(ok.size - ok.sum()) * float(w.mean())
-        return float((w @ np.minimum(res**2, voxel**2) + miss * voxel**2) / (w.sum() + miss))
-
-    costs = np.array([cost(float(t)) for t in turns])
+    costs = _turn_costs(m_pts, m_nrm, tree, local, a_m, c_m, turns, voxel)
     if not np.isfinite(costs).all():
         return state
     # the sector is periodic: smooth and fit across its ends
@@ -487,6 +471,50 @@ def _scan_turn(
         return state
     turn = float(turns[k] + np.clip(-c1 / (2.0 * c2), -half * step, half * step))
     return state @ _axis_motion(symmetry, turn)
+
+
+def _turn_costs(
+    m_pts: np.ndarray, m_nrm: np.ndarray, tree: KDTree, local: np.ndarray, a_m: np.ndarray,
+    c_m: np.ndarray, turns: np.ndarray, voxel: float,
+) -> np.ndarray:
+    """`_scan_turn`'s cost of each turn (rad) of the part about its axis (`a_m` through `c_m`,
+    model coordinates): the turn-weighted truncated point-to-plane residuals of the patch
+    (`local`, model coordinates) on the model plus those of the model's points near the patch
+    on the patch, both ways as `_two_sided_cost`. One way only, the turn follows whichever
+    wall of a slot the patch samples more densely (the part scanned alone lying down, then
+    standing in the assembly, sees its slot's walls differently): 2-3.5 deg off on a 3 mm slot.
+    Unmatched points count as fully truncated, at the mean weight."""
+    ptree = cKDTree(local)
+    dm, _ = ptree.query(m_pts, k=1, distance_upper_bound=3.0 * voxel)
+    near = np.isfinite(dm)  # the model points the patch could show
+    mp, mn = m_pts[near], m_nrm[near]
+    w_m = np.abs(np.einsum("ij,ij->i", mn, np.cross(a_m, mp - c_m)))
+
+    def truncated(res: np.ndarray, w: np.ndarray, ok: np.ndarray, w_all: np.ndarray) -> float:
+        miss = float(ok.size - ok.sum()) * float(w_all.mean()) if w_all.size else 0.0
+        total = float(w.sum()) + miss
+        return float((w @ np.minimum(res**2, voxel**2) + miss * voxel**2) / total) if total > 0 else math.inf
+
+    out = np.empty(len(turns))
+    for k, turn in enumerate(turns):
+        # the patch turned by -turn about the model's axis = the part turned by +turn
+        r = _axis_angle(a_m, -float(turn))
+        moved = (local - c_m) @ r.T + c_m
+        d, j = tree.query(moved, k=1, distance_upper_bound=3.0 * voxel)
+        ok = np.isfinite(d)
+        q, nq = m_pts[j[ok]], m_nrm[j[ok]]
+        w = np.abs(np.einsum("ij,ij->i", nq, np.cross(a_m, q - c_m)))
+        if w.sum() <= 0.0:
+            return np.full(len(turns), math.inf)
+        cost = truncated(np.einsum("ij,ij->i", moved[ok] - q, nq), w, ok, w)
+        # the model's points turned by +turn onto the patch as it is
+        back = (mp - c_m) @ r + c_m
+        nb = mn @ r
+        d, j = ptree.query(back, k=1, distance_upper_bound=3.0 * voxel)
+        ok = np.isfinite(d)
+        cost += truncated(np.einsum("ij,ij->i", back[ok] - local[j[ok]], nb[ok]), w_m[ok], ok, w_m)
+        out[k] = cost
+    return out
 
 
 def _axis_motion(symmetry: Symmetry, turn: float, slide: float = 0.0) -> np.ndarray:
