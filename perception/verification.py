@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import open3d as o3d
@@ -22,12 +23,17 @@ from perception.icp import strided
 from perception.kdtree import KDTree
 from perception.support import plane_axes
 
+if TYPE_CHECKING:
+    from perception.segments import FreeSpace
+
 #: Points whose neighbourhood's flatness `surface_variation` looks at.
 SURFACE_SAMPLES = 300
 #: ...within this many point spacings of each.
 SURFACE_SPACINGS = 6.0
 #: The scene's points in a template's space: within this many tolerances of a template point.
 BACK_REACH = 3.0
+#: `local_share` counts the gap-free pieces holding at least this share of the points an instance explains.
+LIES_ON = 0.2
 
 
 def surface_variation(pts: np.ndarray, spacing: float) -> float:
@@ -123,3 +129,50 @@ def inside_columns(
     z = qa[:, 2]
     inside = hit & (z > zlo[pos] - tol) & (z < zhi[pos] + tol)
     return float(inside.mean())
+
+
+@dataclass(frozen=True)
+class Cluster:
+    """A cluster's points and, per point, the gap-free piece of it the point belongs to."""
+
+    pts: np.ndarray
+    pieces: np.ndarray
+    #: Points an earlier instance in the cluster explains.
+    claimed: np.ndarray
+    #: The cluster's index among the scene's clusters (-1: unknown).
+    label: int = -1
+    #: The earlier instances' template points, placed in the scene.
+    placed: tuple[np.ndarray, ...] = ()
+    #: The mean colour of the points each earlier instance explains (None: no colour).
+    colours: tuple[np.ndarray | None, ...] = ()
+
+
+def local_share(
+    cluster: Cluster, moved: np.ndarray, tol: float, radius: float, claimed: bool = True
+) -> float:
+    """Share of the cluster's points near an instance (`moved`) that it explains.
+
+    Near: within `radius` of its centre, in a piece of which it explains at least a tenth or
+    which holds LIES_ON of what it explains, or (with `claimed`) explained by an earlier
+    instance (what that instance left over is not an object).
+    """
+    d, _ = cKDTree(moved).query(cluster.pts, k=1, distance_upper_bound=tol)
+    hit = np.isfinite(d)
+    n_piece = np.bincount(cluster.pieces)
+    n_hit = np.bincount(cluster.pieces[hit], minlength=len(n_piece))
+    # The pieces it lies on count however large they are: a small template explains a tenth
+    # of no big surface, and a wrench's strip on a box's face would otherwise see nothing
+    # around it.
+    touched = (n_hit >= 0.1 * n_piece) | (n_hit >= LIES_ON * max(int(hit.sum()), 1))
+    counted = (touched[cluster.pieces] | cluster.claimed) if claimed else (touched[cluster.pieces] & ~cluster.claimed)
+    near = counted & (np.linalg.norm(cluster.pts - moved.mean(axis=0), axis=1) < radius)
+    return float(hit[near].mean()) if near.sum() >= 10 else 1.0
+
+
+@dataclass(frozen=True)
+class Context:
+    """What a scene tells about every hypothesis in it: line of sight, the support surface."""
+
+    free: FreeSpace | None
+    #: (point, unit normal towards the objects) of the surface they stand on, if one was found.
+    support: tuple[np.ndarray, np.ndarray] | None

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from perception.recognition import MIN_KEYPOINTS, Recognizer, _object_voxel
+from perception.recognition import Recognizer
 from perception.registration import occupied_voxels, point_spacing
 from perception.segments import clusters
+from perception.templates import MIN_KEYPOINTS, _object_voxel
 
 
 def test_clusters_closer_than_the_gap_are_joined() -> None:
