@@ -10,8 +10,8 @@ import pytest
 
 from domains.catalogue import Symmetry
 from domains.se3 import pose_error
+from perception.axis_refine import axis_icp, refine_about_axis
 from perception.registration import clean_pcd, prepare
-from perception.state import _icp, _refine_about_axis
 
 
 def _pose(x: float, y: float, z: float, yaw_deg: float, tilt_deg: float = 0.0) -> np.ndarray:
@@ -49,7 +49,7 @@ def test_refinement_keeps_the_demonstrated_axis_and_finds_the_turn() -> None:
     start = _pose(0.0445, 0.001, -0.033, 36.0, tilt_deg=4.0)
     axis = np.array([0.0, 0.0, 1.0])  # the previous state's axis: hammering keeps it
     model = prepare(clean_pcd(part, "part model"), 0.002)
-    state = _refine_about_axis(model, patch, t_asm_ref, np.eye(4), start, sym, 0.002, axis)
+    state = refine_about_axis(model, patch, t_asm_ref, np.eye(4), start, sym, 0.002, axis)
     assert np.allclose(state[:3, :3] @ axis, axis, atol=1e-9)  # the axis is exactly kept
     err = min(pose_error(state @ g, truth)[1] for g in sym.rotations())
     assert math.degrees(err) < 1.5
@@ -68,7 +68,7 @@ def test_turn_about_a_featureless_axis_stays_at_the_start() -> None:
     from scipy.spatial import cKDTree
 
     axis = np.array([0.0, 0.0, 1.0])
-    t = _icp(src, cyl, np.asarray(pcd.normals), cKDTree(cyl), np.eye(4), 0.004, 60, axis, 1.0)
+    t = axis_icp(src, cyl, np.asarray(pcd.normals), cKDTree(cyl), np.eye(4), 0.004, 60, axis, 1.0)
     assert math.degrees(pose_error(t, np.eye(4))[1]) < 0.3  # unanchored: 0.7 deg
     assert np.linalg.norm(t[:2, 3] - [-0.0005, 0.0004]) < 0.0003  # the offset is still removed
 
@@ -119,7 +119,7 @@ def _slotted_head(slot: bool = True) -> np.ndarray:
 @pytest.mark.parametrize("slot", [True, False])
 def test_turn_scan_finds_a_slot_and_keeps_a_featureless_turn(slot: bool) -> None:
     """A slotted head 20 deg off is turned onto its slot; a plain one keeps the start's turn."""
-    from perception.state import _scan_turn
+    from perception.axis_refine import scan_turn
 
     part, sym = _slotted_head(slot), Symmetry((0.0, 0.0, 1.0), 2)
     truth = _pose(-0.045, 0.0, 0.0, 35.0)
@@ -129,7 +129,7 @@ def test_turn_scan_finds_a_slot_and_keeps_a_featureless_turn(slot: bool) -> None
     patch = patch + np.random.default_rng(4).normal(scale=0.0004, size=patch.shape)
     model = prepare(clean_pcd(part, "part model"), 0.002)
     start = _pose(-0.045, 0.0, 0.0, 55.0)
-    out = _scan_turn(np.asarray(model.fine.points), model.fine_normals, model.fine_tree, patch, t_asm_ref,
+    out = scan_turn(np.asarray(model.fine.points), model.fine_normals, model.fine_tree, patch, t_asm_ref,
                      np.eye(4), start, sym, 0.002, math.pi)
     if slot:
         err = min(pose_error(out @ g, truth)[1] for g in sym.rotations())
