@@ -223,7 +223,8 @@ class Run:
             old.unlink()
         self.pid = os.fork()
         if self.pid == 0:
-            _child(folder, str(build), str(build / "downward"), [domain, problem, "--sas-file", "output.sas"], options)
+            _child(folder, str(build), str(build / "downward"), [domain, problem, "--sas-file", "output.sas"], options,
+                   timeout)
         _own_group(self.pid)
 
     def cancel(self) -> None:
@@ -311,11 +312,21 @@ def _poll(pid: int, deadline: float) -> int | None:
         time.sleep(0.005)
 
 
-def _child(folder: Path, build: str, binary: str, translate_args: list[str], options: list[str]) -> None:
+def _child(folder: Path, build: str, binary: str, translate_args: list[str], options: list[str],
+           timeout: float) -> None:
     """The forked child of a Run: translate, then exec the search (never returns)."""
     code = 30
     try:
         os.setpgid(0, 0)
+        # the parent kills the child at the deadline; a CPU limit a little beyond it ends the
+        # child (and the search it becomes) should the parent itself be killed first
+        import resource
+
+        limit = int(min(timeout, 1e9)) + 10
+        try:
+            resource.setrlimit(resource.RLIMIT_CPU, (limit, limit + 1))
+        except (ValueError, OSError):  # a lower hard limit is set already: it stays
+            pass
         os.chdir(folder)
         fd = os.open("run.log", os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         os.dup2(fd, 1)
@@ -338,10 +349,24 @@ def _child(folder: Path, build: str, binary: str, translate_args: list[str], opt
         os._exit(1)
 
 
+#: The collector's thresholds in the translator's process (Python's default: 700, 10, 10).
+TRANSLATOR_GC = (100_000, 50, 100)
+
+
 def _translate_here(build: str, args: list[str]) -> int:
-    """Run FD's translator module in this process as ``python -m`` would; its exit code."""
+    """Run FD's translator module in this (forked) process as ``python -m`` would; its exit code.
+
+    The translator builds a large graph of objects that live until it ends; with the default
+    thresholds the cyclic collector traverses that graph again and again (a fifth to a quarter
+    of the translator's CPU on the larger IPC tasks, e.g. snake, tetris). Here it runs rarely,
+    and what the process had before the fork is frozen out of it (never traversed, its pages
+    stay shared with the parent). The output file is the same.
+    """
+    import gc
     import runpy
 
+    gc.freeze()
+    gc.set_threshold(*TRANSLATOR_GC)
     sys.path.insert(0, build)
     sys.argv = ["translate", *args]
     try:
