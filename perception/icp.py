@@ -156,6 +156,91 @@ def pose_gap(a: np.ndarray, b: np.ndarray, centre: np.ndarray) -> tuple[float, f
 
 
 @numba.njit(cache=True, nogil=True)
+def _correspond(
+    src: np.ndarray, t: np.ndarray, normals: np.ndarray, known: np.ndarray, nr2: float, normal_nn: int,
+    data: np.ndarray, perm: np.ndarray, lo: np.ndarray, hi: np.ndarray, dim: np.ndarray,
+    split: np.ndarray, left: np.ndarray, b2: float, guess: np.ndarray, moved: np.ndarray,
+    match: np.ndarray, stack_node: np.ndarray, stack_gap: np.ndarray, buf_d: np.ndarray, buf_i: np.ndarray,
+) -> tuple[int, float, float, float]:
+    """One ICP step's correspondences: each source point moved by `t` and its nearest target
+    row within sqrt(b2) (normals estimated where first needed). Fills moved[:cnt], match[:cnt];
+    returns cnt and the matched moved points' centroid."""
+    cnt = 0
+    cx = cy = cz = 0.0
+    for i in range(src.shape[0]):
+        px = t[0, 0] * src[i, 0] + t[0, 1] * src[i, 1] + t[0, 2] * src[i, 2] + t[0, 3]
+        py = t[1, 0] * src[i, 0] + t[1, 1] * src[i, 1] + t[1, 2] * src[i, 2] + t[1, 3]
+        pz = t[2, 0] * src[i, 0] + t[2, 1] * src[i, 1] + t[2, 2] * src[i, 2] + t[2, 3]
+        _, j = nearest_row(data, lo, hi, dim, split, left, px, py, pz, b2, guess[i], stack_node, stack_gap)
+        if j >= 0:
+            guess[i] = j
+            moved[cnt, 0], moved[cnt, 1], moved[cnt, 2] = px, py, pz
+            match[cnt] = perm[j]
+            if not known[perm[j]]:
+                normals[perm[j]] = normal_at(
+                    data, lo, hi, dim, split, left, j, nr2, normal_nn, stack_node, stack_gap, buf_d, buf_i
+                )
+                known[perm[j]] = True
+            cnt += 1
+            cx += px
+            cy += py
+            cz += pz
+    if cnt == 0:
+        return 0, 0.0, 0.0, 0.0
+    return cnt, cx / cnt, cy / cnt, cz / cnt
+
+
+@numba.njit(cache=True, nogil=True)
+def _normal_equations(
+    tgt: np.ndarray, normals: np.ndarray, moved: np.ndarray, match: np.ndarray, cnt: int,
+    cx: float, cy: float, cz: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The damped 6x6 point-to-plane normal equations (lower triangle of h, and g) about the
+    centroid (cx, cy, cz): rotation vector, then translation."""
+    h = np.zeros((6, 6))
+    g = np.zeros(6)
+    row = np.empty(6)
+    for m in range(cnt):
+        j = match[m]
+        nx, ny, nz = normals[j, 0], normals[j, 1], normals[j, 2]
+        ax, ay, az = moved[m, 0] - cx, moved[m, 1] - cy, moved[m, 2] - cz
+        row[0] = ay * nz - az * ny
+        row[1] = az * nx - ax * nz
+        row[2] = ax * ny - ay * nx
+        row[3], row[4], row[5] = nx, ny, nz
+        b = (tgt[j, 0] - moved[m, 0]) * nx + (tgt[j, 1] - moved[m, 1]) * ny + (tgt[j, 2] - moved[m, 2]) * nz
+        for u in range(6):  # the lower triangle: all the Cholesky solve reads
+            g[u] += row[u] * b
+            for v in range(u + 1):
+                h[u, v] += row[u] * row[v]
+    # A little damping keeps steps bounded along directions the geometry does not fix.
+    damp = 1e-6 * ((h[0, 0] + h[1, 1] + h[2, 2] + h[3, 3] + h[4, 4] + h[5, 5]) / 6.0 + 1e-12)
+    for u in range(6):
+        h[u, u] += damp
+    return h, g
+
+
+@numba.njit(cache=True, nogil=True)
+def _stepped(x: np.ndarray, prev: np.ndarray, cx: float, cy: float, cz: float) -> np.ndarray:
+    """`prev` after the step x (rotation vector about the centroid, then translation)."""
+    r = _rotvec(x[0], x[1], x[2])
+    step = np.zeros((4, 4))
+    step[:3, :3] = r
+    step[3, 3] = 1.0
+    step[0, 3] = cx - (r[0, 0] * cx + r[0, 1] * cy + r[0, 2] * cz) + x[3]
+    step[1, 3] = cy - (r[1, 0] * cx + r[1, 1] * cy + r[1, 2] * cz) + x[4]
+    step[2, 3] = cz - (r[2, 0] * cx + r[2, 1] * cy + r[2, 2] * cz) + x[5]
+    t = np.zeros((4, 4))
+    for i in range(4):
+        for j in range(4):
+            acc = 0.0
+            for k in range(4):
+                acc += step[i, k] * prev[k, j]
+            t[i, j] = acc
+    return t
+
+
+@numba.njit(cache=True, nogil=True)
 def icp_kernel(
     src: np.ndarray, tgt: np.ndarray, normals: np.ndarray, known: np.ndarray,
     normal_radius: float, normal_nn: int,
@@ -189,70 +274,19 @@ def icp_kernel(
     stack_gap = np.empty(stack, np.float64)
     b2 = max_dist * max_dist
     for _ in range(iters):
-        cnt = 0
-        cx = cy = cz = 0.0
-        for i in range(n):
-            px = t[0, 0] * src[i, 0] + t[0, 1] * src[i, 1] + t[0, 2] * src[i, 2] + t[0, 3]
-            py = t[1, 0] * src[i, 0] + t[1, 1] * src[i, 1] + t[1, 2] * src[i, 2] + t[1, 3]
-            pz = t[2, 0] * src[i, 0] + t[2, 1] * src[i, 1] + t[2, 2] * src[i, 2] + t[2, 3]
-            _, j = nearest_row(
-                data, lo, hi, dim, split, left, px, py, pz, b2, guess[i], stack_node, stack_gap
-            )
-            if j >= 0:
-                guess[i] = j
-                moved[cnt, 0], moved[cnt, 1], moved[cnt, 2] = px, py, pz
-                match[cnt] = perm[j]
-                if not known[perm[j]]:
-                    normals[perm[j]] = normal_at(
-                        data, lo, hi, dim, split, left, j, nr2, normal_nn, stack_node, stack_gap, buf_d, buf_i
-                    )
-                    known[perm[j]] = True
-                cnt += 1
-                cx += px
-                cy += py
-                cz += pz
+        cnt, cx, cy, cz = _correspond(
+            src, t, normals, known, nr2, normal_nn, data, perm, lo, hi, dim, split, left, b2, guess,
+            moved, match, stack_node, stack_gap, buf_d, buf_i,
+        )
         if cnt < 6:
             break
-        cx, cy, cz = cx / cnt, cy / cnt, cz / cnt
-        h = np.zeros((6, 6))
-        g = np.zeros(6)
-        row = np.empty(6)
-        for m in range(cnt):
-            j = match[m]
-            nx, ny, nz = normals[j, 0], normals[j, 1], normals[j, 2]
-            ax, ay, az = moved[m, 0] - cx, moved[m, 1] - cy, moved[m, 2] - cz
-            row[0] = ay * nz - az * ny
-            row[1] = az * nx - ax * nz
-            row[2] = ax * ny - ay * nx
-            row[3], row[4], row[5] = nx, ny, nz
-            b = (tgt[j, 0] - moved[m, 0]) * nx + (tgt[j, 1] - moved[m, 1]) * ny + (tgt[j, 2] - moved[m, 2]) * nz
-            for u in range(6):  # the lower triangle: all the Cholesky solve reads
-                g[u] += row[u] * b
-                for v in range(u + 1):
-                    h[u, v] += row[u] * row[v]
-        # A little damping keeps steps bounded along directions the geometry does not fix.
-        damp = 1e-6 * ((h[0, 0] + h[1, 1] + h[2, 2] + h[3, 3] + h[4, 4] + h[5, 5]) / 6.0 + 1e-12)
-        for u in range(6):
-            h[u, u] += damp
+        h, g = _normal_equations(tgt, normals, moved, match, cnt, cx, cy, cz)
         x, ok = _solve_spd(h, g)
         if not ok:
             break
-        r = _rotvec(x[0], x[1], x[2])
-        step = np.zeros((4, 4))
-        step[:3, :3] = r
-        step[3, 3] = 1.0
-        step[0, 3] = cx - (r[0, 0] * cx + r[0, 1] * cy + r[0, 2] * cz) + x[3]
-        step[1, 3] = cy - (r[1, 0] * cx + r[1, 1] * cy + r[1, 2] * cz) + x[4]
-        step[2, 3] = cz - (r[2, 0] * cx + r[2, 1] * cy + r[2, 2] * cz) + x[5]
         older = prev
         prev = t
-        t = np.zeros((4, 4))
-        for i in range(4):
-            for j in range(4):
-                acc = 0.0
-                for k in range(4):
-                    acc += step[i, k] * prev[k, j]
-                t[i, j] = acc
+        t = _stepped(x, prev, cx, cy, cz)
         rot = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
         sh = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5])
         if rot < tol_r and sh < tol_t:
