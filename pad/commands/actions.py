@@ -129,14 +129,19 @@ def train_actions(
     if json_out:
         emit_json(result)
         return
+    _print_trained(clf, out, result)
+
+
+def _print_trained(clf: Any, out: Path, result: dict[str, Any]) -> None:
+    """The human-readable summary of `pad train-actions`."""
+    sel = clf.selection
     typer.echo(f"trained {len(clf.labels)} HMMs: {_describe(clf.config())} -> {out}")
     if sel is not None:
         typer.echo(f"chosen by {sel.n_folds}-fold cross-validation on DATA ({len(sel.trials)} settings tried, "
                    f"{sel.seconds:.0f} s): CV accuracy {sel.cv_accuracy:.3f}")
     if clf.ensemble:
-        assert sel is not None
         typer.echo(f"averaging the {1 + len(clf.ensemble)} best settings: CV accuracy {sel.members_cv:.3f}")
-    typer.echo(f"training accuracy {train_acc:.3f}")
+    typer.echo(f"training accuracy {result['training_accuracy']:.3f}")
     if "test" in result:
         _print_test(result["test"])
 
