@@ -15,6 +15,11 @@ from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 #: A further support surface (the turntable's top on the desk) is parallel to the first
 #: within 3 degrees; a plane through several objects' tops tilts more (6.8 deg, measured).
 SUPPORT_PARALLEL = math.cos(math.radians(3.0))
+#: Beneath a support's footprint lie at most this many times the points standing on it (plus
+#: a twentieth of its own points): the rig's turntable top 0.02-0.26 (1.9 with only a nut on
+#: it, within the twentieth), the lid of a biscuit tin in real Kinect scenes 2.0-3.4 (taken as
+#: a second support, it dropped the tin and much of what stood beside it).
+SUPPORT_HIDES = 1.0
 #: Points beyond a support's footprint stay with an object on it when they are joined to
 #: it in steps of at most this (m).
 OVERHANG_STEP = 0.006
@@ -62,8 +67,9 @@ def above_support(
         upward = float((viewpoint - c) @ nrm) > 0 if viewpoint is not None else up.sum() >= down.sum()
         near, far = (up, down) if upward else (down, up)
         # A support hides what lies beneath it: little more than its rim is seen there. A
-        # plane through the tops of a hammer and two blocks has their sides beneath it.
-        if viewpoint is not None and far.sum() > 3 * near.sum() + 0.05 * inl.sum():
+        # plane through the tops of a hammer and two blocks has their sides beneath it, and
+        # a biscuit tin's lid its wall and the objects beside it.
+        if viewpoint is not None and far.sum() > SUPPORT_HIDES * near.sum() + 0.05 * inl.sum():
             break
         # What stands out beyond the support's edge belongs to an object on it when it is
         # connected to the object (a saw's handle past the turntable's rim).

@@ -16,6 +16,7 @@ from domains.se3 import rotation_angle
 from perception import realscans
 from perception.recognition import Recognizer
 from perception.registration import register
+from perception.support import above_support
 
 
 @pytest.fixture(scope="module")
@@ -137,6 +138,16 @@ def test_the_same_tin_is_found_in_another_scene(mosd: dict[str, realscans.Labell
     moved = tpl[:, :3] @ dets[0].transform[:3, :3].T + dets[0].transform[:3, 3]
     assert (cKDTree(obj).query(moved, distance_upper_bound=0.01)[0] < 0.01).mean() > 0.5
 
+
+@pytest.mark.parametrize("scene", ["learn33", "learn36"])
+def test_a_tin_lid_is_no_support_surface(mosd: dict[str, realscans.LabelledScene], scene: str) -> None:
+    """A biscuit tin's lid is flat and wide, parallel to the table, like a turntable's top; taken
+    as a second support it dropped the tin and most of what stood beside it. Every object of
+    the scene keeps at least 80 % of its points above the table."""
+    sc = mosd[scene]
+    keep, _ = above_support(sc.points[:, :3], 0, viewpoint=np.zeros(3))
+    kept = {label: float(keep[sc.objects == label].mean()) for label in sc.labels}
+    assert min(kept.values()) > 0.8, kept
 
 
 def test_a_wrench_scanned_from_4_views_is_not_found_on_a_box_face(mosd: dict[str, realscans.LabelledScene]) -> None:
