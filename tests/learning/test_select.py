@@ -157,6 +157,8 @@ def test_model_average_of_the_best_settings_round_trips_and_refuses_windows(tmp_
                                                   for t in sel.trials[1:3]]
     test, truth = _shapes(1, per_label=4)
     ll = clf.log_likelihood_matrix(test)
+    par = HMMClassifier(seed=0, workers=2, members=3, **narrow, features="raw").fit(seqs, labels, calibrate=False)
+    np.testing.assert_array_equal(par.log_likelihood_matrix(test), ll)  # members fitted in the pool alike
     assert clf.predict(test) == [clf.labels[i] for i in ll.argmax(axis=1)]
     assert np.mean([p == y for p, y in zip(clf.predict(test), truth, strict=True)]) >= 0.75
     clf.save(tmp_path / "m")
@@ -170,15 +172,13 @@ def test_model_average_of_the_best_settings_round_trips_and_refuses_windows(tmp_
 
 
 def test_racing_drops_the_worse_half_of_a_large_stage_after_the_first_folds() -> None:
-    from learning.actions.select import RACE_FOLDS
-
     seqs, labels = _offset_signals(5, seed=0)
     clf = HMMClassifier(seed=0, workers=1, **NARROW).fit(seqs, labels, calibrate=False)
     sel = clf.selection
     assert sel is not None and sel.n_folds == 5
     complete = [t for t in sel.trials if len(t.folds) == sel.n_folds]
     raced = [t for t in sel.trials if t.stage.endswith("raced out")]
-    assert raced and all(len(t.folds) == RACE_FOLDS for t in raced)  # the structure stage has 6 candidates
+    assert raced and all(len(t.folds) == 2 for t in raced)  # the structure stage has 6 candidates
     assert len(complete) + len(raced) == len(sel.trials)
     assert sel.config == complete[0].config and sel.cv_accuracy == max(t.accuracy for t in complete)
     assert all(t.config not in [c.config for c in complete] for t in raced)
