@@ -16,10 +16,13 @@ from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 #: within 3 degrees; a plane through several objects' tops tilts more (6.8 deg, measured).
 SUPPORT_PARALLEL = math.cos(math.radians(3.0))
 #: Beneath a support's footprint lie at most this many times the points standing on it (plus
-#: a twentieth of its own points): the rig's turntable top 0.02-0.26 (1.9 with only a nut on
-#: it, within the twentieth), the lid of a biscuit tin in real Kinect scenes 2.0-3.4 (taken as
-#: a second support, it dropped the tin and much of what stood beside it).
-SUPPORT_HIDES = 1.0
+#: a twentieth of its own points): a turntable alone, its rim all round, outnumbers a screw.
+SUPPORT_HIDES = 3.0
+#: ...and beneath a further support (one standing on the first: a turntable's top, or an
+#: object's flat top, whose own walls lie beneath it) at most this many: the rig's turntable
+#: top 0.02-0.26 (1.9 with only a nut on it, within the twentieth), the lid of a biscuit tin
+#: in real Kinect scenes 2.0-3.4 (taken as a support, it dropped the tin and much beside it).
+FURTHER_SUPPORT_HIDES = 1.0
 #: Points beyond a support's footprint stay with an object on it when they are joined to
 #: it in steps of at most this (m).
 OVERHANG_STEP = 0.006
@@ -53,6 +56,7 @@ def above_support(
         if plane is None:
             break
         c, nrm, inl = plane
+        further = normal is not None  # a support standing on the first one
         if normal is not None and abs(float(nrm @ normal)) < SUPPORT_PARALLEL:
             break  # a wall or an object's face, not another support surface
         if _span(_largest_patch(pts[idx][inl], c, nrm), nrm) < min_support_m:
@@ -69,7 +73,8 @@ def above_support(
         # A support hides what lies beneath it: little more than its rim is seen there. A
         # plane through the tops of a hammer and two blocks has their sides beneath it, and
         # a biscuit tin's lid its wall and the objects beside it.
-        if viewpoint is not None and far.sum() > SUPPORT_HIDES * near.sum() + 0.05 * inl.sum():
+        hides = FURTHER_SUPPORT_HIDES if further else SUPPORT_HIDES
+        if viewpoint is not None and far.sum() > hides * near.sum() + 0.05 * inl.sum():
             break
         # What stands out beyond the support's edge belongs to an object on it when it is
         # connected to the object (a saw's handle past the turntable's rim).
