@@ -123,18 +123,9 @@ def execute_cmd(
     robot = baxter.load()
     watching = _Watch(render, export, viewer, robot, trials, len(task.steps))
     closed = replan or inputs.fault is not None
-    if closed:
-        from executor.recovery import execute_replanning
-
-        reports = execute_replanning(
-            task, inputs.domain, inputs.problem, inputs.script, inputs.plan, robot, trials=trials, seed=seed,
-            fault=inputs.fault, replan=replan, problems_dir=problems, on_replan=_said_replan,
-            watch=watching.start, done=watching.done,
-        )
-    else:
-        reports = execute_plan(
-            task, robot, trials=trials, seed=seed, watch=watching.start, done=watching.done
-        )
+    reports = (_closed_loop(task, inputs, robot, watching, replan=replan, trials=trials, seed=seed, problems=problems)
+               if closed else
+               execute_plan(task, robot, trials=trials, seed=seed, watch=watching.start, done=watching.done))
     about: dict[str, Any] = {"domain": str(domain), "problem": str(problem), "plan": str(plan)}
     if closed:
         about |= {"replan": replan, "fault": None if inputs.fault is None else str(inputs.fault)}
@@ -180,6 +171,18 @@ def _read_inputs(domain: Path, problem: Path, plan: Path, scripts: Path, catalog
 
         spec = parse_fault(fault, ground(the_plan, script))
     return _Inputs(dom, prob, the_plan, script, cat, spec)
+
+
+def _closed_loop(task: Any, inputs: _Inputs, robot: Any, watching: _Watch, *, replan: bool, trials: int, seed: int,
+                 problems: Path | None) -> Any:
+    """The trials with the loop closed (observe, replan) and the --fault injected."""
+    from executor.recovery import execute_replanning
+
+    return execute_replanning(
+        task, inputs.domain, inputs.problem, inputs.script, inputs.plan, robot, trials=trials, seed=seed,
+        fault=inputs.fault, replan=replan, problems_dir=problems, on_replan=_said_replan,
+        watch=watching.start, done=watching.done,
+    )
 
 
 def _said_replan(k: int, r: Any) -> None:
