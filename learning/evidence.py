@@ -261,11 +261,12 @@ def rig_templates(
 
     cat = load_catalogue()
     tt = Turntable()
+    code = _template_code() if cache_dir is not None else b""  # read once: the same for every object
     out: dict[str, list[np.ndarray]] = {}
     for o in objects:
         spec = cat.get(o)
         mesh, pose = object_mesh(spec), resting_pose(spec)
-        file = None if cache_dir is None else Path(cache_dir) / f"{o}-{_template_key(mesh, pose, tt, seed, n_views)}.npz"
+        file = None if cache_dir is None else Path(cache_dir) / f"{o}-{_template_key(mesh, pose, tt, seed, n_views, code)}.npz"
         if file is not None and file.is_file():
             try:
                 with np.load(file) as z:
@@ -285,17 +286,25 @@ _TEMPLATE_SOURCES = ("perception.sim.camera", "perception.sim.turntable", "perce
                      "perception.clouds", "perception.meshes", "learning.evidence")
 
 
-def _template_key(mesh: Any, pose: np.ndarray, tt: Any, seed: int, n_views: int) -> str:
-    import hashlib
+def _template_code() -> bytes:
+    """The source of the modules that make the templates, concatenated."""
     import importlib.util
+
+    out = b""
+    for name in _TEMPLATE_SOURCES:
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.origin is not None and Path(spec.origin).is_file():
+            out += Path(spec.origin).read_bytes()
+    return out
+
+
+def _template_key(mesh: Any, pose: np.ndarray, tt: Any, seed: int, n_views: int, code: bytes) -> str:
+    import hashlib
 
     h = hashlib.sha256(f"{seed}/{n_views}/{tt!r}".encode())
     for arr in (np.asarray(mesh.vertices), np.asarray(mesh.triangles), np.asarray(mesh.vertex_colors), pose):
         h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
-    for name in _TEMPLATE_SOURCES:
-        spec = importlib.util.find_spec(name)
-        if spec is not None and spec.origin is not None and Path(spec.origin).is_file():
-            h.update(Path(spec.origin).read_bytes())
+    h.update(code)
     return h.hexdigest()[:16]
 
 
